@@ -1,0 +1,26 @@
+"""cutfem: arbitrary cutting of deformable tetrahedral meshes and elasticity on the result.
+
+The cutting algorithm is that of Sifakis, Der and Fedkiw, "Arbitrary cutting of deformable
+tetrahedralized objects" (SCA 2007), with every topological decision made in exact arithmetic.
+"""
+
+from .errors import (
+    ConvergenceError,
+    CutError,
+    CutfemError,
+    MeshError,
+    SceneError,
+    SingularSystemError,
+    SolverError,
+    SurfaceError,
+)
+from .mesh import as_tet_mesh, check_tet_mesh, read_mesh
+from .meshes import box_mesh
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ConvergenceError", "CutError", "CutfemError", "MeshError", "SceneError",
+    "SingularSystemError", "SolverError", "SurfaceError",
+    "as_tet_mesh", "box_mesh", "check_tet_mesh", "read_mesh",
+]
