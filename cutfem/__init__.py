@@ -14,6 +14,7 @@ from .errors import (
     SolverError,
     SurfaceError,
 )
+from .embedded import EmbeddedMesh
 from .mesh import as_tet_mesh, check_tet_mesh, read_mesh
 from .meshes import box_mesh
 
@@ -21,6 +22,6 @@ __version__ = "0.1.0"
 
 __all__ = [
     "ConvergenceError", "CutError", "CutfemError", "MeshError", "SceneError",
-    "SingularSystemError", "SolverError", "SurfaceError",
+    "SingularSystemError", "EmbeddedMesh", "SolverError", "SurfaceError",
     "as_tet_mesh", "box_mesh", "check_tet_mesh", "read_mesh",
 ]

@@ -90,3 +90,41 @@ def orient3d(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.n
     for i in np.flatnonzero(uncertain):
         sign[i] = _orient3d_exact(a[i], b[i], c[i], d[i])
     return sign
+
+
+def _det3(m) -> int:
+    return (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
+
+
+def plane_through(a, b, c) -> tuple[int, int, int, int] | None:
+    """Integer plane ``(p0, p1, p2, p3)`` through three homogeneous points, or None if collinear.
+
+    ``p0 X + p1 Y + p2 Z + p3 W`` vanishes at the three points; the coefficients are the signed
+    3x3 minors of the 3x4 matrix of the points, divided by their gcd. The sign is that of the
+    right-handed normal ``(b - a) x (c - a)``.
+    """
+    rows = (a, b, c)
+    coef = []
+    for skip in range(4):
+        cols = [j for j in range(4) if j != skip]
+        minor = _det3([[r[j] for j in cols] for r in rows])
+        coef.append(minor if skip % 2 == 0 else -minor)
+    if coef[0] == 0 and coef[1] == 0 and coef[2] == 0:
+        return None
+    return canonical(tuple(coef))
+
+
+def plane_key(plane) -> tuple[int, int, int, int]:
+    """Orientation-free identity of a plane: canonical, first nonzero normal entry positive."""
+    for v in plane[:3]:
+        if v != 0:
+            return tuple(plane) if v > 0 else tuple(-x for x in plane)
+    raise ValueError("degenerate plane")
+
+
+def side(plane, h) -> int:
+    """Exact sign of the plane's value at homogeneous point ``h`` (W > 0)."""
+    v = plane[0] * h[0] + plane[1] * h[1] + plane[2] * h[2] + plane[3] * h[3]
+    return (v > 0) - (v < 0)

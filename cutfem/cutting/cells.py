@@ -1,0 +1,142 @@
+"""Per-tetrahedron subdivision: convex pieces refined by cutting triangles.
+
+Each tetrahedron holds a partition of itself into exact convex pieces. A cutting triangle
+splits the pieces it passes through by its plane and then by planes through its edges, so that
+every facet on the triangle's plane is either wholly inside the triangle (a *covered* facet: a
+cut) or wholly outside it. Material connectivity is decided afterwards from the facets alone
+(:mod:`cutfem.cutting.components`). Splitting by the whole plane, not just the triangle, is what
+makes the result independent of the order in which triangles arrive: the partition changes, the
+material cells it defines do not.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry.planar import centroid, convex_overlap, inside_closed, projection, to2d
+from ..geometry.polyhedron import ConvexPiece, Facet, evaluate
+from .triangle import CutTriangle
+
+
+def _facet2d(piece: ConvexPiece, key) -> list:
+    proj = projection(key)
+    return [to2d(piece.verts[i], proj) for i in piece.facet_polygon(key)]
+
+
+def _overlaps_triangle(piece: ConvexPiece, tri: CutTriangle) -> bool:
+    return convex_overlap(_facet2d(piece, tri.key), list(tri.tri2d))
+
+
+def _refine_by_edges(piece: ConvexPiece, tri: CutTriangle) -> list[ConvexPiece]:
+    """Split a piece with a facet on the triangle's plane until that facet is in or out."""
+    stack = [piece]
+    for edge in tri.edge_planes:
+        if edge is None:
+            continue
+        plane, key = edge
+        nxt = []
+        for pc in stack:
+            on = pc.facet_vertices(tri.key)
+            vals = [evaluate(plane, pc.verts[i]) for i in on]
+            if any(v > 0 for v in vals) and any(v < 0 for v in vals):
+                nxt.extend(h for h in pc.split(plane, key) if h is not None)
+            else:
+                nxt.append(pc)
+        stack = nxt
+    out = []
+    for pc in stack:
+        facet = pc.facets[tri.key]
+        if not facet.covered:
+            poly = _facet2d(pc, tri.key)
+            if inside_closed(list(tri.tri2d), centroid(poly)):
+                pc = pc.with_facet(tri.key, Facet(facet.side, True))
+        out.append(pc)
+    return out
+
+
+def insert_triangle(piece: ConvexPiece, tri: CutTriangle) -> list[ConvexPiece] | None:
+    """Refine one piece by one triangle; None when the triangle does not touch it in 2D."""
+    lo, hi = piece.bbox()
+    if np.any(lo > tri.hi) or np.any(hi < tri.lo):
+        return None
+    vals = [evaluate(tri.plane, v) for v in piece.verts]
+    pos = any(v > 0 for v in vals)
+    neg = any(v < 0 for v in vals)
+    if pos and neg:
+        plus, minus = piece.split(tri.plane, tri.key, vals)
+        if not _overlaps_triangle(plus, tri):
+            return None
+        return _refine_by_edges(plus, tri) + _refine_by_edges(minus, tri)
+    if tri.key in piece.facets and _overlaps_triangle(piece, tri):
+        return _refine_by_edges(piece, tri)
+    return None
+
+
+@dataclass(frozen=True)
+class TetCells:
+    """The material cells of one tetrahedron.
+
+    Attributes
+    ----------
+    pieces : tuple of ConvexPiece
+        Exact convex partition of the tetrahedron.
+    piece_cell : tuple of int
+        Cell of each piece; cells are numbered 0..n_cells-1 in order of first piece.
+    cell_material : tuple of bool
+        Whether each cell is material (False for cells removed by carving).
+    cell_origin : tuple of int
+        Cell of the previous state that each cell came from.
+    """
+
+    pieces: tuple
+    piece_cell: tuple
+    cell_material: tuple
+    cell_origin: tuple
+
+    @property
+    def n_cells(self) -> int:
+        return len(self.cell_material)
+
+    def material_cells(self) -> list[int]:
+        return [c for c, m in enumerate(self.cell_material) if m]
+
+    def cell_pieces(self, cell: int) -> list[ConvexPiece]:
+        return [p for p, c in zip(self.pieces, self.piece_cell, strict=True) if c == cell]
+
+
+def initial_cells(piece: ConvexPiece) -> TetCells:
+    """An uncut tetrahedron: one piece, one material cell."""
+    return TetCells((piece,), (0,), (True,), (0,))
+
+
+def refine_cells(state: TetCells, insertions: list[tuple[CutTriangle, int]]) -> TetCells | None:
+    """Insert triangles, each into one cell of ``state``, and recompute the cells.
+
+    Returns None when no piece was touched (the state is unchanged).
+    """
+    from .components import material_cells
+
+    pieces = list(state.pieces)
+    cells = list(state.piece_cell)
+    touched = False
+    for tri, cell in insertions:
+        if not state.cell_material[cell]:
+            continue
+        new_pieces, new_cells = [], []
+        for pc, c in zip(pieces, cells, strict=True):
+            out = insert_triangle(pc, tri) if c == cell else None
+            if out is None:
+                new_pieces.append(pc)
+                new_cells.append(c)
+            else:
+                touched = True
+                new_pieces.extend(out)
+                new_cells.extend([c] * len(out))
+        pieces, cells = new_pieces, new_cells
+    if not touched:
+        return None
+    labels, origin = material_cells(pieces, cells)
+    material = tuple(state.cell_material[o] for o in origin)
+    return TetCells(tuple(pieces), tuple(labels), material, tuple(origin))

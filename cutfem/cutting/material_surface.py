@@ -1,0 +1,219 @@
+"""The material surface: boundary polygons of material, made conforming and triangulated.
+
+Boundary polygons are the covered facets of material pieces (both sides of a cut), facets on
+the mesh boundary, and the parts of interior faces where the neighbour holds no material (after
+carving). Each polygon vertex is keyed by its exact rest position and the simulation nodes that
+carry it, so points on both sides of a cut stay distinct. Collinear polygon edges are split at
+each other's vertices (no T-junctions), then every polygon is triangulated: a fan from a corner
+when it is strictly convex, a fan from its centroid when split vertices made it not so.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from fractions import Fraction
+from math import gcd
+
+import numpy as np
+
+from ..geometry.exact import canonical
+from ..geometry.planar import centroid, projection
+from ..geometry.polyhedron import evaluate
+
+
+class _Keys:
+    """Vertex registry: (rest point, carrying nodes) -> index, with barycentric weights."""
+
+    def __init__(self, emb):
+        self.emb = emb
+        self.index: dict = {}
+        self.points: list = []
+        self.elem: list = []
+        self.bary: list = []
+
+    def weights(self, copy: int, h) -> list[Fraction]:
+        t = int(self.emb.element_parent[copy])
+        _, planes = self.emb._base.tet_piece(t)
+        verts = self.emb._base.tet_piece(t)[0].verts
+        out = []
+        for i in range(4):
+            out.append(Fraction(evaluate(planes[i], h) * verts[i][3],
+                                evaluate(planes[i], verts[i]) * h[3]))
+        return out
+
+    def key(self, copy: int, h):
+        w = self.weights(copy, h)
+        nodes = self.emb.copy_nodes[copy]
+        return (h, tuple(sorted(int(nodes[i]) for i in range(4) if w[i] != 0))), w
+
+    def get(self, copy: int, h) -> int:
+        k, w = self.key(copy, h)
+        idx = self.index.get(k)
+        if idx is None:
+            idx = self.index[k] = len(self.points)
+            self.points.append(h)
+            self.elem.append(copy)
+            self.bary.append([float(x) for x in w])
+        return idx
+
+
+def _oriented_ring(pc, key, outward_side_positive: bool) -> list:
+    """Facet vertices counter-clockwise seen from outside the piece."""
+    ring = [pc.verts[i] for i in pc.facet_polygon(key)]
+    ccw_from_plus = projection(key)[2] > 0
+    # the piece lies on side s; outside is -s. Keep the order when it is ccw from outside.
+    side = pc.facets[key].side
+    outside_plus = side < 0
+    if ccw_from_plus != outside_plus:
+        ring.reverse()
+    return ring
+
+
+def _clip(ring: list, pc_other) -> list:
+    """Clip a convex ring by the half-spaces of the facets of another piece (exactly)."""
+    for q, f in pc_other.facets.items():
+        if len(ring) < 3:
+            return []
+        plane = q if f.side > 0 else tuple(-v for v in q)
+        vals = [evaluate(plane, h) for h in ring]
+        if all(v >= 0 for v in vals):
+            continue
+        out = []
+        n = len(ring)
+        for k in range(n):
+            a, b = ring[k], ring[(k + 1) % n]
+            va, vb = vals[k], vals[(k + 1) % n]
+            if va >= 0:
+                out.append(a)
+            if (va > 0 and vb < 0) or (va < 0 and vb > 0):
+                if va < 0:
+                    h = canonical(tuple(vb * a[i] - va * b[i] for i in range(4)))
+                else:
+                    h = canonical(tuple(va * b[i] - vb * a[i] for i in range(4)))
+                out.append(h)
+        ring = out
+    return ring if len(ring) >= 3 else []
+
+
+def _polygons(emb):
+    """(copy, ring of homogeneous points) for every boundary polygon of the material."""
+    base = emb._base
+    polys = []
+    for t, st in emb._states.items():
+        face_keys = [base.face_key(t, i) for i in range(4)]
+        for pc, cell in zip(st.pieces, st.piece_cell, strict=True):
+            if not st.cell_material[cell]:
+                continue
+            copy = emb._cell_copy[t][cell]
+            for key, facet in pc.facets.items():
+                if key in face_keys:
+                    i = face_keys.index(key)
+                    nb = int(base.neighbor[t, i])
+                    ring = _oriented_ring(pc, key, True)
+                    if nb < 0 or facet.covered:
+                        polys.append((copy, ring))
+                    elif nb in emb._states:
+                        nst = emb._states[nb]
+                        for npc, ncell in zip(nst.pieces, nst.piece_cell, strict=True):
+                            if nst.cell_material[ncell] or key not in npc.facets:
+                                continue
+                            part = _clip(ring, npc)
+                            if part:
+                                polys.append((copy, part))
+                elif facet.covered:
+                    polys.append((copy, _oriented_ring(pc, key, True)))
+    # boundary faces of uncut tetrahedra
+    bt, bi = np.nonzero(base.boundary_face)
+    keep = np.array([int(t) not in emb._states for t in bt], dtype=bool)
+    order = {0: (1, 2, 3), 1: (0, 3, 2), 2: (0, 1, 3), 3: (0, 2, 1)}
+    for t, i in zip(bt[keep], bi[keep], strict=True):
+        copy = emb._copy_of(int(t), 0)
+        ring = [base.hvert(int(base.T[t, j])) for j in order[int(i)]]
+        polys.append((copy, ring))
+    return polys
+
+
+def _line_key(a, b):
+    d = [b[k] * a[3] - a[k] * b[3] for k in range(3)]
+    g = gcd(*d)
+    d = [v // g for v in d]
+    for v in d:
+        if v != 0:
+            if v < 0:
+                d = [-x for x in d]
+            break
+    ax = [Fraction(a[k], a[3]) for k in range(3)]
+    m = (ax[1] * d[2] - ax[2] * d[1], ax[2] * d[0] - ax[0] * d[2], ax[0] * d[1] - ax[1] * d[0])
+    return tuple(d), m
+
+
+def _param(h, d):
+    return Fraction(h[0] * d[0] + h[1] * d[1] + h[2] * d[2], h[3])
+
+
+def extract_surface(emb):
+    """Build the :class:`~cutfem.embedded.MaterialSurface` of an embedded mesh."""
+    from ..embedded import MaterialSurface
+
+    reg = _Keys(emb)
+    polys = []
+    for copy, ring in _polygons(emb):
+        polys.append((copy, [reg.get(copy, h) for h in ring]))
+    # group edges by supporting line, collect the vertices on each line
+    on_line = defaultdict(set)
+    edge_line = {}
+    for copy, ids in polys:
+        n = len(ids)
+        for k in range(n):
+            a, b = ids[k], ids[(k + 1) % n]
+            lk = _line_key(reg.points[a], reg.points[b])
+            edge_line[a, b] = lk
+            on_line[lk].add(a)
+            on_line[lk].add(b)
+    tris, tri_elem = [], []
+    for copy, ids in polys:
+        n = len(ids)
+        full, split = [], False
+        for k in range(n):
+            a, b = ids[k], ids[(k + 1) % n]
+            full.append(a)
+            lk = edge_line[a, b]
+            if len(on_line[lk]) > 2:
+                d = lk[0]
+                ta, tb = _param(reg.points[a], d), _param(reg.points[b], d)
+                lo, hi = min(ta, tb), max(ta, tb)
+                mids = []
+                for v in on_line[lk]:
+                    tv = _param(reg.points[v], d)
+                    if lo < tv < hi:
+                        kk, _ = reg.key(copy, reg.points[v])
+                        if reg.index.get(kk) == v:
+                            mids.append((tv, v))
+                if mids:
+                    split = True
+                    mids.sort(reverse=ta > tb)
+                    full.extend(v for _, v in mids)
+        if split:
+            c = reg.get(copy, centroid([reg.points[v] for v in ids]))
+            m = len(full)
+            for k in range(m):
+                tris.append((c, full[k], full[(k + 1) % m]))
+                tri_elem.append(copy)
+        else:
+            for k in range(1, n - 1):
+                tris.append((ids[0], ids[k], ids[k + 1]))
+                tri_elem.append(copy)
+    pts = np.array([[h[0] / h[3], h[1] / h[3], h[2] / h[3]] for h in reg.points]).reshape(-1, 3)
+    tris = np.array(tris, dtype=np.int64).reshape(-1, 3)
+    tri_elem = np.array(tri_elem, dtype=np.int64)
+    tri_bary = np.zeros((len(tris), 3, 4))
+    for j, (tri, copy) in enumerate(zip(tris, tri_elem, strict=True)):
+        for k, v in enumerate(tri):
+            tri_bary[j, k] = [float(x) for x in reg.weights(int(copy), reg.points[v])]
+    return MaterialSurface(
+        points=pts, triangles=tris, triangle_element=tri_elem, triangle_bary=tri_bary,
+        triangle_piece=emb.pieces[tri_elem] if len(tri_elem) else np.zeros(0, dtype=np.int64),
+        vertex_element=np.array(reg.elem, dtype=np.int64),
+        vertex_bary=np.array(reg.bary).reshape(-1, 4), element_nodes=emb.copy_nodes,
+        exact_points=list(reg.points))
+

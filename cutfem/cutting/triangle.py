@@ -1,0 +1,80 @@
+"""A cutting triangle prepared for insertion into one tetrahedron (exact, rest space)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry.exact import canonical, plane_key, plane_through
+from ..geometry.planar import orient2d, projection, to2d
+from ..geometry.polyhedron import evaluate
+
+
+@dataclass(frozen=True)
+class CutTriangle:
+    """A non-degenerate triangle with everything its insertion needs.
+
+    Attributes
+    ----------
+    verts : tuple
+        Three canonical homogeneous vertices (rest space of the tetrahedron it is copied into).
+    plane, key : tuple
+        Its oriented integer plane and the plane's orientation-free key.
+    tri2d : list
+        The vertices in the 2D projection of ``key``, counter-clockwise.
+    edge_planes : tuple
+        For each edge, a plane through the edge transversal to the triangle, oriented with the
+        triangle on its positive side; None where the edge need not bound coverage (an edge
+        shared with a coplanar triangle of the same batch on its other side).
+    source : int
+        Index of the input triangle (the paper's parent index of the copy).
+    lo, hi : ndarray
+        Float bounding box, widened outward.
+    """
+
+    verts: tuple
+    plane: tuple
+    key: tuple
+    tri2d: tuple
+    edge_planes: tuple
+    source: int
+    lo: np.ndarray
+    hi: np.ndarray
+
+
+def _edge_plane(p, q, inside, axis):
+    d = [q[k] * p[3] - p[k] * q[3] for k in range(3)]
+    e = [0, 0, 0]
+    e[axis] = 1
+    m = (d[1] * e[2] - d[2] * e[1], d[2] * e[0] - d[0] * e[2], d[0] * e[1] - d[1] * e[0])
+    plane = canonical((m[0] * p[3], m[1] * p[3], m[2] * p[3],
+                       -(m[0] * p[0] + m[1] * p[1] + m[2] * p[2])))
+    if evaluate(plane, inside) < 0:
+        plane = tuple(-v for v in plane)
+    return plane
+
+
+def make_cut_triangle(verts, source: int, skip_edges=(False, False, False)) -> CutTriangle | None:
+    """Prepare a triangle; None when its vertices are collinear (it cannot cut anything)."""
+    plane = plane_through(*verts)
+    if plane is None:
+        return None
+    key = plane_key(plane)
+    proj = projection(key)
+    tri = [to2d(v, proj) for v in verts]
+    order = [0, 1, 2] if orient2d(*tri) > 0 else [0, 2, 1]
+    axis = 3 - proj[0] - proj[1]
+    edges = []
+    for k in range(3):
+        if skip_edges[k]:
+            edges.append(None)
+            continue
+        a, b, c = verts[k], verts[(k + 1) % 3], verts[(k + 2) % 3]
+        e = _edge_plane(a, b, c, axis)
+        edges.append((e, plane_key(e)))
+    f = np.array([[v[0] / v[3], v[1] / v[3], v[2] / v[3]] for v in verts])
+    lo = np.nextafter(np.nextafter(f.min(axis=0), -np.inf), -np.inf)
+    hi = np.nextafter(np.nextafter(f.max(axis=0), np.inf), np.inf)
+    return CutTriangle(tuple(verts), plane, key, tuple(tri[i] for i in order), tuple(edges),
+                       source, lo, hi)

@@ -1,0 +1,540 @@
+"""EmbeddedMesh: the virtual-node simulation mesh that results from cutting.
+
+The original tetrahedra keep an exact partition into convex pieces (:mod:`cutfem.cutting.cells`);
+each connected material cell of a tetrahedron becomes one copy of it (an element of the
+simulation mesh); copies of neighbouring tetrahedra that share an uncovered material polygon on
+their common face are glued, and the nodes of glued copies are collapsed. All geometry is held in
+exact rest-space coordinates: a cut made against deformed positions is mapped into each copy's
+rest space through that copy's own affine map, exactly (the paper keeps the same copy in
+barycentric coordinates; the two are related by the rest tetrahedron's exact affine map).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from fractions import Fraction
+
+import numpy as np
+import skfem
+
+from .cutting.cells import TetCells, initial_cells, refine_cells
+from .cutting.glue import collapse_nodes, contiguous_cells, copy_pieces
+from .cutting.soup import as_triangle_soup, check_closed, interior_coplanar_edges
+from .cutting.triangle import make_cut_triangle
+from .errors import CutError, SurfaceError
+from .geometry.exact import (
+    float_to_fraction,
+    homogeneous_from_floats,
+    homogeneous_from_fractions,
+    plane_key,
+    plane_through,
+)
+from .geometry.polyhedron import evaluate, signed_tet_volume, tetrahedron
+from .mesh import as_tet_mesh
+
+
+@dataclass
+class MaterialSurface:
+    """The triangulated material surface with its embedding in the simulation mesh.
+
+    Attributes
+    ----------
+    points : ndarray (n, 3)
+        Rest positions of the surface vertices.
+    triangles : ndarray (m, 3)
+        Vertex indices, counter-clockwise seen from outside the material.
+    triangle_element : ndarray (m,)
+        Copy (element of the simulation mesh) that holds each triangle.
+    triangle_bary : ndarray (m, 3, 4)
+        Barycentric coordinates of the triangle's vertices in ``triangle_element``.
+    triangle_piece : ndarray (m,)
+        Piece label of each triangle.
+    vertex_element, vertex_bary : ndarray (n,), (n, 4)
+        One embedding of every vertex: ``x = sum_i bary[i] * x[mesh.t[i, element]]``.
+    element_nodes : ndarray (n_elements, 4)
+        Nodes of every element (``mesh.t.T``).
+    exact_points : list of (X, Y, Z, W)
+        Exact homogeneous rest positions of the vertices.
+    """
+
+    points: np.ndarray
+    triangles: np.ndarray
+    triangle_element: np.ndarray
+    triangle_bary: np.ndarray
+    triangle_piece: np.ndarray
+    vertex_element: np.ndarray
+    vertex_bary: np.ndarray
+    element_nodes: np.ndarray
+    exact_points: list | None = None
+
+    def positions(self, x: np.ndarray) -> np.ndarray:
+        """Vertex positions for simulation-node positions ``x`` of shape (n_nodes, 3)."""
+        x = np.asarray(x, dtype=float)
+        nodes = self.element_nodes[self.vertex_element]
+        return np.einsum("nk,nkd->nd", self.vertex_bary, x[nodes])
+
+    def area(self) -> float:
+        """Total rest area."""
+        a = self.points[self.triangles]
+        return float(np.linalg.norm(np.cross(a[:, 1] - a[:, 0], a[:, 2] - a[:, 0]), axis=1).sum()
+                     / 2)
+
+
+class _Base:
+    """Connectivity and exact data of the original mesh, shared by all its cut versions."""
+
+    def __init__(self, mesh: skfem.MeshTet):
+        self.mesh = mesh
+        self.X = np.ascontiguousarray(mesh.p.T)
+        self.T = np.ascontiguousarray(mesh.t.T)
+        m = len(self.T)
+        faces = np.sort(self.T[:, [[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]]], axis=2)
+        flat = faces.reshape(-1, 3)
+        _, inv, counts = np.unique(flat, axis=0, return_inverse=True, return_counts=True)
+        inv = inv.reshape(-1)
+        order = np.argsort(inv, kind="stable")
+        self.tet_face = inv.reshape(m, 4)
+        self.boundary_face = counts[inv].reshape(m, 4) == 1
+        interior = order[counts[inv[order]] == 2].reshape(-1, 2)
+        self.pair_t1, self.pair_i1 = interior[:, 0] // 4, interior[:, 0] % 4
+        self.pair_t2, self.pair_i2 = interior[:, 1] // 4, interior[:, 1] % 4
+        shared = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
+        self.local1 = shared[self.pair_i1]
+        v = self.T[self.pair_t1[:, None], self.local1]
+        self.local2 = np.argmax(self.T[self.pair_t2][:, None, :] == v[:, :, None], axis=2)
+        self.neighbor = -np.ones((m, 4), dtype=np.int64)
+        self.neighbor[self.pair_t1, self.pair_i1] = self.pair_t2
+        self.neighbor[self.pair_t2, self.pair_i2] = self.pair_t1
+        a, b, c, d = (self.X[self.T[:, i]] for i in range(4))
+        self.volume = np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a) / 6.0
+        self._hv: dict[int, tuple] = {}
+        self._piece: dict[int, tuple] = {}
+        self.lo = np.min(self.X[self.T], axis=1)
+        self.hi = np.max(self.X[self.T], axis=1)
+
+    def hvert(self, v: int) -> tuple:
+        h = self._hv.get(v)
+        if h is None:
+            h = self._hv[v] = homogeneous_from_floats(self.X[v])
+        return h
+
+    def tet_piece(self, t: int):
+        """(initial piece, face planes oriented inside-positive) of tetrahedron t."""
+        got = self._piece.get(t)
+        if got is None:
+            verts = [self.hvert(v) for v in self.T[t]]
+            planes = []
+            for i in range(4):
+                p = plane_through(*[verts[j] for j in range(4) if j != i])
+                if evaluate(p, verts[i]) < 0:
+                    p = tuple(-x for x in p)
+                planes.append(p)
+            got = self._piece[t] = (tetrahedron(verts, planes), planes)
+        return got
+
+    def face_key(self, t: int, i: int) -> tuple:
+        return plane_key(self.tet_piece(t)[1][i])
+
+    def exact_volume(self, t: int) -> Fraction:
+        verts = [self.hvert(v) for v in self.T[t]]
+        return signed_tet_volume(*verts)
+
+
+class EmbeddedMesh:
+    """A tetrahedral mesh with cuts embedded in it (virtual-node mesh).
+
+    Parameters
+    ----------
+    mesh : skfem.MeshTet | meshio.Mesh | (points, tets)
+        The original mesh at rest; validated by :func:`cutfem.check_tet_mesh`.
+
+    Attributes
+    ----------
+    mesh : skfem.MeshTet
+        Simulation mesh at rest; nodes are duplicated across cuts.
+    element_parent : ndarray (n_elements,)
+        Original tetrahedron of each copy.
+    node_parent : ndarray (n_nodes,)
+        Original node of each simulation node.
+    material_volume : ndarray (n_elements,)
+        Rest volume of material in each copy (the exact value, correctly rounded).
+    pieces : ndarray (n_elements,)
+        Label of the connected piece of each copy; ``n_pieces`` pieces in all.
+    copy_origin, node_origin : ndarray
+        Copy and node of the mesh this one was cut from, for every copy and node (identity for
+        an uncut mesh); see :meth:`transfer`.
+    """
+
+    def __init__(self, mesh):
+        base = _Base(as_tet_mesh(mesh))
+        self._init(base, {})
+        self.copy_origin = np.arange(self.n_elements)
+        self.node_origin = np.arange(self.n_nodes)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def _from_states(cls, base: _Base, states: dict) -> EmbeddedMesh:
+        obj = cls.__new__(cls)
+        obj._init(base, states)
+        return obj
+
+    def _init(self, base: _Base, states: dict) -> None:
+        self._base = base
+        self._states = states
+        m = len(base.T)
+        counts = np.ones(m, dtype=np.int64)
+        cell_of_copy_lists = {}
+        for t, st in states.items():
+            mats = st.material_cells()
+            counts[t] = len(mats)
+            cell_of_copy_lists[t] = mats
+        offset = np.concatenate([[0], np.cumsum(counts)])
+        self._offset = offset
+        n_copies = int(offset[-1])
+        copy_tet = np.repeat(np.arange(m), counts)
+        copy_cell = np.zeros(n_copies, dtype=np.int64)
+        self._cell_copy = {}
+        for t, mats in cell_of_copy_lists.items():
+            copy_cell[offset[t]:offset[t + 1]] = mats
+            self._cell_copy[t] = {c: int(offset[t]) + k for k, c in enumerate(mats)}
+        self.element_parent = copy_tet
+        self.copy_cell = copy_cell
+        pa, pb, la, lb = self._glue_pairs()
+        nodes = collapse_nodes(n_copies, pa, pb, la, lb)
+        _, first = np.unique(nodes.ravel(), return_index=True)
+        self.node_parent = base.T[copy_tet][:, :].ravel()[first]
+        self.copy_nodes = nodes
+        self.mesh = skfem.MeshTet(np.ascontiguousarray(base.X[self.node_parent].T),
+                                  np.ascontiguousarray(nodes.T), validate=False)
+        self.n_pieces, self.pieces = copy_pieces(n_copies, pa, pb)
+        self.parent_volume = base.volume
+        vol = base.volume[copy_tet].copy()
+        for t in states:
+            for c, k in self._cell_copy[t].items():
+                vol[k] = float(self.material_volume_exact(k))
+        self.material_volume = vol
+        self._surface = None
+
+    def _glue_pairs(self):
+        base, states = self._base, self._states
+        off = self._offset
+        t1, t2 = base.pair_t1, base.pair_t2
+        plain = np.ones(len(t1), dtype=bool)
+        if states:
+            cut = np.zeros(len(base.T), dtype=bool)
+            cut[list(states)] = True
+            plain = ~cut[t1] & ~cut[t2]
+        pa, pb = [off[t1[plain]]], [off[t2[plain]]]
+        la, lb = [base.local1[plain]], [base.local2[plain]]
+        for f in np.flatnonzero(~plain):
+            a, b = int(t1[f]), int(t2[f])
+            sa, sb = self.state(a), self.state(b)
+            key = base.face_key(a, int(base.pair_i1[f]))
+            for ca, cb in contiguous_cells(sa, sb, key):
+                pa.append([self._copy_of(a, ca)])
+                pb.append([self._copy_of(b, cb)])
+                la.append(base.local1[f][None])
+                lb.append(base.local2[f][None])
+        return (np.concatenate(pa).astype(np.int64), np.concatenate(pb).astype(np.int64),
+                np.concatenate(la).reshape(-1, 3), np.concatenate(lb).reshape(-1, 3))
+
+    def state(self, t: int) -> TetCells:
+        """The cells of tetrahedron ``t`` (an uncut tetrahedron has one)."""
+        st = self._states.get(t)
+        return st if st is not None else initial_cells(self._base.tet_piece(t)[0])
+
+    def _copy_of(self, t: int, cell: int) -> int:
+        if t in self._cell_copy:
+            return self._cell_copy[t][cell]
+        return int(self._offset[t])
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def base_mesh(self) -> skfem.MeshTet:
+        """The original, uncut mesh."""
+        return self._base.mesh
+
+    @property
+    def n_elements(self) -> int:
+        return len(self.element_parent)
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.node_parent)
+
+    @property
+    def material_fraction(self) -> np.ndarray:
+        """Material volume of each copy over the volume of its tetrahedron."""
+        return self.material_volume / self.parent_volume[self.element_parent]
+
+    def material_volume_exact(self, copy: int) -> Fraction:
+        """Exact rest volume of material in one copy."""
+        t = int(self.element_parent[copy])
+        st = self._states.get(t)
+        if st is None:
+            return self._base.exact_volume(t)
+        cell = int(self.copy_cell[copy])
+        return sum((p.volume() for p in st.cell_pieces(cell)), Fraction(0))
+
+    def cut_tetrahedra(self) -> list[int]:
+        """Original tetrahedra that hold cuts."""
+        return sorted(self._states)
+
+    # ------------------------------------------------------------------ cutting
+    def cut(self, surface, positions: np.ndarray | None = None) -> EmbeddedMesh:
+        """Cut with a triangle soup and return the new mesh (this one stays valid).
+
+        Parameters
+        ----------
+        surface : (points, triangles) | meshio.Mesh | pyvista.PolyData
+            Cutting triangles in world space: open or closed, self-intersecting, partly or
+            wholly outside the mesh.
+        positions : ndarray (n_nodes, 3), optional
+            Current positions of the simulation nodes; the cut is placed against them and each
+            touched copy receives the triangles through its own affine map. Default: rest.
+        """
+        pts, tris = as_triangle_soup(surface)
+        return self._cut(pts, tris, positions)
+
+    def _cut(self, pts, tris, positions) -> EmbeddedMesh:
+        base = self._base
+        hp = [homogeneous_from_floats(p) for p in pts]
+        skip = interior_coplanar_edges(hp, tris)
+        insertions: dict[int, list] = {}
+        if positions is None:
+            for s, (a, b, c) in enumerate(tris):
+                tri = make_cut_triangle((hp[a], hp[b], hp[c]), s, skip[s])
+                cand = np.flatnonzero(np.all(base.lo <= tri.hi, axis=1)
+                                      & np.all(base.hi >= tri.lo, axis=1))
+                for t in cand:
+                    st = self._states.get(int(t))
+                    cells = st.material_cells() if st is not None else [0]
+                    insertions.setdefault(int(t), []).extend((tri, c) for c in cells)
+        else:
+            x = self._check_positions(positions)
+            cur = x[self.copy_nodes]                                       # (n_el, 4, 3)
+            lo, hi = cur.min(axis=1), cur.max(axis=1)
+            maps = {}
+            for s, (a, b, c) in enumerate(tris):
+                tlo, thi = pts[[a, b, c]].min(axis=0), pts[[a, b, c]].max(axis=0)
+                cand = np.flatnonzero(np.all(lo <= thi, axis=1) & np.all(hi >= tlo, axis=1))
+                for k in cand:
+                    if k not in maps:
+                        maps[k] = self._world_to_rest(int(k), cur[k])
+                    tri = make_cut_triangle([maps[k](pts[v]) for v in (a, b, c)], s, skip[s])
+                    if tri is None:
+                        continue
+                    t = int(self.element_parent[k])
+                    insertions.setdefault(t, []).append((tri, int(self.copy_cell[k])))
+        states = dict(self._states)
+        changed = {}
+        for t, ins in insertions.items():
+            new = refine_cells(self.state(t), ins)
+            if new is not None:
+                states[t] = new
+                changed[t] = new
+        out = EmbeddedMesh._from_states(base, states)
+        out._set_origin(self, changed)
+        return out
+
+    def _check_positions(self, positions) -> np.ndarray:
+        x = np.asarray(positions, dtype=float)
+        if x.shape != (self.n_nodes, 3):
+            raise CutError(f"positions must have shape ({self.n_nodes}, 3), got {x.shape}")
+        bad = np.flatnonzero(~np.all(np.isfinite(x), axis=1))
+        if len(bad):
+            raise CutError(f"positions: node {bad[0]} has a non-finite coordinate")
+        return x
+
+    def _world_to_rest(self, copy: int, current: np.ndarray):
+        """Exact affine map from the copy's current tetrahedron to its rest tetrahedron."""
+        base = self._base
+        rest = [[float_to_fraction(v) for v in base.X[i]] for i in base.T[self.element_parent[copy]]]
+        cur = [[float_to_fraction(v) for v in p] for p in current]
+        D = [[cur[j + 1][i] - cur[0][i] for j in range(3)] for i in range(3)]
+        R = [[rest[j + 1][i] - rest[0][i] for j in range(3)] for i in range(3)]
+        inv = _inverse3(D)
+        if inv is None:
+            raise CutError(f"element {copy} (tetrahedron {self.element_parent[copy]}) is flat in "
+                           "the given positions; cannot place a cut in it")
+        M = [[sum(R[i][k] * inv[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+
+        def apply(p):
+            q = [float_to_fraction(v) - cur[0][i] for i, v in enumerate(p)]
+            return homogeneous_from_fractions(
+                [rest[0][i] + sum(M[i][j] * q[j] for j in range(3)) for i in range(3)])
+
+        return apply
+
+    def _set_origin(self, old: EmbeddedMesh, changed: dict) -> None:
+        origin = np.empty(self.n_elements, dtype=np.int64)
+        for k in range(self.n_elements):
+            t = int(self.element_parent[k])
+            c = int(self.copy_cell[k])
+            if t in changed:
+                c = changed[t].cell_origin[c]
+            origin[k] = old._copy_of(t, c)
+        self.copy_origin = origin
+        node_origin = np.empty(self.n_nodes, dtype=np.int64)
+        node_origin[self.copy_nodes.ravel()] = old.copy_nodes[origin].ravel()
+        self.node_origin = node_origin
+
+    def transfer(self, field: np.ndarray) -> np.ndarray:
+        """Carry a point field (n_nodes_old, ...) of the mesh this one was cut from onto this one.
+
+        Every new node takes the value of the node it was split from, so displacement and
+        velocity fields stay continuous where material stays connected.
+        """
+        field = np.asarray(field)
+        return field[self.node_origin]
+
+    def carve(self, closed_surface) -> EmbeddedMesh:
+        """Keep only the material inside a closed, consistently oriented surface (at rest).
+
+        The surface cuts the mesh; every resulting piece is then kept or removed according to
+        the exact winding number of the surface around a point inside it.
+        """
+        pts, tris = as_triangle_soup(closed_surface, where="carve surface")
+        check_closed(pts, tris, where="carve surface")
+        cut = self._cut(pts, tris, None)
+        from .geometry.winding import winding_number
+
+        keep_piece = {}
+        for k in range(cut.n_elements):
+            pc = int(cut.pieces[k])
+            if pc in keep_piece:
+                continue
+            t = int(cut.element_parent[k])
+            piece = cut.state(t).cell_pieces(int(cut.copy_cell[k]))[0]
+            from .geometry.planar import centroid
+
+            keep_piece[pc] = winding_number(centroid(list(piece.verts)), pts, tris) != 0
+        states = dict(cut._states)
+        for t in range(len(self._base.T)):
+            copies = [k for k in range(cut._offset[t], cut._offset[t + 1])]
+            drop = [k for k in copies if not keep_piece[int(cut.pieces[k])]]
+            if not drop:
+                continue
+            st = cut.state(t)
+            mat = list(st.cell_material)
+            for k in drop:
+                mat[int(cut.copy_cell[k])] = False
+            states[t] = TetCells(st.pieces, st.piece_cell, tuple(mat), tuple(range(len(mat))))
+        if not any(keep_piece.values()):
+            raise SurfaceError("carve surface: no material of the mesh lies inside the surface")
+        out = EmbeddedMesh._from_states(self._base, states)
+        via = np.array([cut._copy_of(int(t), int(c))
+                        for t, c in zip(out.element_parent, out.copy_cell, strict=True)],
+                       dtype=np.int64)
+        out.copy_origin = cut.copy_origin[via]
+        node_origin = np.empty(out.n_nodes, dtype=np.int64)
+        node_origin[out.copy_nodes.ravel()] = cut.node_origin[cut.copy_nodes[via]].ravel()
+        out.node_origin = node_origin
+        return out
+
+    # ------------------------------------------------------------------ geometry out
+    def fragment_tets(self) -> tuple[np.ndarray, np.ndarray]:
+        """Sub-tetrahedra tiling the material of every copy.
+
+        Returns
+        -------
+        elements : ndarray (k,)
+            Copy (element of ``mesh``) that each sub-tetrahedron belongs to.
+        vertices : ndarray (k, 4, 3)
+            Rest-space vertices of the sub-tetrahedra, positively oriented.
+        """
+        base = self._base
+        cut = np.zeros(self.n_elements, dtype=bool)
+        elems, verts = [], []
+        for t, st in self._states.items():
+            for c, k in self._cell_copy[t].items():
+                cut[k] = True
+                for pc in st.cell_pieces(c):
+                    for tet in _piece_tets(pc):
+                        elems.append(k)
+                        verts.append(tet)
+        plain = np.flatnonzero(~cut)
+        e = np.concatenate([plain, np.array(elems, dtype=np.int64)])
+        v = base.X[base.T[self.element_parent[plain]]]
+        if verts:
+            v = np.concatenate([v, np.array(verts)])
+        return e, v
+
+    def material_surface(self) -> MaterialSurface:
+        """The triangulated boundary of the material with its embedding (cached)."""
+        if self._surface is None:
+            from .cutting.material_surface import extract_surface
+
+            self._surface = extract_surface(self)
+        return self._surface
+
+    def surface(self, positions: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(points, triangles)`` of the material boundary, at rest or at ``positions``."""
+        s = self.material_surface()
+        pts = s.points if positions is None else s.positions(self._check_positions(positions))
+        return pts, s.triangles
+
+    def save(self, path: str | os.PathLike, positions: np.ndarray | None = None,
+             point_data: dict | None = None) -> tuple[str, str]:
+        """Write the simulation mesh (``.vtu``) and the material surface (``_surface.vtp``).
+
+        The volume file has cell data ``piece``, ``parent`` and ``material_fraction``; both
+        files have point data ``displacement`` when ``positions`` are given. Files are written
+        atomically. Returns the two paths.
+        """
+        from .io.vtk import write_surface, write_volume
+
+        path = os.fspath(path)
+        stem = path[:-4] if path.endswith(".vtu") else path
+        vol_path, surf_path = stem + ".vtu", stem + "_surface.vtp"
+        x = self.mesh.p.T if positions is None else self._check_positions(positions)
+        pdata = dict(point_data or {})
+        if positions is not None:
+            pdata.setdefault("displacement", x - self.mesh.p.T)
+        write_volume(vol_path, x, self.copy_nodes,
+                     point_data=pdata,
+                     cell_data={"piece": self.pieces, "parent": self.element_parent,
+                                "material_fraction": self.material_fraction})
+        s = self.material_surface()
+        spts = s.positions(x)
+        sdata = {k: np.einsum("nk,nk...->n...", s.vertex_bary,
+                              np.asarray(v)[s.element_nodes[s.vertex_element]])
+                 for k, v in pdata.items()}
+        write_surface(surf_path, spts, s.triangles, point_data=sdata,
+                      cell_data={"piece": s.triangle_piece, "parent": self.element_parent[
+                          s.triangle_element]})
+        return vol_path, surf_path
+
+    def __repr__(self) -> str:
+        return (f"EmbeddedMesh({len(self._base.T)} tetrahedra, {len(self._states)} cut; "
+                f"{self.n_elements} elements, {self.n_nodes} nodes, {self.n_pieces} pieces)")
+
+
+def _inverse3(D):
+    det = (D[0][0] * (D[1][1] * D[2][2] - D[1][2] * D[2][1])
+           - D[0][1] * (D[1][0] * D[2][2] - D[1][2] * D[2][0])
+           + D[0][2] * (D[1][0] * D[2][1] - D[1][1] * D[2][0]))
+    if det == 0:
+        return None
+    cof = [[(D[(j + 1) % 3][(i + 1) % 3] * D[(j + 2) % 3][(i + 2) % 3]
+             - D[(j + 1) % 3][(i + 2) % 3] * D[(j + 2) % 3][(i + 1) % 3]) for j in range(3)]
+           for i in range(3)]
+    return [[cof[i][j] / det for j in range(3)] for i in range(3)]
+
+
+def _piece_tets(pc) -> list[np.ndarray]:
+    apex = pc.verts[0]
+    out = []
+    fa = np.array([apex[0] / apex[3], apex[1] / apex[3], apex[2] / apex[3]])
+    for key in pc.facets:
+        if key in pc.vplanes[0]:
+            continue
+        ring = [pc.verts[i] for i in pc.facet_polygon(key)]
+        rf = [np.array([v[0] / v[3], v[1] / v[3], v[2] / v[3]]) for v in ring]
+        for k in range(1, len(ring) - 1):
+            tet = np.array([fa, rf[0], rf[k], rf[k + 1]])
+            if signed_tet_volume(apex, ring[0], ring[k], ring[k + 1]) < 0:
+                tet = tet[[0, 2, 1, 3]]
+            out.append(tet)
+    return out
