@@ -4,6 +4,7 @@ The cutting algorithm is that of Sifakis, Der and Fedkiw, "Arbitrary cutting of 
 tetrahedralized objects" (SCA 2007), with every topological decision made in exact arithmetic.
 """
 
+from .embedded import EmbeddedMesh
 from .errors import (
     ConvergenceError,
     CutError,
@@ -14,7 +15,6 @@ from .errors import (
     SolverError,
     SurfaceError,
 )
-from .embedded import EmbeddedMesh
 from .mesh import as_tet_mesh, check_tet_mesh, read_mesh
 from .meshes import box_mesh
 

@@ -211,7 +211,7 @@ class EmbeddedMesh:
         self.parent_volume = base.volume
         vol = base.volume[copy_tet].copy()
         for t in states:
-            for c, k in self._cell_copy[t].items():
+            for k in self._cell_copy[t].values():
                 vol[k] = float(self.material_volume_exact(k))
         self.material_volume = vol
         self._surface = None
@@ -350,7 +350,8 @@ class EmbeddedMesh:
     def _world_to_rest(self, copy: int, current: np.ndarray):
         """Exact affine map from the copy's current tetrahedron to its rest tetrahedron."""
         base = self._base
-        rest = [[float_to_fraction(v) for v in base.X[i]] for i in base.T[self.element_parent[copy]]]
+        tet = base.T[self.element_parent[copy]]
+        rest = [[float_to_fraction(v) for v in base.X[i]] for i in tet]
         cur = [[float_to_fraction(v) for v in p] for p in current]
         D = [[cur[j + 1][i] - cur[0][i] for j in range(3)] for i in range(3)]
         R = [[rest[j + 1][i] - rest[0][i] for j in range(3)] for i in range(3)]

@@ -94,6 +94,12 @@ def as_tet_mesh(mesh, orient: bool = False) -> skfem.MeshTet:
 
 def _from_meshio(m, where: str, orient: bool) -> skfem.MeshTet:
     tets = []
+    p = np.asarray(m.points, dtype=float)
+    referenced = np.zeros(len(p), dtype=bool)
+    for block in m.cells:
+        referenced[np.asarray(block.data, dtype=np.int64).ravel()] = True
+    if not referenced.all():
+        raise MeshError(f"{where}: node {np.flatnonzero(~referenced)[0]} is not used by any cell")
     for block in m.cells:
         if block.type == "tetra":
             tets.append(np.asarray(block.data))
@@ -103,7 +109,6 @@ def _from_meshio(m, where: str, orient: bool) -> skfem.MeshTet:
     if not tets:
         raise MeshError(f"{where}: contains no tetrahedra")
     t = np.vstack(tets)
-    p = np.asarray(m.points, dtype=float)
     if p.ndim == 2 and p.shape[1] == 2:
         raise MeshError(f"{where}: points are 2D; a tetrahedral mesh needs 3D points")
     # Nodes used only by ignored lower-dimensional cells are dropped, not reported.
@@ -137,6 +142,6 @@ def read_mesh(path: str | os.PathLike, orient: bool = False) -> skfem.MeshTet:
         raise MeshError(f"{path}: no such mesh file")
     try:
         m = meshio.read(path)
-    except Exception as exc:  # meshio raises many types for corrupt input
+    except (Exception, SystemExit) as exc:  # meshio raises many types, even SystemExit
         raise MeshError(f"{path}: cannot be read as a mesh ({type(exc).__name__}: {exc})") from None
     return _from_meshio(m, str(path), orient)

@@ -2,11 +2,11 @@
 
 Each tetrahedron holds a partition of itself into exact convex pieces. A cutting triangle
 splits the pieces it passes through by its plane and then by planes through its edges, so that
-every facet on the triangle's plane is either wholly inside the triangle (a *covered* facet: a
-cut) or wholly outside it. Material connectivity is decided afterwards from the facets alone
-(:mod:`cutfem.cutting.components`). Splitting by the whole plane, not just the triangle, is what
-makes the result independent of the order in which triangles arrive: the partition changes, the
-material cells it defines do not.
+every facet on the triangle's plane is either wholly inside the batch's triangles (a *covered*
+facet: a cut) or wholly outside them. Material connectivity is decided afterwards from the
+facets alone (:mod:`cutfem.cutting.components`). Splitting by the whole plane, not just the
+triangle, is what makes the result independent of the order in which triangles arrive: the
+partition changes, the material cells it defines do not.
 """
 
 from __future__ import annotations
@@ -45,15 +45,7 @@ def _refine_by_edges(piece: ConvexPiece, tri: CutTriangle) -> list[ConvexPiece]:
             else:
                 nxt.append(pc)
         stack = nxt
-    out = []
-    for pc in stack:
-        facet = pc.facets[tri.key]
-        if not facet.covered:
-            poly = _facet2d(pc, tri.key)
-            if inside_closed(list(tri.tri2d), centroid(poly)):
-                pc = pc.with_facet(tri.key, Facet(facet.side, True))
-        out.append(pc)
-    return out
+    return stack
 
 
 def insert_triangle(piece: ConvexPiece, tri: CutTriangle) -> list[ConvexPiece] | None:
@@ -72,6 +64,28 @@ def insert_triangle(piece: ConvexPiece, tri: CutTriangle) -> list[ConvexPiece] |
     if tri.key in piece.facets and _overlaps_triangle(piece, tri):
         return _refine_by_edges(piece, tri)
     return None
+
+
+def _mark_covered(pieces, cells, insertions):
+    """Mark the facets lying inside the union of the batch's triangles on their plane.
+
+    Done once per batch, after all splits: with the edges shared by coplanar triangles left
+    unsplit, only the union of a batch's triangles (not each triangle) bounds the facets.
+    """
+    by_plane = {}
+    for tri, cell in insertions:
+        by_plane.setdefault((tri.key, cell), []).append(list(tri.tri2d))
+    out = []
+    for pc, cell in zip(pieces, cells, strict=True):
+        for key, facet in pc.facets.items():
+            tris = by_plane.get((key, cell))
+            if tris is None or facet.covered:
+                continue
+            c = centroid(_facet2d(pc, key))
+            if any(inside_closed(t, c) for t in tris):
+                pc = pc.with_facet(key, Facet(facet.side, True))
+        out.append(pc)
+    return out
 
 
 @dataclass(frozen=True)
@@ -137,6 +151,7 @@ def refine_cells(state: TetCells, insertions: list[tuple[CutTriangle, int]]) -> 
         pieces, cells = new_pieces, new_cells
     if not touched:
         return None
+    pieces = _mark_covered(pieces, cells, insertions)
     labels, origin = material_cells(pieces, cells)
     material = tuple(state.cell_material[o] for o in origin)
     return TetCells(tuple(pieces), tuple(labels), material, tuple(origin))

@@ -48,12 +48,8 @@ def material_cells(pieces, old_cells) -> tuple[list[int], list[int]]:
         if not pos or not neg:
             continue
         proj = projection(key)
-        polys = {}
-
-        def poly(i, key=key, proj=proj):
-            if i not in polys:
-                polys[i] = [to2d(pieces[i].verts[k], proj) for k in pieces[i].facet_polygon(key)]
-            return polys[i]
+        polys = {i: [to2d(pieces[i].verts[k], proj) for k in pieces[i].facet_polygon(key)]
+                 for i, _ in pos + neg}
 
         boxes = {i: pieces[i].bbox() for i, _ in pos + neg}
         for i, _ in pos:
@@ -64,7 +60,7 @@ def material_cells(pieces, old_cells) -> tuple[list[int], list[int]]:
                 lo_j, hi_j = boxes[j]
                 if (lo_i > hi_j).any() or (lo_j > hi_i).any():
                     continue
-                if convex_overlap(poly(i), poly(j)):
+                if convex_overlap(polys[i], polys[j]):
                     parent[_find(parent, i)] = _find(parent, j)
     labels, origin, seen = [], [], {}
     for i in range(n):

@@ -10,7 +10,7 @@ from ..geometry.planar import convex_overlap, projection, to2d
 
 
 def face_facets(state, key) -> list[tuple[int, list, tuple, bool]]:
-    """Material facets of a tetrahedron's state on a face plane: (cell, polygon2d, bbox, covered)."""
+    """Material facets of a state on a face plane: (cell, polygon2d, bbox, covered)."""
     proj = projection(key)
     out = []
     for pc, cell in zip(state.pieces, state.piece_cell, strict=True):

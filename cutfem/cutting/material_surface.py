@@ -162,7 +162,7 @@ def extract_surface(emb):
     # group edges by supporting line, collect the vertices on each line
     on_line = defaultdict(set)
     edge_line = {}
-    for copy, ids in polys:
+    for _, ids in polys:
         n = len(ids)
         for k in range(n):
             a, b = ids[k], ids[(k + 1) % n]

@@ -243,7 +243,7 @@ class ElasticAssembler:
         total = 0.0
         U = np.asarray(u).reshape(-1, 3)
         minJ = np.inf
-        for e0, e1, q0, q1 in self._chunks():
+        for _e0, _e1, q0, q1 in self._chunks():
             el = self.quad.element[q0:q1]
             Uq = U[self.disc.element_dofs[el]]
             F = _I3 + np.einsum("qai,qaj->qij", Uq, self.dN[q0:q1])

@@ -61,7 +61,8 @@ class NewtonStats:
 
 
 def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOptions,
-           timings: Timings, null_space=None, blocks: bool = True) -> tuple[np.ndarray, NewtonStats]:
+           timings: Timings, null_space=None,
+           blocks: bool = True) -> tuple[np.ndarray, NewtonStats]:
     """Minimize ``system.energy(u, s)`` over ``u[free]``.
 
     ``system`` provides ``evaluate(u, s, tangent) -> (energy, gradient, K)``,

@@ -43,7 +43,7 @@ def scalar_element(order: int) -> skfem.Element:
 
 
 def shape_functions(order: int, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Scalar shape functions at reference points ``X (n, 3)``: values (n, nloc), grads (n, nloc, 3).
+    """Scalar shape functions at reference points X (n, 3): values (n, nloc), grads (n, nloc, 3).
 
     The local numbering is scikit-fem's (vertices, then edges 01, 12, 02, 03, 13, 23 for P2).
     """

@@ -7,8 +7,8 @@ counter-clockwise seen from the side the plane's normal points to. Every test is
 
 from __future__ import annotations
 
-from functools import cmp_to_key
 from fractions import Fraction
+from functools import cmp_to_key
 from math import gcd, lcm
 
 

@@ -289,8 +289,9 @@ def _describe(value: Any) -> str:
 
 
 def _suggest(word: str, choices: Sequence[str]) -> str:
-    close = difflib.get_close_matches(str(word), list(choices), n=1, cutoff=0.6)
-    return f"; did you mean {close[0]!r}?" if close else ""
+    lowered = {str(c).lower(): c for c in choices}
+    close = difflib.get_close_matches(str(word).lower(), list(lowered), n=1, cutoff=0.6)
+    return f"; did you mean {lowered[close[0]]!r}?" if close else ""
 
 
 class Type:
@@ -887,7 +888,8 @@ def validate_scene_dict(d: Mapping[str, Any], source: str = "<dict>",
     values = SCENE_SCHEMA.check(_normalize(d), "", ctx)
     if ctx.errors or values is INVALID:
         errors = ctx.errors or [f"{source}: invalid scene"]
-        more = f" (and {len(errors) - 1} more errors)" if len(errors) > 1 else ""
+        n = len(errors) - 1
+        more = f" (and {n} more error{'s' if n > 1 else ''})" if n else ""
         exc = SceneError(errors[0] + more)
         exc.errors = errors
         raise exc
