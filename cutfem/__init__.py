@@ -16,6 +16,16 @@ from .errors import (
     SurfaceError,
 )
 from .mesh import as_tet_mesh, check_tet_mesh, read_mesh
+from .fem import (
+    Dynamics,
+    LinearElastic,
+    NeoHookean,
+    Problem,
+    StVenantKirchhoff,
+    locate,
+    make_material,
+    solve_dynamic,
+)
 from .meshes import box_mesh
 
 __version__ = "0.1.0"
@@ -24,4 +34,6 @@ __all__ = [
     "ConvergenceError", "CutError", "CutfemError", "MeshError", "SceneError",
     "SingularSystemError", "EmbeddedMesh", "SolverError", "SurfaceError",
     "as_tet_mesh", "box_mesh", "check_tet_mesh", "read_mesh",
+    "Dynamics", "LinearElastic", "NeoHookean", "Problem", "StVenantKirchhoff", "locate",
+    "make_material", "solve_dynamic",
 ]

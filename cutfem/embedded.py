@@ -203,8 +203,14 @@ class EmbeddedMesh:
         pa, pb, la, lb = self._glue_pairs()
         nodes = collapse_nodes(n_copies, pa, pb, la, lb)
         _, first = np.unique(nodes.ravel(), return_index=True)
-        self.node_parent = base.T[copy_tet][:, :].ravel()[first]
-        self.copy_nodes = nodes
+        parent = base.T[copy_tet].ravel()[first]
+        # number nodes by original node, then by first use: an uncut mesh keeps its numbering
+        order = np.lexsort((first, parent))
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order))
+        self.node_parent = parent[order]
+        self.copy_nodes = rank[nodes]
+        nodes = self.copy_nodes
         self.mesh = skfem.MeshTet(np.ascontiguousarray(base.X[self.node_parent].T),
                                   np.ascontiguousarray(nodes.T), validate=False)
         self.n_pieces, self.pieces = copy_pieces(n_copies, pa, pb)
@@ -433,6 +439,19 @@ class EmbeddedMesh:
         node_origin[out.copy_nodes.ravel()] = cut.node_origin[cut.copy_nodes[via]].ravel()
         out.node_origin = node_origin
         return out
+
+    def save_state(self, path: str | os.PathLike) -> None:
+        """Save the exact cutting state (see :func:`cutfem.cutting.state_io.save_state`)."""
+        from .cutting.state_io import save_state
+
+        save_state(self, path)
+
+    @staticmethod
+    def load_state(path: str | os.PathLike) -> EmbeddedMesh:
+        """Load a state written by :meth:`save_state`."""
+        from .cutting.state_io import load_state
+
+        return load_state(path)
 
     # ------------------------------------------------------------------ geometry out
     def fragment_tets(self) -> tuple[np.ndarray, np.ndarray]:

@@ -77,7 +77,8 @@ def check_tet_mesh(points, tets, where: str = "mesh", orient: bool = False):
 def make_tet_mesh(points, tets, orient: bool = False, where: str = "mesh") -> skfem.MeshTet:
     """A validated ``skfem.MeshTet`` from node coordinates (n, 3) and tetrahedra (m, 4)."""
     p, t = check_tet_mesh(points, tets, where=where, orient=orient)
-    return skfem.MeshTet(np.ascontiguousarray(p.T), np.ascontiguousarray(t.T), validate=False)
+    # copies: the mesh never shares memory with the caller's arrays
+    return skfem.MeshTet(np.array(p.T, order="C"), np.array(t.T, order="C"), validate=False)
 
 
 def as_tet_mesh(mesh, orient: bool = False) -> skfem.MeshTet:

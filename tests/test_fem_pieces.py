@@ -51,8 +51,12 @@ def test_drop_mode_solves_supported_part(two_boxes, order):
     # same as solving the supported box alone
     alone = cutfem.EmbeddedMesh(cutfem.box_mesh((1.0, 1.0, 1.0), (2, 2, 2)))
     ref = _problem(alone, order=order).solve()
-    np.testing.assert_allclose(res.displacement[nodes_clamped],
-                               ref.displacement[: len(nodes_clamped)], atol=1e-10)
+    xa = emb.mesh.p.T[nodes_clamped]
+    xb = alone.mesh.p.T
+    ia, ib = np.lexsort(xa.T), np.lexsort(xb.T)
+    np.testing.assert_allclose(xa[ia], xb[ib], atol=1e-14)
+    np.testing.assert_allclose(res.displacement[nodes_clamped][ia], ref.displacement[ib],
+                               atol=1e-10)
 
 
 def test_nonlinear_free_piece(two_boxes):

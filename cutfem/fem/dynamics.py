@@ -87,7 +87,7 @@ class Dynamics:
     """
 
     def __init__(self, problem: Problem, scheme: str = "newmark", u0=None, v0=None,
-                 lumped_gravity: bool = True, solver: str = "amg", rtol: float = 1e-8,
+                 lumped_gravity: bool = True, solver: str = "auto", rtol: float = 1e-8,
                  max_iterations: int = 30):
         if scheme not in ("newmark", "backward-euler"):
             raise CutfemError(f"scheme must be 'newmark' or 'backward-euler', got {scheme!r}")

@@ -16,7 +16,10 @@ import scipy.sparse.linalg as spla
 
 from ..errors import SolverError
 
-SOLVERS = ("amg", "direct", "cg", "gmres", "minres")
+SOLVERS = ("auto", "amg", "direct", "cg", "gmres", "minres")
+
+#: ``solver="auto"`` uses the direct solver below this many unknowns, AMG-CG above.
+AUTO_DIRECT_LIMIT = 10_000
 
 
 @dataclass
@@ -43,7 +46,8 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
     A : sparse matrix (n, n), symmetric
     b : ndarray (n,)
     method : ``"amg"`` (CG + smoothed aggregation), ``"cg"`` (CG + Jacobi), ``"gmres"``,
-        ``"minres"`` (both AMG-preconditioned) or ``"direct"`` (SuperLU, MMD_AT_PLUS_A)
+        ``"minres"`` (both AMG-preconditioned), ``"direct"`` (SuperLU, MMD_AT_PLUS_A) or
+        ``"auto"`` (direct below ``AUTO_DIRECT_LIMIT`` unknowns, else amg)
     near_null : (n, k), optional
         Near-null space for the AMG (rigid-body modes).
     rtol : float
@@ -59,6 +63,8 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
     """
     if method not in SOLVERS:
         raise SolverError(f"unknown linear solver {method!r}; choose one of {SOLVERS}")
+    if method == "auto":
+        method = "direct" if A.shape[0] < AUTO_DIRECT_LIMIT else "amg"
     b = np.asarray(b, dtype=float)
     if not np.all(np.isfinite(b)):
         raise SolverError("right-hand side is not finite")
@@ -128,8 +134,8 @@ def amg_preconditioner(A: sp.csr_matrix, near_null: np.ndarray | None, blocks: b
     else:
         Ab = A.tocsr()
     B = None if near_null is None else np.ascontiguousarray(near_null, dtype=float)
-    ml = pyamg.smoothed_aggregation_solver(Ab, B=B, max_coarse=500, strength="symmetric",
-                                           smooth="jacobi")
+    ml = pyamg.smoothed_aggregation_solver(Ab, B=B, max_coarse=300, strength="symmetric",
+                                           smooth="jacobi", coarse_solver="splu")
     return ml.aspreconditioner(cycle="V")
 
 
@@ -146,7 +152,11 @@ def _krylov(kind, A, b, M, rtol, maxiter, x0, history):
                              maxiter=max(1, maxiter // 100), M=M, callback=cb,
                              callback_type="pr_norm")
     else:
-        x, info = spla.minres(A, b, x0=x0, rtol=rtol, maxiter=maxiter, M=M, callback=cb)
+        try:
+            x, info = spla.minres(A, b, x0=x0, rtol=rtol, maxiter=maxiter, M=M, callback=cb)
+        except ValueError:                 # the AMG of an indefinite matrix is indefinite
+            count[0] = 0
+            x, info = spla.minres(A, b, x0=x0, rtol=rtol, maxiter=10 * maxiter, callback=cb)
     history.append((kind, count[0], int(info)))
     return x, count[0], info == 0
 

@@ -3,7 +3,8 @@
 The energy is minimized over the free DOFs (the constrained ones hold their prescribed values).
 A step is accepted when it satisfies the Armijo condition on the energy, which is ``inf`` where
 det F <= 0 for Neo-Hookean, so the line search also keeps J > 0 at every quadrature point.
-Convergence: ``|r_free| <= rtol * max(|f_load_free|, |r_free at the step's first iterate|)``.
+Convergence: ``|r_free| <= rtol * max(|f_load_free|, |r_free|, |reactions|)`` (the latter two at
+the step's first iterate).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ class NewtonOptions:
     rtol: float = 1e-8
     atol: float = 1e-14
     max_iterations: int = 30
-    linear_solver: str = "amg"
+    linear_solver: str = "auto"
     linear_rtol: float = 1e-8
     max_halvings: int = 30
     armijo: float = 1e-4
@@ -81,7 +82,10 @@ def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOption
         if not np.isfinite(rn):
             raise SolverError("Newton: residual is not finite")
         if it == 0:
-            stats.reference = max(f_ref, rn)
+            # the load: external forces, or the reactions for displacement-driven steps
+            fixed = np.ones(len(u), dtype=bool)
+            fixed[free] = False
+            stats.reference = max(f_ref, rn, float(np.linalg.norm(g[fixed])))
         stats.residuals.append(rn)
         if rn <= opts.rtol * stats.reference or rn <= opts.atol:
             stats.converged = True
@@ -106,6 +110,11 @@ def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOption
             tol = 1e-12 * (abs(E) + 1e-300) + 1e-14 * abs(slope)
             if np.isfinite(Et) and Et <= E + opts.armijo * alpha * slope + tol:
                 break
+            if np.isfinite(Et) and abs(Et - E) <= 1e-8 * max(abs(E), 1e-300):
+                # the energy change is at round-off level: decide on the residual instead
+                _, gt, _ = system.evaluate(trial, s, tangent=False)
+                if np.linalg.norm(gt[free]) <= (1 - 1e-4 * alpha) * rn:
+                    break
             alpha *= 0.5
         else:
             timings.line_search += time.perf_counter() - t0

@@ -286,7 +286,7 @@ class Problem:
         """Rigid-body modes restricted to the free DOFs (AMG near-null space)."""
         return near_null_space(self.disc.doflocs)[free]
 
-    def solve(self, load_steps: int = 1, solver: str = "amg", free_pieces: str = "error",
+    def solve(self, load_steps: int = 1, solver: str = "auto", free_pieces: str = "error",
               rtol: float = 1e-8, max_iterations: int = 30, linear_rtol: float = 1e-8,
               u0: np.ndarray | None = None) -> StaticResult:
         """Static equilibrium.
@@ -296,7 +296,8 @@ class Problem:
         load_steps : int
             Loads and prescribed displacements are applied in this many equal increments
             (ignored for a linear problem, which takes one linear solve).
-        solver : ``"amg"`` | ``"direct"`` | ``"gmres"`` | ``"minres"`` | ``"cg"``
+        solver : ``"auto"`` | ``"amg"`` | ``"direct"`` | ``"gmres"`` | ``"minres"`` | ``"cg"``
+            ``"auto"``: SuperLU below 10k free DOFs, AMG-preconditioned CG above.
         free_pieces : ``"error"`` | ``"drop"``
             A piece whose rigid motions are not removed by the constraints raises
             SingularSystemError naming it, or is fixed at zero and reported.
