@@ -15,7 +15,6 @@ from .errors import (
     SolverError,
     SurfaceError,
 )
-from .mesh import as_tet_mesh, check_tet_mesh, read_mesh
 from .fem import (
     Dynamics,
     LinearElastic,
@@ -26,14 +25,16 @@ from .fem import (
     make_material,
     solve_dynamic,
 )
+from .mesh import as_tet_mesh, check_tet_mesh, read_mesh, read_surface
 from .meshes import box_mesh
+from .scene import Scene as Scene
 
 __version__ = "0.1.0"
 
 __all__ = [
     "ConvergenceError", "CutError", "CutfemError", "MeshError", "SceneError",
     "SingularSystemError", "EmbeddedMesh", "SolverError", "SurfaceError",
-    "as_tet_mesh", "box_mesh", "check_tet_mesh", "read_mesh",
+    "as_tet_mesh", "box_mesh", "check_tet_mesh", "read_mesh", "read_surface",
     "Dynamics", "LinearElastic", "NeoHookean", "Problem", "StVenantKirchhoff", "locate",
     "make_material", "solve_dynamic",
 ]

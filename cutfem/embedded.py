@@ -18,8 +18,9 @@ from fractions import Fraction
 import numpy as np
 import skfem
 
+from .cutting.broadphase import candidates
 from .cutting.cells import TetCells, initial_cells, refine_cells
-from .cutting.glue import collapse_nodes, contiguous_cells, copy_pieces
+from .cutting.glue import collapse_nodes, contiguous_cells, copy_pieces, uncovered_cells
 from .cutting.soup import as_triangle_soup, check_closed, interior_coplanar_edges
 from .cutting.triangle import make_cut_triangle
 from .errors import CutError, SurfaceError
@@ -110,8 +111,9 @@ class _Base:
         self.volume = np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a) / 6.0
         self._hv: dict[int, tuple] = {}
         self._piece: dict[int, tuple] = {}
-        self.lo = np.min(self.X[self.T], axis=1)
-        self.hi = np.max(self.X[self.T], axis=1)
+        self.XT = self.X[self.T]
+        self.lo = self.XT.min(axis=1)
+        self.hi = self.XT.max(axis=1)
 
     def hvert(self, v: int) -> tuple:
         h = self._hv.get(v)
@@ -235,9 +237,16 @@ class EmbeddedMesh:
         la, lb = [base.local1[plain]], [base.local2[plain]]
         for f in np.flatnonzero(~plain):
             a, b = int(t1[f]), int(t2[f])
-            sa, sb = self.state(a), self.state(b)
-            key = base.face_key(a, int(base.pair_i1[f]))
-            for ca, cb in contiguous_cells(sa, sb, key):
+            if a in states and b in states:
+                key = base.face_key(a, int(base.pair_i1[f]))
+                pairs = contiguous_cells(states[a], states[b], key)
+            elif a in states:
+                pairs = {(c, 0) for c in uncovered_cells(states[a],
+                                                         base.face_key(a, int(base.pair_i1[f])))}
+            else:
+                pairs = {(0, c) for c in uncovered_cells(states[b],
+                                                         base.face_key(b, int(base.pair_i2[f])))}
+            for ca, cb in pairs:
                 pa.append([self._copy_of(a, ca)])
                 pb.append([self._copy_of(b, cb)])
                 la.append(base.local1[f][None])
@@ -311,9 +320,7 @@ class EmbeddedMesh:
         if positions is None:
             for s, (a, b, c) in enumerate(tris):
                 tri = make_cut_triangle((hp[a], hp[b], hp[c]), s, skip[s])
-                cand = np.flatnonzero(np.all(base.lo <= tri.hi, axis=1)
-                                      & np.all(base.hi >= tri.lo, axis=1))
-                for t in cand:
+                for t in candidates(base.lo, base.hi, base.XT, pts[[a, b, c]]):
                     st = self._states.get(int(t))
                     cells = st.material_cells() if st is not None else [0]
                     insertions.setdefault(int(t), []).extend((tri, c) for c in cells)
@@ -323,9 +330,7 @@ class EmbeddedMesh:
             lo, hi = cur.min(axis=1), cur.max(axis=1)
             maps = {}
             for s, (a, b, c) in enumerate(tris):
-                tlo, thi = pts[[a, b, c]].min(axis=0), pts[[a, b, c]].max(axis=0)
-                cand = np.flatnonzero(np.all(lo <= thi, axis=1) & np.all(hi >= tlo, axis=1))
-                for k in cand:
+                for k in candidates(lo, hi, cur, pts[[a, b, c]]):
                     if k not in maps:
                         maps[k] = self._world_to_rest(int(k), cur[k])
                     tri = make_cut_triangle([maps[k](pts[v]) for v in (a, b, c)], s, skip[s])
@@ -488,6 +493,52 @@ class EmbeddedMesh:
 
             self._surface = extract_surface(self)
         return self._surface
+
+    def locate(self, points) -> tuple[np.ndarray, np.ndarray]:
+        """The copy whose material holds each rest-space point, and the point's barycentrics.
+
+        Where copies of one tetrahedron overlap (every copy spans its whole tetrahedron), the
+        copy is the one whose material cell contains the point, decided exactly; a point on a
+        cut belongs to the first cell found. Raises :class:`CutError` for a point in no material.
+
+        Returns
+        -------
+        elements : ndarray (n,)
+        bary : ndarray (n, 4)
+            ``x = sum_i bary[i] * x[mesh.t[i, element]]``.
+        """
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        if pts.ndim != 2 or pts.shape[1] != 3 or not np.all(np.isfinite(pts)):
+            raise CutError(f"locate: points must be finite with shape (n, 3), got {pts.shape}")
+        base = self._base
+        out_e = np.empty(len(pts), dtype=np.int64)
+        out_b = np.empty((len(pts), 4))
+        for n, p in enumerate(pts):
+            near = np.flatnonzero(np.all(base.lo <= p, axis=1) & np.all(base.hi >= p, axis=1))
+            h = homogeneous_from_floats(p)
+            found = None
+            for t in near:
+                t = int(t)
+                _, planes = base.tet_piece(t)
+                if any(evaluate(pl, h) < 0 for pl in planes):
+                    continue
+                st = self.state(t)
+                for pc, cell in zip(st.pieces, st.piece_cell, strict=True):
+                    if not st.cell_material[cell]:
+                        continue
+                    if all(f.side * evaluate(k, h) >= 0 for k, f in pc.facets.items()):
+                        found = (t, cell)
+                        break
+                if found:
+                    break
+            if found is None:
+                raise CutError(f"locate: point {n} {p.tolist()} lies in no material")
+            t, cell = found
+            out_e[n] = self._copy_of(t, cell)
+            X = base.X[base.T[t]]
+            lam = np.linalg.solve(np.vstack([X.T, np.ones(4)]), np.append(p, 1.0))
+            out_b[n] = lam
+        return out_e, out_b
 
     def surface(self, positions: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``(points, triangles)`` of the material boundary, at rest or at ``positions``."""

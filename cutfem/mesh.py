@@ -124,6 +124,37 @@ def _from_meshio(m, where: str, orient: bool) -> skfem.MeshTet:
     return make_tet_mesh(p, t, orient=orient, where=where)
 
 
+def read_meshio(path: str | os.PathLike, what: str = "mesh"):
+    """``meshio.read`` with meshio's own printing silenced and every failure as a MeshError.
+
+    meshio prints diagnostics and may even call ``sys.exit`` on unreadable files; here they
+    become one :class:`~cutfem.errors.MeshError` whose message carries meshio's text.
+    """
+    import contextlib
+    import io
+
+    import meshio
+
+    path = Path(path)
+    if not path.is_file():
+        raise MeshError(f"{path}: no such {what} file")
+    out, err = io.StringIO(), io.StringIO()
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            return meshio.read(path)
+    except (Exception, SystemExit) as exc:  # meshio raises many types, even SystemExit
+        said = " ".join((err.getvalue() + " " + out.getvalue()).split())
+        detail = said if said else f"{type(exc).__name__}: {exc}"
+        raise MeshError(f"{path}: cannot be read as a {what} ({detail})") from None
+
+
+def read_surface(path: str | os.PathLike):
+    """Read a triangle surface (any format meshio reads) as ``(points, triangles)``."""
+    from .cutting.soup import as_triangle_soup
+
+    return as_triangle_soup(read_meshio(path, "surface"), where=str(path))
+
+
 def read_mesh(path: str | os.PathLike, orient: bool = False) -> skfem.MeshTet:
     """Read a tetrahedral mesh from any file format meshio reads.
 
@@ -136,13 +167,5 @@ def read_mesh(path: str | os.PathLike, orient: bool = False) -> skfem.MeshTet:
         If the file is missing, unreadable, not a mesh or fails a check; the message names the
         file and the first offending entity.
     """
-    import meshio
-
     path = Path(path)
-    if not path.is_file():
-        raise MeshError(f"{path}: no such mesh file")
-    try:
-        m = meshio.read(path)
-    except (Exception, SystemExit) as exc:  # meshio raises many types, even SystemExit
-        raise MeshError(f"{path}: cannot be read as a mesh ({type(exc).__name__}: {exc})") from None
-    return _from_meshio(m, str(path), orient)
+    return _from_meshio(read_meshio(path, "mesh"), str(path), orient)

@@ -45,13 +45,30 @@ def _refine_by_edges(piece: ConvexPiece, tri: CutTriangle) -> list[ConvexPiece]:
             else:
                 nxt.append(pc)
         stack = nxt
-    return stack
+    # a facet wholly inside this one triangle is covered whatever else the batch holds; the
+    # rest is decided against the union of the batch (see _mark_covered)
+    tri2d = list(tri.tri2d)
+    proj = projection(tri.key)
+    out = []
+    for pc in stack:
+        facet = pc.facets[tri.key]
+        if not facet.covered and all(inside_closed(tri2d, to2d(pc.verts[i], proj))
+                                     for i in pc.facet_vertices(tri.key)):
+            pc = pc.with_facet(tri.key, Facet(facet.side, True))
+        out.append(pc)
+    return out
+
+
+def _outside_prism(piece: ConvexPiece, tri: CutTriangle) -> bool:
+    """Float filter: is the piece clearly outside the prism over the triangle's edges?"""
+    v = piece.fverts @ tri.fedges[:, :3].T + tri.fedges[:, 3]
+    scale = np.abs(piece.fverts) @ np.abs(tri.fedges[:, :3]).T + np.abs(tri.fedges[:, 3])
+    return bool(np.any(np.all(v < -1e-9 * scale, axis=0)))
 
 
 def insert_triangle(piece: ConvexPiece, tri: CutTriangle) -> list[ConvexPiece] | None:
     """Refine one piece by one triangle; None when the triangle does not touch it in 2D."""
-    lo, hi = piece.bbox()
-    if np.any(lo > tri.hi) or np.any(hi < tri.lo):
+    if _outside_prism(piece, tri):
         return None
     vals = [evaluate(tri.plane, v) for v in piece.verts]
     pos = any(v > 0 for v in vals)
@@ -125,6 +142,24 @@ def initial_cells(piece: ConvexPiece) -> TetCells:
     return TetCells((piece,), (0,), (True,), (0,))
 
 
+def _candidates(lo, hi, tri: CutTriangle) -> np.ndarray:
+    """Pieces whose bounding box meets the triangle's and straddles or touches its plane.
+
+    A float filter only: the plane test keeps a piece unless its whole box is on one side by a
+    margin far above the rounding error of the evaluation, so no contact is ever missed.
+    """
+    near = np.flatnonzero(np.all(lo <= tri.hi, axis=1) & np.all(hi >= tri.lo, axis=1))
+    if len(near) == 0:
+        return near
+    n, d = tri.normal, tri.offset
+    a, b = lo[near] * n, hi[near] * n
+    vmin = d + np.minimum(a, b).sum(axis=1)
+    vmax = d + np.maximum(a, b).sum(axis=1)
+    scale = abs(d) + np.maximum(np.abs(a), np.abs(b)).sum(axis=1)
+    margin = 1e-9 * scale
+    return near[(vmin <= margin) & (vmax >= -margin)]
+
+
 def refine_cells(state: TetCells, insertions: list[tuple[CutTriangle, int]]) -> TetCells | None:
     """Insert triangles, each into one cell of ``state``, and recompute the cells.
 
@@ -134,21 +169,35 @@ def refine_cells(state: TetCells, insertions: list[tuple[CutTriangle, int]]) -> 
 
     pieces = list(state.pieces)
     cells = list(state.piece_cell)
+    lo = np.array([p.lo for p in pieces])
+    hi = np.array([p.hi for p in pieces])
     touched = False
     for tri, cell in insertions:
         if not state.cell_material[cell]:
             continue
+        replaced = {}
+        # the vectorised filter pays only when there are many pieces
+        cand = _candidates(lo, hi, tri) if len(pieces) > 8 else range(len(pieces))
+        for i in cand:
+            if cells[i] == cell:
+                out = insert_triangle(pieces[i], tri)
+                if out is not None:
+                    replaced[i] = out
+        if not replaced:
+            continue
+        touched = True
         new_pieces, new_cells = [], []
-        for pc, c in zip(pieces, cells, strict=True):
-            out = insert_triangle(pc, tri) if c == cell else None
+        for i, (pc, c) in enumerate(zip(pieces, cells, strict=True)):
+            out = replaced.get(i)
             if out is None:
                 new_pieces.append(pc)
                 new_cells.append(c)
             else:
-                touched = True
                 new_pieces.extend(out)
                 new_cells.extend([c] * len(out))
         pieces, cells = new_pieces, new_cells
+        lo = np.array([p.lo for p in pieces])
+        hi = np.array([p.hi for p in pieces])
     if not touched:
         return None
     pieces = _mark_covered(pieces, cells, insertions)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 
-from ..geometry.planar import convex_overlap, projection, to2d
+from ..geometry.planar import convex_overlap
 
 
 def _find(parent, i):
@@ -47,9 +47,7 @@ def material_cells(pieces, old_cells) -> tuple[list[int], list[int]]:
         neg = [(i, f) for i, f in entries if f.side < 0 and not f.covered]
         if not pos or not neg:
             continue
-        proj = projection(key)
-        polys = {i: [to2d(pieces[i].verts[k], proj) for k in pieces[i].facet_polygon(key)]
-                 for i, _ in pos + neg}
+        rings = {i: pieces[i].facet_polygon(key) for i, _ in pos + neg}
 
         boxes = {i: pieces[i].bbox() for i, _ in pos + neg}
         for i, _ in pos:
@@ -60,7 +58,9 @@ def material_cells(pieces, old_cells) -> tuple[list[int], list[int]]:
                 lo_j, hi_j = boxes[j]
                 if (lo_i > hi_j).any() or (lo_j > hi_i).any():
                     continue
-                if convex_overlap(polys[i], polys[j]):
+                if set(pieces[i].verts[k] for k in rings[i]) == set(
+                        pieces[j].verts[k] for k in rings[j]) or convex_overlap(
+                        pieces[i].facet2d(key), pieces[j].facet2d(key)):
                     parent[_find(parent, i)] = _find(parent, j)
     labels, origin, seen = [], [], {}
     for i in range(n):

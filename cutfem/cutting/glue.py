@@ -6,35 +6,60 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from ..geometry.planar import convex_overlap, projection, to2d
+from ..geometry.planar import convex_overlap
 
 
 def face_facets(state, key) -> list[tuple[int, list, tuple, bool]]:
     """Material facets of a state on a face plane: (cell, polygon2d, bbox, covered)."""
-    proj = projection(key)
     out = []
     for pc, cell in zip(state.pieces, state.piece_cell, strict=True):
         facet = pc.facets.get(key)
         if facet is None or not state.cell_material[cell]:
             continue
-        poly = [to2d(pc.verts[i], proj) for i in pc.facet_polygon(key)]
-        out.append((cell, poly, pc.bbox(), facet.covered))
+        out.append((cell, pc.facet2d(key), pc.bbox(), facet.covered))
     return out
+
+
+def _face_pieces(state, key):
+    return [(c, pc) for pc, c in zip(state.pieces, state.piece_cell, strict=True)
+            if key in pc.facets and state.cell_material[c] and not pc.facets[key].covered]
+
+
+def _single_cell(state, key) -> int | None:
+    """The one material cell covering a whole face, if the face holds no cut and no void."""
+    cell = None
+    for pc, c in zip(state.pieces, state.piece_cell, strict=True):
+        facet = pc.facets.get(key)
+        if facet is None:
+            continue
+        if facet.covered or not state.cell_material[c] or (cell is not None and c != cell):
+            return None
+        cell = c
+    return cell
+
+
+def uncovered_cells(state, key) -> set[int]:
+    """Material cells with an uncovered facet on a face (glued to an uncut neighbour, whose
+    single piece covers the whole face)."""
+    return {c for pc, c in zip(state.pieces, state.piece_cell, strict=True)
+            if key in pc.facets and not pc.facets[key].covered and state.cell_material[c]}
 
 
 def contiguous_cells(state1, state2, key) -> set[tuple[int, int]]:
     """Pairs (cell of 1, cell of 2) of material cells sharing an uncovered polygon on a face."""
-    f1, f2 = face_facets(state1, key), face_facets(state2, key)
+    c1, c2 = _single_cell(state1, key), _single_cell(state2, key)
+    if c1 is not None and c2 is not None:
+        return {(c1, c2)}   # the pieces of each side tile the face: they overlap
     pairs = set()
-    for c1, p1, (lo1, hi1), cov1 in f1:
-        if cov1:
-            continue
-        for c2, p2, (lo2, hi2), cov2 in f2:
-            if cov2 or (c1, c2) in pairs:
+    side2 = [(c2, p2, frozenset(p2.verts[k] for k in p2.facet_vertices(key)))
+             for c2, p2 in _face_pieces(state2, key)]
+    for c1, p1 in _face_pieces(state1, key):
+        v1 = frozenset(p1.verts[k] for k in p1.facet_vertices(key))
+        for c2, p2, v2 in side2:
+            if (c1, c2) in pairs or (p1.lo > p2.hi).any() or (p2.lo > p1.hi).any():
                 continue
-            if (lo1 > hi2).any() or (lo2 > hi1).any():
-                continue
-            if convex_overlap(p1, p2):
+            # identical facets (the usual case: both sides split by the same planes) overlap
+            if v1 == v2 or convex_overlap(p1.facet2d(key), p2.facet2d(key)):
                 pairs.add((c1, c2))
     return pairs
 

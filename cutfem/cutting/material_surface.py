@@ -151,10 +151,39 @@ def _param(h, d):
     return Fraction(h[0] * d[0] + h[1] * d[1] + h[2] * d[2], h[3])
 
 
+def _uncut_surface(emb):
+    """The boundary of an uncut mesh, vectorised (no exact work needed)."""
+    from ..embedded import MaterialSurface
+    from ..geometry.exact import homogeneous_from_floats
+
+    base = emb._base
+    order = np.array([(1, 2, 3), (0, 3, 2), (0, 1, 3), (0, 2, 1)])
+    bt, bi = np.nonzero(base.boundary_face)
+    local = order[bi]                                            # (m, 3) local vertex ids
+    copies = emb._offset[bt]
+    nodes = emb.copy_nodes[copies[:, None], local]
+    used, inv = np.unique(nodes, return_inverse=True)
+    tris = inv.reshape(nodes.shape)
+    bary = np.zeros((len(bt), 3, 4))
+    bary[np.arange(len(bt))[:, None], np.arange(3)[None, :], local] = 1.0
+    v_elem = np.empty(len(used), dtype=np.int64)
+    v_bary = np.empty((len(used), 4))
+    v_elem[tris.ravel()] = np.repeat(copies, 3)
+    v_bary[tris.ravel()] = bary.reshape(-1, 4)
+    pts = emb.mesh.p.T[used]
+    return MaterialSurface(points=pts, triangles=tris, triangle_element=copies,
+                           triangle_bary=bary, triangle_piece=emb.pieces[copies],
+                           vertex_element=v_elem, vertex_bary=v_bary,
+                           element_nodes=emb.copy_nodes,
+                           exact_points=[homogeneous_from_floats(q) for q in pts])
+
+
 def extract_surface(emb):
     """Build the :class:`~cutfem.embedded.MaterialSurface` of an embedded mesh."""
     from ..embedded import MaterialSurface
 
+    if not emb._states:
+        return _uncut_surface(emb)
     reg = _Keys(emb)
     polys = []
     for copy, ring in _polygons(emb):

@@ -41,6 +41,9 @@ class CutTriangle:
     source: int
     lo: np.ndarray
     hi: np.ndarray
+    normal: np.ndarray
+    offset: float
+    fedges: np.ndarray
 
 
 def _edge_plane(p, q, inside, axis):
@@ -76,5 +79,14 @@ def make_cut_triangle(verts, source: int, skip_edges=(False, False, False)) -> C
     f = np.array([[v[0] / v[3], v[1] / v[3], v[2] / v[3]] for v in verts])
     lo = np.nextafter(np.nextafter(f.min(axis=0), -np.inf), -np.inf)
     hi = np.nextafter(np.nextafter(f.max(axis=0), np.inf), np.inf)
+    scaled = _float_plane(plane)
+    fedges = np.array([_float_plane(_edge_plane(verts[k], verts[(k + 1) % 3], verts[(k + 2) % 3],
+                                                axis)) for k in range(3)])
     return CutTriangle(tuple(verts), plane, key, tuple(tri[i] for i in order), tuple(edges),
-                       source, lo, hi)
+                       source, lo, hi, scaled[:3], float(scaled[3]), fedges)
+
+
+def _float_plane(plane) -> np.ndarray:
+    """Float coefficients of an integer plane, scaled to avoid overflow (for filters only)."""
+    shift = max(0, max(abs(v).bit_length() for v in plane) - 60)
+    return np.array([v >> shift if v >= 0 else -((-v) >> shift) for v in plane], float)

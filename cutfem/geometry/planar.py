@@ -126,3 +126,4 @@ def area2d(poly: list) -> Fraction:
         a, b = poly[k], poly[(k + 1) % n]
         total += Fraction(a[0] * b[1] - a[1] * b[0], a[2] * b[2])
     return total / 2
+

@@ -9,8 +9,9 @@ convex polytopes whatever the number of planes through a vertex, so degenerate c
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from fractions import Fraction
+from math import lcm
 
 import numpy as np
 
@@ -31,9 +32,8 @@ class Facet:
     covered: bool = False
 
 
-@dataclass(frozen=True)
 class ConvexPiece:
-    """A convex polyhedron in exact arithmetic.
+    """A convex polyhedron in exact arithmetic (immutable by convention).
 
     Attributes
     ----------
@@ -44,19 +44,35 @@ class ConvexPiece:
     facets : dict
         Plane key -> :class:`Facet` for each facet (a supporting plane meeting the piece in a
         polygon).
+    lo, hi : ndarray (3,)
+        Float bounding box, widened outward so that it contains the exact piece.
+    fverts : ndarray (n, 3)
+        Vertices rounded to float (for filters only; never for decisions).
     """
 
-    verts: tuple
-    vplanes: tuple
-    facets: dict = field(hash=False, compare=False)
+    __slots__ = ("verts", "vplanes", "facets", "lo", "hi", "fverts", "_volume", "_rings")
+
+    def __init__(self, verts: tuple, vplanes: tuple, facets: dict):
+        self.verts = verts
+        self.vplanes = vplanes
+        self.facets = facets
+        # X / W rounds correctly; two ulps outward make the box contain the exact point
+        f = np.array([[v[0] / v[3], v[1] / v[3], v[2] / v[3]] for v in verts])
+        self.fverts = f
+        self.lo = np.nextafter(np.nextafter(f.min(axis=0), -np.inf), -np.inf)
+        self.hi = np.nextafter(np.nextafter(f.max(axis=0), np.inf), np.inf)
+        self._volume = None
+        self._rings = {}
 
     # ------------------------------------------------------------------ queries
     def bbox(self) -> tuple[np.ndarray, np.ndarray]:
         """Float bounding box, widened outward to contain the exact piece."""
-        f = np.array([[v[0] / v[3], v[1] / v[3], v[2] / v[3]] for v in self.verts])
-        lo = np.nextafter(np.nextafter(f.min(axis=0), -np.inf), -np.inf)
-        hi = np.nextafter(np.nextafter(f.max(axis=0), np.inf), np.inf)
-        return lo, hi
+        return self.lo, self.hi
+
+    def facet2d(self, plane) -> list:
+        """Exact homogeneous 2D vertices of the facet on ``plane`` (ccw)."""
+        proj = projection(plane)
+        return [to2d(self.verts[k], proj) for k in self.facet_polygon(plane)]
 
     def facet_vertices(self, plane) -> list[int]:
         """Indices of the vertices on a plane key."""
@@ -65,10 +81,13 @@ class ConvexPiece:
     def facet_polygon(self, plane) -> list[int]:
         """Vertex indices of the facet on ``plane``, counter-clockwise in the plane's 2D
         projection (:func:`planar.projection`)."""
-        idx = self.facet_vertices(plane)
-        proj = projection(plane)
-        order = sort_ccw([to2d(self.verts[i], proj) for i in idx])
-        return [idx[k] for k in order]
+        ring = self._rings.get(plane)
+        if ring is None:
+            idx = self.facet_vertices(plane)
+            proj = projection(plane)
+            order = sort_ccw([to2d(self.verts[i], proj) for i in idx])
+            ring = self._rings[plane] = [idx[k] for k in order]
+        return list(ring)
 
     def edges(self) -> list[tuple[int, int]]:
         """Vertex index pairs that span an edge."""
@@ -77,16 +96,27 @@ class ConvexPiece:
         return [(i, j) for i in range(n) for j in range(i + 1, n) if len(vp[i] & vp[j]) >= 2]
 
     def volume(self) -> Fraction:
-        """Exact volume."""
+        """Exact volume (computed once)."""
+        if self._volume is None:
+            self._volume = self._exact_volume()
+        return self._volume
+
+    def _exact_volume(self) -> Fraction:
+        # fan every facet from vertex 0: integer numerators over a common denominator, one
+        # normalisation at the end (much cheaper than adding Fractions term by term)
         apex = self.verts[0]
-        total = Fraction(0)
+        terms = []
         for plane in self.facets:
             if plane in self.vplanes[0]:
                 continue
             ring = [self.verts[i] for i in self.facet_polygon(plane)]
             for k in range(1, len(ring) - 1):
-                total += abs(_tet_volume(apex, ring[0], ring[k], ring[k + 1]))
-        return total
+                a, b, c = ring[0], ring[k], ring[k + 1]
+                terms.append((abs(_det4([apex, a, b, c])), a[3] * b[3] * c[3]))
+        if not terms:
+            return Fraction(0)
+        den = lcm(*(d for _, d in terms))
+        return Fraction(sum(n * (den // d) for n, d in terms), 6 * apex[3] * den)
 
     # ------------------------------------------------------------------ splitting
     def split(self, plane, key, values=None):
@@ -135,7 +165,11 @@ class ConvexPiece:
         """The same piece with the facet record of ``key`` replaced."""
         facets = dict(self.facets)
         facets[key] = facet
-        return ConvexPiece(self.verts, self.vplanes, facets)
+        pc = object.__new__(ConvexPiece)
+        pc.verts, pc.vplanes, pc.facets = self.verts, self.vplanes, facets
+        pc.lo, pc.hi, pc.fverts = self.lo, self.hi, self.fverts
+        pc._volume, pc._rings = self._volume, self._rings
+        return pc
 
 
 def _tet_volume(a, b, c, d) -> Fraction:
@@ -146,6 +180,7 @@ def _tet_volume(a, b, c, d) -> Fraction:
 
 
 def _det4(m) -> int:
+    """Determinant of four homogeneous points (rows X, Y, Z, W)."""
     total = 0
     for c in range(4):
         minor = [[m[r][k] for k in range(4) if k != c] for r in range(1, 4)]
