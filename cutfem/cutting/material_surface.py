@@ -10,6 +10,7 @@ when it is strictly convex, a fan from its centroid when split vertices made it 
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from collections import defaultdict
 from fractions import Fraction
 from math import gcd
@@ -31,29 +32,31 @@ class _Keys:
         self.elem: list = []
         self.bary: list = []
 
-    def weights(self, copy: int, h) -> list[Fraction]:
+    def _tet(self, copy: int):
         t = int(self.emb.element_parent[copy])
-        _, planes = self.emb._base.tet_piece(t)
-        verts = self.emb._base.tet_piece(t)[0].verts
-        out = []
-        for i in range(4):
-            out.append(Fraction(evaluate(planes[i], h) * verts[i][3],
-                                evaluate(planes[i], verts[i]) * h[3]))
-        return out
+        piece, planes = self.emb._base.tet_piece(t)
+        return piece.verts, planes
+
+    def weights(self, copy: int, h) -> list[float]:
+        """Barycentric weights of ``h`` in the copy's tetrahedron, each correctly rounded."""
+        verts, planes = self._tet(copy)
+        return [evaluate(planes[i], h) * verts[i][3] / (evaluate(planes[i], verts[i]) * h[3])
+                for i in range(4)]
 
     def key(self, copy: int, h):
-        w = self.weights(copy, h)
+        """(h, nodes carrying h): the nodes whose weight at h is not zero (exact signs)."""
+        _, planes = self._tet(copy)
         nodes = self.emb.copy_nodes[copy]
-        return (h, tuple(sorted(int(nodes[i]) for i in range(4) if w[i] != 0))), w
+        return (h, tuple(sorted(int(nodes[i]) for i in range(4) if evaluate(planes[i], h))))
 
     def get(self, copy: int, h) -> int:
-        k, w = self.key(copy, h)
+        k = self.key(copy, h)
         idx = self.index.get(k)
         if idx is None:
             idx = self.index[k] = len(self.points)
             self.points.append(h)
             self.elem.append(copy)
-            self.bary.append([float(x) for x in w])
+            self.bary.append(self.weights(copy, h))
         return idx
 
 
@@ -134,6 +137,8 @@ def _polygons(emb):
 
 
 def _line_key(a, b):
+    """Exact identity of the line through two homogeneous points: canonical integer direction
+    and moment (a x d, over a's W), reduced by their gcd."""
     d = [b[k] * a[3] - a[k] * b[3] for k in range(3)]
     g = gcd(*d)
     d = [v // g for v in d]
@@ -142,9 +147,8 @@ def _line_key(a, b):
             if v < 0:
                 d = [-x for x in d]
             break
-    ax = [Fraction(a[k], a[3]) for k in range(3)]
-    m = (ax[1] * d[2] - ax[2] * d[1], ax[2] * d[0] - ax[0] * d[2], ax[0] * d[1] - ax[1] * d[0])
-    return tuple(d), m
+    m = (a[1] * d[2] - a[2] * d[1], a[2] * d[0] - a[0] * d[2], a[0] * d[1] - a[1] * d[0], a[3])
+    return tuple(d), canonical(m)
 
 
 def _param(h, d):
@@ -188,8 +192,8 @@ def extract_surface(emb):
     polys = []
     for copy, ring in _polygons(emb):
         polys.append((copy, [reg.get(copy, h) for h in ring]))
-    # group edges by supporting line, collect the vertices on each line
-    on_line = defaultdict(set)
+    # group edges by supporting line; sort each line's vertices once by their parameter
+    on_line = defaultdict(dict)
     edge_line = {}
     for _, ids in polys:
         n = len(ids)
@@ -197,8 +201,11 @@ def extract_surface(emb):
             a, b = ids[k], ids[(k + 1) % n]
             lk = _line_key(reg.points[a], reg.points[b])
             edge_line[a, b] = lk
-            on_line[lk].add(a)
-            on_line[lk].add(b)
+            for v in (a, b):
+                if v not in on_line[lk]:
+                    on_line[lk][v] = _param(reg.points[v], lk[0])
+    sorted_line = {lk: sorted((t, v) for v, t in vs.items()) for lk, vs in on_line.items()
+                   if len(vs) > 2}
     tris, tri_elem = [], []
     for copy, ids in polys:
         n = len(ids)
@@ -207,21 +214,23 @@ def extract_surface(emb):
             a, b = ids[k], ids[(k + 1) % n]
             full.append(a)
             lk = edge_line[a, b]
-            if len(on_line[lk]) > 2:
-                d = lk[0]
-                ta, tb = _param(reg.points[a], d), _param(reg.points[b], d)
-                lo, hi = min(ta, tb), max(ta, tb)
-                mids = []
-                for v in on_line[lk]:
-                    tv = _param(reg.points[v], d)
-                    if lo < tv < hi:
-                        kk, _ = reg.key(copy, reg.points[v])
-                        if reg.index.get(kk) == v:
-                            mids.append((tv, v))
-                if mids:
-                    split = True
-                    mids.sort(reverse=ta > tb)
-                    full.extend(v for _, v in mids)
+            line = sorted_line.get(lk)
+            if line is None:
+                continue
+            ta, tb = on_line[lk][a], on_line[lk][b]
+            lo, hi = min(ta, tb), max(ta, tb)
+            start = bisect_right(line, (lo, float("inf")))
+            mids = []
+            for tv, v in line[start:]:
+                if tv >= hi:
+                    break
+                if reg.index.get(reg.key(copy, reg.points[v])) == v:
+                    mids.append((tv, v))
+            if mids:
+                split = True
+                if ta > tb:
+                    mids.reverse()
+                full.extend(v for _, v in mids)
         if split:
             c = reg.get(copy, centroid([reg.points[v] for v in ids]))
             m = len(full)
@@ -238,7 +247,8 @@ def extract_surface(emb):
     tri_bary = np.zeros((len(tris), 3, 4))
     for j, (tri, copy) in enumerate(zip(tris, tri_elem, strict=True)):
         for k, v in enumerate(tri):
-            tri_bary[j, k] = [float(x) for x in reg.weights(int(copy), reg.points[v])]
+            tri_bary[j, k] = (reg.bary[v] if reg.elem[v] == copy
+                              else reg.weights(int(copy), reg.points[v]))
     return MaterialSurface(
         points=pts, triangles=tris, triangle_element=tri_elem, triangle_bary=tri_bary,
         triangle_piece=emb.pieces[tri_elem] if len(tri_elem) else np.zeros(0, dtype=np.int64),

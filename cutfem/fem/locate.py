@@ -34,16 +34,17 @@ def locate(emb, points, tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
 
     Notes
     -----
-    When several elements contain a point (a shared face or vertex, or several copies of one
-    tetrahedron in a cut mesh), the copy with the largest material fraction wins, then the one
-    the point is deepest inside. For a cut mesh this is a stand-in: the right copy is the one whose
-    material cell contains the point, which needs the cells' geometry from the cutting core.
+    On a cut mesh the copy whose material cell contains the point is chosen exactly by
+    :meth:`cutfem.EmbeddedMesh.locate`. On an uncut mesh, where several elements contain a point
+    (a shared face or vertex), the one the point is deepest inside wins.
 
     Raises
     ------
     CutfemError
         If a point lies in no element.
     """
+    if hasattr(emb, "locate") and emb.cut_tetrahedra():
+        return emb.locate(points)          # exact: the copy whose material holds the point
     mesh = emb.mesh
     pts = np.atleast_2d(np.asarray(points, dtype=float))
     if pts.shape[1] != 3 or not np.all(np.isfinite(pts)):

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import CutfemError, SingularSystemError, SolverError
 from .assembly import Discretization, ElasticAssembler
-from .dirichlet import DirichletCondition, combine
+from .dirichlet import DirichletCondition, combine, material_touching
 from .effects import Gravity, LoadTerm, PointLoad, Spring, SpringTerm, Traction, surface_load
 from .linsolve import solve_linear
 from .materials import Material
@@ -223,7 +223,8 @@ class Problem:
         """Constrained vector DOFs and their values (at load factor 1)."""
         if not self.dirichlet:
             return np.zeros(0, dtype=np.int64), np.zeros(0)
-        return combine(self.dirichlet, self.disc.doflocs, self.bounds)
+        touching = material_touching(self.emb, self.disc, self.bounds)
+        return combine(self.dirichlet, self.disc.doflocs, self.bounds, touching)
 
     def support(self, fixed: np.ndarray | None = None):
         """The support check of the pieces (see :func:`cutfem.fem.pieces.check_support`)."""
