@@ -1,5 +1,6 @@
 """Scenes: the TOML scene format (:mod:`cutfem.scene.schema`), effects and the runner."""
 
+from .runner import Scene, SceneResult
 from .schema import (
     SCENE_SCHEMA,
     BoundarySpec,
@@ -33,5 +34,5 @@ __all__ = [
     "DiscretizationSpec", "GravityLoad", "LoadSpec", "MaterialSpec", "MeshSpec", "OutputSpec",
     "PlaneCutSpec", "PlaneRegionSpec", "PointLoad", "ProbeSpec", "RegionSpec", "SceneSpec",
     "SolverSpec", "SpringLoad", "TimeSpec", "TractionLoad", "TrianglesSpec", "load_scene",
-    "scene_to_dict", "validate_scene_dict",
+    "scene_to_dict", "validate_scene_dict", "Scene", "SceneResult",
 ]
