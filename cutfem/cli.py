@@ -20,13 +20,11 @@ from .errors import CutfemError
 
 
 def _cmd_cut(args) -> int:
-    import meshio
-
     from .embedded import EmbeddedMesh
     from .examples import example
     from .io.atomic import atomic_output_dir
     from .io.summary import write_summary
-    from .mesh import read_mesh
+    from .mesh import read_mesh, read_surface
 
     if args.example:
         mesh, surface = example(args.example)
@@ -34,12 +32,7 @@ def _cmd_cut(args) -> int:
         if not args.mesh or not args.surface:
             raise CutfemError("cut: give MESH and SURFACE, or --example NAME")
         mesh = read_mesh(args.mesh)
-        if not Path(args.surface).is_file():
-            raise CutfemError(f"{args.surface}: no such surface file")
-        try:
-            surface = meshio.read(args.surface)
-        except (Exception, SystemExit) as exc:
-            raise CutfemError(f"{args.surface}: cannot be read as a surface ({exc})") from None
+        surface = read_surface(args.surface)
     t0 = time.perf_counter()
     emb = EmbeddedMesh(mesh)
     emb = emb.carve(surface) if args.carve else emb.cut(surface)
@@ -91,6 +84,18 @@ def _cmd_render(args) -> int:
     return 0
 
 
+def _cmd_report(args) -> int:
+    try:
+        from validation.report import build_report
+    except ImportError as exc:
+        raise CutfemError("report: the validation package is not installed (install cutfem "
+                          f"from its source tree: pip install -e .) ({exc})") from None
+    path = build_report(args.out, quick=args.quick, progress=not args.quiet)
+    if not args.quiet:
+        print(f"cutfem: wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="cutfem", description="Cut tetrahedral meshes with "
                                 "triangle surfaces and simulate the result.")
@@ -124,6 +129,13 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--height", type=int, default=768, help="picture height in pixels")
     d.add_argument("--quiet", action="store_true", help="print nothing on success")
     d.set_defaults(func=_cmd_render, verbose=False)
+
+    v = sub.add_parser("report", help="run the validation cases and write the HTML report")
+    v.add_argument("--out", required=True, help="output directory (report.html, report.md, "
+                   "plots, VTK files of every case)")
+    v.add_argument("--quick", action="store_true", help="fewer and smaller meshes (for CI)")
+    v.add_argument("--quiet", action="store_true", help="print nothing on success, no bars")
+    v.set_defaults(func=_cmd_report, verbose=False)
     return p
 
 

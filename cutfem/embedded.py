@@ -21,7 +21,7 @@ import skfem
 from .cutting.broadphase import candidates
 from .cutting.cells import TetCells, initial_cells, refine_cells
 from .cutting.glue import collapse_nodes, contiguous_cells, copy_pieces, uncovered_cells
-from .cutting.soup import as_triangle_soup, check_closed, interior_coplanar_edges
+from .cutting.soup import as_triangle_soup, check_closed, edge_partners
 from .cutting.triangle import make_cut_triangle
 from .errors import CutError, SurfaceError
 from .geometry.exact import (
@@ -80,6 +80,9 @@ class MaterialSurface:
         a = self.points[self.triangles]
         return float(np.linalg.norm(np.cross(a[:, 1] - a[:, 0], a[:, 2] - a[:, 0]), axis=1).sum()
                      / 2)
+
+
+_TINY = float(np.nextafter(0.0, 1.0))
 
 
 class _Base:
@@ -160,7 +163,8 @@ class EmbeddedMesh:
     node_parent : ndarray (n_nodes,)
         Original node of each simulation node.
     material_volume : ndarray (n_elements,)
-        Rest volume of material in each copy (the exact value, correctly rounded).
+        Rest volume of material in each copy (the exact value, correctly rounded; a positive
+        volume below the float range becomes the smallest positive float, never zero).
     pieces : ndarray (n_elements,)
         Label of the connected piece of each copy; ``n_pieces`` pieces in all.
     copy_origin, node_origin : ndarray
@@ -220,7 +224,8 @@ class EmbeddedMesh:
         vol = base.volume[copy_tet].copy()
         for t in states:
             for k in self._cell_copy[t].values():
-                vol[k] = float(self.material_volume_exact(k))
+                # a positive exact volume never rounds to zero (it would vanish from the mass)
+                vol[k] = max(float(self.material_volume_exact(k)), _TINY)
         self.material_volume = vol
         self._surface = None
 
@@ -315,11 +320,12 @@ class EmbeddedMesh:
     def _cut(self, pts, tris, positions) -> EmbeddedMesh:
         base = self._base
         hp = [homogeneous_from_floats(p) for p in pts]
-        skip = interior_coplanar_edges(hp, tris)
+        partners = edge_partners(hp, tris)
         insertions: dict[int, list] = {}
         if positions is None:
             for s, (a, b, c) in enumerate(tris):
-                tri = make_cut_triangle((hp[a], hp[b], hp[c]), s, skip[s])
+                how = [w if w is None or isinstance(w, str) else hp[w] for w in partners[s]]
+                tri = make_cut_triangle((hp[a], hp[b], hp[c]), s, how)
                 for t in candidates(base.lo, base.hi, base.XT, pts[[a, b, c]]):
                     st = self._states.get(int(t))
                     cells = st.material_cells() if st is not None else [0]
@@ -333,7 +339,9 @@ class EmbeddedMesh:
                 for k in candidates(lo, hi, cur, pts[[a, b, c]]):
                     if k not in maps:
                         maps[k] = self._world_to_rest(int(k), cur[k])
-                    tri = make_cut_triangle([maps[k](pts[v]) for v in (a, b, c)], s, skip[s])
+                    how = [w if w is None or isinstance(w, str) else maps[k](pts[w])
+                           for w in partners[s]]
+                    tri = make_cut_triangle([maps[k](pts[v]) for v in (a, b, c)], s, how)
                     if tri is None:
                         continue
                     t = int(self.element_parent[k])

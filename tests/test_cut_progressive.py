@@ -199,9 +199,12 @@ def enclosed_volume_exact(pts, tris):
     return sum((signed_tet_volume(o, h[a], h[b], h[c]) for a, b, c in tris), Fraction(0))
 
 
-def test_carve_torus_into_bcc_and_cut_again():
-    pts, tris = torus()
-    assert len(tris) > 2000
+@pytest.mark.parametrize("nu,nv", [
+    (24, 12),
+    pytest.param(48, 24, marks=pytest.mark.slow),      # 2304 triangles, a few minutes
+])
+def test_carve_torus_into_bcc_and_cut_again(nu, nv):
+    pts, tris = torus(nu=nu, nv=nv)
     emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (3, 3, 3), "bcc")).carve((pts, tris))
     assert emb.n_pieces == 1
     vol = sum((emb.material_volume_exact(k) for k in range(emb.n_elements)), Fraction(0))

@@ -95,27 +95,42 @@ def check_closed(points: np.ndarray, tris: np.ndarray, where: str = "surface") -
                                f"direction and {directed.get((v, u), 0)} in the other)")
 
 
-def interior_coplanar_edges(hp: list, tris: np.ndarray) -> list[tuple[bool, bool, bool]]:
-    """For each triangle, which edges are shared with a coplanar triangle on the other side.
+def edge_partners(hp: list, tris: np.ndarray) -> list[tuple]:
+    """For each triangle edge, how to bound the triangle's coverage across it.
 
-    Such an edge bounds no coverage (the two triangles cover both sides of it), so it need not
-    split the material; skipping it keeps big planar cuts made of many triangles cheap.
+    Returns per triangle a triple with, per edge ``k`` (from vertex ``k`` to ``k + 1``):
+
+    * ``"skip"`` when a coplanar triangle of the batch lies on the other side of the edge (the
+      two cover both sides, so the edge bounds nothing and need not split the material);
+    * the index of a vertex ``w`` of a non-coplanar neighbour sharing the edge: the plane through
+      the edge and ``w`` is the neighbour's own plane, which splits the material anyway, so
+      bounding the coverage by it creates no extra pieces;
+    * None for a free edge (a transversal plane through the edge is used).
     """
-    keys = []
-    for a, b, c in tris:
-        keys.append(plane_key(plane_through(hp[a], hp[b], hp[c])))
-    sides = {}
+    keys = [plane_key(plane_through(hp[a], hp[b], hp[c])) for a, b, c in tris]
+    around = {}
     for i, (a, b, c) in enumerate(tris):
-        proj = projection(keys[i])
         for k, (u, v, w) in enumerate(((a, b, c), (b, c, a), (c, a, b))):
-            e = (keys[i], min(hp[u], hp[v]), max(hp[u], hp[v]))
+            e = (min(hp[u], hp[v]), max(hp[u], hp[v]))
+            around.setdefault(e, []).append((i, k, u, v, w))
+    out = [[None, None, None] for _ in range(len(tris))]
+    for entries in around.values():
+        if len(entries) < 2:
+            continue
+        for i, k, u, v, w in entries:
+            proj = projection(keys[i])
             lo, hi = (u, v) if hp[u] <= hp[v] else (v, u)
-            s = orient2d(to2d(hp[lo], proj), to2d(hp[hi], proj), to2d(hp[w], proj))
-            sides.setdefault(e, []).append((i, k, s))
-    skip = [[False, False, False] for _ in range(len(tris))]
-    for entries in sides.values():
-        signs = {s for _, _, s in entries}
-        if 1 in signs and -1 in signs:
-            for i, k, _ in entries:
-                skip[i][k] = True
-    return [tuple(s) for s in skip]
+            own = orient2d(to2d(hp[lo], proj), to2d(hp[hi], proj), to2d(hp[w], proj))
+            partner = None
+            for j, _, _, _, w2 in entries:
+                if j == i:
+                    continue
+                if keys[j] == keys[i]:
+                    s = orient2d(to2d(hp[lo], proj), to2d(hp[hi], proj), to2d(hp[w2], proj))
+                    if s == -own:
+                        partner = "skip"
+                        break
+                elif partner is None:
+                    partner = int(w2)
+            out[i][k] = partner
+    return [tuple(x) for x in out]

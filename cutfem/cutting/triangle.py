@@ -58,8 +58,14 @@ def _edge_plane(p, q, inside, axis):
     return plane
 
 
-def make_cut_triangle(verts, source: int, skip_edges=(False, False, False)) -> CutTriangle | None:
-    """Prepare a triangle; None when its vertices are collinear (it cannot cut anything)."""
+def make_cut_triangle(verts, source: int, edges=(None, None, None)) -> CutTriangle | None:
+    """Prepare a triangle; None when its vertices are collinear (it cannot cut anything).
+
+    ``edges[k]`` says how edge ``k`` (vertex k to k + 1) bounds the coverage: ``"skip"`` (a
+    coplanar neighbour covers the other side), a homogeneous point ``w`` (use the plane through
+    the edge and ``w``: a neighbour's own plane) or None (a plane through the edge along the
+    axis the triangle's normal is largest on).
+    """
     plane = plane_through(*verts)
     if plane is None:
         return None
@@ -68,13 +74,19 @@ def make_cut_triangle(verts, source: int, skip_edges=(False, False, False)) -> C
     tri = [to2d(v, proj) for v in verts]
     order = [0, 1, 2] if orient2d(*tri) > 0 else [0, 2, 1]
     axis = 3 - proj[0] - proj[1]
+    spec = edges
     edges = []
     for k in range(3):
-        if skip_edges[k]:
+        a, b, c = verts[k], verts[(k + 1) % 3], verts[(k + 2) % 3]
+        how = spec[k]
+        if isinstance(how, str):
             edges.append(None)
             continue
-        a, b, c = verts[k], verts[(k + 1) % 3], verts[(k + 2) % 3]
-        e = _edge_plane(a, b, c, axis)
+        e = plane_through(a, b, how) if how is not None else None
+        if e is None:
+            e = _edge_plane(a, b, c, axis)
+        elif evaluate(e, c) < 0:
+            e = tuple(-v for v in e)
         edges.append((e, plane_key(e)))
     f = np.array([[v[0] / v[3], v[1] / v[3], v[2] / v[3]] for v in verts])
     lo = np.nextafter(np.nextafter(f.min(axis=0), -np.inf), -np.inf)

@@ -49,7 +49,7 @@ def winding_number(q, points: np.ndarray, tris: np.ndarray) -> int:
     perturbation of ``q``, so every decision is exact and consistent between neighbouring
     triangles.
     """
-    qf = np.array(q[:3], dtype=float) / q[3]
+    qf = np.array([q[0] / q[3], q[1] / q[3], q[2] / q[3]])   # int / int: no overflow
     P = points[tris]                                     # (t, 3, 3)
     lo, hi = P.min(axis=1), P.max(axis=1)
     # widen generously: a candidate test may only keep too many, never too few

@@ -106,17 +106,18 @@ def cut_surface(spec: SceneSpec, index: int, bounds: tuple[np.ndarray, np.ndarra
 
 def read_surface(path: str | os.PathLike, where: str = "surface"
                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Read a triangle surface file (any format meshio reads) as validated (points, triangles)."""
-    import meshio
+    """Read a triangle surface file (any format meshio reads) as validated (points, triangles).
 
+    Errors name the scene key ``where``; meshio's own printing is silenced.
+    """
     from ..cutting.soup import as_triangle_soup
+    from ..errors import MeshError
+    from ..mesh import read_meshio
 
     try:
-        m = meshio.read(os.fspath(path))
-    except (Exception, SystemExit) as exc:    # meshio raises many types, some SystemExit
-        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise SceneError(f"{where}: {path}: cannot be read as a triangle surface ({msg})") \
-            from None
+        m = read_meshio(path, "triangle surface")
+    except MeshError as exc:
+        raise SceneError(f"{where}: {exc}") from None
     if not any(cb.type == "triangle" for cb in m.cells):
         raise SceneError(f"{where}: {path}: has no triangles")
     return as_triangle_soup(m, where=where)
