@@ -113,10 +113,21 @@ class _Base:
         a, b, c, d = (self.X[self.T[:, i]] for i in range(4))
         self.volume = np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a) / 6.0
         self._hv: dict[int, tuple] = {}
+        self.glue_cache: dict[int, tuple] = {}
+        self._index = None
         self._piece: dict[int, tuple] = {}
         self.XT = self.X[self.T]
         self.lo = self.XT.min(axis=1)
         self.hi = self.XT.max(axis=1)
+
+    @property
+    def index(self):
+        """Spatial index of the rest tetrahedra (built on first use)."""
+        if self._index is None:
+            from .cutting.broadphase import ElementIndex
+
+            self._index = ElementIndex(self.XT)
+        return self._index
 
     def hvert(self, v: int) -> tuple:
         h = self._hv.get(v)
@@ -240,9 +251,14 @@ class EmbeddedMesh:
             plain = ~cut[t1] & ~cut[t2]
         pa, pb = [off[t1[plain]]], [off[t2[plain]]]
         la, lb = [base.local1[plain]], [base.local2[plain]]
+        cache = base.glue_cache
         for f in np.flatnonzero(~plain):
             a, b = int(t1[f]), int(t2[f])
-            if a in states and b in states:
+            sa, sb = states.get(a), states.get(b)
+            hit = cache.get(int(f))
+            if hit is not None and hit[0] is sa and hit[1] is sb:
+                pairs = hit[2]
+            elif a in states and b in states:
                 key = base.face_key(a, int(base.pair_i1[f]))
                 pairs = contiguous_cells(states[a], states[b], key)
             elif a in states:
@@ -251,6 +267,8 @@ class EmbeddedMesh:
             else:
                 pairs = {(0, c) for c in uncovered_cells(states[b],
                                                          base.face_key(b, int(base.pair_i2[f])))}
+            if hit is None or hit[0] is not sa or hit[1] is not sb:
+                cache[int(f)] = (sa, sb, pairs)    # states are immutable: reuse while unchanged
             for ca, cb in pairs:
                 pa.append([self._copy_of(a, ca)])
                 pb.append([self._copy_of(b, cb)])
@@ -326,7 +344,7 @@ class EmbeddedMesh:
             for s, (a, b, c) in enumerate(tris):
                 how = [w if w is None or isinstance(w, str) else hp[w] for w in partners[s]]
                 tri = make_cut_triangle((hp[a], hp[b], hp[c]), s, how)
-                for t in candidates(base.lo, base.hi, base.XT, pts[[a, b, c]]):
+                for t in candidates(base.lo, base.hi, base.XT, pts[[a, b, c]], base.index):
                     st = self._states.get(int(t))
                     cells = st.material_cells() if st is not None else [0]
                     insertions.setdefault(int(t), []).extend((tri, c) for c in cells)
@@ -388,13 +406,14 @@ class EmbeddedMesh:
         return apply
 
     def _set_origin(self, old: EmbeddedMesh, changed: dict) -> None:
-        origin = np.empty(self.n_elements, dtype=np.int64)
-        for k in range(self.n_elements):
-            t = int(self.element_parent[k])
-            c = int(self.copy_cell[k])
-            if t in changed:
-                c = changed[t].cell_origin[c]
-            origin[k] = old._copy_of(t, c)
+        # a tetrahedron uncut in ``old`` had one copy at its offset; cut ones need a lookup
+        t = self.element_parent
+        origin = old._offset[t].astype(np.int64)
+        for k in np.flatnonzero(np.isin(t, list(old._cell_copy) + list(changed))):
+            tk, c = int(t[k]), int(self.copy_cell[k])
+            if tk in changed:
+                c = changed[tk].cell_origin[c]
+            origin[k] = old._copy_of(tk, c)
         self.copy_origin = origin
         node_origin = np.empty(self.n_nodes, dtype=np.int64)
         node_origin[self.copy_nodes.ravel()] = old.copy_nodes[origin].ravel()

@@ -10,7 +10,26 @@ from __future__ import annotations
 import numpy as np
 
 
-def candidates(lo: np.ndarray, hi: np.ndarray, verts: np.ndarray, tri: np.ndarray) -> np.ndarray:
+class ElementIndex:
+    """A k-d tree over element centroids: elements near a box without scanning them all."""
+
+    def __init__(self, verts: np.ndarray):
+        from scipy.spatial import cKDTree
+
+        centre = verts.mean(axis=1)
+        self.tree = cKDTree(centre)
+        self.reach = float(np.linalg.norm(verts - centre[:, None, :], axis=2).max())
+
+    def near(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Elements that may meet the box [lo, hi] (a superset, in increasing order)."""
+        c, r = 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
+        # widened by a relative 1e-9: the tree's float distances decide nothing exactly
+        idx = self.tree.query_ball_point(c, (r + self.reach) * (1 + 1e-9) + 1e-300)
+        return np.array(sorted(idx), dtype=np.int64)
+
+
+def candidates(lo: np.ndarray, hi: np.ndarray, verts: np.ndarray, tri: np.ndarray,
+               index: ElementIndex | None = None) -> np.ndarray:
     """Indices of elements that may meet a triangle.
 
     Parameters
@@ -21,9 +40,15 @@ def candidates(lo: np.ndarray, hi: np.ndarray, verts: np.ndarray, tri: np.ndarra
         Element vertices.
     tri : ndarray (3, 3)
         Triangle vertices (floats, exact).
+    index : ElementIndex, optional
+        Spatial index over the same elements, to avoid scanning all of them.
     """
     tlo, thi = tri.min(axis=0), tri.max(axis=0)
-    near = np.flatnonzero(np.all(lo <= thi, axis=1) & np.all(hi >= tlo, axis=1))
+    if index is None:
+        near = np.flatnonzero(np.all(lo <= thi, axis=1) & np.all(hi >= tlo, axis=1))
+    else:
+        near = index.near(tlo, thi)
+        near = near[np.all(lo[near] <= thi, axis=1) & np.all(hi[near] >= tlo, axis=1)]
     if len(near) == 0:
         return near
     a = tri[0]
