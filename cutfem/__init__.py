@@ -4,6 +4,7 @@ The cutting algorithm is that of Sifakis, Der and Fedkiw, "Arbitrary cutting of 
 tetrahedralized objects" (SCA 2007), with every topological decision made in exact arithmetic.
 """
 
+from .cutting.soup import merge_surfaces
 from .embedded import EmbeddedMesh
 from .errors import (
     ConvergenceError,
@@ -34,7 +35,7 @@ __version__ = "0.1.0"
 __all__ = [
     "ConvergenceError", "CutError", "CutfemError", "MeshError", "SceneError",
     "SingularSystemError", "EmbeddedMesh", "SolverError", "SurfaceError",
-    "as_tet_mesh", "box_mesh", "check_tet_mesh", "read_mesh", "read_surface",
+    "as_tet_mesh", "box_mesh", "merge_surfaces", "check_tet_mesh", "read_mesh", "read_surface",
     "Dynamics", "LinearElastic", "NeoHookean", "Problem", "StVenantKirchhoff", "locate",
     "make_material", "solve_dynamic",
 ]

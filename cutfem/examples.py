@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import skfem
 
+from .cutting.soup import merge_surfaces
 from .errors import CutfemError
 from .meshes import box_mesh
 
@@ -29,9 +30,7 @@ def fig4_sticks() -> tuple[skfem.MeshTet, tuple[np.ndarray, np.ndarray]]:
     xs = (np.arange(16) + 0.5) / 16 + 0.013
     parts = [plane_square([x, 0.5, 0.5], [1, 0, 0], 2.0) for x in xs]
     parts += [plane_square([0.5, y, 0.5], [0, 1, 0], 2.0) for y in xs - 0.027]
-    pts = np.vstack([p for p, _ in parts])
-    tris = np.vstack([t + 4 * i for i, (_, t) in enumerate(parts)])
-    return mesh, (pts, tris)
+    return mesh, merge_surfaces(*parts)
 
 
 EXAMPLES = {"fig4": fig4_sticks}

@@ -4,21 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from cutfem import merge_surfaces as merge  # noqa: F401  (re-exported for the tests)
+from cutfem.examples import plane_square
+
 
 def square(axis: int, x: float, lo: float = -1.0, hi: float = 3.0):
-    """Two triangles spanning the plane ``coord[axis] = x`` over [lo, hi]^2."""
-    q = np.array([[lo, lo], [hi, lo], [hi, hi], [lo, hi]], float)
-    return np.insert(q, axis, x, axis=1), np.array([[0, 1, 2], [0, 2, 3]])
-
-
-def merge(*surfaces):
-    """One triangle soup from several."""
-    pts, tris, n = [], [], 0
-    for p, t in surfaces:
-        pts.append(np.asarray(p, float))
-        tris.append(np.asarray(t) + n)
-        n += len(p)
-    return np.vstack(pts), np.vstack(tris)
+    """Two triangles spanning the plane ``coord[axis] = x`` over [lo, hi]^2 (exact corners for
+    dyadic inputs)."""
+    centre = np.full(3, 0.5 * (lo + hi))
+    centre[axis] = x
+    return plane_square(centre, np.eye(3)[axis], 0.5 * (hi - lo))
 
 
 def octahedron(c, r):

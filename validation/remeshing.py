@@ -43,6 +43,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 import cutfem
+from cutfem import merge_surfaces
 from cutfem.examples import fig4_sticks
 from cutfem.fem import LinearElastic, Problem, solve_linear
 
@@ -183,14 +184,6 @@ def _square(axis, value, ra, rb):
     return np.array(q), np.array([[0, 1, 2], [0, 2, 3]])
 
 
-def _merge(*surfaces):
-    pts, tris, n = [], [], 0
-    for p, t in surfaces:
-        pts.append(np.asarray(p, float))
-        tris.append(np.asarray(t) + n)
-        n += len(p)
-    return np.vstack(pts), np.vstack(tris)
-
 
 def geometries(cells: int = 4, pattern: str = "5tet") -> list[Geometry]:
     """The three compared geometries on the unit cube meshed with ``cells^3`` cubes.
@@ -211,7 +204,8 @@ def geometries(cells: int = 4, pattern: str = "5tet") -> list[Geometry]:
                        c + [-0.21 * 3, -3, 3]]), np.array([[0, 1, 2], [0, 2, 3]]))
     out = [Geometry("plane", mesh, plane, lambda: _plane_plc(c, n))]
     zp, x0, x1, xs = 0.61, 0.13, 0.87, 0.52
-    tcut = _merge(_square(2, zp, (x0, x1), (-1.0, 2.0)), _square(0, xs, (-1.0, 2.0), (zp, 2.0)))
+    tcut = merge_surfaces(_square(2, zp, (x0, x1), (-1.0, 2.0)),
+                          _square(0, xs, (-1.0, 2.0), (zp, 2.0)))
     out.append(Geometry("T-cut", mesh, tcut, lambda: _grid_plc(
         ([0, x0, xs, x1, 1], [0, 1], [0, zp, 1]),
         [(2, zp, (x0, x1), (0, 1)), (0, xs, (0, 1), (zp, 1))])))

@@ -75,6 +75,16 @@ def _unpack(surface, where):
                        "(points, triangles), a meshio.Mesh or a pyvista.PolyData")
 
 
+def merge_surfaces(*surfaces) -> tuple[np.ndarray, np.ndarray]:
+    """One triangle soup ``(points, triangles)`` from several, indices shifted."""
+    pts, tris, n = [], [], 0
+    for p, t in surfaces:
+        pts.append(np.asarray(p, float).reshape(-1, 3))
+        tris.append(np.asarray(t, dtype=np.int64).reshape(-1, 3) + n)
+        n += len(pts[-1])
+    return np.vstack(pts), np.vstack(tris)
+
+
 def merged_vertices(points: np.ndarray, tris: np.ndarray) -> np.ndarray:
     """Triangles re-indexed so that exactly equal points share one index."""
     _, inv = np.unique(points, axis=0, return_inverse=True)

@@ -25,6 +25,8 @@ from pathlib import Path
 import meshio
 import numpy as np
 
+from cutfem import merge_surfaces
+
 HERE = Path(__file__).resolve().parent
 
 #: Star of the cookie cutter: N_TIPS tips of radius STAR_R, notches of radius STAR_RI.
@@ -49,12 +51,7 @@ def square(point, normal, half):
 
 
 def merge(parts):
-    pts, tris, n = [], [], 0
-    for p, t in parts:
-        pts.append(np.asarray(p, float))
-        tris.append(np.asarray(t) + n)
-        n += len(p)
-    return np.vstack(pts), np.vstack(tris)
+    return merge_surfaces(*parts)
 
 
 def fig2():
