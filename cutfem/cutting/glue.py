@@ -53,13 +53,21 @@ def contiguous_cells(state1, state2, key) -> set[tuple[int, int]]:
     pairs = set()
     side2 = [(c2, p2, frozenset(p2.verts[k] for k in p2.facet_vertices(key)))
              for c2, p2 in _face_pieces(state2, key)]
+    by_vertices = {}
+    for c2, _, v2 in side2:
+        by_vertices.setdefault(v2, set()).add(c2)
     for c1, p1 in _face_pieces(state1, key):
         v1 = frozenset(p1.verts[k] for k in p1.facet_vertices(key))
-        for c2, p2, v2 in side2:
+        same = by_vertices.get(v1)
+        if same is not None:
+            # an identical facet (the usual case: both sides split by the same planes) overlaps,
+            # and no other: the facets of one side have disjoint interiors
+            pairs.update((c1, c2) for c2 in same)
+            continue
+        for c2, p2, _ in side2:
             if (c1, c2) in pairs or (p1.lo > p2.hi).any() or (p2.lo > p1.hi).any():
                 continue
-            # identical facets (the usual case: both sides split by the same planes) overlap
-            if v1 == v2 or convex_overlap(p1.facet2d(key), p2.facet2d(key)):
+            if convex_overlap(p1.facet2d(key), p2.facet2d(key)):
                 pairs.add((c1, c2))
     return pairs
 
