@@ -35,6 +35,26 @@ class LinearSolveInfo:
     history: list = field(default_factory=list)
 
 
+def _direct(A, b, nb):
+    """SuperLU without pivoting first (the tangent is usually symmetric positive definite, and
+    threshold pivoting wrecks the fill-reducing ordering: a cut P2 beam took 23 s instead of
+    0.6 s), then with the default threshold pivoting if that fails (indefinite tangents)."""
+    A = A.tocsc()
+    x, res = None, np.inf
+    for opts in ({"diag_pivot_thresh": 0.0, "options": {"SymmetricMode": True}}, {}):
+        try:
+            lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", **opts)
+        except RuntimeError as exc:
+            if opts:
+                continue
+            raise SolverError(f"direct solver failed: {exc}") from None
+        x = lu.solve(b)
+        res = _residual(A, x, b, nb) if np.all(np.isfinite(x)) else np.inf
+        if res <= 1e-8:
+            break
+    return x, res
+
+
 def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
                  near_null: np.ndarray | None = None, rtol: float = 1e-8,
                  maxiter: int = 1000, blocks: bool = True, accept: float = 1e-5,
@@ -75,15 +95,8 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
     info = LinearSolveInfo(method)
     if method == "direct":
         t0 = time.perf_counter()
-        try:
-            lu = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A")
-        except RuntimeError as exc:
-            raise SolverError(f"direct solver failed: {exc}") from None
+        x, info.residual = _direct(A, b, nb)
         info.setup_time = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        x = lu.solve(b)
-        info.solve_time = time.perf_counter() - t0
-        info.residual = _residual(A, x, b, nb)
         if not (info.residual <= accept):
             raise SolverError(f"direct solve: true relative residual {info.residual:.3g} "
                               "(singular matrix?)")
