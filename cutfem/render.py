@@ -84,7 +84,7 @@ def load_frame(directory: str | os.PathLike, frame: int = -1):
     return grid.extract_surface()
 
 
-def _quiet_vtk() -> None:
+def quiet_vtk() -> None:
     """Keep VTK's warnings (e.g. "bad X server connection" when headless) off stderr."""
     try:
         from vtkmodules.vtkCommonCore import vtkLogger, vtkObject
@@ -129,7 +129,7 @@ def render(directory: str | os.PathLike, out: str | os.PathLike, color: str = "p
     if mesh.n_cells == 0:
         raise CutfemError(f"{directory}: the material surface of the frame is empty")
     pv.OFF_SCREEN = True
-    _quiet_vtk()
+    quiet_vtk()
     plotter = pv.Plotter(off_screen=True, window_size=[int(size[0]), int(size[1])])
     plotter.set_background("white")
     if color == "piece":

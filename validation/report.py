@@ -189,6 +189,9 @@ def picture(emb, disp: np.ndarray, path: Path, title: str = "") -> Path | None:
         import pyvista as pv
     except ImportError:                                   # pragma: no cover
         return None
+    from cutfem.render import quiet_vtk
+
+    quiet_vtk()
     pv.OFF_SCREEN = True
     rest = emb.mesh.p.T
     size = float(np.max(rest.max(0) - rest.min(0)))

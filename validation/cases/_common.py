@@ -12,6 +12,7 @@ import time
 import numpy as np
 
 import cutfem
+from cutfem import merge_surfaces as merge  # noqa: F401  (used by the cases)
 from cutfem.fem import Problem, make_material  # noqa: F401
 
 from ..runner import CaseResult, LevelResult, Stopwatch, record_solve, rel_error  # noqa: F401
@@ -38,16 +39,6 @@ def plane(point, normal, half: float):
     from cutfem.examples import plane_square
 
     return plane_square(point, normal, half)
-
-
-def merge(*surfaces):
-    """One triangle soup from several ``(points, triangles)``."""
-    pts, tris, n = [], [], 0
-    for p, t in surfaces:
-        pts.append(np.asarray(p, float))
-        tris.append(np.asarray(t) + n)
-        n += len(p)
-    return np.vstack(pts), np.vstack(tris)
 
 
 _CACHE: dict = {}
