@@ -98,6 +98,23 @@ def _clip(ring: list, pc_other) -> list:
     return ring if len(ring) >= 3 else []
 
 
+_FACE_ORDER = np.array([(1, 2, 3), (0, 3, 2), (0, 1, 3), (0, 2, 1)])   # outward, face i
+
+
+def _uncut_boundary_faces(emb, near: bool):
+    """Mesh-boundary faces (tet, local face) of uncut tetrahedra that share a vertex with a cut
+    tetrahedron (``near``) or do not (``not near``)."""
+    base = emb._base
+    bt, bi = np.nonzero(base.boundary_face)
+    cut = np.zeros(len(base.T), dtype=bool)
+    cut[list(emb._states)] = True
+    touched = np.zeros(len(base.X), dtype=bool)
+    touched[base.T[cut].ravel()] = True
+    close = np.any(touched[base.T[bt]], axis=1)
+    keep = ~cut[bt] & (close if near else ~close)
+    return bt[keep], bi[keep]
+
+
 def _polygons(emb):
     """(copy, ring of homogeneous points) for every boundary polygon of the material."""
     base = emb._base
@@ -125,13 +142,11 @@ def _polygons(emb):
                                 polys.append((copy, part))
                 elif facet.covered:
                     polys.append((copy, _oriented_ring(pc, key, True)))
-    # boundary faces of uncut tetrahedra
-    bt, bi = np.nonzero(base.boundary_face)
-    keep = np.array([int(t) not in emb._states for t in bt], dtype=bool)
-    order = {0: (1, 2, 3), 1: (0, 3, 2), 2: (0, 1, 3), 3: (0, 2, 1)}
-    for t, i in zip(bt[keep], bi[keep], strict=True):
+    # boundary faces of uncut tetrahedra next to a cut one (their edges may need splitting)
+    bt, bi = _uncut_boundary_faces(emb, near=True)
+    for t, i in zip(bt, bi, strict=True):
         copy = emb._copy_of(int(t), 0)
-        ring = [base.hvert(int(base.T[t, j])) for j in order[int(i)]]
+        ring = [base.hvert(int(base.T[t, j])) for j in _FACE_ORDER[int(i)]]
         polys.append((copy, ring))
     return polys
 
@@ -182,6 +197,39 @@ def _uncut_surface(emb):
                            exact_points=[homogeneous_from_floats(q) for q in pts])
 
 
+def _far_triangles(emb, reg):
+    """Boundary faces of uncut tetrahedra away from every cut, vectorised.
+
+    Their edges are shared only with other uncut tetrahedra, so no vertex can lie inside them;
+    their vertices are mesh nodes, keyed ``(rest point, (node,))`` like everywhere else.
+    """
+    base = emb._base
+    bt, bi = _uncut_boundary_faces(emb, near=False)
+    local = _FACE_ORDER[bi]                                           # (m, 3)
+    copies = emb._offset[bt].astype(np.int64)
+    nodes = emb.copy_nodes[copies[:, None], local]                    # (m, 3)
+    uniq, first, inv = np.unique(nodes, return_index=True, return_inverse=True)
+    index = np.empty(len(uniq), dtype=np.int64)
+    flat_copy = np.repeat(copies, 3)
+    flat_local = local.ravel()
+    for u, (node, f) in enumerate(zip(uniq, first, strict=True)):
+        h = base.hvert(int(emb.node_parent[node]))
+        key = (h, (int(node),))
+        idx = reg.index.get(key)
+        if idx is None:
+            idx = reg.index[key] = len(reg.points)
+            reg.points.append(h)
+            reg.elem.append(int(flat_copy[f]))
+            w = [0.0] * 4
+            w[int(flat_local[f])] = 1.0
+            reg.bary.append(w)
+        index[u] = idx
+    tris = index[inv.reshape(nodes.shape)]
+    bary = np.zeros((len(bt), 3, 4))
+    bary[np.arange(len(bt))[:, None], np.arange(3)[None, :], local] = 1.0
+    return tris, copies, bary
+
+
 def extract_surface(emb):
     """Build the :class:`~cutfem.embedded.MaterialSurface` of an embedded mesh."""
     from ..embedded import MaterialSurface
@@ -192,6 +240,7 @@ def extract_surface(emb):
     polys = []
     for copy, ring in _polygons(emb):
         polys.append((copy, [reg.get(copy, h) for h in ring]))
+    far = _far_triangles(emb, reg)
     # group edges by supporting line; sort each line's vertices once by their parameter
     on_line = defaultdict(dict)
     edge_line = {}
@@ -249,6 +298,10 @@ def extract_surface(emb):
         for k, v in enumerate(tri):
             tri_bary[j, k] = (reg.bary[v] if reg.elem[v] == copy
                               else reg.weights(int(copy), reg.points[v]))
+    far_tris, far_elem, far_bary = far
+    tris = np.vstack([tris, far_tris])
+    tri_elem = np.concatenate([tri_elem, far_elem])
+    tri_bary = np.concatenate([tri_bary, far_bary])
     return MaterialSurface(
         points=pts, triangles=tris, triangle_element=tri_elem, triangle_bary=tri_bary,
         triangle_piece=emb.pieces[tri_elem] if len(tri_elem) else np.zeros(0, dtype=np.int64),
