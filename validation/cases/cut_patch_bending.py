@@ -31,7 +31,7 @@ RATE_NOTE = ("smooth solution: P1 h^2, P2 exact with fragment integration; eleme
 
 def levels(order: int, quick: bool) -> list[int]:
     if order == 1:
-        return [3, 6, 12] if quick else [3, 6, 12, 24, 48]
+        return [3, 6, 12] if quick else [3, 6, 12, 24, 48, 96]
     return [1, 2, 4] if quick else [1, 2, 4, 8]
 
 
