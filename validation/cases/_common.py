@@ -127,3 +127,34 @@ def result(name, order, integration, levels, pb=None, u=None, notes=None) -> Cas
 def tip_deflection(pb: Problem, u, side: str = "x+") -> float:
     """Work-conjugate mean ``-u_y`` over an end face."""
     return -pb.surface_average(u, side, component=1)
+
+
+def clamped_beam_study(name, reference, level_sizes, order, integration, *, cells, load,
+                       measure, cut=None, size=(L, H, B), material=None,
+                       min_fraction: float | None = None):
+    """The refinement loop the clamped-beam cases share.
+
+    For every level ``ny`` (cells through the depth): mesh ``cells(ny)`` and cut it with ``cut``
+    (cached per level), clamp ``x-``, apply ``load(problem)``, solve, and record
+    ``measure(problem, u)`` (a value, or ``(value, extra columns)``) against ``reference``.
+    """
+    out, pb, res = [], None, None
+    for i, ny in enumerate(level_sizes):
+        sw = Stopwatch()
+        cel = cells(ny)
+        emb = build(size, cel, cut, sw=sw)
+        with sw("setup_problem"):
+            pb = problem(emb, material or linear_material(), order, integration,
+                         min_fraction=min_fraction)
+            pb.add_dirichlet("x-")
+            load(pb)
+        res, nn, kk = solve(pb, sw)
+        value, more = measure(pb, res.u), {}
+        if isinstance(value, tuple):
+            value, more = value
+        if cut is not None:
+            more["pieces"] = emb.n_pieces
+        out.append(level(i, cel, size[1] / ny, pb, value, rel_error(value, reference), sw, nn,
+                         kk, **more))
+    return result(name, order, integration, out, pb, res.u)
+

@@ -38,22 +38,19 @@ def levels(order: int, quick: bool) -> list[int]:
 
 
 def run(level_sizes, order, integration, quick):
-    out, pb, res = [], None, None
-    cut = c.rect(0, L / 2, (-5.0, -5.0), (H + 5.0, B + 5.0))
     plane = {"plane": {"point": [L / 2, 0, 0], "normal": [1, 0, 0], "tol": 1e-9}}
-    for i, ny in enumerate(level_sizes):
-        sw = c.Stopwatch()
-        cells = (10 * ny + 1, ny, 1)
-        emb = c.build((L, H, B), cells, cut, sw=sw)
-        with sw("setup_problem"):
-            pb = c.problem(emb, c.linear_material(density=Q / (B * H)), order, integration)
-            pb.add_dirichlet("x-")
-            pb.add_dirichlet("x+")
-            pb.add_gravity((0.0, -1.0, 0.0))
-        res, nn, kk = c.solve(pb, sw)
-        left = -pb.surface_average(res.u, plane, 1, normal=(1, 0, 0))
-        right = -pb.surface_average(res.u, plane, 1, normal=(-1, 0, 0))
-        d = 0.5 * (left + right)
-        out.append(c.level(i, cells, H / ny, pb, d, c.rel_error(d, REFERENCE), sw, nn, kk,
-                           left=left, right=right, pieces=emb.n_pieces))
-    return c.result(NAME, order, integration, out, pb, res.u)
+
+    def load(pb):
+        pb.add_dirichlet("x+")                 # clamped at both ends
+        pb.add_gravity((0.0, -1.0, 0.0))
+
+    def tips(pb, u):
+        left = -pb.surface_average(u, plane, 1, normal=(1, 0, 0))
+        right = -pb.surface_average(u, plane, 1, normal=(-1, 0, 0))
+        return 0.5 * (left + right), {"left": left, "right": right}
+
+    return c.clamped_beam_study(
+        NAME, REFERENCE, level_sizes, order, integration,
+        cells=lambda ny: (10 * ny + 1, ny, 1),
+        cut=c.rect(0, L / 2, (-5.0, -5.0), (H + 5.0, B + 5.0)),
+        material=c.linear_material(density=Q / (B * H)), load=load, measure=tips)

@@ -10,7 +10,7 @@ stiffens the cut band (error O(h), rate 1 expected).
 from __future__ import annotations
 
 from . import _common as c
-from ._common import M_END, B, E, H, I, L
+from ._common import M_END, E, I, L
 
 NAME = "cut_patch_bending"
 TITLE = "Cut patch test C0.2: pure bending, oblique longitudinal cuts"
@@ -41,18 +41,9 @@ def cuts():
 
 
 def run(level_sizes, order, integration, quick):
-    out, pb, res = [], None, None
     t, grad = c.end_moment_traction()
-    for i, ny in enumerate(level_sizes):
-        sw = c.Stopwatch()
-        cells = (10 * ny, ny, 1)
-        emb = c.build((L, H, B), cells, cuts(), sw=sw)
-        with sw("setup_problem"):
-            pb = c.problem(emb, c.linear_material(), order, integration, min_fraction=0.0)
-            pb.add_dirichlet("x-")
-            pb.add_traction("x+", t, gradient=grad)
-        res, nn, kk = c.solve(pb, sw)
-        d = -c.tip_deflection(pb, res.u)
-        out.append(c.level(i, cells, H / ny, pb, d, c.rel_error(d, REFERENCE), sw, nn, kk,
-                           pieces=emb.n_pieces))
-    return c.result(NAME, order, integration, out, pb, res.u)
+    return c.clamped_beam_study(
+        NAME, REFERENCE, level_sizes, order, integration, cells=lambda ny: (10 * ny, ny, 1),
+        cut=cuts(), min_fraction=0.0,
+        load=lambda pb: pb.add_traction("x+", t, gradient=grad),
+        measure=lambda pb, u: -c.tip_deflection(pb, u))

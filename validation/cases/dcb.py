@@ -36,23 +36,19 @@ def levels(order: int, quick: bool) -> list[int]:
 
 
 def run(level_sizes, order, integration, quick):
-    out, pb, res = [], None, None
-    cut = c.rect(1, HA, (LX - A_CRACK, -5.0), (LX + 5.0, B + 5.0))
     upper = {"box": {"min": [LX, HA, -1.0], "max": [LX, 2 * HA, B + 1.0]}}
     lower = {"box": {"min": [LX, 0.0, -1.0], "max": [LX, HA, B + 1.0]}}
-    for i, ny in enumerate(level_sizes):
-        sw = c.Stopwatch()
-        cells = (5 * ny, ny, 1)
-        emb = c.build((LX, 2 * HA, B), cells, cut, sw=sw)
-        with sw("setup_problem"):
-            pb = c.problem(emb, c.linear_material(), order, integration)
-            pb.add_dirichlet("x-")
-            pb.add_traction(upper, (0.0, P / (B * HA), 0.0), normal=(1, 0, 0))
-            pb.add_traction(lower, (0.0, -P / (B * HA), 0.0), normal=(1, 0, 0))
-        res, nn, kk = c.solve(pb, sw)
-        up = pb.surface_average(res.u, upper, 1, normal=(1, 0, 0))
-        lo = pb.surface_average(res.u, lower, 1, normal=(1, 0, 0))
-        comp = (up - lo) / P
-        out.append(c.level(i, cells, 2 * HA / ny, pb, comp, c.rel_error(comp, REFERENCE), sw,
-                           nn, kk, pieces=emb.n_pieces))
-    return c.result(NAME, order, integration, out, pb, res.u)
+
+    def load(pb):
+        pb.add_traction(upper, (0.0, P / (B * HA), 0.0), normal=(1, 0, 0))
+        pb.add_traction(lower, (0.0, -P / (B * HA), 0.0), normal=(1, 0, 0))
+
+    def compliance(pb, u):
+        up = pb.surface_average(u, upper, 1, normal=(1, 0, 0))
+        lo = pb.surface_average(u, lower, 1, normal=(1, 0, 0))
+        return (up - lo) / P
+
+    return c.clamped_beam_study(
+        NAME, REFERENCE, level_sizes, order, integration, cells=lambda ny: (5 * ny, ny, 1),
+        cut=c.rect(1, HA, (LX - A_CRACK, -5.0), (LX + 5.0, B + 5.0)), size=(LX, 2 * HA, B),
+        load=load, measure=compliance)

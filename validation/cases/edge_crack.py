@@ -42,19 +42,10 @@ def levels(order: int, quick: bool) -> list[int]:
 
 
 def run(level_sizes, order, integration, quick):
-    out, pb, res = [], None, None
-    cut = c.rect(0, X_CRACK, (-5.0, -5.0), (A_CRACK, B + 5.0))
     t, grad = c.end_moment_traction()
-    for i, ny in enumerate(level_sizes):
-        sw = c.Stopwatch()
-        cells = (5 * ny + 1 + (5 * ny) % 2, ny, 1)     # odd: x_c mid-cell
-        emb = c.build((L, H, B), cells, cut, sw=sw)
-        with sw("setup_problem"):
-            pb = c.problem(emb, c.linear_material(), order, integration)
-            pb.add_dirichlet("x-")
-            pb.add_traction("x+", t, gradient=grad)
-        res, nn, kk = c.solve(pb, sw)
-        d = -c.tip_deflection(pb, res.u)
-        out.append(c.level(i, cells, H / ny, pb, d, c.rel_error(d, REFERENCE), sw, nn, kk,
-                           pieces=emb.n_pieces))
-    return c.result(NAME, order, integration, out, pb, res.u)
+    return c.clamped_beam_study(
+        NAME, REFERENCE, level_sizes, order, integration,
+        cells=lambda ny: (5 * ny + 1 + (5 * ny) % 2, ny, 1),     # odd: x_c mid-cell
+        cut=c.rect(0, X_CRACK, (-5.0, -5.0), (A_CRACK, B + 5.0)),
+        load=lambda pb: pb.add_traction("x+", t, gradient=grad),
+        measure=lambda pb, u: -c.tip_deflection(pb, u))

@@ -37,19 +37,10 @@ def levels(order: int, quick: bool) -> list[int]:
 
 
 def run(level_sizes, order, integration, quick):
-    out, pb, res = [], None, None
     cut = c.merge(*[c.rect(1, k * H / N, (-5.0, -5.0), (L + 5.0, B + 5.0))
                     for k in range(1, N)])
-    for i, ny in enumerate(level_sizes):
-        sw = c.Stopwatch()
-        cells = (5 * ny, ny, 1)
-        emb = c.build((L, H, B), cells, cut, sw=sw)
-        with sw("setup_problem"):
-            pb = c.problem(emb, c.linear_material(), order, integration)
-            pb.add_dirichlet("x-")
-            pb.add_traction("x+", (0.0, -P_TIP / (B * H), 0.0))
-        res, nn, kk = c.solve(pb, sw)
-        d = c.tip_deflection(pb, res.u)
-        out.append(c.level(i, cells, H / ny, pb, d, c.rel_error(d, REFERENCE), sw, nn, kk,
-                           pieces=emb.n_pieces))
-    return c.result(NAME, order, integration, out, pb, res.u)
+    return c.clamped_beam_study(
+        NAME, REFERENCE, level_sizes, order, integration, cells=lambda ny: (5 * ny, ny, 1),
+        cut=cut,
+        load=lambda pb: pb.add_traction("x+", (0.0, -P_TIP / (B * H), 0.0)),
+        measure=lambda pb, u: c.tip_deflection(pb, u))

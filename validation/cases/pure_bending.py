@@ -9,7 +9,7 @@ must reproduce the mean tip deflection ``M L^2 / (2 E I)`` to round-off; P1 conv
 from __future__ import annotations
 
 from . import _common as c
-from ._common import M_END, B, E, H, I, L
+from ._common import M_END, E, I, L
 
 NAME = "pure_bending"
 TITLE = "Intact cantilever, pure end moment (exact quadratic field)"
@@ -31,17 +31,8 @@ def levels(order: int, quick: bool) -> list[int]:
 
 
 def run(level_sizes, order, integration, quick):
-    out, pb, res = [], None, None
     t, grad = c.end_moment_traction()
-    for i, ny in enumerate(level_sizes):
-        sw = c.Stopwatch()
-        cells = (10 * ny, ny, 1)
-        emb = c.build((L, H, B), cells, sw=sw)
-        with sw("setup_problem"):
-            pb = c.problem(emb, c.linear_material(), order, integration)
-            pb.add_dirichlet("x-")
-            pb.add_traction("x+", t, gradient=grad)
-        res, nn, kk = c.solve(pb, sw)
-        d = -c.tip_deflection(pb, res.u)
-        out.append(c.level(i, cells, H / ny, pb, d, c.rel_error(d, REFERENCE), sw, nn, kk))
-    return c.result(NAME, order, integration, out, pb, res.u)
+    return c.clamped_beam_study(
+        NAME, REFERENCE, level_sizes, order, integration, cells=lambda ny: (10 * ny, ny, 1),
+        load=lambda pb: pb.add_traction("x+", t, gradient=grad),
+        measure=lambda pb, u: -c.tip_deflection(pb, u))

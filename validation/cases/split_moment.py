@@ -31,19 +31,9 @@ def levels(order: int, quick: bool) -> list[int]:
 
 
 def run(level_sizes, order, integration, quick):
-    out, pb, res = [], None, None
-    cut = c.rect(1, H / 2, (-5.0, -5.0), (L + 5.0, B + 5.0))
     t, grad = c.end_moment_traction()
-    for i, ny in enumerate(level_sizes):
-        sw = c.Stopwatch()
-        cells = (10 * ny, ny, 1)
-        emb = c.build((L, H, B), cells, cut, sw=sw)
-        with sw("setup_problem"):
-            pb = c.problem(emb, c.linear_material(), order, integration, min_fraction=0.0)
-            pb.add_dirichlet("x-")
-            pb.add_traction("x+", t, gradient=grad)
-        res, nn, kk = c.solve(pb, sw)
-        d = -c.tip_deflection(pb, res.u)
-        out.append(c.level(i, cells, H / ny, pb, d, c.rel_error(d, REFERENCE), sw, nn, kk,
-                           pieces=emb.n_pieces))
-    return c.result(NAME, order, integration, out, pb, res.u)
+    return c.clamped_beam_study(
+        NAME, REFERENCE, level_sizes, order, integration, cells=lambda ny: (10 * ny, ny, 1),
+        cut=c.rect(1, H / 2, (-5.0, -5.0), (L + 5.0, B + 5.0)), min_fraction=0.0,
+        load=lambda pb: pb.add_traction("x+", t, gradient=grad),
+        measure=lambda pb, u: -c.tip_deflection(pb, u))
