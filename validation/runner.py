@@ -231,6 +231,8 @@ def observed_rate(levels: list[LevelResult], floor: float = 0.0) -> float | None
 
 def pairwise_rates(levels: list[LevelResult]) -> list[float | None]:
     """Rate between each level and the previous one (``None`` for the first)."""
+    if not levels:
+        return []
     out: list[float | None] = [None]
     for a, b in zip(levels[:-1], levels[1:], strict=True):
         if a.error > 0 and b.error > 0 and a.h != b.h:
