@@ -437,6 +437,7 @@ class EmbeddedMesh:
         pts, tris = as_triangle_soup(closed_surface, where="carve surface")
         check_closed(pts, tris, where="carve surface")
         cut = self._cut(pts, tris, None)
+        from .geometry.planar import centroid
         from .geometry.winding import winding_number
 
         keep_piece = {}
@@ -446,8 +447,6 @@ class EmbeddedMesh:
                 continue
             t = int(cut.element_parent[k])
             piece = cut.state(t).cell_pieces(int(cut.copy_cell[k]))[0]
-            from .geometry.planar import centroid
-
             keep_piece[pc] = winding_number(centroid(list(piece.verts)), pts, tris) != 0
         states = dict(cut._states)
         for t in range(len(self._base.T)):

@@ -20,13 +20,8 @@ from ..geometry.polyhedron import ConvexPiece, Facet, evaluate
 from .triangle import CutTriangle
 
 
-def _facet2d(piece: ConvexPiece, key) -> list:
-    proj = projection(key)
-    return [to2d(piece.verts[i], proj) for i in piece.facet_polygon(key)]
-
-
 def _overlaps_triangle(piece: ConvexPiece, tri: CutTriangle) -> bool:
-    return convex_overlap(_facet2d(piece, tri.key), list(tri.tri2d))
+    return convex_overlap(piece.facet2d(tri.key), list(tri.tri2d))
 
 
 def _refine_by_edges(piece: ConvexPiece, tri: CutTriangle) -> list[ConvexPiece]:
@@ -98,7 +93,7 @@ def _mark_covered(pieces, cells, insertions):
             tris = by_plane.get((key, cell))
             if tris is None or facet.covered:
                 continue
-            c = centroid(_facet2d(pc, key))
+            c = centroid(pc.facet2d(key))
             if any(inside_closed(t, c) for t in tris):
                 pc = pc.with_facet(key, Facet(facet.side, True))
         out.append(pc)

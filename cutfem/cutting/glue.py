@@ -41,8 +41,7 @@ def _single_cell(state, key) -> int | None:
 def uncovered_cells(state, key) -> set[int]:
     """Material cells with an uncovered facet on a face (glued to an uncut neighbour, whose
     single piece covers the whole face)."""
-    return {c for pc, c in zip(state.pieces, state.piece_cell, strict=True)
-            if key in pc.facets and not pc.facets[key].covered and state.cell_material[c]}
+    return {c for c, _ in _face_pieces(state, key)}
 
 
 def contiguous_cells(state1, state2, key) -> set[tuple[int, int]]:

@@ -60,7 +60,7 @@ class _Keys:
         return idx
 
 
-def _oriented_ring(pc, key, outward_side_positive: bool) -> list:
+def _oriented_ring(pc, key) -> list:
     """Facet vertices counter-clockwise seen from outside the piece."""
     ring = [pc.verts[i] for i in pc.facet_polygon(key)]
     ccw_from_plus = projection(key)[2] > 0
@@ -129,7 +129,7 @@ def _polygons(emb):
                 if key in face_keys:
                     i = face_keys.index(key)
                     nb = int(base.neighbor[t, i])
-                    ring = _oriented_ring(pc, key, True)
+                    ring = _oriented_ring(pc, key)
                     if nb < 0 or facet.covered:
                         polys.append((copy, ring))
                     elif nb in emb._states:
@@ -141,7 +141,7 @@ def _polygons(emb):
                             if part:
                                 polys.append((copy, part))
                 elif facet.covered:
-                    polys.append((copy, _oriented_ring(pc, key, True)))
+                    polys.append((copy, _oriented_ring(pc, key)))
     # boundary faces of uncut tetrahedra next to a cut one (their edges may need splitting)
     bt, bi = _uncut_boundary_faces(emb, near=True)
     for t, i in zip(bt, bi, strict=True):

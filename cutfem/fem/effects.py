@@ -22,7 +22,6 @@ from .assembly import Discretization
 from .locate import locate
 from .quadrature import fragment_quadrature
 from .regions import select_triangles
-from .surface import material_surface
 
 
 class Term:
@@ -118,7 +117,7 @@ class Traction:
         return select_triangles(surface, self.region, self.normal, bounds=bounds)
 
     def compile(self, disc: Discretization, emb, material, surface=None, bounds=None) -> Term:
-        surface = material_surface(emb) if surface is None else surface
+        surface = emb.material_surface() if surface is None else surface
         tri_ids = self.select(surface, bounds)
         t0 = np.asarray(self.traction, dtype=float).reshape(3)
         G = None if self.gradient is None else np.asarray(self.gradient, float).reshape(3, 3)

@@ -29,7 +29,6 @@ from .newton import NewtonOptions, NewtonStats, Timings, newton
 from .pieces import check_support, near_null_space, piece_labels
 from .quadrature import fragment_quadrature, shape_functions, stiffness_quadrature
 from .regions import mesh_bounds, select_triangles
-from .surface import material_surface
 
 #: Default floor of the integrated volume of a copy, as a fraction of its tetrahedron's volume.
 DEFAULT_MIN_FRACTION = 1e-3
@@ -123,7 +122,7 @@ class Problem:
     def surface(self):
         """The material surface of the embedded mesh (cached)."""
         if self._surface is None:
-            self._surface = material_surface(self.emb)
+            self._surface = self.emb.material_surface()
         return self._surface
 
     def add_dirichlet(self, region, value: Sequence[float] = (0.0, 0.0, 0.0),

@@ -43,16 +43,8 @@ def homogeneous_from_floats(p) -> tuple[int, int, int, int]:
     return homogeneous_from_fractions([float_to_fraction(v) for v in p])
 
 
-def to_fractions(h) -> tuple[Fraction, Fraction, Fraction]:
-    """The rational coordinates of a homogeneous point."""
-    w = h[3]
-    return (Fraction(h[0], w), Fraction(h[1], w), Fraction(h[2], w))
 
 
-def to_float(h) -> np.ndarray:
-    """Nearest float coordinates of a homogeneous point (correctly rounded per coordinate)."""
-    w = h[3]
-    return np.array([h[0] / w, h[1] / w, h[2] / w])
 
 
 def _orient3d_exact(a, b, c, d) -> int:
@@ -122,9 +114,3 @@ def plane_key(plane) -> tuple[int, int, int, int]:
         if v != 0:
             return tuple(plane) if v > 0 else tuple(-x for x in plane)
     raise ValueError("degenerate plane")
-
-
-def side(plane, h) -> int:
-    """Exact sign of the plane's value at homogeneous point ``h`` (W > 0)."""
-    v = plane[0] * h[0] + plane[1] * h[1] + plane[2] * h[2] + plane[3] * h[3]
-    return (v > 0) - (v < 0)

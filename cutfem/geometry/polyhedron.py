@@ -112,7 +112,7 @@ class ConvexPiece:
             ring = [self.verts[i] for i in self.facet_polygon(plane)]
             for k in range(1, len(ring) - 1):
                 a, b, c = ring[0], ring[k], ring[k + 1]
-                terms.append((abs(_det4([apex, a, b, c])), a[3] * b[3] * c[3]))
+                terms.append((abs(det4([apex, a, b, c])), a[3] * b[3] * c[3]))
         if not terms:
             return Fraction(0)
         den = lcm(*(d for _, d in terms))
@@ -175,11 +175,11 @@ class ConvexPiece:
 def _tet_volume(a, b, c, d) -> Fraction:
     rows = [a, b, c, d]
     # det of the 4x4 homogeneous matrix / (6 * Wa Wb Wc Wd)
-    det = _det4([list(r) for r in rows])
+    det = det4([list(r) for r in rows])
     return Fraction(det, 6 * a[3] * b[3] * c[3] * d[3])
 
 
-def _det4(m) -> int:
+def det4(m) -> int:
     """Determinant of four homogeneous points (rows X, Y, Z, W)."""
     total = 0
     for c in range(4):

@@ -5,18 +5,13 @@ from __future__ import annotations
 import numpy as np
 
 from .exact import homogeneous_from_floats
-
-
-def _o2(a, b, c):
-    # orientation of homogeneous 2D points (y, z, w)
-    det = (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
-           + a[2] * (b[0] * c[1] - b[1] * c[0]))
-    return (det > 0) - (det < 0)
+from .planar import orient2d
+from .polyhedron import det4
 
 
 def _o2_perturbed(a, b, q):
     """Sign of orient2d(a, b, q + (eps, eps^2)) in (y, z): the point is moved symbolically."""
-    s = _o2(a, b, q)
+    s = orient2d(a, b, q)
     if s:
         return s
     # d/d(qy) of orient2d(a, b, q) is -(bz - az); d/d(qz) is (by - ay)  (a, b with w > 0)
@@ -27,18 +22,10 @@ def _o2_perturbed(a, b, q):
     return (dy > 0) - (dy < 0)
 
 
-def _o3(a, b, c, d):
-    rows = [a, b, c, d]
-    m = [[r[k] for k in range(4)] for r in rows]
-    total = 0
-    for col in range(4):
-        minor = [[m[r][k] for k in range(4) if k != col] for r in range(1, 4)]
-        d3 = (minor[0][0] * (minor[1][1] * minor[2][2] - minor[1][2] * minor[2][1])
-              - minor[0][1] * (minor[1][0] * minor[2][2] - minor[1][2] * minor[2][0])
-              + minor[0][2] * (minor[1][0] * minor[2][1] - minor[1][1] * minor[2][0]))
-        total += (-1) ** col * m[0][col] * d3
-    # det4 of rows (x, y, z, w) is minus det[b - a, c - a, d - a] times the w's
-    return -((total > 0) - (total < 0))
+def _o3(a, b, c, d) -> int:
+    """Sign of det[b - a, c - a, d - a] for homogeneous points (W > 0)."""
+    det = det4([a, b, c, d])
+    return (det < 0) - (det > 0)      # det4 of rows (x, y, z, w) has the opposite sign
 
 
 def winding_number(q, points: np.ndarray, tris: np.ndarray) -> int:
@@ -71,7 +58,7 @@ def winding_number(q, points: np.ndarray, tris: np.ndarray) -> int:
     for t in cand:
         a, b, c = (hv(i) for i in tris[t])
         a2, b2, c2 = (a[1], a[2], a[3]), (b[1], b[2], b[3]), (c[1], c[2], c[3])
-        o = _o2(a2, b2, c2)
+        o = orient2d(a2, b2, c2)
         if o == 0:
             continue
         if (_o2_perturbed(a2, b2, q2) != o or _o2_perturbed(b2, c2, q2) != o
