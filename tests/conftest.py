@@ -23,3 +23,18 @@ def octahedron(c, r):
     t = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4],
                   [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
     return p, t
+
+
+def mesh_from_args(args):
+    """Box mesh of the unit cube from a (pattern, cells per edge, perturb, seed) tuple."""
+    import cutfem
+
+    pattern, n, perturb, seed = args
+    return cutfem.box_mesh((1, 1, 1), (n, n, n), pattern, perturb=perturb, seed=seed)
+
+
+def soup_of(tris):
+    """(points, triangles) of a list of triangles given by their three vertices."""
+    pts = np.array([p for t in tris for p in t], float)
+    return pts, np.arange(len(pts)).reshape(-1, 3)
+

@@ -6,6 +6,7 @@ are kept below as explicit examples.
 """
 
 import numpy as np
+from conftest import mesh_from_args, soup_of
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
@@ -21,14 +22,6 @@ mesh_args = st.tuples(st.sampled_from(["5tet", "6tet", "bcc"]), st.integers(1, 2
                       st.sampled_from([0.0, 0.1]), st.integers(0, 3))
 
 
-def _mesh(args):
-    pattern, n, perturb, seed = args
-    return cutfem.box_mesh((1, 1, 1), (n, n, n), pattern, perturb=perturb, seed=seed)
-
-
-def _soup(tris):
-    pts = np.array([p for t in tris for p in t], float)
-    return pts, np.arange(len(pts)).reshape(-1, 3)
 
 
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -36,7 +29,7 @@ def _soup(tris):
 @example(("6tet", 1, 0.0, 0), [((0, 0, 0), (1, 1, 1), (1, 0, 0.5))])
 @example(("5tet", 1, 0.0, 0), [((0, 0, 0), (1, 0, 0), (0, 1, 0))] * 2)
 def test_random_soups_keep_invariants(margs, tris):
-    emb = cutfem.EmbeddedMesh(_mesh(margs)).cut(_soup(tris))
+    emb = cutfem.EmbeddedMesh(mesh_from_args(margs)).cut(soup_of(tris))
     assert check_invariants(emb) == []
     assert np.all(emb.material_fraction > 0) and np.all(emb.material_fraction <= 1 + 1e-15)
 
@@ -44,11 +37,11 @@ def test_random_soups_keep_invariants(margs, tris):
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(mesh_args, soup, st.randoms(use_true_random=False))
 def test_random_soups_do_not_depend_on_order(margs, tris, rnd):
-    mesh = _mesh(margs)
-    a = cutfem.EmbeddedMesh(mesh).cut(_soup(tris))
+    mesh = mesh_from_args(margs)
+    a = cutfem.EmbeddedMesh(mesh).cut(soup_of(tris))
     shuffled = list(tris)
     rnd.shuffle(shuffled)
-    b = cutfem.EmbeddedMesh(mesh).cut(_soup(shuffled))
+    b = cutfem.EmbeddedMesh(mesh).cut(soup_of(shuffled))
     assert a.n_pieces == b.n_pieces
     assert sorted(np.bincount(a.pieces, a.material_volume)) == sorted(
         np.bincount(b.pieces, b.material_volume))

@@ -16,7 +16,7 @@ import os
 from fractions import Fraction
 
 import numpy as np
-from conftest import octahedron
+from conftest import mesh_from_args, octahedron, soup_of
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
@@ -59,14 +59,6 @@ REGRESSIONS = [
 ]
 
 
-def _mesh(args):
-    pattern, n, perturb, seed = args
-    return cutfem.box_mesh((1, 1, 1), (n, n, n), pattern, perturb=perturb, seed=seed)
-
-
-def _soup(tris):
-    pts = np.array([p for t in tris for p in t], float)
-    return pts, np.arange(len(pts)).reshape(-1, 3)
 
 
 def _total(emb):
@@ -92,8 +84,8 @@ SMALL = settings(max_examples=N or 12, deadline=None,
 @given(mesh_args, soup)
 @with_regressions()
 def test_fuzz_invariants(margs, tris):
-    base = cutfem.EmbeddedMesh(_mesh(margs))
-    emb = base.cut(_soup(tris))
+    base = cutfem.EmbeddedMesh(mesh_from_args(margs))
+    emb = base.cut(soup_of(tris))
     assert check_invariants(emb) == []
     assert np.all(emb.material_fraction > 0) and np.all(emb.material_fraction <= 1 + 1e-15)
     assert _total(emb) == _total(base)
@@ -105,12 +97,12 @@ def test_fuzz_invariants(margs, tris):
 @with_regressions(2)
 def test_fuzz_incremental_equals_batch(margs, tris, k):
     # cutting in two batches gives the same subdivision as cutting at once
-    base = cutfem.EmbeddedMesh(_mesh(margs))
+    base = cutfem.EmbeddedMesh(mesh_from_args(margs))
     k = min(k, len(tris))
-    once = base.cut(_soup(tris))
-    twice = base.cut(_soup(tris[:k]))
+    once = base.cut(soup_of(tris))
+    twice = base.cut(soup_of(tris[:k]))
     if k < len(tris):
-        twice = twice.cut(_soup(tris[k:]))
+        twice = twice.cut(soup_of(tris[k:]))
     assert check_invariants(twice) == []
     assert once.n_pieces == twice.n_pieces
     vol = sorted(np.bincount(once.pieces, once.material_volume))
@@ -125,13 +117,13 @@ def test_fuzz_incremental_equals_batch(margs, tris, k):
 @example(("6tet", 2, 0.1, 3), (0.0, 0.5, 0.5), 0.1,
          [((0.0, 0.0, 0.0), (0.0, 0.0, 1 / 8), (0.0, 1 / 8, 0.0))])
 def test_fuzz_carve_then_cut(margs, centre, radius, tris):
-    base = cutfem.EmbeddedMesh(_mesh(margs))
+    base = cutfem.EmbeddedMesh(mesh_from_args(margs))
     pts, oct_tris = octahedron(np.clip(centre, 0.1, 0.9), radius)
     try:
         carved = base.carve((pts, oct_tris))
     except cutfem.SurfaceError:           # no material inside: a clean error is the contract
         return
     assert check_invariants(carved) == []
-    emb = carved.cut(_soup(tris))
+    emb = carved.cut(soup_of(tris))
     assert check_invariants(emb) == []
     assert _total(emb) == _total(carved)

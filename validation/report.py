@@ -142,9 +142,14 @@ def convergence_plot(r: CaseReport, path: Path) -> Path:
                 e = lv[-1].error * (h / lv[-1].h) ** v.expected_rate
                 ax.loglog(h, e, ls=":", color=COLORS[v.label], lw=1,
                           label=f"slope {v.expected_rate:g}")
-    ax.set_xlabel("element size h [model units]")
+    return _finish(plt, fig, ax, path, "element size h [model units]", r.name)
+
+
+def _finish(plt, fig, ax, path: Path, xlabel: str, title: str) -> Path:
+    """Labels, grid and legend of an error plot, then save and close it."""
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("relative error")
-    ax.set_title(r.name, fontsize=10)
+    ax.set_title(title, fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
@@ -172,15 +177,8 @@ def accuracy_time_plot(r: CaseReport, path: Path) -> Path:
         ax.loglog([p[0] for p in front], [p[1] for p in front], color="k", lw=2.5, alpha=0.35,
                   drawstyle="steps-post", label="Pareto front")
     ax.axhline(0.01, color="grey", ls="--", lw=0.8)
-    ax.set_xlabel("wall time per solve, incl. mesh + cut [s]")
-    ax.set_ylabel("relative error")
-    ax.set_title(f"{r.name}: accuracy vs time", fontsize=10)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _finish(plt, fig, ax, path, "wall time per solve, incl. mesh + cut [s]",
+                   f"{r.name}: accuracy vs time")
 
 
 def picture(emb, disp: np.ndarray, path: Path, title: str = "") -> Path | None:
