@@ -19,8 +19,10 @@ import numpy as np
 import skfem
 
 from .cutting.broadphase import candidates
-from .cutting.cells import TetCells, initial_cells, refine_cells
-from .cutting.glue import collapse_nodes, contiguous_cells, copy_pieces, uncovered_cells
+from .cutting.cells import TetCells, initial_cells
+from .cutting.glue import contiguous_cells, copy_pieces, uncovered_cells
+from .cutting.nodes import NodeCollapse
+from .cutting.parallel import refine_many
 from .cutting.soup import as_triangle_soup, check_closed, edge_partners
 from .cutting.triangle import make_cut_triangle
 from .errors import CutError, SurfaceError
@@ -115,10 +117,19 @@ class _Base:
         self._hv: dict[int, tuple] = {}
         self.glue_cache: dict[int, tuple] = {}
         self._index = None
+        self._nodes = None
         self._piece: dict[int, tuple] = {}
         self.XT = self.X[self.T]
         self.lo = self.XT.min(axis=1)
         self.hi = self.XT.max(axis=1)
+
+    @property
+    def nodes(self) -> NodeCollapse:
+        """Slot grouping of the uncut mesh (built on first use)."""
+        if self._nodes is None:
+            self._nodes = NodeCollapse(self.T, len(self.X), self.pair_t1, self.pair_t2,
+                                       self.local1, self.local2)
+        return self._nodes
 
     @property
     def index(self):
@@ -217,40 +228,41 @@ class EmbeddedMesh:
             self._cell_copy[t] = {c: int(offset[t]) + k for k, c in enumerate(mats)}
         self.element_parent = copy_tet
         self.copy_cell = copy_cell
-        pa, pb, la, lb = self._glue_pairs()
-        nodes = collapse_nodes(n_copies, pa, pb, la, lb)
-        _, first = np.unique(nodes.ravel(), return_index=True)
-        parent = base.T[copy_tet].ravel()[first]
-        # number nodes by original node, then by first use: an uncut mesh keeps its numbering
-        order = np.lexsort((first, parent))
-        rank = np.empty_like(order)
-        rank[order] = np.arange(len(order))
-        self.node_parent = parent[order]
-        self.copy_nodes = rank[nodes]
+        plain, cut_pairs = self._glue_pairs()
+        self.copy_nodes, self.node_parent = base.nodes.collapse(
+            np.fromiter(states, dtype=np.int64, count=len(states)), counts, offset, cut_pairs)
         nodes = self.copy_nodes
         self.mesh = skfem.MeshTet(np.ascontiguousarray(base.X[self.node_parent].T),
                                   np.ascontiguousarray(nodes.T), validate=False)
+        pa = np.concatenate([offset[base.pair_t1[plain]], cut_pairs[0]])
+        pb = np.concatenate([offset[base.pair_t2[plain]], cut_pairs[1]])
         self.n_pieces, self.pieces = copy_pieces(n_copies, pa, pb)
         self.parent_volume = base.volume
         vol = base.volume[copy_tet].copy()
-        for t in states:
-            for k in self._cell_copy[t].values():
+        for t, st in states.items():
+            exact = st.cell_volumes
+            for c, k in self._cell_copy[t].items():
                 # a positive exact volume never rounds to zero (it would vanish from the mass)
-                vol[k] = max(float(self.material_volume_exact(k)), _TINY)
+                vol[k] = max(float(exact[c]), _TINY)
         self.material_volume = vol
         self._surface = None
 
     def _glue_pairs(self):
+        """Faces between uncut tetrahedra (a mask) and the glued copy pairs across the others.
+
+        The pairs come as ``(pa, pb, la, lb)``: the two copies and the local indices of the
+        shared vertices in each.
+        """
         base, states = self._base, self._states
-        off = self._offset
         t1, t2 = base.pair_t1, base.pair_t2
-        plain = np.ones(len(t1), dtype=bool)
-        if states:
-            cut = np.zeros(len(base.T), dtype=bool)
-            cut[list(states)] = True
-            plain = ~cut[t1] & ~cut[t2]
-        pa, pb = [off[t1[plain]]], [off[t2[plain]]]
-        la, lb = [base.local1[plain]], [base.local2[plain]]
+        if not states:
+            empty = np.zeros(0, dtype=np.int64)
+            return np.ones(len(t1), dtype=bool), (empty, empty, empty.reshape(0, 3),
+                                                  empty.reshape(0, 3))
+        cut = np.zeros(len(base.T), dtype=bool)
+        cut[list(states)] = True
+        plain = ~cut[t1] & ~cut[t2]
+        pa, pb, la, lb = [], [], [], []
         cache = base.glue_cache
         for f in np.flatnonzero(~plain):
             a, b = int(t1[f]), int(t2[f])
@@ -258,24 +270,27 @@ class EmbeddedMesh:
             hit = cache.get(int(f))
             if hit is not None and hit[0] is sa and hit[1] is sb:
                 pairs = hit[2]
-            elif a in states and b in states:
-                key = base.face_key(a, int(base.pair_i1[f]))
-                pairs = contiguous_cells(states[a], states[b], key)
-            elif a in states:
-                pairs = {(c, 0) for c in uncovered_cells(states[a],
-                                                         base.face_key(a, int(base.pair_i1[f])))}
             else:
-                pairs = {(0, c) for c in uncovered_cells(states[b],
-                                                         base.face_key(b, int(base.pair_i2[f])))}
-            if hit is None or hit[0] is not sa or hit[1] is not sb:
+                pairs = self._face_pairs(int(f), a, b)
                 cache[int(f)] = (sa, sb, pairs)    # states are immutable: reuse while unchanged
             for ca, cb in pairs:
-                pa.append([self._copy_of(a, ca)])
-                pb.append([self._copy_of(b, cb)])
-                la.append(base.local1[f][None])
-                lb.append(base.local2[f][None])
-        return (np.concatenate(pa).astype(np.int64), np.concatenate(pb).astype(np.int64),
-                np.concatenate(la).reshape(-1, 3), np.concatenate(lb).reshape(-1, 3))
+                pa.append(self._copy_of(a, ca))
+                pb.append(self._copy_of(b, cb))
+                la.append(base.local1[f])
+                lb.append(base.local2[f])
+        return plain, (np.array(pa, dtype=np.int64), np.array(pb, dtype=np.int64),
+                       np.array(la, dtype=np.int64).reshape(-1, 3),
+                       np.array(lb, dtype=np.int64).reshape(-1, 3))
+
+    def _face_pairs(self, f: int, a: int, b: int) -> set:
+        """Cell pairs glued across interior face ``f`` between tetrahedra ``a`` and ``b``."""
+        base, states = self._base, self._states
+        if a in states and b in states:
+            return contiguous_cells(states[a], states[b], base.face_key(a, int(base.pair_i1[f])))
+        if a in states:
+            return {(c, 0) for c in uncovered_cells(states[a],
+                                                    base.face_key(a, int(base.pair_i1[f])))}
+        return {(0, c) for c in uncovered_cells(states[b], base.face_key(b, int(base.pair_i2[f])))}
 
     def state(self, t: int) -> TetCells:
         """The cells of tetrahedron ``t`` (an uncut tetrahedron has one)."""
@@ -312,8 +327,7 @@ class EmbeddedMesh:
         st = self._states.get(t)
         if st is None:
             return self._base.exact_volume(t)
-        cell = int(self.copy_cell[copy])
-        return sum((p.volume() for p in st.cell_pieces(cell)), Fraction(0))
+        return st.cell_volumes[int(self.copy_cell[copy])]
 
     def cut_tetrahedra(self) -> list[int]:
         """Original tetrahedra that hold cuts."""
@@ -365,12 +379,8 @@ class EmbeddedMesh:
                     t = int(self.element_parent[k])
                     insertions.setdefault(t, []).append((tri, int(self.copy_cell[k])))
         states = dict(self._states)
-        changed = {}
-        for t, ins in insertions.items():
-            new = refine_cells(self.state(t), ins)
-            if new is not None:
-                states[t] = new
-                changed[t] = new
+        changed = refine_many(list(insertions), self.state, insertions)
+        states.update(changed)
         out = EmbeddedMesh._from_states(base, states)
         out._set_origin(self, changed)
         return out
@@ -409,7 +419,9 @@ class EmbeddedMesh:
         # a tetrahedron uncut in ``old`` had one copy at its offset; cut ones need a lookup
         t = self.element_parent
         origin = old._offset[t].astype(np.int64)
-        for k in np.flatnonzero(np.isin(t, list(old._cell_copy) + list(changed))):
+        cut = np.zeros(len(old._offset) - 1, dtype=bool)
+        cut[list(old._cell_copy) + list(changed)] = True
+        for k in np.flatnonzero(cut[t]):
             tk, c = int(t[k]), int(self.copy_cell[k])
             if tk in changed:
                 c = changed[tk].cell_origin[c]

@@ -43,6 +43,13 @@ def test_random_soups_do_not_depend_on_order(margs, tris, rnd):
     rnd.shuffle(shuffled)
     b = cutfem.EmbeddedMesh(mesh).cut(soup_of(shuffled))
     assert a.n_pieces == b.n_pieces
-    assert sorted(np.bincount(a.pieces, a.material_volume)) == sorted(
-        np.bincount(b.pieces, b.material_volume))
+    # exact piece volumes: a float sum over copies would depend on the copies' order
+    assert sorted(_piece_volumes(a)) == sorted(_piece_volumes(b))
     assert abs(a.material_surface().area() - b.material_surface().area()) < 1e-12
+
+
+def _piece_volumes(emb) -> list:
+    vol = [0] * emb.n_pieces
+    for k in range(emb.n_elements):
+        vol[int(emb.pieces[k])] += emb.material_volume_exact(k)
+    return vol

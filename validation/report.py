@@ -3,7 +3,10 @@
 ``python -m validation.report --out DIR [--quick]`` (or :func:`build_report`) runs every case of
 :data:`validation.runner.CASES` over P1 / P2 and element / fragment integration, writes
 ``DIR/index.html`` (images embedded as base64 PNG), ``DIR/report.md``, per case the PNG plots and
-``DIR/<case>/<variant>.vtu`` + ``_surface.vtp`` (open in ParaView).
+``DIR/<case>/<variant>.vtu`` + ``_surface.vtp`` (open in ParaView). The last section,
+"Benchmarks", shows the latest figures of ``validation/bench/*.json``
+(:mod:`validation.bench_section`; the report does not run the benchmarks), plots in
+``DIR/bench/``.
 """
 
 from __future__ import annotations
@@ -103,11 +106,17 @@ def md_table(head, rows) -> str:
     return "\n".join(out)
 
 
-def html_table(head, rows, status_col: int | None = None) -> str:
+def html_table(head, rows, status_col: int | None = None,
+               row_classes: list[str] | None = None) -> str:
+    """HTML table of string cells; a row is red (class ``fail``) when a cell says FAIL / OUT /
+    beyond, or carries the class given in ``row_classes`` (one per row, "" for none)."""
     out = ["<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in head) + "</tr>"]
-    for row in rows:
-        bad = any(("FAIL" in c or " OUT" in c or "beyond" in c) for c in row)
-        cls = ' class="fail"' if bad else ""
+    for i, row in enumerate(rows):
+        if row_classes is not None:
+            cls = f' class="{row_classes[i]}"' if row_classes[i] else ""
+        else:
+            bad = any(("FAIL" in c or " OUT" in c or "beyond" in c) for c in row)
+            cls = ' class="fail"' if bad else ""
         out.append(f"<tr{cls}>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>")
     out.append("</table>")
     return "\n".join(out)
@@ -145,10 +154,11 @@ def convergence_plot(r: CaseReport, path: Path) -> Path:
     return _finish(plt, fig, ax, path, "element size h [model units]", r.name)
 
 
-def _finish(plt, fig, ax, path: Path, xlabel: str, title: str) -> Path:
-    """Labels, grid and legend of an error plot, then save and close it."""
+def _finish(plt, fig, ax, path: Path, xlabel: str, title: str,
+            ylabel: str = "relative error") -> Path:
+    """Labels, grid and legend of a log-log plot, then save and close it."""
     ax.set_xlabel(xlabel)
-    ax.set_ylabel("relative error")
+    ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
@@ -245,10 +255,12 @@ CSS = """body{font-family:sans-serif;max-width:1250px;margin:auto;padding:1em}
 table{border-collapse:collapse;font-size:12px;margin:0.5em 0}
 td,th{border:1px solid #bbb;padding:2px 6px;text-align:right}th{background:#eee}
 tr.fail td{color:#c00;font-weight:bold}.failtext{color:#c00;font-weight:bold}
+tr.met td{color:#080}code{font-size:11px}
 img{max-width:100%}.row{display:flex;gap:1em;flex-wrap:wrap}"""
 
 
-def build_report(out: str | Path, quick: bool = False, progress: bool = True) -> Path:
+def build_report(out: str | Path, quick: bool = False, progress: bool = True,
+                 bench_dir: str | Path | None = None) -> Path:
     """Run every case and write the report.
 
     Parameters
@@ -259,6 +271,9 @@ def build_report(out: str | Path, quick: bool = False, progress: bool = True) ->
         Small refinement sequences (CI).
     progress : bool
         Show a tqdm bar on stderr (only when stderr is a terminal).
+    bench_dir : path, optional
+        Folder of the benchmark JSON files shown in the Benchmarks section (default
+        ``validation/bench``). They are read, not rerun.
 
     Returns
     -------
@@ -298,11 +313,23 @@ def build_report(out: str | Path, quick: bool = False, progress: bool = True) ->
         reports.append(rep)
     bar.close()
     wall = time.perf_counter() - t_start
-    _write(out, reports, quick, wall)
+    _write(out, reports, quick, wall, bench_dir)
     return out / "index.html"
 
 
-def _write(out: Path, reports: list[CaseReport], quick: bool, wall: float) -> None:
+def benchmarks_section(out: Path, bench_dir: str | Path | None = None) -> tuple[str, str]:
+    """(html, markdown) of the Benchmarks section; a failure is shown, never raised."""
+    try:
+        from .bench_section import bench_section
+
+        return bench_section(out, bench_dir)
+    except Exception as exc:                                     # report, do not hide
+        msg = f"benchmarks section failed: {type(exc).__name__}: {exc}"
+        return f'<p class="failtext">{html.escape(msg)}</p>', f"**{msg}**"
+
+
+def _write(out: Path, reports: list[CaseReport], quick: bool, wall: float,
+           bench_dir: str | Path | None = None) -> None:
     n_pass = sum(r.passed for r in reports)
     mode = "quick" if quick else "full"
     head = (f"{n_pass} of {len(reports)} cases pass; {mode} mode; wall time {wall:.0f} s on "
@@ -353,6 +380,9 @@ def _write(out: Path, reports: list[CaseReport], quick: bool, wall: float) -> No
                 M.append(f"![{key}]({r.name}/{Path(r.files[key]).name})")
         M += ["", md_table(VARIANT_HEAD, variant_rows(r)), "",
               md_table(LEVEL_HEAD, level_rows(r)), "", f"Case wall time {r.wall:.1f} s.", ""]
+    bench_html, bench_md = benchmarks_section(out, bench_dir)
+    H += ["<h2 id='benchmarks'>Benchmarks</h2>", bench_html]
+    M += ["## Benchmarks", "", bench_md, ""]
     H.append("</body></html>")
     (out / "index.html").write_text("\n".join(H), encoding="utf-8")
     (out / "report.md").write_text("\n".join(M), encoding="utf-8")
@@ -364,8 +394,11 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True, help="output directory")
     ap.add_argument("--quick", action="store_true", help="small refinement sequences (CI)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--bench-dir", default=None,
+                    help="folder of the benchmark JSON files (default validation/bench)")
     args = ap.parse_args(argv)
-    path = build_report(args.out, quick=args.quick, progress=not args.no_progress)
+    path = build_report(args.out, quick=args.quick, progress=not args.no_progress,
+                        bench_dir=args.bench_dir)
     print(path)
     return 0
 

@@ -59,4 +59,25 @@ def candidates(lo: np.ndarray, hi: np.ndarray, verts: np.ndarray, tri: np.ndarra
     # |error| <= c * eps * |u| |v| |x - a|; 1e-9 is many orders above that
     margin = 1e-9 * np.linalg.norm(u) * np.linalg.norm(v) * np.abs(rel).sum(axis=2)
     keep = np.any(s <= margin, axis=1) & np.any(s >= -margin, axis=1)
-    return near[keep]
+    near, rel = near[keep], rel[keep]
+    return near[~_outside_prism(rel, tri - a, n)]
+
+
+def _outside_prism(rel: np.ndarray, tri: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Elements wholly and clearly outside the right prism over the triangle.
+
+    The prism is bounded by the planes through each edge that contain the normal ``n``; an
+    element with all its vertices beyond one of them, by a margin far above rounding, cannot
+    meet the triangle (which lies inside the prism). ``rel`` and ``tri`` are relative to the
+    triangle's first vertex.
+    """
+    out = np.zeros(len(rel), dtype=bool)
+    for k in range(3):
+        p, q, r = tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]
+        m = np.cross(q - p, n)                       # normal of the edge plane
+        if m @ (r - p) > 0:
+            m = -m                                   # point away from the triangle
+        s = (rel - p) @ m
+        margin = 1e-9 * np.linalg.norm(m) * (np.abs(rel - p).sum(axis=2) + 1e-300)
+        out |= np.all(s > margin, axis=1)
+    return out

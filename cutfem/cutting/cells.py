@@ -12,6 +12,8 @@ partition changes, the material cells it defines do not.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from fractions import Fraction
+from functools import cached_property
 
 import numpy as np
 
@@ -56,9 +58,13 @@ def _refine_by_edges(piece: ConvexPiece, tri: CutTriangle) -> list[ConvexPiece]:
 
 def _outside_prism(piece: ConvexPiece, tri: CutTriangle) -> bool:
     """Float filter: is the piece clearly outside the prism over the triangle's edges?"""
-    v = piece.fverts @ tri.fedges[:, :3].T + tri.fedges[:, 3]
-    scale = np.abs(piece.fverts) @ np.abs(tri.fedges[:, :3]).T + np.abs(tri.fedges[:, 3])
-    return bool(np.any(np.all(v < -1e-9 * scale, axis=0)))
+    verts = piece.fverts
+    for a, b, c, d in tri.fedges:
+        # scale bounds the terms' magnitudes; 1e-9 of it is far above the rounding error
+        if all(a * x + b * y + c * z + d < -1e-9 * (abs(a * x) + abs(b * y) + abs(c * z) + abs(d))
+               for x, y, z in verts):
+            return True
+    return False
 
 
 def insert_triangle(piece: ConvexPiece, tri: CutTriangle) -> list[ConvexPiece] | None:
@@ -130,6 +136,14 @@ class TetCells:
 
     def cell_pieces(self, cell: int) -> list[ConvexPiece]:
         return [p for p, c in zip(self.pieces, self.piece_cell, strict=True) if c == cell]
+
+    @cached_property
+    def cell_volumes(self) -> tuple[Fraction, ...]:
+        """Exact volume of each cell (computed once per state)."""
+        vol = [Fraction(0)] * self.n_cells
+        for p, c in zip(self.pieces, self.piece_cell, strict=True):
+            vol[c] += p.volume()
+        return tuple(vol)
 
 
 def initial_cells(piece: ConvexPiece) -> TetCells:

@@ -49,14 +49,9 @@ def material_cells(pieces, old_cells) -> tuple[list[int], list[int]]:
             continue
         rings = {i: pieces[i].facet_polygon(key) for i, _ in pos + neg}
 
-        boxes = {i: pieces[i].bbox() for i, _ in pos + neg}
         for i, _ in pos:
-            lo_i, hi_i = boxes[i]
             for j, _ in neg:
-                if _find(parent, i) == _find(parent, j):
-                    continue
-                lo_j, hi_j = boxes[j]
-                if (lo_i > hi_j).any() or (lo_j > hi_i).any():
+                if _find(parent, i) == _find(parent, j) or pieces[i].box_apart(pieces[j]):
                     continue
                 if set(pieces[i].verts[k] for k in rings[i]) == set(
                         pieces[j].verts[k] for k in rings[j]) or convex_overlap(

@@ -64,30 +64,11 @@ def contiguous_cells(state1, state2, key) -> set[tuple[int, int]]:
             pairs.update((c1, c2) for c2 in same)
             continue
         for c2, p2, _ in side2:
-            if (c1, c2) in pairs or (p1.lo > p2.hi).any() or (p2.lo > p1.hi).any():
+            if (c1, c2) in pairs or p1.box_apart(p2):
                 continue
             if convex_overlap(p1.facet2d(key), p2.facet2d(key)):
                 pairs.add((c1, c2))
     return pairs
-
-
-def collapse_nodes(n_copies: int, pair_a: np.ndarray, pair_b: np.ndarray,
-                   local_a: np.ndarray, local_b: np.ndarray) -> np.ndarray:
-    """Union-find of (copy, local vertex) over glued copy pairs.
-
-    ``pair_a[k]`` and ``pair_b[k]`` are glued copies; ``local_a[k], local_b[k]`` (3 each) are the
-    local indices of their three shared vertices. Returns the node of every (copy, local vertex)
-    as an (n_copies, 4) array, nodes numbered in order of first appearance.
-    """
-    n = 4 * n_copies
-    if len(pair_a):
-        rows = (4 * pair_a[:, None] + local_a).ravel()
-        cols = (4 * pair_b[:, None] + local_b).ravel()
-    else:
-        rows = cols = np.zeros(0, dtype=np.int64)
-    g = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
-    _, labels = connected_components(g, directed=False)
-    return labels.reshape(n_copies, 4)
 
 
 def copy_pieces(n_copies: int, pair_a: np.ndarray, pair_b: np.ndarray) -> tuple[int, np.ndarray]:

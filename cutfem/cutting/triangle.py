@@ -43,7 +43,7 @@ class CutTriangle:
     hi: np.ndarray
     normal: np.ndarray
     offset: float
-    fedges: np.ndarray
+    fedges: tuple
 
 
 def _edge_plane(p, q, inside, axis):
@@ -92,8 +92,9 @@ def make_cut_triangle(verts, source: int, edges=(None, None, None)) -> CutTriang
     lo = np.nextafter(np.nextafter(f.min(axis=0), -np.inf), -np.inf)
     hi = np.nextafter(np.nextafter(f.max(axis=0), np.inf), np.inf)
     scaled = _float_plane(plane)
-    fedges = np.array([_float_plane(_edge_plane(verts[k], verts[(k + 1) % 3], verts[(k + 2) % 3],
-                                                axis)) for k in range(3)])
+    fedges = tuple(tuple(_float_plane(_edge_plane(verts[k], verts[(k + 1) % 3],
+                                                  verts[(k + 2) % 3], axis)).tolist())
+                   for k in range(3))
     return CutTriangle(tuple(verts), plane, key, tuple(tri[i] for i in order), tuple(edges),
                        source, lo, hi, scaled[:3], float(scaled[3]), fedges)
 

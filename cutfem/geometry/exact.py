@@ -84,12 +84,6 @@ def orient3d(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.n
     return sign
 
 
-def _det3(m) -> int:
-    return (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
-
-
 def plane_through(a, b, c) -> tuple[int, int, int, int] | None:
     """Integer plane ``(p0, p1, p2, p3)`` through three homogeneous points, or None if collinear.
 
@@ -97,12 +91,14 @@ def plane_through(a, b, c) -> tuple[int, int, int, int] | None:
     3x3 minors of the 3x4 matrix of the points, divided by their gcd. The sign is that of the
     right-handed normal ``(b - a) x (c - a)``.
     """
-    rows = (a, b, c)
-    coef = []
-    for skip in range(4):
-        cols = [j for j in range(4) if j != skip]
-        minor = _det3([[r[j] for j in cols] for r in rows])
-        coef.append(minor if skip % 2 == 0 else -minor)
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    cx, cy, cz, cw = c
+    # 2x2 minors of rows b, c, then each 3x3 minor along row a
+    xy, xz, xw = bx * cy - by * cx, bx * cz - bz * cx, bx * cw - bw * cx
+    yz, yw, zw = by * cz - bz * cy, by * cw - bw * cy, bz * cw - bw * cz
+    coef = (ay * zw - az * yw + aw * yz, -(ax * zw - az * xw + aw * xz),
+            ax * yw - ay * xw + aw * xy, -(ax * yz - ay * xz + az * xy))
     if coef[0] == 0 and coef[1] == 0 and coef[2] == 0:
         return None
     return canonical(tuple(coef))

@@ -11,12 +11,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from fractions import Fraction
-from math import lcm
-
-import numpy as np
+from math import inf, lcm, nextafter
 
 from .exact import canonical
-from .planar import projection, sort_ccw, to2d
+from .planar import _lower, projection, sort_ccw, to2d
 
 
 def evaluate(plane, h) -> int:
@@ -44,30 +42,38 @@ class ConvexPiece:
     facets : dict
         Plane key -> :class:`Facet` for each facet (a supporting plane meeting the piece in a
         polygon).
-    lo, hi : ndarray (3,)
+    lo, hi : tuple of 3 floats
         Float bounding box, widened outward so that it contains the exact piece.
-    fverts : ndarray (n, 3)
+    fverts : tuple of (x, y, z)
         Vertices rounded to float (for filters only; never for decisions).
     """
 
-    __slots__ = ("verts", "vplanes", "facets", "lo", "hi", "fverts", "_volume", "_rings")
+    __slots__ = ("verts", "vplanes", "facets", "lo", "hi", "fverts", "_volume", "_complement",
+                 "_rings")
 
     def __init__(self, verts: tuple, vplanes: tuple, facets: dict):
         self.verts = verts
         self.vplanes = vplanes
         self.facets = facets
         # X / W rounds correctly; two ulps outward make the box contain the exact point
-        f = np.array([[v[0] / v[3], v[1] / v[3], v[2] / v[3]] for v in verts])
+        f = tuple((v[0] / v[3], v[1] / v[3], v[2] / v[3]) for v in verts)
         self.fverts = f
-        self.lo = np.nextafter(np.nextafter(f.min(axis=0), -np.inf), -np.inf)
-        self.hi = np.nextafter(np.nextafter(f.max(axis=0), np.inf), np.inf)
+        axes = tuple(zip(*f, strict=True))
+        self.lo = tuple(nextafter(nextafter(min(a), -inf), -inf) for a in axes)
+        self.hi = tuple(nextafter(nextafter(max(a), inf), inf) for a in axes)
         self._volume = None
+        self._complement = None     # (parent volume, other half) when the parent's was known
         self._rings = {}
 
     # ------------------------------------------------------------------ queries
-    def bbox(self) -> tuple[np.ndarray, np.ndarray]:
+    def bbox(self) -> tuple[tuple, tuple]:
         """Float bounding box, widened outward to contain the exact piece."""
         return self.lo, self.hi
+
+    def box_apart(self, other: ConvexPiece) -> bool:
+        """Are the bounding boxes disjoint (then so are the pieces)?"""
+        return any(a > b for a, b in zip(self.lo, other.hi, strict=True)) or any(
+            a > b for a, b in zip(other.lo, self.hi, strict=True))
 
     def facet2d(self, plane) -> list:
         """Exact homogeneous 2D vertices of the facet on ``plane`` (ccw)."""
@@ -98,7 +104,12 @@ class ConvexPiece:
     def volume(self) -> Fraction:
         """Exact volume (computed once)."""
         if self._volume is None:
-            self._volume = self._exact_volume()
+            if self._complement is not None:
+                whole, other = self._complement
+                self._volume = whole - other.volume()
+            else:
+                self._volume = self._exact_volume()
+            self._complement = None
         return self._volume
 
     def _exact_volume(self) -> Fraction:
@@ -132,33 +143,49 @@ class ConvexPiece:
         neg = any(v < 0 for v in values)
         if not (pos and neg):
             return (self, None) if pos else (None, self)
-        new_verts, new_planes = [], []
-        for i, j in self.edges():
-            vi, vj = values[i], values[j]
-            if (vi > 0 and vj < 0) or (vi < 0 and vj > 0):
-                a, b = self.verts[i], self.verts[j]
-                if vi < 0:
-                    a, b, vi, vj = b, a, vj, vi
-                # point on segment ab where the plane vanishes: vi * b - vj * a (W > 0)
-                h = canonical(tuple(vi * b[k] - vj * a[k] for k in range(4)))
-                new_verts.append(h)
-                new_planes.append((self.vplanes[i] & self.vplanes[j]) | {key})
+        new_verts, new_planes, new_at = [], [], {}
+        verts0, vp = self.verts, self.vplanes
+        n = len(verts0)
+        for i in range(n):
+            vi = values[i]
+            if vi == 0:
+                continue
+            for j in range(i + 1, n):
+                vj = values[j]
+                # only vertices on opposite sides, joined by an edge, give a new vertex
+                if (vj < 0 if vi > 0 else vj > 0) and len(vp[i] & vp[j]) >= 2:
+                    a, b, wi, wj = (verts0[i], verts0[j], vi, vj) if vi > 0 else (
+                        verts0[j], verts0[i], vj, vi)
+                    # point on segment ab where the plane vanishes: wi * b - wj * a (W > 0)
+                    new_verts.append(canonical((wi * b[0] - wj * a[0], wi * b[1] - wj * a[1],
+                                                wi * b[2] - wj * a[2], wi * b[3] - wj * a[3])))
+                    new_planes.append((vp[i] & vp[j]) | {key})
+                    new_at[i, j] = new_at[j, i] = len(new_verts) - 1
         halves = []
         for sgn in (1, -1):
             verts, vplanes = list(new_verts), list(new_planes)
-            for v, ps, val in zip(self.verts, self.vplanes, values, strict=True):
-                if val == 0:
+            index = {}                                  # parent vertex -> vertex of this half
+            for i, (v, ps, val) in enumerate(zip(verts0, vp, values, strict=True)):
+                if val == 0 or (val > 0) == (sgn > 0):
+                    index[i] = len(verts)
                     verts.append(v)
-                    vplanes.append(ps | {key})
-                elif (val > 0) == (sgn > 0):
-                    verts.append(v)
-                    vplanes.append(ps)
-            facets = {}
-            for q, f in self.facets.items():
-                if sum(1 for ps in vplanes if q in ps) >= 3:
-                    facets[q] = f
+                    vplanes.append(ps | {key} if val == 0 else ps)
+            count: dict = {}
+            for ps in vplanes:
+                for q in ps:
+                    count[q] = count.get(q, 0) + 1
+            facets = {q: f for q, f in self.facets.items() if count.get(q, 0) >= 3}
             facets[key] = Facet(sgn if plane == key else -sgn)
-            halves.append(ConvexPiece(tuple(verts), tuple(vplanes), facets))
+            half = ConvexPiece(tuple(verts), tuple(vplanes), facets)
+            for q in facets:
+                if q != key:
+                    half._rings[q] = _clipped_ring(self.facet_polygon(q), values, index, new_at,
+                                                   half.verts, q)
+            halves.append(half)
+        if self._volume is not None:
+            # the larger half's volume can follow from the parent's (see volume())
+            small, big = sorted(halves, key=lambda h: len(h.verts))
+            big._complement = (self._volume, small)
         return halves[0], halves[1]
 
     def with_facet(self, key, facet: Facet) -> ConvexPiece:
@@ -168,27 +195,52 @@ class ConvexPiece:
         pc = object.__new__(ConvexPiece)
         pc.verts, pc.vplanes, pc.facets = self.verts, self.vplanes, facets
         pc.lo, pc.hi, pc.fverts = self.lo, self.hi, self.fverts
-        pc._volume, pc._rings = self._volume, self._rings
+        pc._volume, pc._complement, pc._rings = self._volume, self._complement, self._rings
         return pc
+
+
+def _clipped_ring(ring: list[int], values: list, index: dict, new_at: dict, verts: tuple,
+                  plane) -> list[int]:
+    """A facet's ring in one half of a split, walked from the parent's ring (no sorting).
+
+    Kept vertices stay in order and the new vertex of every crossed ring edge is inserted
+    between its ends; the ring then starts, as :func:`planar.sort_ccw` would start it, at its
+    lowest vertex in (y, x) of the plane's projection.
+    """
+    out = []
+    n = len(ring)
+    for k in range(n):
+        u, w = ring[k], ring[(k + 1) % n]
+        if u in index:
+            out.append(index[u])
+        vu, vw = values[u], values[w]
+        if (vu > 0 and vw < 0) or (vu < 0 and vw > 0):
+            out.append(new_at[u, w])
+    proj = projection(plane)
+    pts = [to2d(verts[i], proj) for i in out]
+    low = 0
+    for k in range(1, len(out)):
+        if _lower(pts[k], pts[low]):
+            low = k
+    return out[low:] + out[:low]
 
 
 def _tet_volume(a, b, c, d) -> Fraction:
     rows = [a, b, c, d]
     # det of the 4x4 homogeneous matrix / (6 * Wa Wb Wc Wd)
-    det = det4([list(r) for r in rows])
+    det = det4(rows)
     return Fraction(det, 6 * a[3] * b[3] * c[3] * d[3])
 
 
 def det4(m) -> int:
     """Determinant of four homogeneous points (rows X, Y, Z, W)."""
-    total = 0
-    for c in range(4):
-        minor = [[m[r][k] for k in range(4) if k != c] for r in range(1, 4)]
-        d3 = (minor[0][0] * (minor[1][1] * minor[2][2] - minor[1][2] * minor[2][1])
-              - minor[0][1] * (minor[1][0] * minor[2][2] - minor[1][2] * minor[2][0])
-              + minor[0][2] * (minor[1][0] * minor[2][1] - minor[1][1] * minor[2][0]))
-        total += (-1) ** c * m[0][c] * d3
-    return total
+    (a0, a1, a2, a3), (b0, b1, b2, b3), (c0, c1, c2, c3), (d0, d1, d2, d3) = m
+    # Laplace expansion along the first two rows: six 2x2 minors of each row pair
+    s01, s02, s03 = a0 * b1 - a1 * b0, a0 * b2 - a2 * b0, a0 * b3 - a3 * b0
+    s12, s13, s23 = a1 * b2 - a2 * b1, a1 * b3 - a3 * b1, a2 * b3 - a3 * b2
+    t01, t02, t03 = c0 * d1 - c1 * d0, c0 * d2 - c2 * d0, c0 * d3 - c3 * d0
+    t12, t13, t23 = c1 * d2 - c2 * d1, c1 * d3 - c3 * d1, c2 * d3 - c3 * d2
+    return s01 * t23 - s02 * t13 + s03 * t12 + s12 * t03 - s13 * t02 + s23 * t01
 
 
 def signed_tet_volume(a, b, c, d) -> Fraction:
@@ -205,7 +257,9 @@ def tetrahedron(verts, planes) -> ConvexPiece:
     keys = [plane_key(p) for p in planes]
     vplanes = tuple(frozenset(keys[f] for f in range(4) if f != i) for i in range(4))
     facets = {keys[f]: Facet(1 if planes[f] == keys[f] else -1) for f in range(4)}
-    return ConvexPiece(tuple(verts), vplanes, facets)
+    piece = ConvexPiece(tuple(verts), vplanes, facets)
+    piece._volume = abs(_tet_volume(*verts))
+    return piece
 
 
 __all__ = ["ConvexPiece", "Facet", "evaluate", "signed_tet_volume", "tetrahedron"]

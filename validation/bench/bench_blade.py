@@ -1,18 +1,20 @@
 """Incremental cut steps: a blade advancing through a mesh, 10 triangles per step.
 
 Prints per mesh size the median time of one step (a strip of 10 small triangles that touches a
-few dozen tetrahedra) and how many tetrahedra a step touched; writes ``bench_blade.json``.
+few dozen tetrahedra), how many tetrahedra a step re-cut (their subdivision changed) and how many
+it cut for the first time, the first step apart (it builds the spatial index and the node
+grouping of the uncut mesh, once per mesh) and the time to rebuild the mesh from its states;
+writes ``bench_blade.json``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import time
-from pathlib import Path
 
 import numpy as np
+from _results import scaling, write
 
 import cutfem
 
@@ -30,30 +32,50 @@ def blade_step(k: int, width: float = 0.03, depth: float = 0.12):
 
 def main(argv=None) -> list[dict]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", type=int, nargs="+", default=[12, 26])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[12, 26, 40],
+                        help="cubes per edge (6 tetrahedra per cube)")
     parser.add_argument("--steps", type=int, default=6)
     args = parser.parse_args(argv)
     print(f"machine: {platform.machine()}, python {platform.python_version()}")
-    print(f"{'tets':>8s} {'touched/step':>12s} {'median ms':>10s} {'of which rebuild ms':>20s}")
+    print(f"{'tets':>8s} {'re-cut/step':>12s} {'new/step':>9s} {'first ms':>9s} "
+          f"{'median ms':>10s} {'rebuild ms':>11s}")
     rows = []
     for n in args.sizes:
         emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (n, n, n), "6tet"))
-        times, touched = [], []
-        for k in range(args.steps):
-            before = len(emb.cut_tetrahedra())
+        times, changed, new = [], [], []
+        for k in range(args.steps + 1):
             t0 = time.perf_counter()
-            emb = emb.cut(blade_step(k))
+            nxt = emb.cut(blade_step(k))
             times.append(time.perf_counter() - t0)
-            touched.append(len(emb.cut_tetrahedra()) - before)
+            changed.append(sum(1 for t, st in nxt._states.items() if emb._states.get(t) is not st))
+            new.append(len(nxt._states) - len(emb._states))
+            emb = nxt
+        first, times, changed, new = times[0], times[1:], changed[1:], new[1:]
         t0 = time.perf_counter()
         type(emb)._from_states(emb._base, emb._states)
         rebuild = time.perf_counter() - t0
-        row = {"tets": int(emb._base.T.shape[0]), "touched_per_step": float(np.mean(touched)),
+        row = {"tets": int(emb._base.T.shape[0]), "changed_per_step": float(np.mean(changed)),
+               "new_per_step": float(np.mean(new)), "first_step_ms": 1e3 * first,
                "median_step_ms": 1e3 * float(np.median(times)), "rebuild_ms": 1e3 * rebuild}
         rows.append(row)
-        print(f"{row['tets']:8d} {row['touched_per_step']:12.0f} {row['median_step_ms']:10.1f} "
-              f"{row['rebuild_ms']:20.1f}")
-    Path(__file__).with_suffix(".json").write_text(json.dumps(rows, indent=2))
+        print(f"{row['tets']:8d} {row['changed_per_step']:12.0f} {row['new_per_step']:9.0f} "
+              f"{row['first_step_ms']:9.1f} {row['median_step_ms']:10.1f} "
+              f"{row['rebuild_ms']:11.1f}")
+    fit = scaling(rows, "tets", "median_step_ms", "blade step: ms against mesh elements")
+    near = min(rows, key=lambda r: abs(r["tets"] - 100_000))
+    targets = [{"what": f"blade step, 10 triangles, {near['changed_per_step']:.0f} elements "
+                        f"re-cut, {near['tets']}-element mesh",
+                "target": "< 50 ms", "measured": f"{near['median_step_ms']:.1f} ms",
+                "met": near["median_step_ms"] < 50.0},
+               {"what": "step time against mesh size", "target": "independent (exponent ~0)",
+                "measured": "n/a" if fit["exponent"] is None else f"{fit['exponent']:.2f}",
+                "met": fit["exponent"] is not None and fit["exponent"] < 0.15}]
+    write(__file__, title="Incremental cut steps: a blade, 10 triangles per step", rows=rows,
+          targets=targets, scalings=[fit],
+          columns=[("tets", "elements"), ("changed_per_step", "elements re-cut / step"),
+                   ("new_per_step", "newly cut / step"),
+                   ("first_step_ms", "first step ms (builds indexes)"),
+                   ("median_step_ms", "median step ms"), ("rebuild_ms", "mesh rebuild ms")])
     return rows
 
 

@@ -9,12 +9,11 @@ writes ``bench_cut_scaling.json`` beside this file.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import time
-from pathlib import Path
 
 import numpy as np
+from _results import scaling, write
 
 import cutfem
 from cutfem.examples import plane_square
@@ -44,11 +43,20 @@ def main(argv=None) -> list[dict]:
         rows.append(row)
         print(f"{row['tets']:8d} {row['cut_tets']:9d} {row['cpu_s']:7.2f} {row['wall_s']:7.2f} "
               f"{row['cut_tets_per_s']:10.0f}")
-    if len(rows) > 1:
-        k = np.polyfit(np.log([r["cut_tets"] for r in rows]),
-                       np.log([r["cpu_s"] for r in rows]), 1)[0]
-        print(f"fitted exponent of time against cut tetrahedra: {k:.2f}")
-    Path(__file__).with_suffix(".json").write_text(json.dumps(rows, indent=2))
+    fit = scaling(rows, "cut_tets", "cpu_s", "plane cut: CPU s against cut tetrahedra")
+    if fit["exponent"] is not None:
+        print(f"fitted exponent of time against cut tetrahedra: {fit['exponent']:.2f}")
+    big = max(rows, key=lambda r: r["tets"])
+    targets = [{"what": f"a plane through {big['tets']} elements ({big['cut_tets']} cut)",
+                "target": "< 5 s (for 400k elements)", "measured": f"{big['cpu_s']:.2f} s CPU",
+                "met": big["tets"] >= 380_000 and big["cpu_s"] < 5.0},
+               {"what": "time against cut tetrahedra", "target": "exponent close to 1",
+                "measured": "n/a" if fit["exponent"] is None else f"{fit['exponent']:.2f}",
+                "met": fit["exponent"] is not None and abs(fit["exponent"] - 1) < 0.2}]
+    write(__file__, title="Cutting throughput: one plane through box meshes", rows=rows,
+          targets=targets, scalings=[fit],
+          columns=[("tets", "elements"), ("cut_tets", "cut elements"), ("cpu_s", "CPU s"),
+                   ("wall_s", "wall s"), ("cut_tets_per_s", "cut elements / s")])
     return rows
 
 
