@@ -20,11 +20,12 @@ import skfem
 
 from .cutting.broadphase import candidates
 from .cutting.cells import TetCells, initial_cells
+from .cutting.coplanar import merge_coplanar
 from .cutting.glue import contiguous_cells, copy_pieces, uncovered_cells
 from .cutting.nodes import NodeCollapse
 from .cutting.parallel import refine_many
 from .cutting.soup import as_triangle_soup, check_closed, edge_partners
-from .cutting.triangle import make_cut_triangle
+from .cutting.triangle import make_cut_polygon, make_cut_triangle
 from .errors import CutError, SurfaceError
 from .geometry.exact import (
     float_to_fraction,
@@ -229,11 +230,11 @@ class EmbeddedMesh:
         self.element_parent = copy_tet
         self.copy_cell = copy_cell
         plain, cut_pairs = self._glue_pairs()
-        self.copy_nodes, self.node_parent = base.nodes.collapse(
+        element_nodes, self.node_parent = base.nodes.collapse(
             np.fromiter(states, dtype=np.int64, count=len(states)), counts, offset, cut_pairs)
-        nodes = self.copy_nodes
+        self.copy_nodes = element_nodes.T
         self.mesh = skfem.MeshTet(np.ascontiguousarray(base.X[self.node_parent].T),
-                                  np.ascontiguousarray(nodes.T), validate=False)
+                                  element_nodes, validate=False)
         pa = np.concatenate([offset[base.pair_t1[plain]], cut_pairs[0]])
         pb = np.concatenate([offset[base.pair_t2[plain]], cut_pairs[1]])
         self.n_pieces, self.pieces = copy_pieces(n_copies, pa, pb)
@@ -355,10 +356,10 @@ class EmbeddedMesh:
         partners = edge_partners(hp, tris)
         insertions: dict[int, list] = {}
         if positions is None:
-            for s, (a, b, c) in enumerate(tris):
-                how = [w if w is None or isinstance(w, str) else hp[w] for w in partners[s]]
-                tri = make_cut_triangle((hp[a], hp[b], hp[c]), s, how)
-                for t in candidates(base.lo, base.hi, base.XT, pts[[a, b, c]], base.index):
+            for ring, specs, s in merge_coplanar(hp, tris, partners):
+                how = [w if w is None or isinstance(w, str) else hp[w] for w in specs]
+                tri = make_cut_polygon([hp[v] for v in ring], s, how)
+                for t in candidates(base.lo, base.hi, base.XT, pts[ring], base.index):
                     st = self._states.get(int(t))
                     cells = st.material_cells() if st is not None else [0]
                     insertions.setdefault(int(t), []).extend((tri, c) for c in cells)

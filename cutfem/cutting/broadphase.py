@@ -30,7 +30,7 @@ class ElementIndex:
 
 def candidates(lo: np.ndarray, hi: np.ndarray, verts: np.ndarray, tri: np.ndarray,
                index: ElementIndex | None = None) -> np.ndarray:
-    """Indices of elements that may meet a triangle.
+    """Indices of elements that may meet a triangle (or a planar convex polygon).
 
     Parameters
     ----------
@@ -38,8 +38,8 @@ def candidates(lo: np.ndarray, hi: np.ndarray, verts: np.ndarray, tri: np.ndarra
         Element bounding boxes (exact: computed from float vertices).
     verts : ndarray (m, 4, 3)
         Element vertices.
-    tri : ndarray (3, 3)
-        Triangle vertices (floats, exact).
+    tri : ndarray (n, 3)
+        Vertices of the triangle or polygon (floats, exact), in order around it.
     index : ElementIndex, optional
         Spatial index over the same elements, to avoid scanning all of them.
     """
@@ -52,31 +52,34 @@ def candidates(lo: np.ndarray, hi: np.ndarray, verts: np.ndarray, tri: np.ndarra
     if len(near) == 0:
         return near
     a = tri[0]
-    u, v = tri[1] - a, tri[2] - a
-    n = np.cross(u, v)
+    rel_tri = tri - a
+    n = np.cross(rel_tri[1:-1], rel_tri[2:]).sum(axis=0)      # twice the area vector
     rel = verts[near] - a                                   # (k, 4, 3)
     s = rel @ n
-    # |error| <= c * eps * |u| |v| |x - a|; 1e-9 is many orders above that
-    margin = 1e-9 * np.linalg.norm(u) * np.linalg.norm(v) * np.abs(rel).sum(axis=2)
+    # |error| <= c * eps * (sum of |u| |v| over the fan) * |x - a|; 1e-9 is far above that
+    fan = float(np.sum(np.linalg.norm(rel_tri[1:-1], axis=1) * np.linalg.norm(rel_tri[2:],
+                                                                           axis=1)))
+    margin = 1e-9 * fan * np.abs(rel).sum(axis=2)
     keep = np.any(s <= margin, axis=1) & np.any(s >= -margin, axis=1)
     near, rel = near[keep], rel[keep]
-    return near[~_outside_prism(rel, tri - a, n)]
+    return near[~_outside_prism(rel, rel_tri, n)]
 
 
-def _outside_prism(rel: np.ndarray, tri: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """Elements wholly and clearly outside the right prism over the triangle.
+def _outside_prism(rel: np.ndarray, poly: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Elements wholly and clearly outside the right prism over the polygon.
 
     The prism is bounded by the planes through each edge that contain the normal ``n``; an
     element with all its vertices beyond one of them, by a margin far above rounding, cannot
-    meet the triangle (which lies inside the prism). ``rel`` and ``tri`` are relative to the
-    triangle's first vertex.
+    meet the polygon (which lies inside the prism). ``rel`` and ``poly`` are relative to the
+    polygon's first vertex.
     """
     out = np.zeros(len(rel), dtype=bool)
-    for k in range(3):
-        p, q, r = tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]
+    centre = poly.mean(axis=0)
+    for k in range(len(poly)):
+        p, q = poly[k], poly[(k + 1) % len(poly)]
         m = np.cross(q - p, n)                       # normal of the edge plane
-        if m @ (r - p) > 0:
-            m = -m                                   # point away from the triangle
+        if m @ (centre - p) > 0:
+            m = -m                                   # point away from the polygon
         s = (rel - p) @ m
         margin = 1e-9 * np.linalg.norm(m) * (np.abs(rel - p).sum(axis=2) + 1e-300)
         out |= np.all(s > margin, axis=1)

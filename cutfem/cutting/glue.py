@@ -73,5 +73,10 @@ def contiguous_cells(state1, state2, key) -> set[tuple[int, int]]:
 
 def copy_pieces(n_copies: int, pair_a: np.ndarray, pair_b: np.ndarray) -> tuple[int, np.ndarray]:
     """Connected pieces of the simulation mesh from the glued copy pairs."""
-    g = sp.coo_matrix((np.ones(len(pair_a)), (pair_a, pair_b)), shape=(n_copies, n_copies))
-    return connected_components(g, directed=False)
+    # one direction per pair in CSR form; weak connectivity is the undirected one, and this
+    # skips scipy's duplicate summing of a COO graph
+    order = np.argsort(pair_a, kind="stable")
+    indptr = np.searchsorted(pair_a[order], np.arange(n_copies + 1))
+    g = sp.csr_matrix((np.ones(len(order), dtype=np.int8), pair_b[order], indptr),
+                      shape=(n_copies, n_copies))
+    return connected_components(g, directed=True, connection="weak")

@@ -65,6 +65,8 @@ class NodeCollapse:
         labels = _slot_labels(4 * m, rows, cols)
         rank, parents, counts = _groups(labels, T.ravel(), np.arange(4 * m))
         self.base_rank = rank.reshape(m, 4)
+        self._TT = np.ascontiguousarray(T.T)
+        self._rank_T = np.ascontiguousarray(self.base_rank.T)
         self.base_count = np.zeros(n_nodes, dtype=np.int64)
         self.base_count[parents] = counts
         self._tet_pairs = -np.ones((m, 4), dtype=np.int64)         # interior face of (t, i)
@@ -95,49 +97,51 @@ class NodeCollapse:
 
         Returns
         -------
-        copy_nodes : ndarray (n_copies, 4)
+        element_nodes : ndarray (4, n_copies)
+            Node of each corner of each copy (scikit-fem's layout; C-contiguous).
         node_parent : ndarray (n_sim_nodes,)
         """
         T = self.T
-        copy_tet = np.repeat(np.arange(len(T)), counts)
         node_count = self.base_count.copy()
-        slot_parent = T[copy_tet]
         if len(cut_tets) == 0:
-            start = np.r_[0, np.cumsum(node_count)[:-1]]
-            return start[slot_parent] + self.base_rank, np.repeat(np.arange(self.n_nodes),
-                                                                  node_count)
+            return self._numbered(node_count, counts), np.repeat(np.arange(self.n_nodes),
+                                                                 node_count)
         affected = np.unique(T[cut_tets].ravel())
         region = self.tets_around(affected)
-        in_region = np.zeros(len(T), dtype=bool)
-        in_region[region] = True
-        plain = ~_mask(len(T), cut_tets)
         t1, t2 = self.pair_t1, self.pair_t2
         faces = np.unique(self._tet_pairs[region].ravel())
         faces = faces[faces >= 0]
-        keep = faces[in_region[t1[faces]] & in_region[t2[faces]] & plain[t1[faces]]
-                     & plain[t2[faces]]]
+        inside = np.isin(t1[faces], region) & np.isin(t2[faces], region)
+        plain = ~np.isin(t1[faces], cut_tets) & ~np.isin(t2[faces], cut_tets)
+        keep = faces[inside & plain]
         pa = np.concatenate([offset[t1[keep]], cut_pairs[0]])
         pb = np.concatenate([offset[t2[keep]], cut_pairs[1]])
         la = np.concatenate([self.local1[keep], cut_pairs[2].reshape(-1, 3)])
         lb = np.concatenate([self.local2[keep], cut_pairs[3].reshape(-1, 3)])
         # the slots of the region, renumbered 0..n-1 in copy order
         region_copies = _ranges(offset[region], counts[region])
-        local_of_copy = -np.ones(len(copy_tet), dtype=np.int64)
-        local_of_copy[region_copies] = np.arange(len(region_copies))
-        rows = (4 * local_of_copy[pa][:, None] + la).ravel()
-        cols = (4 * local_of_copy[pb][:, None] + lb).ravel()
+        rows = (4 * np.searchsorted(region_copies, pa)[:, None] + la).ravel()
+        cols = (4 * np.searchsorted(region_copies, pb)[:, None] + lb).ravel()
         slots = (4 * region_copies[:, None] + np.arange(4)).ravel()
         labels = _slot_labels(len(slots), rows, cols)
-        parent = slot_parent.ravel()[slots]
+        region_tet = np.repeat(region, counts[region])
+        parent = T[region_tet].ravel()
         hit = np.isin(parent, affected)
         rank, parents, counts_at = _groups(labels[hit], parent[hit], slots[hit])
         node_count[affected] = 0
         node_count[parents] = counts_at
+        nodes = self._numbered(node_count, counts)
         start = np.r_[0, np.cumsum(node_count)[:-1]]
-        nodes = start[slot_parent] + self.base_rank[copy_tet]
-        flat = nodes.ravel()
-        flat[slots[hit]] = start[parent[hit]] + rank
-        return flat.reshape(-1, 4), np.repeat(np.arange(self.n_nodes), node_count)
+        nodes[slots[hit] % 4, slots[hit] // 4] = start[parent[hit]] + rank
+        return nodes, np.repeat(np.arange(self.n_nodes), node_count)
+
+    def _numbered(self, node_count: np.ndarray, counts: np.ndarray) -> np.ndarray:
+        """(4, n_copies) nodes of every copy as if grouped as in the uncut mesh."""
+        start = np.r_[0, np.cumsum(node_count)[:-1]]
+        per_tet = start[self._TT] + self._rank_T                       # (4, m)
+        if len(counts) == per_tet.shape[1] and np.all(counts == 1):
+            return per_tet
+        return np.repeat(per_tet, counts, axis=1)
 
 
 def _ranges(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:

@@ -13,6 +13,7 @@ import multiprocessing
 import os
 from collections.abc import Callable
 
+from ..errors import CutfemError
 from .cells import TetCells, refine_cells
 
 #: Batches with fewer triangle insertions than this are refined in this process.
@@ -26,9 +27,12 @@ def default_workers() -> int:
     env = os.environ.get("CUTFEM_WORKERS")
     if env is not None:
         try:
-            return max(1, int(env))
+            value = int(env)
         except ValueError:
-            return 1
+            value = 0
+        if value < 1:
+            raise CutfemError(f"CUTFEM_WORKERS must be a positive integer, got {env!r}")
+        return value
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:                                   # not on Linux

@@ -1,4 +1,5 @@
-"""A cutting triangle prepared for insertion into one tetrahedron (exact, rest space)."""
+"""A cutting triangle (or a convex polygon of coplanar triangles) prepared for insertion into
+one tetrahedron (exact, rest space)."""
 
 from __future__ import annotations
 
@@ -7,18 +8,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry.exact import canonical, plane_key, plane_through
-from ..geometry.planar import orient2d, projection, to2d
+from ..geometry.planar import centroid, orient2d, projection, to2d
 from ..geometry.polyhedron import evaluate
 
 
 @dataclass(frozen=True)
 class CutTriangle:
-    """A non-degenerate triangle with everything its insertion needs.
+    """A non-degenerate triangle, or convex polygon, with everything its insertion needs.
 
     Attributes
     ----------
     verts : tuple
-        Three canonical homogeneous vertices (rest space of the tetrahedron it is copied into).
+        Canonical homogeneous vertices, three or more (rest space of the tetrahedron it is
+        copied into).
     plane, key : tuple
         Its oriented integer plane and the plane's orientation-free key.
     tri2d : list
@@ -66,37 +68,53 @@ def make_cut_triangle(verts, source: int, edges=(None, None, None)) -> CutTriang
     the edge and ``w``: a neighbour's own plane) or None (a plane through the edge along the
     axis the triangle's normal is largest on).
     """
-    plane = plane_through(*verts)
+    return make_cut_polygon(verts, source, edges)
+
+
+def make_cut_polygon(verts, source: int, edges) -> CutTriangle | None:
+    """Prepare a planar convex polygon (a triangle, or coplanar triangles merged).
+
+    ``verts`` run around the polygon in either direction; ``edges[k]`` is the specification of
+    edge ``k`` (vertex k to k + 1), as for :func:`make_cut_triangle`. None when the vertices are
+    collinear.
+    """
+    n = len(verts)
+    plane, k0 = None, 1
+    for k0 in range(1, n - 1):
+        plane = plane_through(verts[0], verts[k0], verts[k0 + 1])
+        if plane is not None:
+            break
     if plane is None:
         return None
     key = plane_key(plane)
     proj = projection(key)
-    tri = [to2d(v, proj) for v in verts]
-    order = [0, 1, 2] if orient2d(*tri) > 0 else [0, 2, 1]
+    poly = [to2d(v, proj) for v in verts]
+    ccw = orient2d(poly[0], poly[k0], poly[k0 + 1]) > 0
+    order = list(range(n)) if ccw else [0, *range(n - 1, 0, -1)]
     axis = 3 - proj[0] - proj[1]
-    spec = edges
-    edges = []
-    for k in range(3):
-        a, b, c = verts[k], verts[(k + 1) % 3], verts[(k + 2) % 3]
-        how = spec[k]
+    centre = None if n == 3 else centroid(list(verts))
+    edge_planes, fedges = [], []
+    for k in range(n):
+        a, b = verts[k], verts[(k + 1) % n]
+        inside = verts[(k + 2) % 3] if n == 3 else centre
+        fedges.append(tuple(_float_plane(_edge_plane(a, b, inside, axis)).tolist()))
+        how = edges[k]
         if isinstance(how, str):
-            edges.append(None)
+            edge_planes.append(None)
             continue
         e = plane_through(a, b, how) if how is not None else None
         if e is None:
-            e = _edge_plane(a, b, c, axis)
-        elif evaluate(e, c) < 0:
+            e = _edge_plane(a, b, inside, axis)
+        elif evaluate(e, inside) < 0:
             e = tuple(-v for v in e)
-        edges.append((e, plane_key(e)))
+        edge_planes.append((e, plane_key(e)))
     f = np.array([[v[0] / v[3], v[1] / v[3], v[2] / v[3]] for v in verts])
     lo = np.nextafter(np.nextafter(f.min(axis=0), -np.inf), -np.inf)
     hi = np.nextafter(np.nextafter(f.max(axis=0), np.inf), np.inf)
     scaled = _float_plane(plane)
-    fedges = tuple(tuple(_float_plane(_edge_plane(verts[k], verts[(k + 1) % 3],
-                                                  verts[(k + 2) % 3], axis)).tolist())
-                   for k in range(3))
-    return CutTriangle(tuple(verts), plane, key, tuple(tri[i] for i in order), tuple(edges),
-                       source, lo, hi, scaled[:3], float(scaled[3]), fedges)
+    return CutTriangle(tuple(verts), plane, key, tuple(poly[i] for i in order),
+                       tuple(edge_planes), source, lo, hi, scaled[:3], float(scaled[3]),
+                       tuple(fedges))
 
 
 def _float_plane(plane) -> np.ndarray:

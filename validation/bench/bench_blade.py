@@ -19,8 +19,13 @@ from _results import scaling, write
 import cutfem
 
 
-def blade_step(k: int, width: float = 0.03, depth: float = 0.12):
-    """Ten triangles: a strip along x at y = 0.503, advancing in x with k."""
+def blade_step(k: int, h: float = 1 / 26):
+    """Ten triangles: a strip in the plane y = 0.5031, advancing in x with k.
+
+    Its size follows the mesh spacing ``h`` (1.1 h wide, 4.4 h deep), so that a step touches
+    about the same number of elements, some 50, on every mesh.
+    """
+    width, depth = 1.1 * h, 4.4 * h
     x0 = 0.05 + k * width
     xs = np.linspace(x0, x0 + width, 6)
     top = np.column_stack([xs, np.full(6, 0.5031), np.full(6, 0.5 + depth / 2)])
@@ -45,7 +50,7 @@ def main(argv=None) -> list[dict]:
         times, changed, new = [], [], []
         for k in range(args.steps + 1):
             t0 = time.perf_counter()
-            nxt = emb.cut(blade_step(k))
+            nxt = emb.cut(blade_step(k, 1.0 / n))
             times.append(time.perf_counter() - t0)
             changed.append(sum(1 for t, st in nxt._states.items() if emb._states.get(t) is not st))
             new.append(len(nxt._states) - len(emb._states))

@@ -1,0 +1,228 @@
+"""The fast paths of the cutting core give what the plain computations give.
+
+Each shortcut taken for speed is compared with an independent, from-scratch computation: the
+incremental node collapse with a union-find over every glued slot of the mesh, the facet rings
+carried through splits with a fresh exact angular sort, the volumes derived from a parent with
+the exact fan volume, the parallel refinement with the serial one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from conftest import octahedron, square
+from scipy.sparse.csgraph import connected_components
+
+import cutfem
+import cutfem.cutting.parallel as parallel
+from cutfem.cutting.checks import check_invariants
+from cutfem.geometry.exact import homogeneous_from_floats, plane_key, plane_through
+from cutfem.geometry.planar import projection, sort_ccw, to2d
+
+
+def _nodes_from_scratch(emb):
+    """Node of every copy slot and parent of every node, by union-find over all glued faces."""
+    base = emb._base
+    plain, (cpa, cpb, cla, clb) = emb._glue_pairs()
+    off = emb._offset
+    pa = np.concatenate([off[base.pair_t1[plain]], cpa])
+    pb = np.concatenate([off[base.pair_t2[plain]], cpb])
+    la = np.concatenate([base.local1[plain], cla])
+    lb = np.concatenate([base.local2[plain], clb])
+    n = 4 * emb.n_elements
+    rows, cols = (4 * pa[:, None] + la).ravel(), (4 * pb[:, None] + lb).ravel()
+    _, labels = connected_components(sp.coo_matrix((np.ones(len(rows)), (rows, cols)),
+                                                   shape=(n, n)), directed=False)
+    _, first = np.unique(labels, return_index=True)
+    parent = base.T[emb.element_parent].ravel()[first]
+    order = np.lexsort((first, parent))
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return rank[labels.reshape(-1, 4)], parent[order]
+
+
+def _blade(k: int):
+    x0 = 0.1 + 0.07 * k
+    pts = np.array([[x0, 0.52, 0.3], [x0 + 0.07, 0.52, 0.3], [x0 + 0.07, 0.52, 0.7],
+                    [x0, 0.52, 0.7]])
+    return pts, np.array([[0, 1, 2], [0, 2, 3]])
+
+
+def _meshes():
+    """A sequence of cut meshes: progressive blade steps, crossing planes, a carve and a cut of
+    the carved mesh, and a mesh whose two tetrahedra share only a vertex."""
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (5, 5, 5), "6tet", perturb=0.1, seed=3))
+    yield "uncut", emb
+    for k in range(4):
+        emb = emb.cut(_blade(k))
+        yield f"blade step {k}", emb
+    sticks = cutfem.merge_surfaces(square(0, 0.4), square(1, 0.55), square(2, 0.45))
+    yield "three planes", cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (3, 3, 3), "5tet")).cut(
+        sticks)
+    carved = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (3, 3, 3), "bcc")).carve(
+        octahedron([0.51, 0.49, 0.5], 0.4))
+    yield "carve", carved
+    yield "carve then cut", carved.cut(square(2, 0.5))
+    p = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [-1, 0, 0], [0, -1, 0],
+                  [0, 0, -1.0]])
+    vertex_only = cutfem.EmbeddedMesh((p, np.array([[0, 1, 2, 3], [0, 4, 6, 5]])))
+    yield "vertex contact", vertex_only
+    yield "vertex contact, cut", vertex_only.cut(square(0, 0.2))
+
+
+@pytest.mark.parametrize("name, emb", list(_meshes()), ids=lambda v: v if isinstance(v, str)
+                         else "")
+def test_incremental_node_collapse_equals_union_find_over_all_faces(name, emb):
+    copy_nodes, node_parent = _nodes_from_scratch(emb)
+    assert np.array_equal(emb.copy_nodes, copy_nodes), name
+    assert np.array_equal(emb.node_parent, node_parent), name
+
+
+def test_uncut_mesh_keeps_its_node_numbering():
+    mesh = cutfem.box_mesh((1, 1, 1), (3, 3, 3), "bcc")
+    emb = cutfem.EmbeddedMesh(mesh)
+    assert np.array_equal(emb.copy_nodes, mesh.t.T)
+    assert np.array_equal(emb.node_parent, np.arange(mesh.p.shape[1]))
+
+
+def _fresh_ring(piece, plane):
+    idx = piece.facet_vertices(plane)
+    proj = projection(plane)
+    order = sort_ccw([to2d(piece.verts[i], proj) for i in idx])
+    return [idx[k] for k in order]
+
+
+def test_rings_carried_through_splits_equal_a_fresh_sort():
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (2, 2, 2), "bcc")).carve(
+        octahedron([0.5, 0.52, 0.49], 0.42)).cut(square(0, 0.47))
+    checked = 0
+    for st in emb._states.values():
+        for pc in st.pieces:
+            for q in pc.facets:
+                assert pc.facet_polygon(q) == _fresh_ring(pc, q)
+                checked += 1
+    assert checked > 500
+
+
+def test_volumes_derived_from_the_parent_equal_the_fan_volume():
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (1, 1, 1), "5tet"))
+    piece = emb._base.tet_piece(0)[0]
+    rng = np.random.default_rng(5)
+    derived, pending = 0, [piece]
+    while pending and derived < 40:
+        pc = pending.pop()
+        normal = rng.normal(size=3)
+        point = np.mean(pc.fverts, axis=0)
+        plane = plane_through(*(homogeneous_from_floats(point + 0.01 * v)
+                                for v in np.cross(normal, np.eye(3))))
+        plus, minus = pc.split(plane, plane_key(plane))
+        for half in (plus, minus):
+            if half is None:
+                continue
+            derived += half._complement is not None
+            assert half.volume() == half._exact_volume()
+            pending.append(half)
+    assert derived >= 20
+    assert sum(p.volume() for p in pending) <= piece.volume()
+
+
+def test_parallel_refinement_equals_serial(monkeypatch):
+    surface = octahedron([0.5, 0.49, 0.51], 0.41)
+    mesh = cutfem.box_mesh((1, 1, 1), (3, 3, 3), "bcc")
+    monkeypatch.setattr(parallel, "PARALLEL_MIN_INSERTIONS", 0)
+    monkeypatch.setenv("CUTFEM_WORKERS", "1")
+    serial = cutfem.EmbeddedMesh(mesh).carve(surface)
+    monkeypatch.setenv("CUTFEM_WORKERS", "2")
+    forked = cutfem.EmbeddedMesh(mesh).carve(surface)
+    assert sorted(serial._states) == sorted(forked._states)
+    for t, st in serial._states.items():
+        other = forked._states[t]
+        assert [p.verts for p in st.pieces] == [p.verts for p in other.pieces]
+        assert st.piece_cell == other.piece_cell and st.cell_material == other.cell_material
+    assert np.array_equal(serial.copy_nodes, forked.copy_nodes)
+    assert [serial.material_volume_exact(k) for k in range(serial.n_elements)] == [
+        forked.material_volume_exact(k) for k in range(forked.n_elements)]
+
+
+def test_workers_setting(monkeypatch):
+    monkeypatch.setenv("CUTFEM_WORKERS", "3")
+    assert parallel.default_workers() == 3
+    for bad in ("none", "0", "-2"):
+        monkeypatch.setenv("CUTFEM_WORKERS", bad)
+        with pytest.raises(cutfem.CutfemError, match="CUTFEM_WORKERS"):
+            parallel.default_workers()
+
+
+def _strip(n: int, y: float = 0.5031, x0: float = 0.1, width: float = 0.6, depth: float = 0.5):
+    """A planar strip of 2n triangles (shared interior edges), like a blade."""
+    xs = np.linspace(x0, x0 + width, n + 1)
+    top = np.column_stack([xs, np.full(n + 1, y), np.full(n + 1, 0.5 + depth / 2)])
+    bot = np.column_stack([xs, np.full(n + 1, y), np.full(n + 1, 0.5 - depth / 2)])
+    tris = [[i, i + 1, n + 1 + i] for i in range(n)] + [[i + 1, n + 2 + i, n + 1 + i]
+                                                        for i in range(n)]
+    return np.vstack([top, bot]), np.array(tris)
+
+
+def _l_shape():
+    """Three unit squares in the plane z = 0.52 forming an L (six triangles, not convex)."""
+    pts = np.array([[0.1, 0.1], [0.4, 0.1], [0.7, 0.1], [0.1, 0.4], [0.4, 0.4], [0.7, 0.4],
+                    [0.1, 0.7], [0.4, 0.7]])
+    pts = np.column_stack([pts, np.full(len(pts), 0.52)])
+    tris = np.array([[0, 1, 4], [0, 4, 3], [1, 2, 5], [1, 5, 4], [3, 4, 7], [3, 7, 6]])
+    return pts, tris
+
+
+def _separately(hp, tris, partners):
+    """The plain path: every triangle inserted on its own (merge_coplanar's contract)."""
+    from cutfem.cutting.coplanar import _oriented
+
+    polys = [_oriented(hp, tri, partners[s], s) for s, tri in enumerate(tris)]
+    return [(p["ring"], p["specs"], p["source"]) for p in polys]
+
+
+def _summary(emb):
+    vols = [0] * emb.n_pieces
+    for k in range(emb.n_elements):
+        vols[int(emb.pieces[k])] += emb.material_volume_exact(k)
+    return emb.n_elements, sorted(vols), round(emb.material_surface().area(), 12)
+
+
+@pytest.mark.parametrize("surface", [_strip(5), _l_shape(), square(0, 0.43)],
+                         ids=["strip", "L", "square"])
+def test_merged_coplanar_polygons_cut_as_the_triangles_do(surface, monkeypatch):
+    import cutfem.embedded as embedded
+
+    mesh = cutfem.box_mesh((1, 1, 1), (3, 3, 3), "6tet", perturb=0.1, seed=1)
+    merged = cutfem.EmbeddedMesh(mesh).cut(surface)
+    monkeypatch.setattr(embedded, "merge_coplanar", _separately)
+    plain = cutfem.EmbeddedMesh(mesh).cut(surface)
+    assert _summary(merged) == _summary(plain)
+    assert check_invariants(merged) == []
+
+
+def test_merge_coplanar_makes_convex_polygons_covering_the_triangles():
+    from fractions import Fraction
+
+    from cutfem.cutting.coplanar import merge_coplanar
+    from cutfem.cutting.soup import edge_partners
+    from cutfem.geometry.planar import area2d, orient2d
+
+    for (pts, tris), expect in ((_strip(5), 1), (_l_shape(), 2)):
+        hp = [homogeneous_from_floats(p) for p in pts]
+        polys = merge_coplanar(hp, tris, edge_partners(hp, tris))
+        assert len(polys) == expect
+        key = plane_key(plane_through(*(hp[v] for v in tris[0])))
+        proj = projection(key)
+        total = Fraction(0)
+        for ring, specs, _ in polys:
+            ring2d = [to2d(hp[v], proj) for v in ring]
+            assert len(specs) == len(ring)
+            assert all(orient2d(ring2d[k - 1], ring2d[k], ring2d[(k + 1) % len(ring)]) >= 0
+                       for k in range(len(ring)))
+            total += area2d(ring2d)
+        triangles = sum(abs(area2d([to2d(hp[v], proj) for v in t])) for t in tris)
+        assert total == triangles
+    strip = merge_coplanar(*(lambda hp, t: (hp, t, edge_partners(hp, t)))(
+        [homogeneous_from_floats(p) for p in _strip(5)[0]], _strip(5)[1]))
+    assert len(strip[0][0]) == 4                     # collinear free corners dropped
