@@ -17,7 +17,7 @@ import scipy.sparse as sp
 import skfem
 
 from ..errors import SolverError
-from .materials import Material
+from .materials import Material, det3
 from .quadrature import QuadratureSet, element_geometry, shape_functions
 
 _I3 = np.eye(3)
@@ -156,9 +156,15 @@ class CSRPattern:
                                                                             ).ravel()
         dtype = np.int32 if self.nnz < 2**31 - 1 else np.int64
         # element entry (a, i, b, k) -> loc[spos(a, b), i, k]
-        sp_e = spos.reshape(ne, m, m)
-        pos = loc.astype(dtype)[sp_e]                              # (ne, a, b, i, k)
-        self.pos = pos.transpose(0, 1, 3, 2, 4).reshape(ne, k * k)
+        #   = 9 sptr[s] + 3 rank + 3 deg[s] i + k, s = element_dofs[a] (written in place)
+        base = (9 * sptr[r] + 3 * rank).astype(dtype)
+        pos = np.empty((ne, m, 3, m, 3), dtype=dtype)
+        pos[...] = base[spos.reshape(ne, m, m)][:, :, None, :, None]
+        stride = (3 * deg).astype(dtype)[element_dofs]              # (ne, a)
+        for i in (1, 2):
+            pos[:, :, i] += (i * stride)[:, :, None, None]
+        pos += ii.astype(dtype)
+        self.pos = pos.reshape(ne, k * k)
         self.indices = indices.astype(np.int32)
         self.indptr = indptr.astype(np.int32) if self.nnz < 2**31 else indptr
 
@@ -174,28 +180,18 @@ class CSRPattern:
 
 
 class _Accumulator:
-    _BUF = 4_000_000
+    """Sums element matrices into the data array of a :class:`CSRPattern`."""
 
     def __init__(self, pattern: CSRPattern):
         self.p = pattern
         self.data = np.zeros(pattern.nnz)
-        self.vals, self.idx, self.size = [], [], 0
 
-    def add(self, elements: np.ndarray, Ke: np.ndarray):
-        self.vals.append(Ke.reshape(len(elements), -1).ravel())
-        self.idx.append(self.p.pos[elements].ravel())
-        self.size += self.vals[-1].size
-        if self.size > self._BUF:
-            self.flush()
-
-    def flush(self):
-        if self.vals:
-            self.data += np.bincount(np.concatenate(self.idx), weights=np.concatenate(self.vals),
-                                     minlength=self.p.nnz)
-        self.vals, self.idx, self.size = [], [], 0
+    def add(self, elements, Ke: np.ndarray):
+        """Add element matrices ``Ke (len(elements), k, k)``; ``elements`` an index array or
+        a slice (contiguous chunks: no copy of the positions)."""
+        np.add.at(self.data, self.p.pos[elements].ravel(), Ke.reshape(-1))
 
     def matrix(self) -> sp.csr_matrix:
-        self.flush()
         return self.p.matrix(self.data)
 
 
@@ -248,7 +244,7 @@ class ElasticAssembler:
             Uq = U[self.disc.element_dofs[el]]
             F = _I3 + np.einsum("qai,qaj->qij", Uq, self.dN[q0:q1])
             if self.material.needs_positive_J:
-                minJ = min(minJ, float(np.linalg.det(F).min()))
+                minJ = min(minJ, float(det3(F).min()))
             total += float(np.dot(self.quad.w[q0:q1], self.material.energy(F)))
         self.min_J = minJ
         return total
@@ -282,14 +278,13 @@ class ElasticAssembler:
             P = mat.stress(F)
             fq = w[:, None, None] * np.einsum("qij,qaj->qai", P, dN)         # (nq, nloc, 3)
             red = self._reduce(fq, e0, e1, q0)
-            grad += np.bincount(d.vector_dofs[e0:e1].ravel(), weights=red.ravel(),
-                                minlength=d.n_dofs)
+            # scatter-add into grad (a bincount of minlength n_dofs per chunk would cost
+            # O(n_dofs) per chunk: quadratic in the mesh size)
+            np.add.at(grad, d.vector_dofs[e0:e1].ravel(), red.ravel())
             if acc is not None:
-                A = mat.tangent(F)                                            # (nq,3,3,3,3)
-                T = np.einsum("qaj,qijkl->qaikl", dN, A, optimize=True)
-                Kq = np.einsum("qaikl,qbl->qaibk", T, w[:, None, None] * dN, optimize=True)
+                Kq = mat.tangent_matrices(F, dN, w)                # (nq, nloc, 3, nloc, 3)
                 Ke = self._reduce(Kq.reshape(len(w), 3 * nloc, 3 * nloc), e0, e1, q0)
-                acc.add(np.arange(e0, e1), Ke)
+                acc.add(slice(e0, e1), Ke)
         if not np.isfinite(energy) or not np.all(np.isfinite(grad)):
             raise SolverError("elastic energy or internal force is not finite "
                               "(inverted elements?)")

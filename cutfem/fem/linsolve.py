@@ -1,12 +1,15 @@
 """Linear solvers: AMG-preconditioned CG (GMRES/MINRES fallback) and a sparse direct solver.
 
 The AMG is pyamg's smoothed aggregation with the six rigid-body modes as near-null space and
-3x3 blocks (when the free DOFs are node-complete). Every solve checks the true residual
-``|b - A x| / |b|``.
+3x3 blocks (when the free DOFs are node-complete), applied as one symmetric V-cycle (a forward
+Gauss-Seidel sweep before the coarse correction, a backward one after) inside our CG
+(:func:`pcg`). An :class:`AMGCache` keeps the hierarchy between the solves of a Newton
+iteration sequence. Every solve checks the true residual ``|b - A x| / |b|``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass, field
 
@@ -21,6 +24,21 @@ SOLVERS = ("auto", "amg", "direct", "cg", "gmres", "minres")
 #: ``solver="auto"`` uses the direct solver below this many unknowns, AMG-CG above.
 AUTO_DIRECT_LIMIT = 10_000
 
+#: Options of ``pyamg.smoothed_aggregation_solver``. The candidates (rigid-body modes) are not
+#: relaxed further (``improve_candidates=None``): that took 2/3 of the setup (95k DOFs) for
+#: about one CG iteration less. The smoothers named here serve ``smoother="block"`` only (one
+#: forward sweep of block Gauss-Seidel before, one backward after: a symmetric cycle at half
+#: the cost of pyamg's default symmetric sweeps); the default V-cycle smooths pointwise.
+AMG_OPTIONS = {
+    "max_coarse": 300,
+    "strength": "symmetric",
+    "smooth": "jacobi",
+    "coarse_solver": "splu",
+    "presmoother": ("block_gauss_seidel", {"sweep": "forward"}),
+    "postsmoother": ("block_gauss_seidel", {"sweep": "backward"}),
+    "improve_candidates": None,
+}
+
 
 @dataclass
 class LinearSolveInfo:
@@ -33,6 +51,156 @@ class LinearSolveInfo:
     residual: float = 0.0
     fallback: str | None = None
     history: list = field(default_factory=list)
+    #: True when the AMG hierarchy came from an :class:`AMGCache` (no setup this solve).
+    reused: bool = False
+
+
+class AMGPreconditioner:
+    """One symmetric V-cycle of pyamg smoothed aggregation, as a callable ``M(r) -> z``.
+
+    The hierarchy (aggregation, prolongators, coarse operators) is pyamg's, built on 3x3
+    blocks; the cycle is written out over its levels instead of ``ml.aspreconditioner()``,
+    whose ``solve`` also computes two fine-level residuals and three norms per application.
+    With ``smoother="point"`` (default) every level is smoothed by one forward sweep of
+    pointwise Gauss-Seidel on a CSR copy before the coarse correction and one backward sweep
+    after: at 95k DOFs a sweep costs 0.8 products with ``A`` against 1.9 for block
+    Gauss-Seidel on BSR, for one CG iteration more (22 against 21), and the V-cycle stays
+    symmetric (so CG applies).
+
+    Parameters
+    ----------
+    A : sparse matrix (n, n), symmetric positive definite
+    near_null : ndarray (n, k), optional
+        Near-null space (rigid-body modes).
+    blocks : bool
+        Build the hierarchy on 3x3 blocks (BSR); requires ``n % 3 == 0``.
+    options : dict, optional
+        Options of ``pyamg.smoothed_aggregation_solver`` (default :data:`AMG_OPTIONS`).
+    smoother : ``"point"`` or ``"block"``
+        Pointwise Gauss-Seidel on CSR, or pyamg's smoothers from ``options`` (block
+        Gauss-Seidel on BSR).
+
+    Attributes
+    ----------
+    ml : pyamg.MultilevelSolver
+    A : scipy.sparse.csr_matrix
+        The fine-level matrix (CSR, sorted indices), for the products of the Krylov method.
+    setup_time : float
+        Seconds spent in the setup.
+    """
+
+    def __init__(self, A, near_null: np.ndarray | None = None, blocks: bool = True,
+                 options: dict | None = None, smoother: str = "point"):
+        import pyamg
+        from pyamg.relaxation.relaxation import gauss_seidel
+
+        if smoother not in ("point", "block"):
+            raise SolverError(f"AMG smoother must be 'point' or 'block', got {smoother!r}")
+        t0 = time.perf_counter()
+        Ab = A.tobsr(blocksize=(3, 3)) if blocks else A.tocsr()
+        B = None if near_null is None else np.ascontiguousarray(near_null, dtype=float)
+        self.ml = pyamg.smoothed_aggregation_solver(Ab, B=B, **(options or AMG_OPTIONS))
+        self.n = A.shape[0]
+        self.shape = A.shape
+        self.blocks = blocks
+        self.smoother = smoother
+        self._gs = gauss_seidel
+        self._csr = []
+        for lvl in self.ml.levels:
+            M = sp.csr_matrix(lvl.A)
+            M.sort_indices()
+            self._csr.append(M)
+        if smoother == "point":                  # pyamg's BSR copies are no longer needed
+            for lvl, M in zip(self.ml.levels[:-1], self._csr[:-1], strict=True):
+                lvl.A = M
+        self.A = self._csr[0]
+        self.setup_time = time.perf_counter() - t0
+
+    def __call__(self, r: np.ndarray) -> np.ndarray:
+        """Apply one V-cycle to ``r`` (zero initial guess)."""
+        return self._cycle(0, np.ravel(np.asarray(r, dtype=float)))
+
+    def _cycle(self, lvl: int, b: np.ndarray) -> np.ndarray:
+        levels = self.ml.levels
+        L = levels[lvl]
+        if lvl == len(levels) - 1:
+            return np.asarray(self.ml.coarse_solver(L.A, b)).ravel()
+        x = np.zeros_like(b)
+        A = self._csr[lvl]
+        if self.smoother == "point":
+            self._gs(A, x, b, sweep="forward")
+        else:
+            L.presmoother(L.A, x, b)
+        coarse = L.R @ (b - A @ x)
+        x += L.P @ self._cycle(lvl + 1, coarse)
+        if self.smoother == "point":
+            self._gs(A, x, b, sweep="backward")
+        else:
+            L.postsmoother(L.A, x, b)
+        return x
+
+    def operator(self) -> spla.LinearOperator:
+        """The V-cycle as a scipy LinearOperator."""
+        return spla.LinearOperator(self.shape, matvec=self, dtype=float)
+
+    def operator_complexity(self) -> float:
+        """Sum of the nonzeros of all levels over those of the fine level."""
+        return float(self.ml.operator_complexity())
+
+
+@dataclass
+class AMGCache:
+    """An AMG hierarchy kept across the linear solves of Newton's method.
+
+    The tangent changes little from one Newton iteration to the next, so the hierarchy built
+    for an earlier tangent still preconditions the current one well (it is symmetric positive
+    definite, and CG runs on the current matrix to the same tolerance, so only the iteration
+    count can change). With the kept hierarchy CG is given ``budget = max(growth * fresh,
+    fresh + slack)`` iterations, ``fresh`` being the count of the solve that built it; if it
+    has not converged by then, the hierarchy is rebuilt for the current matrix and the solve
+    repeated from the same initial guess. A solve that converged but needed more than halfway
+    from ``fresh`` to ``budget`` has the hierarchy rebuilt at the next solve (the counts grow as
+    the tangent drifts, so this avoids most failed attempts). The rule depends on iteration
+    counts only.
+
+    Parameters
+    ----------
+    growth : float
+        Allowed ratio of CG iterations with the kept hierarchy to those with a fresh one.
+    slack : int
+        Allowed extra CG iterations (matters for small counts).
+    max_age : int, optional
+        Rebuild after this many reuses regardless (None: no limit).
+
+    Attributes
+    ----------
+    builds, reuses : int
+        Hierarchies built and solves that reused one.
+    """
+
+    growth: float = 1.5
+    slack: int = 5
+    max_age: int | None = None
+    builds: int = 0
+    reuses: int = 0
+    M: AMGPreconditioner | None = field(default=None, repr=False)
+    fresh_iterations: int = 0
+    age: int = 0
+    stale: bool = False
+
+    def budget(self) -> int:
+        """Largest CG iteration count that keeps the hierarchy."""
+        return int(max(self.growth * self.fresh_iterations, self.fresh_iterations + self.slack))
+
+    def usable(self, n: int, blocks: bool) -> bool:
+        """Whether the kept hierarchy may precondition an (n, n) matrix now."""
+        return (self.M is not None and not self.stale and self.M.n == n
+                and self.M.blocks == blocks
+                and (self.max_age is None or self.age < self.max_age))
+
+    def clear(self):
+        """Drop the kept hierarchy."""
+        self.M, self.fresh_iterations, self.age, self.stale = None, 0, 0, False
 
 
 def _direct(A, b, nb):
@@ -58,7 +226,8 @@ def _direct(A, b, nb):
 def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
                  near_null: np.ndarray | None = None, rtol: float = 1e-8,
                  maxiter: int = 1000, blocks: bool = True, accept: float = 1e-5,
-                 x0: np.ndarray | None = None) -> tuple[np.ndarray, LinearSolveInfo]:
+                 x0: np.ndarray | None = None,
+                 cache: AMGCache | None = None) -> tuple[np.ndarray, LinearSolveInfo]:
     """Solve ``A x = b``.
 
     Parameters
@@ -72,10 +241,17 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
         Near-null space for the AMG (rigid-body modes).
     rtol : float
         Relative tolerance of the Krylov method.
+    maxiter : int
+        Largest number of Krylov iterations.
     blocks : bool
         Use 3x3 blocks (BSR) in the AMG; requires ``n % 3 == 0`` and node-complete DOFs.
     accept : float
         Largest true relative residual accepted after the fallbacks; beyond it SolverError.
+    x0 : ndarray (n,), optional
+        Initial guess of the Krylov method.
+    cache : AMGCache, optional
+        Keeps the AMG hierarchy from one call to the next (Newton iterations): see
+        :class:`AMGCache`. Without it every call builds its own.
 
     Returns
     -------
@@ -102,19 +278,71 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
                               "(singular matrix?)")
         return x, info
 
-    t0 = time.perf_counter()
-    M = None
+    with _blas_single_thread():
+        return _iterative(A, b, nb, method, near_null, rtol, maxiter, blocks, accept, x0,
+                          cache, info)
+
+
+def _blas_single_thread():
+    """BLAS limited to one thread, when threadpoolctl is installed (otherwise no change).
+
+    The AMG setup and the Krylov loop make many small level-1/2 BLAS calls: threads gain
+    nothing on them, and on a busy machine OpenBLAS's spinning worker threads made the setup
+    up to 4 times slower (measured with ``OPENBLAS_NUM_THREADS=1`` on the shared 2-core box).
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return contextlib.nullcontext()
+    return threadpool_limits(1, user_api="blas")
+
+
+def _iterative(A, b, nb, method, near_null, rtol, maxiter, blocks, accept, x0, cache, info):
+    """The Krylov branch of :func:`solve_linear`."""
+    n = A.shape[0]
+    blocks = bool(blocks and n % 3 == 0)
+    krylov = {"amg": "cg", "cg": "cg", "gmres": "gmres", "minres": "minres"}[method]
+    t_solve = 0.0
     if method == "cg":
+        t0 = time.perf_counter()
         d = A.diagonal()
         if np.any(d <= 0):
             raise SolverError("Jacobi preconditioner: non-positive diagonal")
-        M = sp.diags(1.0 / d)
+        dinv = 1.0 / d
+        M, Amv = (lambda r: dinv * r), A
+        info.setup_time = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        x, it, ok = _krylov(krylov, A, Amv, b, M, rtol, maxiter, x0, info.history)
+        t_solve += time.perf_counter() - t0
     else:
-        M = amg_preconditioner(A, near_null, blocks and n % 3 == 0)
-    info.setup_time = time.perf_counter() - t0
-    krylov = {"amg": "cg", "cg": "cg", "gmres": "gmres", "minres": "minres"}[method]
+        x, it, ok = None, 0, False
+        if cache is not None and cache.usable(n, blocks):
+            # the kept hierarchy; CG runs on the current matrix (in the hierarchy's format)
+            P = cache.M
+            t0 = time.perf_counter()
+            Amv = _same_format(A, P.A)
+            budget = min(maxiter, cache.budget())
+            x, it, ok = _krylov(krylov, A, Amv, b, P, rtol, budget, x0, info.history)
+            t_solve += time.perf_counter() - t0
+            info.reused = True
+            cache.reuses += 1
+            cache.age += 1
+            if ok and 2 * it > cache.fresh_iterations + cache.budget():
+                cache.stale = True            # drifting towards the budget: rebuild next time
+        if not ok:
+            P = AMGPreconditioner(A, near_null, blocks)
+            info.setup_time = P.setup_time
+            t0 = time.perf_counter()
+            Amv = P.A
+            x, it2, ok = _krylov(krylov, A, Amv, b, P, rtol, maxiter, x0, info.history)
+            t_solve += time.perf_counter() - t0
+            it += it2
+            info.reused = False
+            if cache is not None:
+                cache.M, cache.fresh_iterations, cache.age, cache.stale = P, it2, 0, False
+                cache.builds += 1
+        M = P
     t0 = time.perf_counter()
-    x, it, ok = _krylov(krylov, A, b, M, rtol, maxiter, x0, info.history)
     info.iterations = it
     info.residual = _residual(A, x, b, nb)
     if not ok or not info.residual <= max(10 * rtol, 1e-12) * 10:
@@ -122,14 +350,16 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
         for alt in ("gmres", "minres"):
             if alt == krylov:
                 continue
-            x2, it2, ok2 = _krylov(alt, A, b, M, rtol, maxiter, x0, info.history)
+            x2, it2, ok2 = _krylov(alt, A, Amv, b, M, rtol, maxiter, x0, info.history)
             r2 = _residual(A, x2, b, nb)
             info.iterations += it2
             if r2 < info.residual:
                 x, info.residual, info.fallback = x2, r2, alt
             if ok2 and r2 <= 100 * rtol:
                 break
-    info.solve_time = time.perf_counter() - t0
+        if cache is not None:
+            cache.stale = True            # an indefinite tangent: start afresh next time
+    info.solve_time = t_solve + time.perf_counter() - t0
     if not np.all(np.isfinite(x)):
         raise SolverError("linear solve produced non-finite values")
     if not info.residual <= accept:
@@ -139,37 +369,95 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
 
 
 def amg_preconditioner(A: sp.csr_matrix, near_null: np.ndarray | None, blocks: bool = True):
-    """Smoothed-aggregation V-cycle as a LinearOperator."""
-    import pyamg
-
-    if blocks:
-        Ab = A.tobsr(blocksize=(3, 3))
-    else:
-        Ab = A.tocsr()
-    B = None if near_null is None else np.ascontiguousarray(near_null, dtype=float)
-    ml = pyamg.smoothed_aggregation_solver(Ab, B=B, max_coarse=300, strength="symmetric",
-                                           smooth="jacobi", coarse_solver="splu")
-    return ml.aspreconditioner(cycle="V")
+    """Smoothed-aggregation V-cycle as a LinearOperator (see :class:`AMGPreconditioner`)."""
+    return AMGPreconditioner(A, near_null, blocks).operator()
 
 
-def _krylov(kind, A, b, M, rtol, maxiter, x0, history):
+def _same_format(A, like):
+    """``A`` in the sparse format (and block size) of ``like``, for fast products."""
+    if like.format == "bsr":
+        return A.tobsr(blocksize=like.blocksize)
+    return A.tocsr()
+
+
+def pcg(A, b: np.ndarray, M, rtol: float = 1e-8, maxiter: int = 1000,
+        x0: np.ndarray | None = None) -> tuple[np.ndarray, int, bool]:
+    """Preconditioned conjugate gradients (the algorithm of ``scipy.sparse.linalg.cg``).
+
+    Stops when the recursively updated residual satisfies ``|r| <= rtol |b|``. The inner
+    products are numpy reductions rather than BLAS calls: on a busy machine the BLAS threads
+    of many tiny level-1 calls cost more than they save.
+
+    Parameters
+    ----------
+    A : sparse matrix or object with ``A @ x``
+    b : ndarray (n,)
+    M : callable ``M(r) -> z``, the preconditioner (symmetric positive definite)
+    rtol : float
+    maxiter : int
+    x0 : ndarray (n,), optional
+
+    Returns
+    -------
+    x : ndarray (n,)
+    iterations : int
+        Products with ``A`` in the loop.
+    converged : bool
+    """
+    x = np.zeros_like(b) if x0 is None else np.array(x0, dtype=float)
+    r = b - A @ x if x0 is not None else b.copy()
+    tol = rtol * float(np.sqrt(_dot(b, b)))
+    p = None
+    rho_prev = 1.0
+    for it in range(maxiter):
+        if np.sqrt(_dot(r, r)) <= tol:
+            return x, it, True
+        z = M(r)
+        rho = _dot(r, z)
+        if p is None:
+            p = z.copy()
+        else:
+            p *= rho / rho_prev
+            p += z
+        q = A @ p
+        pq = _dot(p, q)
+        if not (np.isfinite(pq) and pq != 0.0 and np.isfinite(rho)):
+            return x, it + 1, False                       # breakdown
+        alpha = rho / pq
+        x += alpha * p
+        r -= alpha * q
+        rho_prev = rho
+    return x, maxiter, bool(np.sqrt(_dot(r, r)) <= tol)
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.einsum("i,i->", a, b))
+
+
+def _krylov(kind, A, Amv, b, M, rtol, maxiter, x0, history):
+    """Run one Krylov method; ``Amv`` is ``A`` in the format used for products."""
+    if kind == "cg":
+        x, it, ok = pcg(Amv, b, M, rtol, maxiter, x0)
+        history.append((kind, it, 0 if ok else 1))
+        return x, it, ok
     count = [0]
 
     def cb(xk):
         count[0] += 1
 
-    if kind == "cg":
-        x, info = spla.cg(A, b, x0=x0, rtol=rtol, atol=0.0, maxiter=maxiter, M=M, callback=cb)
-    elif kind == "gmres":
-        x, info = spla.gmres(A, b, x0=x0, rtol=rtol, atol=0.0, restart=100,
-                             maxiter=max(1, maxiter // 100), M=M, callback=cb,
+    Mop = M if M is None or isinstance(M, spla.LinearOperator) else spla.LinearOperator(
+        A.shape, matvec=M, dtype=float)
+    if kind == "gmres":
+        x, info = spla.gmres(Amv, b, x0=x0, rtol=rtol, atol=0.0, restart=100,
+                             maxiter=max(1, maxiter // 100), M=Mop, callback=cb,
                              callback_type="pr_norm")
     else:
         try:
-            x, info = spla.minres(A, b, x0=x0, rtol=rtol, maxiter=maxiter, M=M, callback=cb)
+            x, info = spla.minres(Amv, b, x0=x0, rtol=rtol, maxiter=maxiter, M=Mop,
+                                  callback=cb)
         except ValueError:                 # the AMG of an indefinite matrix is indefinite
             count[0] = 0
-            x, info = spla.minres(A, b, x0=x0, rtol=rtol, maxiter=10 * maxiter, callback=cb)
+            x, info = spla.minres(Amv, b, x0=x0, rtol=rtol, maxiter=10 * maxiter, callback=cb)
     history.append((kind, count[0], int(info)))
     return x, count[0], info == 0
 

@@ -80,6 +80,28 @@ class Material:
         """``dP/dF``, shape ``F.shape + (3, 3)``."""
         raise NotImplementedError
 
+    def tangent_matrices(self, F: np.ndarray, dN: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """Weighted tangent contracted with shape-function gradients, per point.
+
+        ``K[q, a, i, b, k] = w[q] sum_{J,L} dN[q, a, J] A[q, i, J, k, L] dN[q, b, L]`` with
+        ``A = dP/dF`` at ``F[q]``: the contribution of point ``q`` to the element matrix.
+
+        Parameters
+        ----------
+        F : ndarray (nq, 3, 3)
+        dN : ndarray (nq, nloc, 3)
+            Gradients of the scalar shape functions at the points.
+        w : ndarray (nq,)
+            Quadrature weights.
+
+        Returns
+        -------
+        ndarray (nq, nloc, 3, nloc, 3)
+        """
+        A = self.tangent(F)                                               # (nq,3,3,3,3)
+        T = np.einsum("qaj,qijkl->qaikl", dN, A, optimize=True)
+        return np.einsum("qaikl,qbl->qaibk", T, w[:, None, None] * dN, optimize=True)
+
     def cauchy(self, F: np.ndarray) -> np.ndarray:
         """Cauchy stress ``sigma = P F^T / J`` (linear: the small-strain stress)."""
         F = np.asarray(F, dtype=float)
@@ -163,7 +185,7 @@ class NeoHookean(Material):
 
     def energy(self, F):
         F = np.asarray(F, dtype=float)
-        J = np.linalg.det(F)
+        J = det3(F)
         I1 = np.sum(F * F, axis=(-2, -1))
         with np.errstate(divide="ignore", invalid="ignore"):
             lnJ = np.log(np.where(J > 0, J, 1.0))
@@ -171,11 +193,11 @@ class NeoHookean(Material):
         return np.where(J > 0, psi, np.inf)
 
     def _inv(self, F):
-        J = np.linalg.det(F)
+        J, Fi = det_inv3(F)
         if np.any(~(J > 0)):
             raise SolverError(f"neo-hookean: det F <= 0 at {int(np.sum(~(J > 0)))} points "
                               f"(min {np.nanmin(J):.3g})")
-        return J, np.linalg.inv(F)
+        return J, Fi
 
     def stress(self, F):
         F = np.asarray(F, dtype=float)
@@ -191,6 +213,26 @@ class NeoHookean(Material):
         A = A + c * np.einsum("...li,...jk->...ijkl", Fi, Fi)
         A += self.lam * np.einsum("...ji,...lk->...ijkl", Fi, Fi)
         return A
+
+    def tangent_matrices(self, F, dN, w):
+        """Closed form of :meth:`Material.tangent_matrices` (no 3x3x3x3 tangent).
+
+        With ``g_a = F^-T dN_a`` and ``c = mu - lam ln J``:
+        ``K[a, i, b, k] = w (mu (dN_a . dN_b) delta_ik + c g_a[k] g_b[i] + lam g_a[i] g_b[k])``.
+        """
+        F = np.asarray(F, dtype=float)
+        J, Fi = self._inv(F)
+        g = np.einsum("qaj,qjm->qam", dN, Fi)                          # (nq, nloc, 3)
+        wc = (w * (self.mu - self.lam * np.log(J)))[:, None, None, None, None]
+        wl = (w * self.lam)[:, None, None, None, None]
+        K = np.multiply(g[:, :, :, None, None], g[:, None, None, :, :])   # g_a[i] g_b[k]
+        Kc = wc * K.transpose(0, 1, 4, 3, 2)                             # c g_a[k] g_b[i]
+        K *= wl
+        K += Kc
+        G = self.mu * np.einsum("qaj,qbj->qab", w[:, None, None] * dN, dN)
+        for i in range(3):
+            K[:, :, i, :, i] += G
+        return K
 
 
 MATERIALS = {"linear": LinearElastic, "stvk": StVenantKirchhoff, "svk": StVenantKirchhoff,
@@ -212,6 +254,37 @@ def make_material(model: str, *, E: float | None = None, nu: float | None = None
     if lam is not None and mu is not None and E is None and nu is None:
         return cls(lam=lam, mu=mu, density=density)
     raise CutfemError("give either E and nu, or lam and mu")
+
+
+def det3(F: np.ndarray) -> np.ndarray:
+    """Determinants of 3x3 matrices ``F (..., 3, 3)`` by the rule of Sarrus (vectorized)."""
+    F = np.asarray(F, dtype=float)
+    return (F[..., 0, 0] * (F[..., 1, 1] * F[..., 2, 2] - F[..., 1, 2] * F[..., 2, 1])
+            - F[..., 0, 1] * (F[..., 1, 0] * F[..., 2, 2] - F[..., 1, 2] * F[..., 2, 0])
+            + F[..., 0, 2] * (F[..., 1, 0] * F[..., 2, 1] - F[..., 1, 1] * F[..., 2, 0]))
+
+
+def det_inv3(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Determinants and inverses of 3x3 matrices ``F (..., 3, 3)`` from the cofactors.
+
+    Much faster than ``np.linalg.det``/``inv`` on many small matrices. Where the determinant
+    is zero the inverse is ``inf``/``nan`` (no error is raised).
+    """
+    F = np.asarray(F, dtype=float)
+    C = np.empty_like(F)                                   # C[..., j, i] = cofactor (i, j)
+    C[..., 0, 0] = F[..., 1, 1] * F[..., 2, 2] - F[..., 1, 2] * F[..., 2, 1]
+    C[..., 0, 1] = F[..., 0, 2] * F[..., 2, 1] - F[..., 0, 1] * F[..., 2, 2]
+    C[..., 0, 2] = F[..., 0, 1] * F[..., 1, 2] - F[..., 0, 2] * F[..., 1, 1]
+    C[..., 1, 0] = F[..., 1, 2] * F[..., 2, 0] - F[..., 1, 0] * F[..., 2, 2]
+    C[..., 1, 1] = F[..., 0, 0] * F[..., 2, 2] - F[..., 0, 2] * F[..., 2, 0]
+    C[..., 1, 2] = F[..., 0, 2] * F[..., 1, 0] - F[..., 0, 0] * F[..., 1, 2]
+    C[..., 2, 0] = F[..., 1, 0] * F[..., 2, 1] - F[..., 1, 1] * F[..., 2, 0]
+    C[..., 2, 1] = F[..., 0, 1] * F[..., 2, 0] - F[..., 0, 0] * F[..., 2, 1]
+    C[..., 2, 2] = F[..., 0, 0] * F[..., 1, 1] - F[..., 0, 1] * F[..., 1, 0]
+    J = F[..., 0, 0] * C[..., 0, 0] + F[..., 0, 1] * C[..., 1, 0] + F[..., 0, 2] * C[..., 2, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        Fi = C / J[..., None, None]
+    return J, Fi
 
 
 def _sym(A):

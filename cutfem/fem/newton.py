@@ -13,14 +13,36 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 
 from ..errors import ConvergenceError, SolverError
-from .linsolve import solve_linear
+from .linsolve import AMGCache, solve_linear
 
 
 @dataclass
 class NewtonOptions:
-    """Options of the Newton solver."""
+    """Options of the Newton solver.
+
+    Attributes
+    ----------
+    rtol, atol : float
+        Convergence: ``|r_free| <= rtol * reference`` or ``|r_free| <= atol``.
+    max_iterations : int
+    linear_solver : str
+        See :func:`~cutfem.fem.linsolve.solve_linear`.
+    linear_rtol : float
+        Relative tolerance of the Krylov solver.
+    max_halvings : int
+        Line-search step halvings before giving up.
+    armijo : float
+        Sufficient-decrease constant of the line search.
+    reuse_amg : bool
+        Keep the AMG hierarchy between the linear solves made with these options (Newton
+        iterations, load steps, time steps) and rebuild it only when CG needs clearly more
+        iterations than with a fresh one (:class:`~cutfem.fem.linsolve.AMGCache`).
+    amg_cache : AMGCache or None
+        The kept hierarchy (created when ``reuse_amg``; None otherwise).
+    """
 
     rtol: float = 1e-8
     atol: float = 1e-14
@@ -29,6 +51,12 @@ class NewtonOptions:
     linear_rtol: float = 1e-8
     max_halvings: int = 30
     armijo: float = 1e-4
+    reuse_amg: bool = True
+    amg_cache: AMGCache | None = field(default=None, repr=False, compare=False)
+
+    def __post_init__(self):
+        if self.reuse_amg and self.amg_cache is None:
+            self.amg_cache = AMGCache()
 
 
 @dataclass
@@ -55,10 +83,65 @@ class NewtonStats:
     linear_iterations: list = field(default_factory=list)
     reference: float = 0.0
     converged: bool = False
+    #: Per linear solve: True when it reused a kept AMG hierarchy (no setup).
+    amg_reused: list = field(default_factory=list)
 
     @property
     def iterations(self) -> int:
         return len(self.linear_iterations)
+
+
+class Restriction:
+    """``K[free][:, free]`` for a sequence of CSR matrices with one sparsity pattern.
+
+    The positions of the kept entries in ``K.data`` and the submatrix's pattern are computed
+    at the first call and reused while the pattern stays the same (checked on every call:
+    the same index arrays, or equal ones), so a Newton iteration only gathers ``K.data``.
+    At 266k DOFs this took 0.05 s instead of 0.9 s for scipy's fancy indexing.
+
+    Parameters
+    ----------
+    free : ndarray of int
+        Sorted indices of the kept rows and columns.
+    """
+
+    def __init__(self, free: np.ndarray):
+        self.free = np.asarray(free, dtype=np.int64)
+        self._key = None
+
+    def _same_pattern(self, K) -> bool:
+        if self._key is None:
+            return False
+        indptr, indices = self._key
+        if K.indptr is indptr and K.indices is indices:
+            return True
+        return (K.indptr.shape == indptr.shape and K.indices.shape == indices.shape
+                and np.array_equal(K.indptr, indptr) and np.array_equal(K.indices, indices))
+
+    def __call__(self, K) -> sp.csr_matrix:
+        """The submatrix ``K[free][:, free]`` (CSR, sorted indices if ``K``'s are)."""
+        K = sp.csr_matrix(K)
+        if not self._same_pattern(K):
+            n, m = K.shape[0], len(self.free)
+            itype = np.int32 if K.nnz < 2**31 - 1 else np.int64
+            col = np.full(n, -1, dtype=itype)
+            col[self.free] = np.arange(m, dtype=itype)
+            is_free = col >= 0
+            keep = np.repeat(is_free, np.diff(K.indptr))           # entries of kept rows
+            keep &= is_free[K.indices]                             # ... in kept columns
+            self.sel = np.flatnonzero(keep).astype(itype)
+            csum = np.zeros(K.nnz + 1, dtype=np.int64)
+            np.cumsum(keep, out=csum[1:])
+            counts = (csum[K.indptr[1:]] - csum[K.indptr[:-1]])[self.free]
+            self.indptr = np.zeros(m + 1, dtype=itype)
+            np.cumsum(counts, out=self.indptr[1:])
+            self.indices = col[K.indices[self.sel]]
+            self.sorted = bool(K.has_sorted_indices)
+            self._key = (K.indptr, K.indices)
+        m = len(self.free)
+        A = sp.csr_matrix((K.data[self.sel], self.indices, self.indptr), shape=(m, m))
+        A.has_sorted_indices = self.sorted
+        return A
 
 
 def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOptions,
@@ -73,6 +156,7 @@ def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOption
     stats = NewtonStats()
     f_ref = system.load_norm(s, free)
     B = None if null_space is None else null_space(free)
+    restrict = Restriction(free)
     for it in range(opts.max_iterations + 1):
         t0 = time.perf_counter()
         E, g, K = system.evaluate(u, s, tangent=True)
@@ -92,12 +176,16 @@ def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOption
             return u, stats
         if it == opts.max_iterations:
             break
-        Kff = K[free][:, free]
+        t0 = time.perf_counter()
+        Kff = restrict(K)                               # counted as assembly of the system
+        timings.assembly += time.perf_counter() - t0
         du, info = solve_linear(Kff, -gf, opts.linear_solver, near_null=B,
-                                rtol=opts.linear_rtol, blocks=blocks, accept=1e-3)
+                                rtol=opts.linear_rtol, blocks=blocks, accept=1e-3,
+                                cache=opts.amg_cache)
         timings.amg_setup += info.setup_time
         timings.solve += info.solve_time
         stats.linear_iterations.append(info.iterations)
+        stats.amg_reused.append(info.reused)
         slope = float(gf @ du)
         if slope > 0:                                  # indefinite tangent: ascent direction
             du, slope = -du, -slope

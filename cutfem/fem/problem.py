@@ -288,7 +288,7 @@ class Problem:
 
     def solve(self, load_steps: int = 1, solver: str = "auto", free_pieces: str = "error",
               rtol: float = 1e-8, max_iterations: int = 30, linear_rtol: float = 1e-8,
-              u0: np.ndarray | None = None) -> StaticResult:
+              u0: np.ndarray | None = None, reuse_amg: bool = True) -> StaticResult:
         """Static equilibrium.
 
         Parameters
@@ -303,6 +303,16 @@ class Problem:
             SingularSystemError naming it, or is fixed at zero and reported.
         rtol : float
             Newton tolerance on the free residual relative to the load.
+        max_iterations : int
+            Newton iterations per load step.
+        linear_rtol : float
+            Relative tolerance of the Krylov solver.
+        u0 : ndarray (n_dofs,), optional
+            Initial displacement.
+        reuse_amg : bool
+            Keep the AMG hierarchy across Newton iterations and load steps, rebuilding it only
+            when CG needs clearly more iterations than with a fresh one (see
+            :class:`~cutfem.fem.linsolve.AMGCache`); False builds one for every solve.
 
         Raises
         ------
@@ -313,7 +323,7 @@ class Problem:
         fixed, values, free, blocks, dropped = self._free_and_fixed(free_pieces)
         u = np.zeros(self.n_dofs) if u0 is None else np.array(u0, dtype=float)
         opts = NewtonOptions(rtol=rtol, max_iterations=max_iterations, linear_solver=solver,
-                             linear_rtol=linear_rtol)
+                             linear_rtol=linear_rtol, reuse_amg=reuse_amg)
         steps: list[NewtonStats] = []
         lin_its: list[int] = []
         _ = self.terms
@@ -377,7 +387,7 @@ class Problem:
         rhs = -(g[free] + K[free][:, fixed] @ du_c)
         dx, info = solve_linear(K[free][:, free], rhs, opts.linear_solver,
                                 near_null=self.null_space(free), rtol=opts.linear_rtol,
-                                blocks=blocks, accept=1e-3)
+                                blocks=blocks, accept=1e-3, cache=opts.amg_cache)
         timings.amg_setup += info.setup_time
         timings.solve += info.solve_time
         trial = u.copy()

@@ -1,0 +1,158 @@
+"""The AMG V-cycle, its reuse across Newton iterations, our CG, and the fast element kernels."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+import cutfem
+from cutfem.fem import LinearElastic, NeoHookean, Problem, solve_linear
+from cutfem.fem.linsolve import AMGCache, AMGPreconditioner, pcg
+from cutfem.fem.materials import Material, det_inv3
+
+
+def _cantilever(cells, mat=None, load=0.05):
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((10.0, 1.0, 1.0), cells))
+    prob = Problem(emb, mat or NeoHookean.from_E_nu(1000.0, 0.3))
+    prob.add_dirichlet("x-")
+    prob.add_traction("x+", (0.0, -load, 0.0))
+    return prob
+
+
+def _system(cells=(24, 3, 3)):
+    prob = _cantilever(cells, LinearElastic.from_E_nu(1000.0, 0.3))
+    fixed, _ = prob.constraints()
+    free = np.setdiff1d(np.arange(prob.n_dofs), fixed)
+    _, g, K = prob.evaluate(np.zeros(prob.n_dofs))
+    return K[free][:, free].tocsr(), -g[free], prob.null_space(free)
+
+
+@pytest.mark.parametrize("smoother", ["point", "block"])
+def test_vcycle_is_symmetric_positive_definite(smoother):
+    """CG needs an SPD preconditioner: <y, M x> = <x, M y> and <x, M x> > 0."""
+    A, _, B = _system()
+    M = AMGPreconditioner(A, B, smoother=smoother)
+    assert len(M.ml.levels) >= 2
+    rng = np.random.default_rng(1)
+    x, y = rng.standard_normal((2, A.shape[0]))
+    xMy, yMx = x @ M(y), y @ M(x)
+    assert abs(xMy - yMx) <= 1e-10 * np.sqrt(abs(x @ M(x)) * abs(y @ M(y)))
+    for v in (x, y, B[:, 3]):
+        assert v @ M(v) > 0
+
+
+def test_pcg_agrees_with_scipy_cg():
+    A, b, B = _system()
+    M = AMGPreconditioner(A, B)
+    x, its, ok = pcg(A, b, M, rtol=1e-10, maxiter=500)
+    count = [0]
+    Mop = spla.LinearOperator(A.shape, matvec=M, dtype=float)
+    xs, info = spla.cg(A, b, rtol=1e-10, atol=0.0, M=Mop,
+                       callback=lambda _: count.__setitem__(0, count[0] + 1))
+    assert ok and info == 0
+    assert abs(its - count[0]) <= 1
+    assert np.linalg.norm(A @ x - b) <= 1e-9 * np.linalg.norm(b)
+    assert np.abs(x - xs).max() <= 1e-8 * np.abs(xs).max()
+    # a budget too small to converge is reported as such
+    _, its2, ok2 = pcg(A, b, M, rtol=1e-10, maxiter=2)
+    assert not ok2 and its2 == 2
+
+
+def test_cache_reuses_and_rebuilds_when_the_matrix_changes():
+    A, b, B = _system()
+    cache = AMGCache()
+    x1, i1 = solve_linear(A, b, "amg", near_null=B, cache=cache)
+    assert not i1.reused and cache.builds == 1 and cache.fresh_iterations == i1.iterations
+    # a slightly different matrix: the kept hierarchy is good enough
+    A2 = (1.02 * A).tocsr()
+    x2, i2 = solve_linear(A2, b, "amg", near_null=B, cache=cache)
+    assert i2.reused and cache.builds == 1 and i2.setup_time == 0.0
+    assert i2.iterations <= cache.budget()
+    np.testing.assert_allclose(x2, x1 / 1.02, rtol=0, atol=1e-6 * np.abs(x1).max())
+    # a very different one (badly scaled rows and columns): CG exceeds the budget, the
+    # hierarchy is rebuilt and the solve repeated
+    d = np.repeat(np.exp(np.random.default_rng(0).uniform(0, 5, A.shape[0] // 3)), 3)
+    A3 = (sp.diags(d) @ A @ sp.diags(d)).tocsr()
+    x3, i3 = solve_linear(A3, b, "amg", near_null=B, cache=cache)
+    assert cache.builds == 2 and not i3.reused
+    assert i3.iterations > cache.budget() - cache.fresh_iterations   # counts both attempts
+    assert np.linalg.norm(A3 @ x3 - b) <= 1e-7 * np.linalg.norm(b)
+    # a matrix of another size never uses the kept hierarchy
+    A4, b4, B4 = _system((12, 3, 3))
+    _, i4 = solve_linear(A4, b4, "amg", near_null=B4, cache=cache)
+    assert not i4.reused and cache.builds == 3
+
+
+def test_newton_with_kept_hierarchy_matches_fresh_setup():
+    """Reusing the AMG hierarchy across Newton iterations and load steps changes neither the
+    solution (beyond the solver tolerances) nor Newton's convergence, and CG stays within the
+    reuse budget."""
+    runs = {}
+    for reuse in (False, True):
+        prob = _cantilever((40, 4, 4), load=0.5)
+        runs[reuse] = prob.solve(solver="amg", load_steps=2, reuse_amg=reuse)
+    fresh, kept = runs[False], runs[True]
+    assert fresh.converged and kept.converged
+    reused = [r for st in kept.steps for r in st.amg_reused]
+    assert not any(r for st in fresh.steps for r in st.amg_reused)
+    assert sum(reused) >= len(reused) // 2           # most solves reuse a hierarchy
+    assert abs(kept.iterations - fresh.iterations) <= 1
+    scale = np.abs(fresh.u).max()
+    assert scale > 1e-2
+    assert np.abs(kept.u - fresh.u).max() <= 1e-6 * scale
+    for st in kept.steps:
+        assert st.residuals[-1] <= 1e-8 * st.reference
+    # bounded CG iterations with a kept hierarchy: within the budget set by a fresh one
+    cache = AMGCache()
+    its_fresh = fresh.linear_iterations[0]
+    cache.fresh_iterations = its_fresh
+    for r, its in zip(reused, kept.linear_iterations, strict=True):
+        if r:
+            assert its <= cache.budget() + max(fresh.linear_iterations)
+
+
+def test_neo_hookean_closed_form_tangent_matrices():
+    """The closed-form element kernel equals the generic contraction of dP/dF."""
+    rng = np.random.default_rng(3)
+    nq, nloc = 7, 10
+    F = np.eye(3) + 0.2 * rng.standard_normal((nq, 3, 3))
+    F[np.linalg.det(F) < 0, 0] *= -1                  # keep J > 0
+    dN = rng.standard_normal((nq, nloc, 3))
+    w = rng.uniform(0.1, 1.0, nq)
+    mat = NeoHookean.from_E_nu(1000.0, 0.3)
+    fast = mat.tangent_matrices(F, dN, w)
+    generic = Material.tangent_matrices(mat, F, dN, w)
+    assert fast.shape == (nq, nloc, 3, nloc, 3)
+    np.testing.assert_allclose(fast, generic, rtol=0, atol=1e-11 * np.abs(generic).max())
+    K = fast.reshape(nq, 3 * nloc, 3 * nloc)
+    np.testing.assert_allclose(K, K.transpose(0, 2, 1), atol=1e-11 * np.abs(K).max())
+
+
+def test_det_inv3_matches_linalg():
+    rng = np.random.default_rng(4)
+    F = rng.standard_normal((50, 3, 3))
+    J, Fi = det_inv3(F)
+    np.testing.assert_allclose(J, np.linalg.det(F), rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(Fi @ F, np.broadcast_to(np.eye(3), F.shape), atol=1e-9)
+    J0, _ = det_inv3(np.zeros((1, 3, 3)))
+    assert J0[0] == 0.0
+
+
+def test_restriction_equals_fancy_indexing_and_follows_the_pattern():
+    from cutfem.fem.newton import Restriction
+
+    prob = _cantilever((8, 2, 2))
+    fixed, _ = prob.constraints()
+    free = np.setdiff1d(np.arange(prob.n_dofs), fixed)
+    restrict = Restriction(free)
+    u = 1e-3 * np.random.default_rng(5).standard_normal(prob.n_dofs)
+    for v in (np.zeros(prob.n_dofs), u):
+        _, _, K = prob.evaluate(v)
+        A = restrict(K)
+        B = K[free][:, free]
+        assert A.shape == B.shape and A.nnz == B.nnz
+        assert abs(A - B).max() == 0.0
+    # another pattern (an extra coupling): detected, the map is rebuilt
+    K2 = (K + sp.csr_matrix(([1.0, 1.0], ([free[0], free[-1]], [free[-1], free[0]])),
+                            shape=K.shape)).tocsr()
+    assert abs(restrict(K2) - K2[free][:, free]).max() == 0.0
