@@ -104,6 +104,8 @@ class _Base:
         self.tet_face = inv.reshape(m, 4)
         self.boundary_face = counts[inv].reshape(m, 4) == 1
         interior = order[counts[inv[order]] == 2].reshape(-1, 2)
+        # faces ordered by their first tetrahedron: glued copy pairs then come nearly sorted
+        interior = interior[np.argsort(interior[:, 0] // 4, kind="stable")]
         self.pair_t1, self.pair_i1 = interior[:, 0] // 4, interior[:, 0] % 4
         self.pair_t2, self.pair_i2 = interior[:, 1] // 4, interior[:, 1] % 4
         shared = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])

@@ -131,6 +131,7 @@ def test_parallel_refinement_equals_serial(monkeypatch):
     surface = octahedron([0.5, 0.49, 0.51], 0.41)
     mesh = cutfem.box_mesh((1, 1, 1), (3, 3, 3), "bcc")
     monkeypatch.setattr(parallel, "PARALLEL_MIN_INSERTIONS", 0)
+    monkeypatch.setattr(parallel, "PARALLEL_MIN_PER_TET", 0)
     monkeypatch.setenv("CUTFEM_WORKERS", "1")
     serial = cutfem.EmbeddedMesh(mesh).carve(surface)
     monkeypatch.setenv("CUTFEM_WORKERS", "2")

@@ -18,6 +18,9 @@ from .cells import TetCells, refine_cells
 
 #: Batches with fewer triangle insertions than this are refined in this process.
 PARALLEL_MIN_INSERTIONS = 4_000
+#: ... and so are batches with fewer insertions per tetrahedron: their work per tetrahedron is
+#: too small to repay sending the result back (a plane through a large mesh, for example).
+PARALLEL_MIN_PER_TET = 4
 
 _TASKS: list = []
 
@@ -62,8 +65,8 @@ def refine_many(tets: list[int], state_of: Callable[[int], TetCells], insertions
     workers = default_workers() if workers is None else workers
     tasks = [(state_of(t), insertions[t]) for t in tets]
     size = sum(len(ins) for _, ins in tasks)
-    if workers < 2 or size < PARALLEL_MIN_INSERTIONS or "fork" not in \
-            multiprocessing.get_all_start_methods():
+    if workers < 2 or size < PARALLEL_MIN_INSERTIONS or size < PARALLEL_MIN_PER_TET * len(
+            tasks) or "fork" not in multiprocessing.get_all_start_methods():
         results = [refine_cells(state, ins) for state, ins in tasks]
     else:
         _TASKS = tasks

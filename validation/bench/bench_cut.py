@@ -72,8 +72,8 @@ def main(argv=None) -> list[dict]:
               f"{row['copies']:7d} {row['pieces']:6d} {row['cpu_s']:7.3f} {row['wall_s']:7.3f}")
     targets = [{"what": f"{r['case']}: {r['tets']} elements, {r['triangles']} triangles, "
                         f"{r['copies']} copies",
-                "target": f"< {TARGET_S[r['case']]:g} s", "measured": f"{r['cpu_s']:.2f} s CPU",
-                "met": r["cpu_s"] < TARGET_S[r["case"]]} for r in rows if r["case"] in TARGET_S]
+                "target": f"< {TARGET_S[r['case']]:g} s", "measured": f"{r['wall_s']:.2f} s wall",
+                "met": r["wall_s"] < TARGET_S[r["case"]]} for r in rows if r["case"] in TARGET_S]
     write(__file__, title="Cutting the paper's scenes", rows=rows, targets=targets,
           columns=[("case", "case"), ("tets", "elements"), ("triangles", "triangles"),
                    ("cut_tets", "cut elements"), ("copies", "copies"), ("pieces", "pieces"),

@@ -39,17 +39,17 @@ def main(argv=None) -> list[dict]:
             wall.append(time.perf_counter() - w0)
         row = {"tets": int(emb.n_elements), "cut_tets": len(cut.cut_tetrahedra()),
                "cpu_s": float(np.median(cpu)), "wall_s": float(np.median(wall))}
-        row["cut_tets_per_s"] = row["cut_tets"] / row["cpu_s"]
+        row["cut_tets_per_s"] = row["cut_tets"] / row["wall_s"]
         rows.append(row)
         print(f"{row['tets']:8d} {row['cut_tets']:9d} {row['cpu_s']:7.2f} {row['wall_s']:7.2f} "
               f"{row['cut_tets_per_s']:10.0f}")
-    fit = scaling(rows, "cut_tets", "cpu_s", "plane cut: CPU s against cut tetrahedra")
+    fit = scaling(rows, "cut_tets", "wall_s", "plane cut: wall s against cut tetrahedra")
     if fit["exponent"] is not None:
         print(f"fitted exponent of time against cut tetrahedra: {fit['exponent']:.2f}")
     big = max(rows, key=lambda r: r["tets"])
     targets = [{"what": f"a plane through {big['tets']} elements ({big['cut_tets']} cut)",
-                "target": "< 5 s (for 400k elements)", "measured": f"{big['cpu_s']:.2f} s CPU",
-                "met": big["tets"] >= 380_000 and big["cpu_s"] < 5.0},
+                "target": "< 5 s (for 400k elements)", "measured": f"{big['wall_s']:.2f} s wall",
+                "met": big["tets"] >= 380_000 and big["wall_s"] < 5.0},
                {"what": "time against cut tetrahedra", "target": "exponent close to 1",
                 "measured": "n/a" if fit["exponent"] is None else f"{fit['exponent']:.2f}",
                 "met": fit["exponent"] is not None and abs(fit["exponent"] - 1) < 0.2}]

@@ -2,7 +2,8 @@
 
 Prints, per size: DOFs, assembly time (one Newton iteration's tangent + residual, Neo-Hookean),
 AMG setup time, CG time and iterations (linear elasticity, rtol 1e-8), and the direct solver's
-time where feasible (SuperLU, MMD_AT_PLUS_A; skipped above --direct-limit DOFs).
+time where feasible (SuperLU, MMD_AT_PLUS_A; skipped above --direct-limit DOFs); writes
+``bench_solver.json``.
 
     python validation/bench/bench_solver.py                      # three default sizes, P1
     python validation/bench/bench_solver.py --order 2 --sizes 10x1x1,20x2x2,40x4x4
@@ -14,6 +15,7 @@ import argparse
 import time
 
 import numpy as np
+from _results import scaling, write
 
 import cutfem
 from cutfem.fem import LinearElastic, NeoHookean, Problem, solve_linear
@@ -64,12 +66,20 @@ def main(argv=None):
            f"{'AMG setup':>9} {'CG solve':>9} {'CG its':>6} {'residual':>9} {'direct':>8}")
     print(f"P{args.order}, cantilever 10x1x1, times in seconds")
     print(hdr)
+    rows = []
     for cells in sizes:
         r = run(cells, args.order, args.direct_limit)
+        r["amg_total"] = r["amg_setup"] + r["solve"]
+        rows.append(r)
         d = "-" if r["direct"] is None else f"{r['direct']:.2f}"
         print(f"{r['cells']:>12} {r['elements']:>9} {r['dofs']:>8} {r['pattern']:>8.2f} "
               f"{r['assembly']:>9.2f} {r['amg_setup']:>9.2f} {r['solve']:>9.2f} "
               f"{r['its']:>6} {r['residual']:>9.1e} {d:>8}", flush=True)
+    write(__file__, title=f"Linear cantilever (P{args.order}): AMG-CG against the direct solver",
+          rows=rows, scalings=[scaling(rows, "dofs", "amg_total", "AMG setup + CG, s")],
+          columns=[("cells", "cells"), ("elements", "elements"), ("dofs", "DOFs"),
+                   ("assembly", "assembly s"), ("amg_setup", "AMG setup s"),
+                   ("solve", "CG s"), ("its", "CG its"), ("direct", "direct s")])
 
 
 if __name__ == "__main__":
