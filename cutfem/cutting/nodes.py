@@ -22,8 +22,9 @@ def _slot_labels(n_slots: int, rows: np.ndarray, cols: np.ndarray) -> np.ndarray
     return connected_components(g, directed=False)[1]
 
 
-def _rank_within_parent(parent: np.ndarray, first: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rank of each group among the groups of its parent node (by first slot), and counts."""
+def _rank_within_parent(parent: np.ndarray, first: np.ndarray):
+    """Rank of each group among the groups of its parent node (by first slot); the parents
+    that have groups, and how many each."""
     order = np.lexsort((first, parent))
     sorted_parent = parent[order]
     starts = np.flatnonzero(np.r_[True, sorted_parent[1:] != sorted_parent[:-1]])
@@ -35,7 +36,7 @@ def _rank_within_parent(parent: np.ndarray, first: np.ndarray) -> tuple[np.ndarr
 
 def _groups(labels: np.ndarray, slot_parent: np.ndarray, slot_index: np.ndarray):
     """Per slot: rank of its group within its parent node; per parent: number of groups."""
-    uniq, first_pos, inverse = np.unique(labels, return_index=True, return_inverse=True)
+    _, first_pos, inverse = np.unique(labels, return_index=True, return_inverse=True)
     first = slot_index[first_pos]              # slot_index is increasing: first use in order
     rank, parents, counts = _rank_within_parent(slot_parent[first_pos], first)
     return rank[inverse.reshape(-1)], parents, counts
@@ -154,9 +155,3 @@ def _ranges(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
 def _local_index(local: np.ndarray) -> np.ndarray:
     """Local index of the vertex opposite a face given the face's three local vertices."""
     return 6 - local.sum(axis=1)
-
-
-def _mask(n: int, idx: np.ndarray) -> np.ndarray:
-    out = np.zeros(n, dtype=bool)
-    out[idx] = True
-    return out
