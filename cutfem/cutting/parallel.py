@@ -43,7 +43,11 @@ def default_workers() -> int:
 
 
 def _refine_chunk(bounds: tuple[int, int]) -> list:
-    return [refine_cells(state, ins) for state, ins in _TASKS[bounds[0]:bounds[1]]]
+    out = [refine_cells(state, ins) for state, ins in _TASKS[bounds[0]:bounds[1]]]
+    for new in out:
+        if new is not None:
+            _ = new.cell_volumes        # exact volumes in the worker too: they travel back cached
+    return out
 
 
 def refine_many(tets: list[int], state_of: Callable[[int], TetCells], insertions: dict,
