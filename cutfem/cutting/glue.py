@@ -1,4 +1,4 @@
-"""Material contiguity across tetrahedron faces (paper section 3.4) and node collapse."""
+"""Material contiguity across tetrahedron faces (paper section 3.4) and connected pieces."""
 
 from __future__ import annotations
 
@@ -71,12 +71,18 @@ def contiguous_cells(state1, state2, key) -> set[tuple[int, int]]:
     return pairs
 
 
+def graph_components(n: int, a: np.ndarray, b: np.ndarray) -> tuple[int, np.ndarray]:
+    """Connected components of the undirected graph on ``n`` vertices with edges ``a[k] - b[k]``.
+
+    One direction per edge in CSR form: weak connectivity is the undirected one, and this skips
+    scipy's duplicate summing of a COO graph.
+    """
+    order = np.argsort(a, kind="stable")
+    indptr = np.searchsorted(a[order], np.arange(n + 1))
+    g = sp.csr_matrix((np.ones(len(order), dtype=np.int8), b[order], indptr), shape=(n, n))
+    return connected_components(g, directed=True, connection="weak")
+
+
 def copy_pieces(n_copies: int, pair_a: np.ndarray, pair_b: np.ndarray) -> tuple[int, np.ndarray]:
     """Connected pieces of the simulation mesh from the glued copy pairs."""
-    # one direction per pair in CSR form; weak connectivity is the undirected one, and this
-    # skips scipy's duplicate summing of a COO graph
-    order = np.argsort(pair_a, kind="stable")
-    indptr = np.searchsorted(pair_a[order], np.arange(n_copies + 1))
-    g = sp.csr_matrix((np.ones(len(order), dtype=np.int8), pair_b[order], indptr),
-                      shape=(n_copies, n_copies))
-    return connected_components(g, directed=True, connection="weak")
+    return graph_components(n_copies, pair_a, pair_b)

@@ -13,13 +13,8 @@ uncut mesh keeps its own numbering.
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
-
-def _slot_labels(n_slots: int, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    g = sp.coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n_slots, n_slots))
-    return connected_components(g, directed=False)[1]
+from .glue import graph_components
 
 
 def _rank_within_parent(parent: np.ndarray, first: np.ndarray):
@@ -63,7 +58,7 @@ class NodeCollapse:
         m = len(T)
         rows = (4 * pair_t1[:, None] + local1).ravel()
         cols = (4 * pair_t2[:, None] + local2).ravel()
-        labels = _slot_labels(4 * m, rows, cols)
+        labels = graph_components(4 * m, rows, cols)[1]
         rank, parents, counts = _groups(labels, T.ravel(), np.arange(4 * m))
         self.base_rank = rank.reshape(m, 4)
         self._TT = np.ascontiguousarray(T.T)
@@ -124,7 +119,7 @@ class NodeCollapse:
         rows = (4 * np.searchsorted(region_copies, pa)[:, None] + la).ravel()
         cols = (4 * np.searchsorted(region_copies, pb)[:, None] + lb).ravel()
         slots = (4 * region_copies[:, None] + np.arange(4)).ravel()
-        labels = _slot_labels(len(slots), rows, cols)
+        labels = graph_components(len(slots), rows, cols)[1]
         region_tet = np.repeat(region, counts[region])
         parent = T[region_tet].ravel()
         hit = np.isin(parent, affected)

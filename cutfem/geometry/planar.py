@@ -31,7 +31,7 @@ def orient2d(a, b, c) -> int:
     return (det > 0) - (det < 0)
 
 
-def _lower(a, b) -> bool:
+def lower_yx(a, b) -> bool:
     """Is ``a`` lexicographically lower than ``b`` in (y, x)?"""
     ya, yb = a[1] * b[2], b[1] * a[2]
     if ya != yb:
@@ -44,7 +44,7 @@ def sort_ccw(points2d: list) -> list[int]:
     n = len(points2d)
     pivot = 0
     for i in range(1, n):
-        if _lower(points2d[i], points2d[pivot]):
+        if lower_yx(points2d[i], points2d[pivot]):
             pivot = i
     p = points2d[pivot]
     rest = [i for i in range(n) if i != pivot]

@@ -14,7 +14,7 @@ from fractions import Fraction
 from math import inf, lcm, nextafter
 
 from .exact import canonical
-from .planar import _lower, projection, sort_ccw, to2d
+from .planar import lower_yx, projection, sort_ccw, to2d
 
 
 def evaluate(plane, h) -> int:
@@ -94,12 +94,6 @@ class ConvexPiece:
             order = sort_ccw([to2d(self.verts[i], proj) for i in idx])
             ring = self._rings[plane] = [idx[k] for k in order]
         return list(ring)
-
-    def edges(self) -> list[tuple[int, int]]:
-        """Vertex index pairs that span an edge."""
-        vp = self.vplanes
-        n = len(vp)
-        return [(i, j) for i in range(n) for j in range(i + 1, n) if len(vp[i] & vp[j]) >= 2]
 
     def volume(self) -> Fraction:
         """Exact volume (computed once)."""
@@ -220,7 +214,7 @@ def _clipped_ring(ring: list[int], values: list, index: dict, new_at: dict, vert
     pts = [to2d(verts[i], proj) for i in out]
     low = 0
     for k in range(1, len(out)):
-        if _lower(pts[k], pts[low]):
+        if lower_yx(pts[k], pts[low]):
             low = k
     return out[low:] + out[:low]
 
