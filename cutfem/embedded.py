@@ -20,6 +20,7 @@ import skfem
 
 from .cutting.broadphase import candidates
 from .cutting.cells import TetCells, initial_cells
+from .cutting.copies import splice
 from .cutting.coplanar import merge_coplanar
 from .cutting.glue import contiguous_cells, copy_pieces, uncovered_cells
 from .cutting.nodes import NodeCollapse
@@ -112,6 +113,9 @@ class _Base:
         self.local1 = shared[self.pair_i1]
         v = self.T[self.pair_t1[:, None], self.local1]
         self.local2 = np.argmax(self.T[self.pair_t2][:, None, :] == v[:, :, None], axis=2)
+        self.tet_pair = -np.ones((m, 4), dtype=np.int64)     # interior face of (t, i), or -1
+        self.tet_pair[self.pair_t1, self.pair_i1] = np.arange(len(self.pair_t1))
+        self.tet_pair[self.pair_t2, self.pair_i2] = np.arange(len(self.pair_t2))
         self.neighbor = -np.ones((m, 4), dtype=np.int64)
         self.neighbor[self.pair_t1, self.pair_i1] = self.pair_t2
         self.neighbor[self.pair_t2, self.pair_i2] = self.pair_t1
@@ -122,6 +126,7 @@ class _Base:
         self._index = None
         self._nodes = None
         self._piece: dict[int, tuple] = {}
+        self._face_keys: dict[int, tuple] = {}
         self.XT = self.X[self.T]
         self.lo = self.XT.min(axis=1)
         self.hi = self.XT.max(axis=1)
@@ -153,15 +158,27 @@ class _Base:
         """(initial piece, face planes oriented inside-positive) of tetrahedron t."""
         got = self._piece.get(t)
         if got is None:
-            verts = [self.hvert(v) for v in self.T[t]]
+            verts = [self.hvert(v) for v in self.T[t].tolist()]
             planes = []
             for i in range(4):
-                p = plane_through(*[verts[j] for j in range(4) if j != i])
+                p = self._face_plane(t, i, verts)
                 if evaluate(p, verts[i]) < 0:
                     p = tuple(-x for x in p)
                 planes.append(p)
-            got = self._piece[t] = (tetrahedron(verts, planes), planes)
+            # the vertices are floats: their homogeneous forms round back to them exactly
+            fverts = tuple(map(tuple, self.X[self.T[t]].tolist()))
+            got = self._piece[t] = (tetrahedron(verts, planes, fverts), planes)
         return got
+
+    def _face_plane(self, t: int, i: int, verts: list) -> tuple:
+        """The plane key of face ``i`` of tetrahedron ``t`` (shared by the tetrahedra on both
+        sides of the face, so computed once per face)."""
+        f = int(self.tet_face[t, i])
+        key = self._face_keys.get(f)
+        if key is None:
+            key = self._face_keys[f] = plane_key(plane_through(*[verts[j] for j in range(4)
+                                                                  if j != i]))
+        return key
 
     def face_key(self, t: int, i: int) -> tuple:
         return plane_key(self.tet_piece(t)[1][i])
@@ -191,64 +208,126 @@ class EmbeddedMesh:
         Rest volume of material in each copy (the exact value, correctly rounded; a positive
         volume below the float range becomes the smallest positive float, never zero).
     pieces : ndarray (n_elements,)
-        Label of the connected piece of each copy; ``n_pieces`` pieces in all.
+        Label of the connected piece of each copy; ``n_pieces`` pieces in all (computed on
+        first use).
     copy_origin, node_origin : ndarray
         Copy and node of the mesh this one was cut from, for every copy and node (identity for
         an uncut mesh); see :meth:`transfer`.
     """
 
     def __init__(self, mesh):
-        base = _Base(as_tet_mesh(mesh))
-        self._init(base, {})
-        self.copy_origin = np.arange(self.n_elements)
-        self.node_origin = np.arange(self.n_nodes)
+        self._set_uncut(_Base(as_tet_mesh(mesh)))
 
     # ------------------------------------------------------------------ construction
     @classmethod
     def _from_states(cls, base: _Base, states: dict) -> EmbeddedMesh:
-        obj = cls.__new__(cls)
-        obj._init(base, states)
-        return obj
+        """The mesh of ``base`` with cut ``states``, derived from the uncut mesh (origins are
+        relative to the uncut mesh)."""
+        uncut = cls.__new__(cls)
+        uncut._set_uncut(base)
+        return uncut._derived(states)
 
-    def _init(self, base: _Base, states: dict) -> None:
-        self._base = base
-        self._states = states
+    def _set_uncut(self, base: _Base) -> None:
         m = len(base.T)
-        counts = np.ones(m, dtype=np.int64)
-        cell_of_copy_lists = {}
-        for t, st in states.items():
-            mats = st.material_cells()
-            counts[t] = len(mats)
-            cell_of_copy_lists[t] = mats
-        offset = np.concatenate([[0], np.cumsum(counts)])
-        self._offset = offset
-        n_copies = int(offset[-1])
-        copy_tet = np.repeat(np.arange(m), counts)
-        copy_cell = np.zeros(n_copies, dtype=np.int64)
-        self._cell_copy = {}
-        for t, mats in cell_of_copy_lists.items():
-            copy_cell[offset[t]:offset[t + 1]] = mats
-            self._cell_copy[t] = {c: int(offset[t]) + k for k, c in enumerate(mats)}
-        self.element_parent = copy_tet
-        self.copy_cell = copy_cell
-        plain, cut_pairs = self._glue_pairs()
-        element_nodes, self.node_parent = base.nodes.collapse(
-            np.fromiter(states, dtype=np.int64, count=len(states)), counts, offset, cut_pairs)
-        self.copy_nodes = element_nodes.T
-        self.mesh = skfem.MeshTet(np.ascontiguousarray(base.X[self.node_parent].T),
-                                  element_nodes, validate=False)
-        pa = np.concatenate([offset[base.pair_t1[plain]], cut_pairs[0]])
-        pb = np.concatenate([offset[base.pair_t2[plain]], cut_pairs[1]])
-        self.n_pieces, self.pieces = copy_pieces(n_copies, pa, pb)
+        self._base = base
+        self._states = {}
+        self._counts = np.ones(m, dtype=np.int64)
+        self._offset = np.arange(m + 1, dtype=np.int64)
+        self._cell_local = {}
+        empty = np.zeros(0, dtype=np.int64)
+        self._glue = (empty, empty, empty)
+        self.element_parent = np.arange(m, dtype=np.int64)
+        self.copy_cell = np.zeros(m, dtype=np.int64)
+        element_nodes, self._node_count = base.nodes.uncut()
+        self._set_nodes(element_nodes, np.repeat(np.arange(len(base.X)), self._node_count))
         self.parent_volume = base.volume
-        vol = base.volume[copy_tet].copy()
-        for t, st in states.items():
-            exact = st.cell_volumes
-            for c, k in self._cell_copy[t].items():
-                # a positive exact volume never rounds to zero (it would vanish from the mass)
-                vol[k] = max(float(exact[c]), _TINY)
-        self.material_volume = vol
+        self.material_volume = base.volume.copy()
+        self.copy_origin = np.arange(m, dtype=np.int64)
+        self.node_origin = np.arange(self.n_nodes, dtype=np.int64)
+        self._pieces = None
         self._surface = None
+
+    def _set_nodes(self, element_nodes: np.ndarray, node_parent: np.ndarray) -> None:
+        self.node_parent = node_parent
+        self.copy_nodes = element_nodes.T
+        self.mesh = skfem.MeshTet(np.ascontiguousarray(self._base.X[node_parent].T),
+                                  element_nodes, validate=False)
+
+    def _derived(self, changed: dict) -> EmbeddedMesh:
+        """This mesh with the states of some tetrahedra replaced.
+
+        Only the changed tetrahedra, the faces around them and the nodes at their corners are
+        worked on; every per-copy array is spliced from this mesh's (see
+        :mod:`cutfem.cutting.copies`), so the cost is the changed region plus a copy of the
+        arrays. ``copy_origin`` and ``node_origin`` of the result point into this mesh.
+        """
+        changed = {t: st for t, st in changed.items() if self._states.get(t) is not st}
+        out = EmbeddedMesh.__new__(EmbeddedMesh)
+        base = out._base = self._base
+        out._states = {**self._states, **changed}
+        tets = np.array(sorted(changed), dtype=np.int64)
+        states = [changed[t] for t in tets.tolist()]
+        mats = [st.material_cells() for st in states]
+        out._counts = self._counts.copy()
+        out._counts[tets] = [len(mc) for mc in mats]
+        out._offset = np.r_[0, np.cumsum(out._counts)]
+        out._cell_local = {**self._cell_local, **{
+            t: {c: k for k, c in enumerate(mc)} for t, mc in zip(tets.tolist(), mats,
+                                                                 strict=True)}}
+        old = self._offset
+        out.element_parent = splice(self.element_parent, old, tets,
+                                    [np.full(len(mc), t) for t, mc in zip(tets, mats,
+                                                                          strict=True)])
+        out.copy_cell = splice(self.copy_cell, old, tets, mats)
+        # a positive exact volume never rounds to zero (it would vanish from the mass)
+        out.material_volume = splice(self.material_volume, old, tets, [
+            [max(float(st.cell_volumes[c]), _TINY) for c in mc]
+            for st, mc in zip(states, mats, strict=True)])
+        out.parent_volume = base.volume
+        out.copy_origin = splice(np.arange(self.n_elements), old, tets, [
+            [self._copy_of(t, st.cell_origin[c]) for c in mc]
+            for t, st, mc in zip(tets.tolist(), states, mats, strict=True)])
+        out._glue = self._glue_update(out, tets)
+        is_cut = np.zeros(len(base.T), dtype=bool)
+        is_cut[list(out._states)] = True
+        nodes, out._node_count, shift, region = base.nodes.update(
+            tets, is_cut, out._counts, out._offset, out._cut_pairs(),
+            (self.copy_nodes.T, self.node_parent, self._node_count, old))
+        out._set_nodes(nodes, np.repeat(np.arange(len(base.X)), out._node_count))
+        node_origin = np.arange(out.n_nodes) - shift[out.node_parent]
+        node_origin[nodes[:, region]] = self.copy_nodes[out.copy_origin[region]].T
+        out.node_origin = node_origin
+        out._pieces = None
+        out._surface = None
+        return out
+
+    def _glue_update(self, out: EmbeddedMesh, tets: np.ndarray) -> tuple:
+        """Glued copy pairs of ``out`` across faces with a cut tetrahedron on either side, as
+        ``(face, local copy on side 1, local copy on side 2)``: those of this mesh, with the
+        faces of the changed tetrahedra ``tets`` worked out anew."""
+        base = self._base
+        faces = base.tet_pair[tets].ravel()
+        faces = np.unique(faces[faces >= 0])
+        face, ka, kb = self._glue
+        keep = ~np.isin(face, faces)
+        nf, na, nb = [], [], []
+        cache = base.glue_cache
+        for f in faces.tolist():
+            a, b = int(base.pair_t1[f]), int(base.pair_t2[f])
+            sa, sb = out._states.get(a), out._states.get(b)
+            hit = cache.get(f)
+            if hit is not None and hit[0] is sa and hit[1] is sb:
+                pairs = hit[2]
+            else:
+                pairs = out._face_pairs(f, a, b)
+                cache[f] = (sa, sb, pairs)     # states are immutable: reuse while unchanged
+            for ca, cb in pairs:
+                nf.append(f)
+                na.append(out._local_copy(a, ca))
+                nb.append(out._local_copy(b, cb))
+        return (np.concatenate([face[keep], np.array(nf, dtype=np.int64)]),
+                np.concatenate([ka[keep], np.array(na, dtype=np.int64)]),
+                np.concatenate([kb[keep], np.array(nb, dtype=np.int64)]))
 
     def _glue_pairs(self):
         """Faces between uncut tetrahedra (a mask) and the glued copy pairs across the others.
@@ -256,34 +335,17 @@ class EmbeddedMesh:
         The pairs come as ``(pa, pb, la, lb)``: the two copies and the local indices of the
         shared vertices in each.
         """
-        base, states = self._base, self._states
-        t1, t2 = base.pair_t1, base.pair_t2
-        if not states:
-            empty = np.zeros(0, dtype=np.int64)
-            return np.ones(len(t1), dtype=bool), (empty, empty, empty.reshape(0, 3),
-                                                  empty.reshape(0, 3))
-        cut = np.zeros(len(base.T), dtype=bool)
-        cut[list(states)] = True
-        plain = ~cut[t1] & ~cut[t2]
-        pa, pb, la, lb = [], [], [], []
-        cache = base.glue_cache
-        for f in np.flatnonzero(~plain):
-            a, b = int(t1[f]), int(t2[f])
-            sa, sb = states.get(a), states.get(b)
-            hit = cache.get(int(f))
-            if hit is not None and hit[0] is sa and hit[1] is sb:
-                pairs = hit[2]
-            else:
-                pairs = self._face_pairs(int(f), a, b)
-                cache[int(f)] = (sa, sb, pairs)    # states are immutable: reuse while unchanged
-            for ca, cb in pairs:
-                pa.append(self._copy_of(a, ca))
-                pb.append(self._copy_of(b, cb))
-                la.append(base.local1[f])
-                lb.append(base.local2[f])
-        return plain, (np.array(pa, dtype=np.int64), np.array(pb, dtype=np.int64),
-                       np.array(la, dtype=np.int64).reshape(-1, 3),
-                       np.array(lb, dtype=np.int64).reshape(-1, 3))
+        base = self._base
+        is_cut = np.zeros(len(base.T), dtype=bool)
+        is_cut[list(self._states)] = True
+        return ~is_cut[base.pair_t1] & ~is_cut[base.pair_t2], self._cut_pairs()
+
+    def _cut_pairs(self):
+        """The glued copy pairs across faces with a cut tetrahedron on either side."""
+        base = self._base
+        face, ka, kb = self._glue
+        return (self._offset[base.pair_t1[face]] + ka, self._offset[base.pair_t2[face]] + kb,
+                base.local1[face], base.local2[face])
 
     def _face_pairs(self, f: int, a: int, b: int) -> set:
         """Cell pairs glued across interior face ``f`` between tetrahedra ``a`` and ``b``."""
@@ -300,16 +362,37 @@ class EmbeddedMesh:
         st = self._states.get(t)
         return st if st is not None else initial_cells(self._base.tet_piece(t)[0])
 
+    def _local_copy(self, t: int, cell: int) -> int:
+        """Index of the copy of ``cell`` among the copies of tetrahedron ``t``."""
+        local = self._cell_local.get(t)
+        return 0 if local is None else local[cell]
+
     def _copy_of(self, t: int, cell: int) -> int:
-        if t in self._cell_copy:
-            return self._cell_copy[t][cell]
-        return int(self._offset[t])
+        return int(self._offset[t]) + self._local_copy(t, cell)
 
     # ------------------------------------------------------------------ properties
     @property
     def base_mesh(self) -> skfem.MeshTet:
         """The original, uncut mesh."""
         return self._base.mesh
+
+    @property
+    def pieces(self) -> np.ndarray:
+        """Label of the connected piece of each copy (computed on first use: it is a pass
+        over the whole mesh, which a cut step does not need)."""
+        if self._pieces is None:
+            base = self._base
+            plain, (cpa, cpb, _, _) = self._glue_pairs()
+            pa = np.concatenate([self._offset[base.pair_t1[plain]], cpa])
+            pb = np.concatenate([self._offset[base.pair_t2[plain]], cpb])
+            self._pieces = copy_pieces(self.n_elements, pa, pb)
+        return self._pieces[1]
+
+    @property
+    def n_pieces(self) -> int:
+        """Number of connected pieces."""
+        _ = self.pieces
+        return int(self._pieces[0])
 
     @property
     def n_elements(self) -> int:
@@ -381,12 +464,7 @@ class EmbeddedMesh:
                         continue
                     t = int(self.element_parent[k])
                     insertions.setdefault(t, []).append((tri, int(self.copy_cell[k])))
-        states = dict(self._states)
-        changed = refine_many(list(insertions), self.state, insertions)
-        states.update(changed)
-        out = EmbeddedMesh._from_states(base, states)
-        out._set_origin(self, changed)
-        return out
+        return self._derived(refine_many(list(insertions), self.state, insertions))
 
     def _check_positions(self, positions) -> np.ndarray:
         x = np.asarray(positions, dtype=float)
@@ -418,22 +496,6 @@ class EmbeddedMesh:
 
         return apply
 
-    def _set_origin(self, old: EmbeddedMesh, changed: dict) -> None:
-        # a tetrahedron uncut in ``old`` had one copy at its offset; cut ones need a lookup
-        t = self.element_parent
-        origin = old._offset[t].astype(np.int64)
-        cut = np.zeros(len(old._offset) - 1, dtype=bool)
-        cut[list(old._cell_copy) + list(changed)] = True
-        for k in np.flatnonzero(cut[t]):
-            tk, c = int(t[k]), int(self.copy_cell[k])
-            if tk in changed:
-                c = changed[tk].cell_origin[c]
-            origin[k] = old._copy_of(tk, c)
-        self.copy_origin = origin
-        node_origin = np.empty(self.n_nodes, dtype=np.int64)
-        node_origin[self.copy_nodes.ravel()] = old.copy_nodes[origin].ravel()
-        self.node_origin = node_origin
-
     def transfer(self, field: np.ndarray) -> np.ndarray:
         """Carry a point field (n_nodes_old, ...) of the mesh this one was cut from onto this one.
 
@@ -455,35 +517,26 @@ class EmbeddedMesh:
         from .geometry.planar import centroid
         from .geometry.winding import winding_number
 
-        keep_piece = {}
-        for k in range(cut.n_elements):
-            pc = int(cut.pieces[k])
-            if pc in keep_piece:
-                continue
-            t = int(cut.element_parent[k])
-            piece = cut.state(t).cell_pieces(int(cut.copy_cell[k]))[0]
-            keep_piece[pc] = winding_number(centroid(list(piece.verts)), pts, tris) != 0
-        states = dict(cut._states)
-        for t in range(len(self._base.T)):
-            copies = [k for k in range(cut._offset[t], cut._offset[t + 1])]
-            drop = [k for k in copies if not keep_piece[int(cut.pieces[k])]]
-            if not drop:
-                continue
-            st = cut.state(t)
-            mat = list(st.cell_material)
-            for k in drop:
-                mat[int(cut.copy_cell[k])] = False
-            states[t] = TetCells(st.pieces, st.piece_cell, tuple(mat), tuple(range(len(mat))))
-        if not any(keep_piece.values()):
+        pieces = cut.pieces
+        first = np.unique(pieces, return_index=True)[1]            # first copy of each piece
+        keep = np.array([winding_number(centroid(list(cut.state(int(cut.element_parent[k]))
+                                                      .cell_pieces(int(cut.copy_cell[k]))[0]
+                                                      .verts)), pts, tris) != 0
+                         for k in first], dtype=bool)
+        if not keep.any():
             raise SurfaceError("carve surface: no material of the mesh lies inside the surface")
-        out = EmbeddedMesh._from_states(self._base, states)
-        via = np.array([cut._copy_of(int(t), int(c))
-                        for t, c in zip(out.element_parent, out.copy_cell, strict=True)],
-                       dtype=np.int64)
-        out.copy_origin = cut.copy_origin[via]
-        node_origin = np.empty(out.n_nodes, dtype=np.int64)
-        node_origin[out.copy_nodes.ravel()] = cut.node_origin[cut.copy_nodes[via]].ravel()
-        out.node_origin = node_origin
+        dropped = np.flatnonzero(~keep[pieces])
+        states = {}
+        for t, k in zip(cut.element_parent[dropped].tolist(), dropped.tolist(), strict=True):
+            if t not in states:
+                st = cut.state(t)
+                states[t] = (st, list(st.cell_material))
+            states[t][1][int(cut.copy_cell[k])] = False
+        states = {t: TetCells(st.pieces, st.piece_cell, tuple(mat), tuple(range(len(mat))))
+                  for t, (st, mat) in states.items()}
+        out = cut._derived(states)
+        out.copy_origin = cut.copy_origin[out.copy_origin]
+        out.node_origin = cut.node_origin[out.node_origin]
         return out
 
     def save_state(self, path: str | os.PathLike) -> None:
@@ -514,7 +567,8 @@ class EmbeddedMesh:
         cut = np.zeros(self.n_elements, dtype=bool)
         elems, verts = [], []
         for t, st in self._states.items():
-            for c, k in self._cell_copy[t].items():
+            for c, local in self._cell_local[t].items():
+                k = int(self._offset[t]) + local
                 cut[k] = True
                 for pc in st.cell_pieces(c):
                     for tet in _piece_tets(pc):

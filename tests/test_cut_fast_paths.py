@@ -79,6 +79,57 @@ def test_incremental_node_collapse_equals_union_find_over_all_faces(name, emb):
     assert np.array_equal(emb.node_parent, node_parent), name
 
 
+def _origins_from_scratch(old, new):
+    """Copy and node of ``old`` that every copy and node of ``new`` comes from, by the cell
+    origins of every cut tetrahedron and a scatter over every slot."""
+    origin = old._offset[new.element_parent].astype(np.int64)
+    for k in range(new.n_elements):
+        t, c = int(new.element_parent[k]), int(new.copy_cell[k])
+        st = new._states.get(t)
+        if st is not None and old._states.get(t) is not st:
+            c = st.cell_origin[c]
+        if t in old._states:
+            origin[k] = old._copy_of(t, c)
+    nodes = np.empty(new.n_nodes, dtype=np.int64)
+    nodes[new.copy_nodes.ravel()] = old.copy_nodes[origin].ravel()
+    return origin, nodes
+
+
+def _cut_sequence():
+    """Pairs (mesh, the mesh cut from it): blade steps, a cut at deformed positions, a cut
+    touching nothing new, and a cut of a carved mesh."""
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (5, 5, 5), "6tet", perturb=0.1, seed=3))
+    for k in range(4):
+        nxt = emb.cut(_blade(k))
+        yield f"blade step {k}", emb, nxt
+        emb = nxt
+    x = emb.mesh.p.T.copy()
+    x[:, 1] += 0.05 * x[:, 0] ** 2
+    yield "deformed", emb, emb.cut(square(0, 0.61), positions=x)
+    yield "again", emb, emb.cut(_blade(3))
+    carved = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (3, 3, 3), "bcc")).carve(
+        octahedron([0.51, 0.49, 0.5], 0.4))
+    yield "carved, cut", carved, carved.cut(square(2, 0.5))
+
+
+@pytest.mark.parametrize("name, old, new", list(_cut_sequence()),
+                         ids=lambda v: v if isinstance(v, str) else "")
+def test_mesh_derived_from_the_previous_equals_the_mesh_built_from_its_states(name, old, new):
+    scratch = type(new)._from_states(new._base, new._states)
+    for attr in ("element_parent", "copy_cell", "copy_nodes", "node_parent", "material_volume",
+                 "pieces", "_offset"):
+        assert np.array_equal(getattr(new, attr), getattr(scratch, attr)), (name, attr)
+    assert new.n_pieces == scratch.n_pieces
+    assert np.array_equal(new.mesh.p, scratch.mesh.p) and np.array_equal(new.mesh.t, scratch.mesh.t)
+    assert np.array_equal(new._glue_pairs()[0], scratch._glue_pairs()[0])
+    got = sorted(zip(*(a.tolist() for a in new._glue_pairs()[1][:2]), strict=True))
+    want = sorted(zip(*(a.tolist() for a in scratch._glue_pairs()[1][:2]), strict=True))
+    assert got == want, name
+    origin, nodes = _origins_from_scratch(old, new)
+    assert np.array_equal(new.copy_origin, origin), name
+    assert np.array_equal(new.node_origin, nodes), name
+
+
 def test_uncut_mesh_keeps_its_node_numbering():
     mesh = cutfem.box_mesh((1, 1, 1), (3, 3, 3), "bcc")
     emb = cutfem.EmbeddedMesh(mesh)
@@ -103,6 +154,16 @@ def test_rings_carried_through_splits_equal_a_fresh_sort():
                 assert pc.facet_polygon(q) == _fresh_ring(pc, q)
                 checked += 1
     assert checked > 500
+
+
+def test_float_vertices_carried_through_splits_equal_the_rounded_exact_ones():
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (2, 2, 2), "bcc", perturb=0.1,
+                                              seed=2)).carve(
+        octahedron([0.5, 0.52, 0.49], 0.42)).cut(square(0, 0.47))
+    pieces = [pc for st in emb._states.values() for pc in st.pieces]
+    assert len(pieces) > 100
+    for pc in pieces:
+        assert pc.fverts == tuple((v[0] / v[3], v[1] / v[3], v[2] / v[3]) for v in pc.verts)
 
 
 def test_volumes_derived_from_the_parent_equal_the_fan_volume():
@@ -227,3 +288,48 @@ def test_merge_coplanar_makes_convex_polygons_covering_the_triangles():
     strip = merge_coplanar(*(lambda hp, t: (hp, t, edge_partners(hp, t)))(
         [homogeneous_from_floats(p) for p in _strip(5)[0]], _strip(5)[1]))
     assert len(strip[0][0]) == 4                     # collinear free corners dropped
+
+
+def test_facet_records_are_interned_and_survive_pickling():
+    import pickle
+
+    from cutfem.geometry.polyhedron import Facet
+
+    assert Facet(1, True) is Facet(1, covered=True)
+    assert Facet(-1) is not Facet(1)
+    assert pickle.loads(pickle.dumps(Facet(-1, True))) is Facet(-1, True)
+    with pytest.raises(AttributeError):
+        Facet(1).covered = True
+
+
+def _exact_states(emb):
+    return {t: [(pc.verts, sorted((k, f.side, f.covered) for k, f in pc.facets.items()), c)
+                for pc, c in zip(st.pieces, st.piece_cell, strict=True)] + [st.cell_material]
+            for t, st in emb._states.items()}
+
+
+@pytest.mark.parametrize("cut", ["plane", "blade", "carve"])
+def test_inside_filter_gives_the_exact_refinement(cut, monkeypatch):
+    import cutfem.cutting.cells as cells
+
+    def run():
+        emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (3, 3, 3), "bcc", perturb=0.1,
+                                                  seed=4))
+        if cut == "plane":
+            return emb.cut(square(1, 0.47))
+        if cut == "blade":
+            return emb.cut(_blade(0)).cut(_blade(1))
+        return emb.carve(octahedron([0.5, 0.5, 0.5], 0.43))
+
+    fast = run()
+    calls = []
+
+    def never(piece, tri):
+        calls.append(1)
+        return False
+
+    monkeypatch.setattr(cells, "_clearly_inside", never)
+    exact = run()
+    assert calls
+    assert _exact_states(fast) == _exact_states(exact)
+    assert np.array_equal(fast.copy_nodes, exact.copy_nodes)

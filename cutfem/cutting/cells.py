@@ -26,8 +26,30 @@ def _overlaps_triangle(piece: ConvexPiece, tri: CutTriangle) -> bool:
     return convex_overlap(piece.facet2d(tri.key), list(tri.tri2d))
 
 
+def _clearly_inside(piece: ConvexPiece, tri: CutTriangle) -> bool:
+    """Float filter: is the piece's facet on the triangle's plane clearly inside the triangle,
+    on the positive side of every splitting edge plane and of every prism plane?"""
+    verts = [piece.fverts[i] for i in piece.facet_vertices(tri.key)]
+    for a, b, c, d in tri.fsplits + tri.fedges:
+        # the margin is far above the rounding error of the evaluation (see _outside_prism)
+        for x, y, z in verts:
+            if a * x + b * y + c * z + d <= 1e-9 * (abs(a * x) + abs(b * y) + abs(c * z)
+                                                    + abs(d)):
+                return False
+    return True
+
+
+def _covered(piece: ConvexPiece, tri: CutTriangle) -> ConvexPiece:
+    """The piece with its facet on the triangle's plane marked covered (the facet lies inside
+    the triangle, and no edge plane splits it)."""
+    facet = piece.facets[tri.key]
+    return piece if facet.covered else piece.with_facet(tri.key, Facet(facet.side, True))
+
+
 def _refine_by_edges(piece: ConvexPiece, tri: CutTriangle) -> list[ConvexPiece]:
     """Split a piece with a facet on the triangle's plane until that facet is in or out."""
+    if _clearly_inside(piece, tri):
+        return [_covered(piece, tri)]
     stack = [piece]
     for edge in tri.edge_planes:
         if edge is None:
@@ -76,6 +98,9 @@ def insert_triangle(piece: ConvexPiece, tri: CutTriangle) -> list[ConvexPiece] |
     neg = any(v < 0 for v in vals)
     if pos and neg:
         plus, minus = piece.split(tri.plane, tri.key, vals)
+        # the halves share their facet on the plane: one inside test serves both
+        if _clearly_inside(plus, tri):
+            return [_covered(plus, tri), _covered(minus, tri)]
         if not _overlaps_triangle(plus, tri):
             return None
         return _refine_by_edges(plus, tri) + _refine_by_edges(minus, tri)

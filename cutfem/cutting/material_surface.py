@@ -124,7 +124,7 @@ def _polygons(emb):
         for pc, cell in zip(st.pieces, st.piece_cell, strict=True):
             if not st.cell_material[cell]:
                 continue
-            copy = emb._cell_copy[t][cell]
+            copy = emb._copy_of(t, cell)
             for key, facet in pc.facets.items():
                 if key in face_keys:
                     i = face_keys.index(key)

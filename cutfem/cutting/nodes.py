@@ -1,10 +1,12 @@
 """Node collapse: the simulation nodes of a virtual-node mesh, found incrementally.
 
 Every copy of a tetrahedron has four corner *slots*; two slots are one node when a chain of
-glued faces joins them (union-find over glued copy pairs). Around an original node that no cut
-tetrahedron touches, every tetrahedron is uncut and glued as in the original mesh, so its slots
-group exactly as they do there. Only the slots at nodes of cut tetrahedra are grouped anew, which
-makes the work proportional to the cut region, not to the mesh.
+glued faces joins them (union-find over glued copy pairs). The slots at an original node are
+joined only through faces that contain the node, between tetrahedra around it. So when a cut
+changes some tetrahedra, only the slots at their nodes can group differently: those are grouped
+anew over the tetrahedra around those nodes, and every other node keeps its group and its rank,
+its number only moving by the nodes added before it. The work is proportional to the changed
+region, plus one pass over the node array.
 
 Nodes are numbered by original node, then by the first slot (in copy order) that uses them; an
 uncut mesh keeps its own numbering.
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .copies import member, ranges, splice
 from .glue import graph_components
 
 
@@ -75,76 +78,89 @@ class NodeCollapse:
     def tets_around(self, nodes: np.ndarray) -> np.ndarray:
         """Tetrahedra that have a vertex among ``nodes`` (sorted, unique)."""
         s = self._node_start[nodes]
-        return np.unique(self._node_tets[_ranges(s, self._node_start[nodes + 1] - s)])
+        return np.unique(self._node_tets[ranges(s, self._node_start[nodes + 1] - s)])
 
-    def collapse(self, cut_tets: np.ndarray, counts: np.ndarray, offset: np.ndarray,
-                 cut_pairs: tuple) -> tuple[np.ndarray, np.ndarray]:
-        """Nodes of every copy slot and the original node of every node.
+    def uncut(self) -> tuple[np.ndarray, np.ndarray]:
+        """(4, m) nodes of the uncut mesh and the number of nodes at each original node."""
+        start = np.r_[0, np.cumsum(self.base_count)[:-1]]
+        return start[self._TT] + self._rank_T, self.base_count.copy()
+
+    def update(self, changed: np.ndarray, is_cut: np.ndarray, counts: np.ndarray,
+               offset: np.ndarray, cut_pairs: tuple, previous: tuple) -> tuple:
+        """Nodes of every copy slot after the copies of ``changed`` tetrahedra changed.
 
         Parameters
         ----------
-        cut_tets : ndarray
-            Tetrahedra that hold cuts.
+        changed : ndarray
+            Tetrahedra whose copies changed (increasing).
+        is_cut : ndarray (m,) of bool
+            Tetrahedra that hold cuts in the new mesh.
         counts, offset : ndarray
-            Copies per tetrahedron and the index of each tetrahedron's first copy.
+            Copies per tetrahedron and the index of each tetrahedron's first copy (new mesh).
         cut_pairs : (pa, pb, la, lb)
-            Glued copy pairs across faces with a cut tetrahedron on either side, with the local
-            indices of the shared vertices.
+            Glued copy pairs across faces with a cut tetrahedron on either side (new copy
+            numbers), with the local indices of the shared vertices.
+        previous : (nodes, node_parent, node_count, offset)
+            The old mesh: (4, n_old) nodes of its copies, the original node of each node, the
+            nodes at each original node, and the copy offsets.
 
         Returns
         -------
-        element_nodes : ndarray (4, n_copies)
+        nodes : ndarray (4, n_copies)
             Node of each corner of each copy (scikit-fem's layout; C-contiguous).
-        node_parent : ndarray (n_sim_nodes,)
+        node_count : ndarray (n_original_nodes,)
+            Nodes at each original node.
+        shift : ndarray (n_original_nodes,)
+            How far the numbers of the nodes at each original node moved.
+        region_copies : ndarray
+            Copies whose slots were regrouped (all slots at nodes of changed tetrahedra).
         """
-        T = self.T
-        node_count = self.base_count.copy()
-        if len(cut_tets) == 0:
-            return self._numbered(node_count, counts), np.repeat(np.arange(self.n_nodes),
-                                                                 node_count)
-        affected = np.unique(T[cut_tets].ravel())
+        old_nodes, old_parent, old_count, old_offset = previous
+        if len(changed) == 0:
+            return (old_nodes.copy(), old_count.copy(), np.zeros(self.n_nodes, dtype=np.int64),
+                    np.zeros(0, dtype=np.int64))
+        affected = np.unique(self.T[changed].ravel())
         region = self.tets_around(affected)
+        region_copies = ranges(offset[region], counts[region])
+        labels, slots = self._region_components(region, is_cut, offset, cut_pairs,
+                                                region_copies)
+        parent = self.T[np.repeat(region, counts[region])].ravel()
+        hit = np.isin(parent, affected)
+        rank, parents, counts_at = _groups(labels[hit], parent[hit], slots[hit])
+        node_count = old_count.copy()
+        node_count[affected] = 0
+        node_count[parents] = counts_at
+        start = np.r_[0, np.cumsum(node_count)[:-1]]
+        shift = start - np.r_[0, np.cumsum(old_count)[:-1]]
+        moved = np.take(shift[old_parent], old_nodes)
+        moved += old_nodes
+        nodes = splice(moved, old_offset, changed,
+                       [np.zeros((4, counts[t]), dtype=np.int64) for t in changed.tolist()])
+        nodes[slots[hit] % 4, slots[hit] // 4] = start[parent[hit]] + rank
+        return nodes, node_count, shift, region_copies
+
+    def _region_components(self, region, is_cut, offset, cut_pairs, region_copies):
+        """Slot groups of the region's copies, over the faces glued inside the region."""
         t1, t2 = self.pair_t1, self.pair_t2
         faces = np.unique(self._tet_pairs[region].ravel())
         faces = faces[faces >= 0]
-        inside = np.isin(t1[faces], region) & np.isin(t2[faces], region)
-        plain = ~np.isin(t1[faces], cut_tets) & ~np.isin(t2[faces], cut_tets)
-        keep = faces[inside & plain]
-        pa = np.concatenate([offset[t1[keep]], cut_pairs[0]])
-        pb = np.concatenate([offset[t2[keep]], cut_pairs[1]])
-        la = np.concatenate([self.local1[keep], cut_pairs[2].reshape(-1, 3)])
-        lb = np.concatenate([self.local2[keep], cut_pairs[3].reshape(-1, 3)])
+        in_region = np.zeros(len(self.T), dtype=bool)
+        in_region[region] = True
+        keep = faces[in_region[t1[faces]] & in_region[t2[faces]]
+                     & ~is_cut[t1[faces]] & ~is_cut[t2[faces]]]
+        cpa, cpb, cla, clb = cut_pairs
+        pos_a, in_a = member(region_copies, cpa)
+        pos_b, in_b = member(region_copies, cpb)
+        both = in_a & in_b
+        ra = np.concatenate([np.searchsorted(region_copies, offset[t1[keep]]), pos_a[both]])
+        rb = np.concatenate([np.searchsorted(region_copies, offset[t2[keep]]), pos_b[both]])
+        la = np.concatenate([self.local1[keep], cla.reshape(-1, 3)[both]])
+        lb = np.concatenate([self.local2[keep], clb.reshape(-1, 3)[both]])
         # the slots of the region, renumbered 0..n-1 in copy order
-        region_copies = _ranges(offset[region], counts[region])
-        rows = (4 * np.searchsorted(region_copies, pa)[:, None] + la).ravel()
-        cols = (4 * np.searchsorted(region_copies, pb)[:, None] + lb).ravel()
         slots = (4 * region_copies[:, None] + np.arange(4)).ravel()
-        labels = graph_components(len(slots), rows, cols)[1]
-        region_tet = np.repeat(region, counts[region])
-        parent = T[region_tet].ravel()
-        hit = np.isin(parent, affected)
-        rank, parents, counts_at = _groups(labels[hit], parent[hit], slots[hit])
-        node_count[affected] = 0
-        node_count[parents] = counts_at
-        nodes = self._numbered(node_count, counts)
-        start = np.r_[0, np.cumsum(node_count)[:-1]]
-        nodes[slots[hit] % 4, slots[hit] // 4] = start[parent[hit]] + rank
-        return nodes, np.repeat(np.arange(self.n_nodes), node_count)
-
-    def _numbered(self, node_count: np.ndarray, counts: np.ndarray) -> np.ndarray:
-        """(4, n_copies) nodes of every copy as if grouped as in the uncut mesh."""
-        start = np.r_[0, np.cumsum(node_count)[:-1]]
-        per_tet = start[self._TT] + self._rank_T                       # (4, m)
-        if len(counts) == per_tet.shape[1] and np.all(counts == 1):
-            return per_tet
-        return np.repeat(per_tet, counts, axis=1)
-
-
-def _ranges(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-    """Concatenation of ``arange(s, s + n)`` over the pairs (vectorised)."""
-    lengths = np.asarray(lengths, dtype=np.int64)
-    shift = np.asarray(starts, dtype=np.int64) - np.r_[0, np.cumsum(lengths)[:-1]]
-    return np.repeat(shift, lengths) + np.arange(int(lengths.sum()))
+        labels = graph_components(len(slots), (4 * ra[:, None] + la).ravel(),
+                                  (4 * rb[:, None] + lb).ravel())[1]
+        return labels, slots
 
 
 def _local_index(local: np.ndarray) -> np.ndarray:

@@ -33,6 +33,13 @@ class CutTriangle:
         Index of the input triangle (the paper's parent index of the copy).
     lo, hi : ndarray
         Float bounding box, widened outward.
+    normal, offset : ndarray, float
+        Float coefficients of the plane (for filters only).
+    fedges : tuple
+        Float coefficients of the planes through the edges along the projection axis: the
+        prism over the polygon (for filters only).
+    fsplits : tuple
+        Float coefficients of the edge planes that split (the non-None ``edge_planes``).
     """
 
     verts: tuple
@@ -46,6 +53,7 @@ class CutTriangle:
     normal: np.ndarray
     offset: float
     fedges: tuple
+    fsplits: tuple
 
 
 def _edge_plane(p, q, inside, axis):
@@ -114,7 +122,9 @@ def make_cut_polygon(verts, source: int, edges) -> CutTriangle | None:
     scaled = _float_plane(plane)
     return CutTriangle(tuple(verts), plane, key, tuple(poly[i] for i in order),
                        tuple(edge_planes), source, lo, hi, scaled[:3], float(scaled[3]),
-                       tuple(fedges))
+                       tuple(fedges),
+                       tuple(tuple(_float_plane(e[0]).tolist()) for e in edge_planes
+                             if e is not None))
 
 
 def _float_plane(plane) -> np.ndarray:

@@ -40,6 +40,14 @@ AMG_OPTIONS = {
 }
 
 
+#: Precision of the V-cycle inside CG (``solve_linear``'s AMG): float32 (operators, prolongators
+#: and smoother copied to single precision; CG, its products with ``A`` and the true-residual
+#: check stay float64, so the converged solution meets the same tolerance). The cycle is
+#: memory-bound: at 266k DOFs it took 0.28 instead of 0.38 us per DOF, with the same CG
+#: iteration counts.
+AMG_DTYPE = np.float32
+
+
 @dataclass
 class LinearSolveInfo:
     """Statistics of one linear solve."""
@@ -79,6 +87,9 @@ class AMGPreconditioner:
     smoother : ``"point"`` or ``"block"``
         Pointwise Gauss-Seidel on CSR, or pyamg's smoothers from ``options`` (block
         Gauss-Seidel on BSR).
+    dtype : ``numpy.float64`` or ``numpy.float32``
+        Precision of the cycle (``"point"`` smoother only; see :class:`_SingleCycle`). The
+        input and output of ``M(r)`` and the fine-level matrix ``A`` are float64 either way.
 
     Attributes
     ----------
@@ -90,12 +101,16 @@ class AMGPreconditioner:
     """
 
     def __init__(self, A, near_null: np.ndarray | None = None, blocks: bool = True,
-                 options: dict | None = None, smoother: str = "point"):
+                 options: dict | None = None, smoother: str = "point",
+                 dtype: type = np.float64):
         import pyamg
         from pyamg.relaxation.relaxation import gauss_seidel
 
         if smoother not in ("point", "block"):
             raise SolverError(f"AMG smoother must be 'point' or 'block', got {smoother!r}")
+        dtype = np.dtype(dtype)
+        if dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
+            raise SolverError(f"AMG dtype must be float64 or float32, got {dtype}")
         t0 = time.perf_counter()
         Ab = A.tobsr(blocksize=(3, 3)) if blocks else A.tocsr()
         B = None if near_null is None else np.ascontiguousarray(near_null, dtype=float)
@@ -104,6 +119,7 @@ class AMGPreconditioner:
         self.shape = A.shape
         self.blocks = blocks
         self.smoother = smoother
+        self.dtype = dtype
         self._gs = gauss_seidel
         self._csr = []
         for lvl in self.ml.levels:
@@ -114,11 +130,17 @@ class AMGPreconditioner:
             for lvl, M in zip(self.ml.levels[:-1], self._csr[:-1], strict=True):
                 lvl.A = M
         self.A = self._csr[0]
+        self._single = None
+        if dtype == np.float32 and smoother == "point" and len(self.ml.levels) > 1:
+            self._single = _SingleCycle(self.ml, self._csr)
         self.setup_time = time.perf_counter() - t0
 
     def __call__(self, r: np.ndarray) -> np.ndarray:
         """Apply one V-cycle to ``r`` (zero initial guess)."""
-        return self._cycle(0, np.ravel(np.asarray(r, dtype=float)))
+        r = np.ravel(np.asarray(r, dtype=float))
+        if self._single is not None:
+            return self._single(r)
+        return self._cycle(0, r)
 
     def _cycle(self, lvl: int, b: np.ndarray) -> np.ndarray:
         levels = self.ml.levels
@@ -146,6 +168,93 @@ class AMGPreconditioner:
     def operator_complexity(self) -> float:
         """Sum of the nonzeros of all levels over those of the fine level."""
         return float(self.ml.operator_complexity())
+
+
+class _SingleCycle:
+    """The point Gauss-Seidel V-cycle of an :class:`AMGPreconditioner` in single precision.
+
+    The hierarchy (operators, prolongators, restrictions) is copied to float32 and the cycle
+    runs on float32 vectors with preallocated buffers; only the coarsest solve (SuperLU,
+    float64) and the caller's CG stay in double precision. The V-cycle is memory-bound, and
+    float32 values cut the bytes per nonzero from 12 to 8 (a 4-byte column index stays). The
+    residual after the forward sweep from ``x = 0`` is ``-U x`` (``U`` the strict upper
+    triangle), since the sweep solves ``(D + L) x = b``: half a product with the operator.
+    In exact arithmetic this is the same linear operator as the float64 cycle; in float32 it
+    is symmetric to rounding (about 1e-7 relative), which CG to 1e-8 tolerates.
+
+    Parameters
+    ----------
+    ml : pyamg.MultilevelSolver
+    csr : list of scipy.sparse.csr_matrix
+        The level operators (CSR, sorted indices, float64).
+    """
+
+    def __init__(self, ml, csr: list):
+        from pyamg import amg_core
+
+        self._gs = amg_core.gauss_seidel
+        f4 = np.float32
+        self.levels = []
+        for lvl, M in zip(ml.levels[:-1], csr[:-1], strict=True):
+            A4 = sp.csr_matrix((M.data.astype(f4), M.indices, M.indptr), shape=M.shape)
+            A4.has_sorted_indices = True
+            n = M.shape[0]
+            U = _strict_upper(A4, -1.0)
+            self.levels.append({"A": A4, "U": U, "P": _single(lvl.P), "R": _single(lvl.R),
+                                "x": np.zeros(n, dtype=f4), "n": n})
+        self.coarse_A = ml.levels[-1].A
+        self.coarse_solver = ml.coarse_solver
+
+    def __call__(self, r: np.ndarray) -> np.ndarray:
+        """One V-cycle on ``r`` (float64 in, float64 out)."""
+        return self._cycle(0, r.astype(np.float32)).astype(np.float64)
+
+    def _cycle(self, i: int, b: np.ndarray) -> np.ndarray:
+        if i == len(self.levels):
+            z = self.coarse_solver(self.coarse_A, b.astype(np.float64))
+            return np.asarray(z, dtype=np.float32).ravel()
+        L = self.levels[i]
+        A, x, n = L["A"], L["x"], L["n"]
+        x.fill(0.0)
+        self._gs(A.indptr, A.indices, A.data, x, b, 0, n, 1)
+        coarse = L["R"] @ (L["U"] @ x)
+        x += L["P"] @ self._cycle(i + 1, coarse)
+        self._gs(A.indptr, A.indices, A.data, x, b, n - 1, -1, -1)
+        return x
+
+
+def _single(M):
+    """A float32 copy of a BSR or CSR matrix sharing its index arrays (``M.astype`` on BSR
+    also re-checks duplicates: most of the copy's time)."""
+    if M.format == "bsr":
+        S = sp.bsr_matrix((M.data.astype(np.float32), M.indices, M.indptr), shape=M.shape,
+                          blocksize=M.blocksize, copy=False)
+    else:
+        S = sp.csr_matrix((M.data.astype(np.float32), M.indices, M.indptr), shape=M.shape,
+                          copy=False)
+    S.has_sorted_indices = M.has_sorted_indices
+    return S
+
+
+def _strict_upper(A: sp.csr_matrix, scale: float = 1.0) -> sp.csr_matrix:
+    """``scale * triu(A, 1)`` of a CSR matrix with sorted indices, in CSR (sorted indices).
+
+    A masked copy of the arrays: ``scipy.sparse.triu`` goes through COO and re-sorts.
+    """
+    n = A.shape[0]
+    itype = A.indices.dtype
+    row = np.repeat(np.arange(n, dtype=itype), np.diff(A.indptr))
+    keep = A.indices > row
+    counts = np.bincount(row[keep], minlength=n)
+    del row
+    indptr = np.zeros(n + 1, dtype=itype)
+    np.cumsum(counts, out=indptr[1:])
+    data = A.data[keep]
+    if scale != 1.0:
+        data *= scale
+    U = sp.csr_matrix((data, A.indices[keep], indptr), shape=A.shape)
+    U.has_sorted_indices = True
+    return U
 
 
 @dataclass
@@ -330,7 +439,7 @@ def _iterative(A, b, nb, method, near_null, rtol, maxiter, blocks, accept, x0, c
             if ok and 2 * it > cache.fresh_iterations + cache.budget():
                 cache.stale = True            # drifting towards the budget: rebuild next time
         if not ok:
-            P = AMGPreconditioner(A, near_null, blocks)
+            P = AMGPreconditioner(A, near_null, blocks, dtype=AMG_DTYPE)
             info.setup_time = P.setup_time
             t0 = time.perf_counter()
             Amv = P.A
@@ -384,8 +493,9 @@ def pcg(A, b: np.ndarray, M, rtol: float = 1e-8, maxiter: int = 1000,
         x0: np.ndarray | None = None) -> tuple[np.ndarray, int, bool]:
     """Preconditioned conjugate gradients (the algorithm of ``scipy.sparse.linalg.cg``).
 
-    Stops when the recursively updated residual satisfies ``|r| <= rtol |b|``. The inner
-    products are numpy reductions rather than BLAS calls: on a busy machine the BLAS threads
+    Stops when the recursively updated residual satisfies ``|r| <= rtol |b|``. The vectors are
+    updated in place (BLAS ``axpy``; no temporaries per iteration). Call it under a one-thread
+    BLAS limit (as :func:`solve_linear` does): on a busy machine the BLAS threads
     of many tiny level-1 calls cost more than they save.
 
     Parameters
@@ -404,34 +514,38 @@ def pcg(A, b: np.ndarray, M, rtol: float = 1e-8, maxiter: int = 1000,
         Products with ``A`` in the loop.
     converged : bool
     """
+    from scipy.linalg.blas import daxpy
+
+    b = np.ascontiguousarray(b, dtype=float)
     x = np.zeros_like(b) if x0 is None else np.array(x0, dtype=float)
     r = b - A @ x if x0 is not None else b.copy()
     tol = rtol * float(np.sqrt(_dot(b, b)))
     p = None
     rho_prev = 1.0
+    # no temporaries in the loop: p, x and r are updated in place (BLAS axpy)
     for it in range(maxiter):
         if np.sqrt(_dot(r, r)) <= tol:
             return x, it, True
-        z = M(r)
+        z = np.asarray(M(r), dtype=float)
+        if z is r or z.base is not None or not (z.flags.writeable and z.flags.c_contiguous):
+            z = z.copy()                                  # z is updated in place below
         rho = _dot(r, z)
-        if p is None:
-            p = z.copy()
-        else:
-            p *= rho / rho_prev
-            p += z
+        if p is not None:
+            z = daxpy(p, z, a=rho / rho_prev)             # z + beta p, in z
+        p = z
         q = A @ p
         pq = _dot(p, q)
         if not (np.isfinite(pq) and pq != 0.0 and np.isfinite(rho)):
             return x, it + 1, False                       # breakdown
         alpha = rho / pq
-        x += alpha * p
-        r -= alpha * q
+        x = daxpy(p, x, a=alpha)
+        r = daxpy(q, r, a=-alpha)
         rho_prev = rho
     return x, maxiter, bool(np.sqrt(_dot(r, r)) <= tol)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.einsum("i,i->", a, b))
+    return float(np.dot(a, b))
 
 
 def _krylov(kind, A, Amv, b, M, rtol, maxiter, x0, history):

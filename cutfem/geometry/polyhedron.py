@@ -9,7 +9,6 @@ convex polytopes whatever the number of planes through a vertex, so degenerate c
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from fractions import Fraction
 from math import inf, lcm, nextafter
 
@@ -22,12 +21,34 @@ def evaluate(plane, h) -> int:
     return plane[0] * h[0] + plane[1] * h[1] + plane[2] * h[2] + plane[3] * h[3]
 
 
-@dataclass(frozen=True)
 class Facet:
-    """A facet of a piece: the side of its plane the piece lies on, and whether it is cut."""
+    """A facet of a piece: the side of its plane the piece lies on, and whether it is cut.
 
-    side: int
-    covered: bool = False
+    Immutable and interned: there are four facet records in all, so pieces share them (and
+    a pickle of many pieces holds four).
+    """
+
+    __slots__ = ("side", "covered")
+    _interned: dict = {}
+
+    def __new__(cls, side: int, covered: bool = False) -> Facet:
+        key = (int(side), bool(covered))
+        facet = cls._interned.get(key)
+        if facet is None:
+            facet = object.__new__(cls)
+            object.__setattr__(facet, "side", key[0])
+            object.__setattr__(facet, "covered", key[1])
+            cls._interned[key] = facet
+        return facet
+
+    def __setattr__(self, name, value):
+        raise AttributeError("Facet is immutable")
+
+    def __reduce__(self):
+        return Facet, (self.side, self.covered)
+
+    def __repr__(self) -> str:
+        return f"Facet(side={self.side}, covered={self.covered})"
 
 
 class ConvexPiece:
@@ -51,12 +72,12 @@ class ConvexPiece:
     __slots__ = ("verts", "vplanes", "facets", "lo", "hi", "fverts", "_volume", "_complement",
                  "_rings")
 
-    def __init__(self, verts: tuple, vplanes: tuple, facets: dict):
+    def __init__(self, verts: tuple, vplanes: tuple, facets: dict, fverts: tuple | None = None):
         self.verts = verts
         self.vplanes = vplanes
         self.facets = facets
         # X / W rounds correctly; two ulps outward make the box contain the exact point
-        f = tuple((v[0] / v[3], v[1] / v[3], v[2] / v[3]) for v in verts)
+        f = tuple(_rounded(v) for v in verts) if fverts is None else fverts
         self.fverts = f
         axes = tuple(zip(*f, strict=True))
         self.lo = tuple(nextafter(nextafter(min(a), -inf), -inf) for a in axes)
@@ -138,7 +159,7 @@ class ConvexPiece:
         if not (pos and neg):
             return (self, None) if pos else (None, self)
         new_verts, new_planes, new_at = [], [], {}
-        verts0, vp = self.verts, self.vplanes
+        verts0, vp, fverts0 = self.verts, self.vplanes, self.fverts
         n = len(verts0)
         for i in range(n):
             vi = values[i]
@@ -156,13 +177,15 @@ class ConvexPiece:
                     new_planes.append((vp[i] & vp[j]) | {key})
                     new_at[i, j] = new_at[j, i] = len(new_verts) - 1
         halves = []
+        new_f = [_rounded(v) for v in new_verts]
         for sgn in (1, -1):
-            verts, vplanes = list(new_verts), list(new_planes)
+            verts, vplanes, fverts = list(new_verts), list(new_planes), list(new_f)
             index = {}                                  # parent vertex -> vertex of this half
             for i, (v, ps, val) in enumerate(zip(verts0, vp, values, strict=True)):
                 if val == 0 or (val > 0) == (sgn > 0):
                     index[i] = len(verts)
                     verts.append(v)
+                    fverts.append(fverts0[i])
                     vplanes.append(ps | {key} if val == 0 else ps)
             count: dict = {}
             for ps in vplanes:
@@ -170,7 +193,7 @@ class ConvexPiece:
                     count[q] = count.get(q, 0) + 1
             facets = {q: f for q, f in self.facets.items() if count.get(q, 0) >= 3}
             facets[key] = Facet(sgn if plane == key else -sgn)
-            half = ConvexPiece(tuple(verts), tuple(vplanes), facets)
+            half = ConvexPiece(tuple(verts), tuple(vplanes), facets, tuple(fverts))
             for q in facets:
                 if q != key:
                     half._rings[q] = _clipped_ring(self.facet_polygon(q), values, index, new_at,
@@ -191,6 +214,11 @@ class ConvexPiece:
         pc.lo, pc.hi, pc.fverts = self.lo, self.hi, self.fverts
         pc._volume, pc._complement, pc._rings = self._volume, self._complement, self._rings
         return pc
+
+
+def _rounded(v) -> tuple[float, float, float]:
+    """A homogeneous point rounded to float (each X / W rounds correctly)."""
+    return (v[0] / v[3], v[1] / v[3], v[2] / v[3])
 
 
 def _clipped_ring(ring: list[int], values: list, index: dict, new_at: dict, verts: tuple,
@@ -243,15 +271,16 @@ def signed_tet_volume(a, b, c, d) -> Fraction:
     return -_tet_volume(a, b, c, d)
 
 
-def tetrahedron(verts, planes) -> ConvexPiece:
+def tetrahedron(verts, planes, fverts: tuple | None = None) -> ConvexPiece:
     """A piece for a tetrahedron with vertices ``verts`` and face planes (plane ``i`` opposite
-    vertex ``i``, oriented positive inside)."""
+    vertex ``i``, oriented positive inside); ``fverts``, the vertices rounded to float, when
+    known."""
     from .exact import plane_key
 
     keys = [plane_key(p) for p in planes]
     vplanes = tuple(frozenset(keys[f] for f in range(4) if f != i) for i in range(4))
     facets = {keys[f]: Facet(1 if planes[f] == keys[f] else -1) for f in range(4)}
-    piece = ConvexPiece(tuple(verts), vplanes, facets)
+    piece = ConvexPiece(tuple(verts), vplanes, facets, fverts)
     piece._volume = abs(_tet_volume(*verts))
     return piece
 
