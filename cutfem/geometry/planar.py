@@ -14,7 +14,8 @@ from math import gcd, lcm
 
 def projection(plane) -> tuple[int, int, int]:
     """``(i, j, s)``: kept axes and the sign ``s`` of the dropped normal component."""
-    k = max(range(3), key=lambda a: abs(plane[a]))
+    a, b, c = abs(plane[0]), abs(plane[1]), abs(plane[2])
+    k = 0 if a >= b and a >= c else (1 if b >= c else 2)     # the first largest, as max() does
     return (k + 1) % 3, (k + 2) % 3, (1 if plane[k] > 0 else -1)
 
 

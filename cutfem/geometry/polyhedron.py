@@ -229,7 +229,7 @@ def _clipped_ring(ring: list[int], values: list, index: dict, new_at: dict, vert
     between its ends; the ring then starts, as :func:`planar.sort_ccw` would start it, at its
     lowest vertex in (y, x) of the plane's projection.
     """
-    out = []
+    out, fresh = [], []
     n = len(ring)
     for k in range(n):
         u, w = ring[k], ring[(k + 1) % n]
@@ -237,13 +237,17 @@ def _clipped_ring(ring: list[int], values: list, index: dict, new_at: dict, vert
             out.append(index[u])
         vu, vw = values[u], values[w]
         if (vu > 0 and vw < 0) or (vu < 0 and vw > 0):
+            fresh.append(len(out))
             out.append(new_at[u, w])
+    # the parent's ring starts at its lowest vertex: if that one is kept, only the new
+    # vertices can be lower (the projection of a plane is one-to-one, so there are no ties)
+    candidates = [0, *fresh] if ring[0] in index else range(len(out))
     proj = projection(plane)
-    pts = [to2d(verts[i], proj) for i in out]
-    low = 0
-    for k in range(1, len(out)):
-        if lower_yx(pts[k], pts[low]):
-            low = k
+    low, low_pt = None, None
+    for k in candidates:
+        pt = to2d(verts[out[k]], proj)
+        if low is None or lower_yx(pt, low_pt):
+            low, low_pt = k, pt
     return out[low:] + out[:low]
 
 

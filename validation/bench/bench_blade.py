@@ -3,8 +3,9 @@
 Prints per mesh size the median time of one step (a strip of 10 small triangles that touches a
 few dozen tetrahedra), how many tetrahedra a step re-cut (their subdivision changed) and how many
 it cut for the first time, the first step apart (it builds the spatial index and the node
-grouping of the uncut mesh, once per mesh) and the time to rebuild the mesh from its states;
-writes ``bench_blade.json``.
+grouping of the uncut mesh, once per mesh), the time to label the connected pieces of the new
+mesh (a pass over the whole mesh, done on demand and not part of a step) and the time to build
+the mesh from its states from scratch; writes ``bench_blade.json``.
 """
 
 from __future__ import annotations
@@ -43,15 +44,18 @@ def main(argv=None) -> list[dict]:
     args = parser.parse_args(argv)
     print(f"machine: {platform.machine()}, python {platform.python_version()}")
     print(f"{'tets':>8s} {'re-cut/step':>12s} {'new/step':>9s} {'first ms':>9s} "
-          f"{'median ms':>10s} {'rebuild ms':>11s}")
+          f"{'median ms':>10s} {'pieces ms':>10s} {'rebuild ms':>11s}")
     rows = []
     for n in args.sizes:
         emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (n, n, n), "6tet"))
-        times, changed, new = [], [], []
+        times, changed, new, pieces = [], [], [], []
         for k in range(args.steps + 1):
             t0 = time.perf_counter()
             nxt = emb.cut(blade_step(k, 1.0 / n))
             times.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            _ = nxt.n_pieces
+            pieces.append(time.perf_counter() - t0)
             changed.append(sum(1 for t, st in nxt._states.items() if emb._states.get(t) is not st))
             new.append(len(nxt._states) - len(emb._states))
             emb = nxt
@@ -61,11 +65,12 @@ def main(argv=None) -> list[dict]:
         rebuild = time.perf_counter() - t0
         row = {"tets": int(emb._base.T.shape[0]), "changed_per_step": float(np.mean(changed)),
                "new_per_step": float(np.mean(new)), "first_step_ms": 1e3 * first,
-               "median_step_ms": 1e3 * float(np.median(times)), "rebuild_ms": 1e3 * rebuild}
+               "median_step_ms": 1e3 * float(np.median(times)),
+               "pieces_ms": 1e3 * float(np.median(pieces[1:])), "rebuild_ms": 1e3 * rebuild}
         rows.append(row)
         print(f"{row['tets']:8d} {row['changed_per_step']:12.0f} {row['new_per_step']:9.0f} "
               f"{row['first_step_ms']:9.1f} {row['median_step_ms']:10.1f} "
-              f"{row['rebuild_ms']:11.1f}")
+              f"{row['pieces_ms']:10.1f} {row['rebuild_ms']:11.1f}")
     fit = scaling(rows, "tets", "median_step_ms", "blade step: ms against mesh elements")
     near = min(rows, key=lambda r: abs(r["tets"] - 100_000))
     targets = [{"what": f"blade step, 10 triangles, {near['changed_per_step']:.0f} elements "
@@ -80,7 +85,9 @@ def main(argv=None) -> list[dict]:
           columns=[("tets", "elements"), ("changed_per_step", "elements re-cut / step"),
                    ("new_per_step", "newly cut / step"),
                    ("first_step_ms", "first step ms (builds indexes)"),
-                   ("median_step_ms", "median step ms"), ("rebuild_ms", "mesh rebuild ms")])
+                   ("median_step_ms", "median step ms"),
+                   ("pieces_ms", "piece labels ms (on demand)"),
+                   ("rebuild_ms", "mesh from states ms")])
     return rows
 
 
