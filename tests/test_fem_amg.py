@@ -156,3 +156,88 @@ def test_restriction_equals_fancy_indexing_and_follows_the_pattern():
     K2 = (K + sp.csr_matrix(([1.0, 1.0], ([free[0], free[-1]], [free[-1], free[0]])),
                             shape=K.shape)).tocsr()
     assert abs(restrict(K2) - K2[free][:, free]).max() == 0.0
+
+
+def test_neo_hookean_point_last_kernel_equals_closed_form():
+    """The point-last kernel of the assembly is the closed-form kernel with the axis moved."""
+    rng = np.random.default_rng(6)
+    nq, nloc = 9, 4
+    F = np.eye(3) + 0.2 * rng.standard_normal((nq, 3, 3))
+    F[np.linalg.det(F) < 0, 0] *= -1
+    dN = rng.standard_normal((nq, nloc, 3))
+    w = rng.uniform(0.1, 1.0, nq)
+    mat = NeoHookean.from_E_nu(1000.0, 0.3)
+    ref = np.moveaxis(mat.tangent_matrices(F, dN, w), 0, -1)
+    fast = mat.tangent_matrices_last(F, dN, w)
+    assert fast.shape == (nloc, 3, nloc, 3, nq)
+    np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+    generic = Material.tangent_matrices_last(mat, F, dN, w)
+    np.testing.assert_allclose(generic, ref, rtol=0, atol=1e-11 * np.abs(ref).max())
+
+
+def test_assembled_tangent_equals_generic_kernel_assembly():
+    """The tangent assembled with the fast kernel equals the generic dP/dF contraction
+    scattered by plain ``np.add.at`` into a COO matrix (and the gradient matches too)."""
+    prob = _cantilever((6, 2, 2))
+    asm = prob.elastic
+    u = 1e-2 * np.random.default_rng(7).standard_normal(prob.n_dofs)
+    _, g, K = asm.assemble(u)
+    d = asm.disc
+    F = asm.deformation_gradient(u)
+    Kq = Material.tangent_matrices(asm.material, F, asm.dN, asm.quad.w)
+    k = 3 * d.nloc
+    dofs = d.vector_dofs[asm.quad.element]
+    rows = np.repeat(dofs, k, axis=1).ravel()
+    cols = np.tile(dofs, (1, k)).ravel()
+    Kref = sp.coo_matrix((Kq.reshape(-1), (rows, cols)), shape=K.shape).tocsr()
+    assert abs(K - Kref).max() <= 1e-12 * abs(Kref).max()
+    P = asm.material.stress(F)
+    fq = asm.quad.w[:, None, None] * np.einsum("qij,qaj->qai", P, asm.dN)
+    gref = np.zeros(prob.n_dofs)
+    np.add.at(gref, dofs.ravel(), fq.ravel())
+    np.testing.assert_allclose(g, gref, rtol=0, atol=1e-12 * np.abs(gref).max())
+
+
+def test_single_precision_vcycle_cg_matches_direct_solve():
+    """CG with the float32 V-cycle (``linsolve.AMG_DTYPE = np.float32``) converges to the
+    direct solution; the cycle is the float64 one to single-precision rounding."""
+    from cutfem.fem import linsolve
+
+    A, b, B = _system()
+    ref = spla.spsolve(A.tocsc(), b)
+    saved = linsolve.AMG_DTYPE
+    try:
+        linsolve.AMG_DTYPE = np.float32
+        x, info = solve_linear(A, b, "amg", near_null=B, rtol=1e-10)
+    finally:
+        linsolve.AMG_DTYPE = saved
+    assert info.residual <= 1e-9
+    assert np.abs(x - ref).max() <= 1e-8 * np.abs(ref).max()
+    M64 = AMGPreconditioner(A, B, dtype=np.float64)
+    M32 = AMGPreconditioner(A, B, dtype=np.float32)
+    assert M32._single is not None and M64._single is None
+    r = np.random.default_rng(8).standard_normal(A.shape[0])
+    z64, z32 = M64(r), M32(r)
+    assert z32.dtype == np.float64
+    # single-precision rounding of the level residuals, amplified on the smooth modes
+    # (1.3e-3 measured here, 1e-4 at 95k DOFs): a perturbed, still symmetric preconditioner
+    assert np.linalg.norm(z32 - z64) <= 1e-2 * np.linalg.norm(z64)
+    y = np.random.default_rng(9).standard_normal(A.shape[0])
+    assert abs(r @ M32(y) - y @ M32(r)) <= 1e-5 * np.sqrt(abs(r @ M32(r)) * abs(y @ M32(y)))
+    x32, its32, ok32 = pcg(A, b, M32, rtol=1e-10, maxiter=500)
+    x64, its64, ok64 = pcg(A, b, M64, rtol=1e-10, maxiter=500)
+    assert ok32 and ok64 and abs(its32 - its64) <= 1
+    assert np.abs(x32 - ref).max() <= 1e-8 * np.abs(ref).max()
+
+
+def test_strict_upper_equals_triu():
+    from cutfem.fem.linsolve import _strict_upper
+
+    rng = np.random.default_rng(10)
+    A = sp.random(40, 40, density=0.2, random_state=rng, format="csr") + sp.eye(40)
+    A = sp.csr_matrix(A)
+    A.sort_indices()
+    U = _strict_upper(A, -2.0)
+    U.check_format(full_check=True)
+    assert U.has_sorted_indices
+    assert abs(U - (-2.0) * sp.triu(A, 1)).max() == 0.0

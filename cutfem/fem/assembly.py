@@ -224,7 +224,7 @@ class ElasticAssembler:
         """F at every quadrature point, (nq, 3, 3)."""
         d = self.disc
         U = np.asarray(u).reshape(-1, 3)[d.element_dofs[self.quad.element]]   # (nq, nloc, 3)
-        return _I3 + np.einsum("qai,qaj->qij", U, self.dN)
+        return _I3 + np.matmul(U.transpose(0, 2, 1), self.dN)
 
     def _chunks(self):
         ne = self.disc.n_elements
@@ -242,7 +242,7 @@ class ElasticAssembler:
         for _e0, _e1, q0, q1 in self._chunks():
             el = self.quad.element[q0:q1]
             Uq = U[self.disc.element_dofs[el]]
-            F = _I3 + np.einsum("qai,qaj->qij", Uq, self.dN[q0:q1])
+            F = _I3 + np.matmul(Uq.transpose(0, 2, 1), self.dN[q0:q1])
             if self.material.needs_positive_J:
                 minJ = min(minJ, float(det3(F).min()))
             total += float(np.dot(self.quad.w[q0:q1], self.material.energy(F)))
@@ -268,21 +268,27 @@ class ElasticAssembler:
             acc = d.pattern.accumulator()
         energy = 0.0
         nloc = d.nloc
+        # a material with its own point-last kernel (the generic one only moves the axis)
+        last = type(mat).tangent_matrices_last is not Material.tangent_matrices_last
         for e0, e1, q0, q1 in self._chunks():
             el = self.quad.element[q0:q1]
             dN = self.dN[q0:q1]
             w = self.quad.w[q0:q1]
             Uq = U[d.element_dofs[el]]
-            F = _I3 + np.einsum("qai,qaj->qij", Uq, dN)
+            # batched matmul, not einsum: 4-5 times faster on these 3x3 / 4x3 batches
+            F = _I3 + np.matmul(Uq.transpose(0, 2, 1), dN)
             energy += float(np.dot(w, mat.energy(F)))
             P = mat.stress(F)
-            fq = w[:, None, None] * np.einsum("qij,qaj->qai", P, dN)         # (nq, nloc, 3)
+            fq = w[:, None, None] * np.matmul(dN, P.transpose(0, 2, 1))      # (nq, nloc, 3)
             red = self._reduce(fq, e0, e1, q0)
             # scatter-add into grad (a bincount of minlength n_dofs per chunk would cost
             # O(n_dofs) per chunk: quadratic in the mesh size)
             np.add.at(grad, d.vector_dofs[e0:e1].ravel(), red.ravel())
             if acc is not None:
-                Kq = mat.tangent_matrices(F, dN, w)                # (nq, nloc, 3, nloc, 3)
+                if last:                                   # (nloc, 3, nloc, 3, nq) kernel
+                    Kq = mat.tangent_matrices_last(F, dN, w).reshape(-1, len(w)).T
+                else:
+                    Kq = mat.tangent_matrices(F, dN, w)            # (nq, nloc, 3, nloc, 3)
                 Ke = self._reduce(Kq.reshape(len(w), 3 * nloc, 3 * nloc), e0, e1, q0)
                 acc.add(slice(e0, e1), Ke)
         if not np.isfinite(energy) or not np.all(np.isfinite(grad)):

@@ -40,12 +40,14 @@ AMG_OPTIONS = {
 }
 
 
-#: Precision of the V-cycle inside CG (``solve_linear``'s AMG): float32 (operators, prolongators
-#: and smoother copied to single precision; CG, its products with ``A`` and the true-residual
-#: check stay float64, so the converged solution meets the same tolerance). The cycle is
-#: memory-bound: at 266k DOFs it took 0.28 instead of 0.38 us per DOF, with the same CG
-#: iteration counts.
-AMG_DTYPE = np.float32
+#: Precision of the V-cycle inside CG (``solve_linear``'s AMG). ``np.float32`` copies the
+#: hierarchy (operators, prolongators, smoother) to single precision (:class:`_SingleCycle`);
+#: CG, its products with ``A`` and the true-residual check stay float64, so the converged
+#: solution meets the same tolerance. In isolation the float32 cycle took 0.28 instead of
+#: 0.38 us per DOF at 266k DOFs, with the same CG iteration counts, but in whole Newton runs
+#: on the shared machine CG time did not measurably drop while the setup (the copies) grew
+#: and the peak memory rose by 10 %: off until measured on an idle machine.
+AMG_DTYPE = np.float64
 
 
 @dataclass
