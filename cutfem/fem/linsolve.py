@@ -495,9 +495,8 @@ def pcg(A, b: np.ndarray, M, rtol: float = 1e-8, maxiter: int = 1000,
         x0: np.ndarray | None = None) -> tuple[np.ndarray, int, bool]:
     """Preconditioned conjugate gradients (the algorithm of ``scipy.sparse.linalg.cg``).
 
-    Stops when the recursively updated residual satisfies ``|r| <= rtol |b|``. The vectors are
-    updated in place (BLAS ``axpy``; no temporaries per iteration). Call it under a one-thread
-    BLAS limit (as :func:`solve_linear` does): on a busy machine the BLAS threads
+    Stops when the recursively updated residual satisfies ``|r| <= rtol |b|``. The inner
+    products are numpy reductions rather than BLAS calls: on a busy machine the BLAS threads
     of many tiny level-1 calls cost more than they save.
 
     Parameters
@@ -516,38 +515,34 @@ def pcg(A, b: np.ndarray, M, rtol: float = 1e-8, maxiter: int = 1000,
         Products with ``A`` in the loop.
     converged : bool
     """
-    from scipy.linalg.blas import daxpy
-
-    b = np.ascontiguousarray(b, dtype=float)
     x = np.zeros_like(b) if x0 is None else np.array(x0, dtype=float)
     r = b - A @ x if x0 is not None else b.copy()
     tol = rtol * float(np.sqrt(_dot(b, b)))
     p = None
     rho_prev = 1.0
-    # no temporaries in the loop: p, x and r are updated in place (BLAS axpy)
     for it in range(maxiter):
         if np.sqrt(_dot(r, r)) <= tol:
             return x, it, True
-        z = np.asarray(M(r), dtype=float)
-        if z is r or z.base is not None or not (z.flags.writeable and z.flags.c_contiguous):
-            z = z.copy()                                  # z is updated in place below
+        z = M(r)
         rho = _dot(r, z)
-        if p is not None:
-            z = daxpy(p, z, a=rho / rho_prev)             # z + beta p, in z
-        p = z
+        if p is None:
+            p = z.copy()
+        else:
+            p *= rho / rho_prev
+            p += z
         q = A @ p
         pq = _dot(p, q)
         if not (np.isfinite(pq) and pq != 0.0 and np.isfinite(rho)):
             return x, it + 1, False                       # breakdown
         alpha = rho / pq
-        x = daxpy(p, x, a=alpha)
-        r = daxpy(q, r, a=-alpha)
+        x += alpha * p
+        r -= alpha * q
         rho_prev = rho
     return x, maxiter, bool(np.sqrt(_dot(r, r)) <= tol)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.dot(a, b))
+    return float(np.einsum("i,i->", a, b))
 
 
 def _krylov(kind, A, Amv, b, M, rtol, maxiter, x0, history):
