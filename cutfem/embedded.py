@@ -136,7 +136,7 @@ class _Base:
         """Slot grouping of the uncut mesh (built on first use)."""
         if self._nodes is None:
             self._nodes = NodeCollapse(self.T, len(self.X), self.pair_t1, self.pair_t2,
-                                       self.local1, self.local2)
+                                       self.local1, self.local2, self.tet_pair)
         return self._nodes
 
     @property
@@ -288,8 +288,7 @@ class EmbeddedMesh:
             [self._copy_of(t, st.cell_origin[c]) for c in mc]
             for t, st, mc in zip(tets.tolist(), states, mats, strict=True)])
         out._glue = self._glue_update(out, tets)
-        is_cut = np.zeros(len(base.T), dtype=bool)
-        is_cut[list(out._states)] = True
+        is_cut = out._cut_mask()
         nodes, out._node_count, shift, region = base.nodes.update(
             tets, is_cut, out._counts, out._offset, out._cut_pairs(),
             (self.copy_nodes.T, self.node_parent, self._node_count, old))
@@ -336,9 +335,14 @@ class EmbeddedMesh:
         shared vertices in each.
         """
         base = self._base
-        is_cut = np.zeros(len(base.T), dtype=bool)
-        is_cut[list(self._states)] = True
+        is_cut = self._cut_mask()
         return ~is_cut[base.pair_t1] & ~is_cut[base.pair_t2], self._cut_pairs()
+
+    def _cut_mask(self) -> np.ndarray:
+        """Which original tetrahedra hold cuts (have a state)."""
+        is_cut = np.zeros(len(self._base.T), dtype=bool)
+        is_cut[list(self._states)] = True
+        return is_cut
 
     def _cut_pairs(self):
         """The glued copy pairs across faces with a cut tetrahedron on either side."""

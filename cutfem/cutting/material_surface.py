@@ -106,8 +106,7 @@ def _uncut_boundary_faces(emb, near: bool):
     tetrahedron (``near``) or do not (``not near``)."""
     base = emb._base
     bt, bi = np.nonzero(base.boundary_face)
-    cut = np.zeros(len(base.T), dtype=bool)
-    cut[list(emb._states)] = True
+    cut = emb._cut_mask()
     touched = np.zeros(len(base.X), dtype=bool)
     touched[base.T[cut].ravel()] = True
     close = np.any(touched[base.T[bt]], axis=1)

@@ -53,9 +53,11 @@ class NodeCollapse:
         Tetrahedra on both sides of each interior face.
     local1, local2 : ndarray (F, 3)
         Local indices of the face's vertices in each of the two tetrahedra (matching order).
+    tet_pair : ndarray (m, 4)
+        Interior face of each (tetrahedron, local face), or -1 on the boundary.
     """
 
-    def __init__(self, T, n_nodes, pair_t1, pair_t2, local1, local2):
+    def __init__(self, T, n_nodes, pair_t1, pair_t2, local1, local2, tet_pair):
         self.T, self.n_nodes = T, n_nodes
         self.pair_t1, self.pair_t2, self.local1, self.local2 = pair_t1, pair_t2, local1, local2
         m = len(T)
@@ -68,9 +70,7 @@ class NodeCollapse:
         self._rank_T = np.ascontiguousarray(self.base_rank.T)
         self.base_count = np.zeros(n_nodes, dtype=np.int64)
         self.base_count[parents] = counts
-        self._tet_pairs = -np.ones((m, 4), dtype=np.int64)         # interior face of (t, i)
-        self._tet_pairs[pair_t1, _local_index(local1)] = np.arange(len(pair_t1))
-        self._tet_pairs[pair_t2, _local_index(local2)] = np.arange(len(pair_t2))
+        self._tet_pairs = tet_pair
         order = np.argsort(T.ravel(), kind="stable")
         self._node_tets = order // 4                               # tets around each node ...
         self._node_start = np.searchsorted(T.ravel()[order], np.arange(n_nodes + 1))  # ... CSR
@@ -161,8 +161,3 @@ class NodeCollapse:
         labels = graph_components(len(slots), (4 * ra[:, None] + la).ravel(),
                                   (4 * rb[:, None] + lb).ravel())[1]
         return labels, slots
-
-
-def _local_index(local: np.ndarray) -> np.ndarray:
-    """Local index of the vertex opposite a face given the face's three local vertices."""
-    return 6 - local.sum(axis=1)
