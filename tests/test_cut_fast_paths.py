@@ -333,3 +333,92 @@ def test_inside_filter_gives_the_exact_refinement(cut, monkeypatch):
     assert calls
     assert _exact_states(fast) == _exact_states(exact)
     assert np.array_equal(fast.copy_nodes, exact.copy_nodes)
+
+
+def _insertions(monkeypatch):
+    """Every (piece, triangle) pair refined in a carve of a fine sphere (whose triangles touch
+    the pieces their neighbours made along shared edges), a blade and a cut through vertices."""
+    import pyvista as pv
+
+    import cutfem.cutting.cells as cells
+
+    seen = []
+    insert = cells.insert_triangle
+
+    def record(piece, tri):
+        seen.append((piece, tri))
+        return insert(piece, tri)
+
+    monkeypatch.setattr(cells, "insert_triangle", record)
+    s = pv.Sphere(radius=0.31, center=(0.5013, 0.4987, 0.5021), theta_resolution=9,
+                  phi_resolution=9).triangulate().clean()
+    sphere = (np.asarray(s.points, float), s.faces.reshape(-1, 4)[:, 1:])
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (3, 3, 3), "bcc", perturb=0.1, seed=4))
+    emb.carve(sphere)
+    emb.cut(_blade(0)).cut(_blade(1))
+    cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (2, 2, 2), "6tet")).cut(square(0, 0.5))
+    return seen
+
+
+def test_overlap_decided_before_the_split_equals_the_overlap_of_the_split_piece(monkeypatch):
+    """The exact separating-axis test on the unsplit piece (and the float filters in front of
+    it) says what the 2D overlap of the split piece's facet with the triangle says."""
+    import cutfem.cutting.cells as cells
+    from cutfem.geometry.planar import convex_overlap
+    from cutfem.geometry.polyhedron import evaluate
+
+    counts = {"overlap": 0, "apart": 0, "apart, undecided in float": 0, "clearly inside": 0}
+    for piece, tri in _insertions(monkeypatch):
+        vals = [evaluate(tri.plane, v) for v in piece.verts]
+        crossed = min(vals) < 0 < max(vals)
+        if not crossed and tri.key not in piece.facets:
+            continue
+        section = piece.split(tri.plane, tri.key, vals)[0] if crossed else piece
+        overlap = convex_overlap(section.facet2d(tri.key), list(tri.tri2d))
+        assert cells._apart(piece, vals, tri) is not overlap
+        side = cells._section_side(piece, vals, tri)
+        floats = (cells._beyond_an_edge_plane(piece, tri), cells._outside_prism(piece, tri),
+                  cells._triangle_clearly_outside(piece, tri), side < 0)
+        if overlap:
+            assert not any(floats)
+        else:
+            assert side <= 0
+        counts["overlap" if overlap else "apart"] += 1
+        counts["apart, undecided in float"] += not overlap and not any(floats)
+        counts["clearly inside"] += side > 0
+    assert min(counts.values()) >= 20, counts
+
+
+def _covered_flags(pieces):
+    return [sorted((k, f.covered) for k, f in pc.facets.items()) for pc in pieces]
+
+
+def test_coverage_pass_skipped_only_where_it_would_mark_nothing(monkeypatch):
+    """``_mark_covered`` looks only at planes with several polygons (or an unsplit edge): on
+    every batch the whole pass over every plane marks exactly the same facets."""
+    import cutfem.cutting.cells as cells
+    from cutfem.geometry.planar import centroid, inside_closed
+
+    mark = cells._mark_covered
+    batches = []
+
+    def compared(pieces, piece_cell, insertions):
+        out = mark(pieces, piece_cell, insertions)
+        full = []
+        for pc, cell in zip(pieces, piece_cell, strict=True):
+            flags = []
+            for key, facet in pc.facets.items():
+                tris = [list(t.tri2d) for t, c in insertions if t.key == key and c == cell]
+                inside = tris and any(inside_closed(t, centroid(pc.facet2d(key))) for t in tris)
+                flags.append((key, bool(facet.covered or inside)))
+            full.append(sorted(flags))
+        assert _covered_flags(out) == full
+        batches.append(len(insertions))
+        return out
+
+    monkeypatch.setattr(cells, "_mark_covered", compared)
+    _insertions(monkeypatch)
+    mesh = cutfem.box_mesh((1, 1, 1), (3, 3, 3), "6tet", perturb=0.1, seed=1)
+    for surface in (_strip(5), _l_shape()):
+        cutfem.EmbeddedMesh(mesh).cut(surface)
+    assert len(batches) > 50

@@ -116,6 +116,26 @@ def test_nonlinear_result_fields():
     assert res.residuals[-1] <= 1e-8 * res.steps[-1].reference
 
 
+def test_newton_assembles_the_tangent_only_where_it_solves():
+    """One tangent per linear solve: none at the converged iterate, and it equals evaluate's."""
+    prob = _cantilever((10, 1, 1), mat=NeoHookean.from_E_nu(1000.0, 0.3))
+    calls = []
+    tangent = prob.tangent
+
+    def counted(u, s=1.0):
+        calls.append(s)
+        return tangent(u, s)
+
+    prob.tangent = counted
+    res = prob.solve(load_steps=2)
+    assert res.converged and len(calls) == res.iterations == sum(
+        len(st.residuals) - 1 for st in res.steps)
+    u = np.random.default_rng(0).normal(scale=1e-3, size=prob.n_dofs)
+    K = tangent(u)
+    _, _, K_full = prob.evaluate(u)
+    assert abs(K - K_full).max() <= 1e-12 * abs(K_full).max()
+
+
 def test_fragment_quadrature_for_scikit_fem():
     """The padded (X, W) form works in scikit-fem's Basis and integrates material exactly."""
     mesh = cutfem.box_mesh((4.0, 1.0, 1.0), (8, 2, 2))

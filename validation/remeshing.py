@@ -221,7 +221,11 @@ def geometries(cells: int = 4, pattern: str = "5tet") -> list[Geometry]:
 # ---------------------------------------------------------------------------- conforming
 def tetgen_mesh(points, triangles, switches: str) -> tuple[np.ndarray, np.ndarray]:
     """Tetrahedralize a PLC with TetGen; returns positively oriented ``(points, tets)``."""
-    import tetgen
+    try:
+        import tetgen
+    except ImportError as err:
+        raise ImportError("the conforming remeshing needs TetGen: "
+                          "python -m pip install -e '.[compare]'") from err
 
     tg = tetgen.TetGen(np.asarray(points, float), np.asarray(triangles, np.int32))
     with _quiet_fd():                      # TetGen prints "parsing switches" from C

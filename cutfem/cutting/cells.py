@@ -17,13 +17,9 @@ from functools import cached_property
 
 import numpy as np
 
-from ..geometry.planar import centroid, convex_overlap, inside_closed, projection, to2d
+from ..geometry.planar import centroid, inside_closed, projection, to2d
 from ..geometry.polyhedron import ConvexPiece, Facet, evaluate
-from .triangle import CutTriangle
-
-
-def _overlaps_triangle(piece: ConvexPiece, tri: CutTriangle) -> bool:
-    return convex_overlap(piece.facet2d(tri.key), list(tri.tri2d))
+from .triangle import CutTriangle, float_plane
 
 
 def _clearly_inside(piece: ConvexPiece, tri: CutTriangle) -> bool:
@@ -34,7 +30,7 @@ def _clearly_inside(piece: ConvexPiece, tri: CutTriangle) -> bool:
         # the margin is far above the rounding error of the evaluation (see _outside_prism)
         for x, y, z in verts:
             if a * x + b * y + c * z + d <= 1e-9 * (abs(a * x) + abs(b * y) + abs(c * z)
-                                                    + abs(d)):
+                                                    + abs(d)) + 1e-300:
                 return False
     return True
 
@@ -84,40 +80,150 @@ def _outside_prism(piece: ConvexPiece, tri: CutTriangle) -> bool:
     for a, b, c, d in tri.fedges:
         # scale bounds the terms' magnitudes; 1e-9 of it is far above the rounding error
         if all(a * x + b * y + c * z + d < -1e-9 * (abs(a * x) + abs(b * y) + abs(c * z) + abs(d))
+               - 1e-300
                for x, y, z in verts):
+            return True
+    return False
+
+
+def _section_side(piece: ConvexPiece, vals: list, tri: CutTriangle) -> int:
+    """Float filter: is the piece's section by the triangle's plane clearly outside one prism
+    plane (-1: it misses the triangle), clearly inside all of them (1: it overlaps the
+    triangle with positive area), or neither (0)?
+
+    ``vals`` are the exact plane values at the vertices. The section is the convex hull of
+    the vertices on the plane and of the crossings of every segment between vertices on
+    opposite sides; a crossing is interpolated in float with ``t = f_i / (f_i - f_j)``, which
+    has no cancellation since ``f_i`` and ``f_j`` have opposite signs. The section (or the
+    facet on the plane, when the plane does not cross the piece) has positive area.
+    """
+    fv, verts = piece.fverts, piece.verts
+    pos = [i for i, v in enumerate(vals) if v > 0]
+    neg = [i for i, v in enumerate(vals) if v < 0]
+    pts = [fv[i] for i, v in enumerate(vals) if v == 0]
+    for i in pos:
+        (xi, yi, zi), vi, wi = fv[i], vals[i], verts[i][3]
+        for j in neg:
+            # t = f_i / (f_i - f_j) with f = value / W, as one correctly rounded integer
+            # ratio in (0, 1): no overflow whatever the magnitudes
+            a = vi * verts[j][3]
+            t = a / (a - vals[j] * wi)
+            xj, yj, zj = fv[j]
+            pts.append((xi + t * (xj - xi), yi + t * (yj - yi), zi + t * (zj - zi)))
+    # interpolation errors scale with the coordinates, not with the point: one margin from
+    # the largest coordinate of the piece, far above the rounding error (see _outside_prism)
+    big = max(max(abs(c) for c in lo_hi) for lo_hi in (piece.lo, piece.hi))
+    inside = True
+    for a, b, c, d in tri.fedges:
+        # (the 1e-300 covers underflow; all() and not max() so that a NaN decides nothing)
+        margin = 1e-9 * ((abs(a) + abs(b) + abs(c)) * big + abs(d)) + 1e-300
+        values = [a * x + b * y + c * z + d for x, y, z in pts]
+        if all(v < -margin for v in values):
+            return -1
+        inside = inside and all(v > margin for v in values)
+    return 1 if inside else 0
+
+
+def _triangle_clearly_outside(piece: ConvexPiece, tri: CutTriangle) -> bool:
+    """Float filter: is the triangle clearly outside one facet plane of the piece?
+
+    The dual of :func:`_outside_prism`: with both, a section and a triangle that are apart in
+    the plane are told apart by one of their edges (the separating axis theorem in 2D).
+    """
+    for key, facet in piece.facets.items():
+        if key == tri.key:
+            continue
+        a, b, c, d = float_plane(key)
+        if facet.side < 0:
+            a, b, c, d = -a, -b, -c, -d
+        if all(a * x + b * y + c * z + d < -1e-9 * (abs(a * x) + abs(b * y) + abs(c * z) + abs(d))
+               - 1e-300
+               for x, y, z in tri.fverts):
+            return True
+    return False
+
+
+def _beyond_an_edge_plane(piece: ConvexPiece, tri: CutTriangle) -> bool:
+    """Does the piece have a facet on one of the triangle's splitting edge planes, on the side
+    away from the triangle? (Exact, by plane keys: the common case of a piece made by a
+    neighbouring triangle, whose plane is the edge plane of the edge the two share.)"""
+    facets = piece.facets
+    for edge in tri.edge_planes:
+        if edge is not None:
+            facet = facets.get(edge[1])
+            if facet is not None and edge[1] != tri.key and (
+                    facet.side if edge[0] == edge[1] else -facet.side) < 0:
+                return True
+    return False
+
+
+def _apart(piece: ConvexPiece, vals: list, tri: CutTriangle) -> bool:
+    """Exact: do the piece's section by the triangle's plane and the triangle have no overlap
+    of positive area? (What :func:`~cutfem.geometry.planar.convex_overlap` of the split
+    piece's facet and the triangle would deny, without making the split.)
+
+    The separating axis theorem over the edge lines of both polygons, taken in 3D: the
+    triangle's edge lines are the traces of its ``prism`` planes, the section's are traces of
+    the piece's facet planes. ``vals`` are the plane's values at the vertices; the section is
+    the hull of the vertices on the plane and of the points ``v_i * b - v_j * a`` where the
+    segment from vertex ``a`` (``v_i > 0``) to ``b`` (``v_j < 0``) crosses it, so a prism
+    plane's value there is ``v_i * E(b) - v_j * E(a)``, with no new vertex made.
+    """
+    on = [i for i, v in enumerate(vals) if v == 0]
+    pos = [i for i, v in enumerate(vals) if v > 0]
+    neg = [i for i, v in enumerate(vals) if v < 0]
+    verts = piece.verts
+    for plane in tri.prism:
+        e = [evaluate(plane, h) for h in verts]
+        if all(e[i] <= 0 for i in on) and all(vals[i] * e[j] <= vals[j] * e[i]
+                                              for i in pos for j in neg):
+            return True
+    for key, facet in piece.facets.items():
+        if key != tri.key and all(facet.side * evaluate(key, h) <= 0 for h in tri.verts):
             return True
     return False
 
 
 def insert_triangle(piece: ConvexPiece, tri: CutTriangle) -> list[ConvexPiece] | None:
     """Refine one piece by one triangle; None when the triangle does not touch it in 2D."""
-    if _outside_prism(piece, tri):
+    if _beyond_an_edge_plane(piece, tri) or _outside_prism(piece, tri):
         return None
     vals = [evaluate(tri.plane, v) for v in piece.verts]
     pos = any(v > 0 for v in vals)
     neg = any(v < 0 for v in vals)
-    if pos and neg:
-        plus, minus = piece.split(tri.plane, tri.key, vals)
-        # the halves share their facet on the plane: one inside test serves both
-        if _clearly_inside(plus, tri):
-            return [_covered(plus, tri), _covered(minus, tri)]
-        if not _overlaps_triangle(plus, tri):
-            return None
-        return _refine_by_edges(plus, tri) + _refine_by_edges(minus, tri)
-    if tri.key in piece.facets and _overlaps_triangle(piece, tri):
+    crossed = pos and neg
+    if not crossed and tri.key not in piece.facets:
+        return None                               # the plane does not meet the piece in 2D
+    # does the section (or the facet on the plane) miss the triangle? Decided before any
+    # split: floats first, the exact test only where they cannot tell
+    side = _section_side(piece, vals, tri)
+    if side < 0 or side == 0 and (_triangle_clearly_outside(piece, tri)
+                                  or _apart(piece, vals, tri)):
+        return None
+    if not crossed:
         return _refine_by_edges(piece, tri)
-    return None
+    plus, minus = piece.split(tri.plane, tri.key, vals)
+    # the halves share their facet on the plane: one inside test serves both
+    if _clearly_inside(plus, tri):
+        return [_covered(plus, tri), _covered(minus, tri)]
+    return _refine_by_edges(plus, tri) + _refine_by_edges(minus, tri)
 
 
 def _mark_covered(pieces, cells, insertions):
     """Mark the facets lying inside the union of the batch's triangles on their plane.
 
     Done once per batch, after all splits: with the edges shared by coplanar triangles left
-    unsplit, only the union of a batch's triangles (not each triangle) bounds the facets.
+    unsplit, only the union of a batch's triangles (not each triangle) bounds the facets. A
+    plane holding one polygon with every edge split needs nothing more: each of its facets is
+    then wholly inside the polygon, and marked by :func:`_refine_by_edges`, or wholly outside.
     """
     by_plane = {}
     for tri, cell in insertions:
-        by_plane.setdefault((tri.key, cell), []).append(list(tri.tri2d))
+        by_plane.setdefault((tri.key, cell), []).append(tri)
+    by_plane = {k: [list(t.tri2d) for t in tris] for k, tris in by_plane.items()
+                if len(tris) > 1 or None in tris[0].edge_planes}
+    if not by_plane:
+        return pieces
     out = []
     for pc, cell in zip(pieces, cells, strict=True):
         for key, facet in pc.facets.items():

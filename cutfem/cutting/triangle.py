@@ -4,6 +4,7 @@ one tetrahedron (exact, rest space)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -35,11 +36,16 @@ class CutTriangle:
         Float bounding box, widened outward.
     normal, offset : ndarray, float
         Float coefficients of the plane (for filters only).
+    prism : tuple
+        The integer planes through the edges along the projection axis, oriented with the
+        polygon on their positive side: the prism over the polygon, whose traces on the
+        polygon's plane are the edge lines of ``tri2d``.
     fedges : tuple
-        Float coefficients of the planes through the edges along the projection axis: the
-        prism over the polygon (for filters only).
+        Float coefficients of the ``prism`` planes (for filters only).
     fsplits : tuple
         Float coefficients of the edge planes that split (the non-None ``edge_planes``).
+    fverts : tuple
+        The vertices rounded to float (for filters only).
     """
 
     verts: tuple
@@ -52,8 +58,10 @@ class CutTriangle:
     hi: np.ndarray
     normal: np.ndarray
     offset: float
+    prism: tuple
     fedges: tuple
     fsplits: tuple
+    fverts: tuple
 
 
 def _edge_plane(p, q, inside, axis):
@@ -101,11 +109,11 @@ def make_cut_polygon(verts, source: int, edges) -> CutTriangle | None:
     order = list(range(n)) if ccw else [0, *range(n - 1, 0, -1)]
     axis = 3 - proj[0] - proj[1]
     centre = None if n == 3 else centroid(list(verts))
-    edge_planes, fedges = [], []
+    edge_planes, prism = [], []
     for k in range(n):
         a, b = verts[k], verts[(k + 1) % n]
         inside = verts[(k + 2) % 3] if n == 3 else centre
-        fedges.append(tuple(_float_plane(_edge_plane(a, b, inside, axis)).tolist()))
+        prism.append(_edge_plane(a, b, inside, axis))
         how = edges[k]
         if isinstance(how, str):
             edge_planes.append(None)
@@ -122,9 +130,16 @@ def make_cut_polygon(verts, source: int, edges) -> CutTriangle | None:
     scaled = _float_plane(plane)
     return CutTriangle(tuple(verts), plane, key, tuple(poly[i] for i in order),
                        tuple(edge_planes), source, lo, hi, scaled[:3], float(scaled[3]),
-                       tuple(fedges),
+                       tuple(prism), tuple(float_plane(e) for e in prism),
                        tuple(tuple(_float_plane(e[0]).tolist()) for e in edge_planes
-                             if e is not None))
+                             if e is not None),
+                       tuple(map(tuple, f.tolist())))
+
+
+@lru_cache(maxsize=1 << 16)
+def float_plane(plane: tuple) -> tuple[float, float, float, float]:
+    """:func:`_float_plane` as a tuple, cached (pieces share their facet planes)."""
+    return tuple(_float_plane(plane).tolist())
 
 
 def _float_plane(plane) -> np.ndarray:

@@ -237,12 +237,8 @@ class ElasticAssembler:
     def energy(self, u: np.ndarray) -> float:
         """Elastic energy (``inf`` if det F <= 0 for a material that needs J > 0)."""
         total = 0.0
-        U = np.asarray(u).reshape(-1, 3)
         minJ = np.inf
-        for _e0, _e1, q0, q1 in self._chunks():
-            el = self.quad.element[q0:q1]
-            Uq = U[self.disc.element_dofs[el]]
-            F = _I3 + np.matmul(Uq.transpose(0, 2, 1), self.dN[q0:q1])
+        for _e0, _e1, q0, q1, F in self._gradients(u):
             if self.material.needs_positive_J:
                 minJ = min(minJ, float(det3(F).min()))
             total += float(np.dot(self.quad.w[q0:q1], self.material.energy(F)))
@@ -260,51 +256,71 @@ class ElasticAssembler:
         """
         d = self.disc
         mat = self.material
-        U = np.asarray(u).reshape(-1, 3)
         grad = np.zeros(d.n_dofs)
-        acc = None
-        reuse = mat.linear and self._K_linear is not None
-        if tangent and not reuse:
-            acc = d.pattern.accumulator()
+        acc = self._tangent_accumulator() if tangent else None
         energy = 0.0
-        nloc = d.nloc
-        # a material with its own point-last kernel (the generic one only moves the axis)
-        last = type(mat).tangent_matrices_last is not Material.tangent_matrices_last
-        for e0, e1, q0, q1 in self._chunks():
-            el = self.quad.element[q0:q1]
-            dN = self.dN[q0:q1]
+        for e0, e1, q0, q1, F in self._gradients(u):
             w = self.quad.w[q0:q1]
-            Uq = U[d.element_dofs[el]]
-            # batched matmul, not einsum: 4-5 times faster on these 3x3 / 4x3 batches
-            F = _I3 + np.matmul(Uq.transpose(0, 2, 1), dN)
             energy += float(np.dot(w, mat.energy(F)))
             P = mat.stress(F)
-            fq = w[:, None, None] * np.matmul(dN, P.transpose(0, 2, 1))      # (nq, nloc, 3)
-            red = self._reduce(fq, e0, e1, q0)
+            fq = w[:, None, None] * np.matmul(self.dN[q0:q1], P.transpose(0, 2, 1))
+            red = self._reduce(fq, e0, e1, q0)                              # (ne, nloc, 3)
             # scatter-add into grad (a bincount of minlength n_dofs per chunk would cost
             # O(n_dofs) per chunk: quadratic in the mesh size)
             np.add.at(grad, d.vector_dofs[e0:e1].ravel(), red.ravel())
             if acc is not None:
-                if last:                                   # (nloc, 3, nloc, 3, nq) kernel
-                    Kq = mat.tangent_matrices_last(F, dN, w).reshape(-1, len(w)).T
-                else:
-                    Kq = mat.tangent_matrices(F, dN, w)            # (nq, nloc, 3, nloc, 3)
-                Ke = self._reduce(Kq.reshape(len(w), 3 * nloc, 3 * nloc), e0, e1, q0)
-                acc.add(slice(e0, e1), Ke)
+                self._add_tangent(acc, F, e0, e1, q0, q1)
         if not np.isfinite(energy) or not np.all(np.isfinite(grad)):
             raise SolverError("elastic energy or internal force is not finite "
                               "(inverted elements?)")
-        K = None
-        if tangent:
-            if reuse:
-                K = self._K_linear
-            else:
-                K = acc.matrix()
-                if not np.all(np.isfinite(K.data)):
-                    raise SolverError("tangent matrix is not finite")
-                if mat.linear:
-                    self._K_linear = K
-        return energy, grad, K
+        return energy, grad, (self._tangent_matrix(acc) if tangent else None)
+
+    def tangent(self, u: np.ndarray) -> sp.csr_matrix:
+        """The tangent matrix at ``u`` alone (no energy, no gradient).
+
+        Newton evaluates the gradient first and asks for this only when the iterate has not
+        converged, so the converged iterate costs no tangent.
+        """
+        acc = self._tangent_accumulator()
+        if acc is not None:
+            for e0, e1, q0, q1, F in self._gradients(u):
+                self._add_tangent(acc, F, e0, e1, q0, q1)
+        return self._tangent_matrix(acc)
+
+    def _gradients(self, u: np.ndarray):
+        """Per chunk of elements: ``(e0, e1, q0, q1, F)`` with F at the chunk's points."""
+        U = np.asarray(u).reshape(-1, 3)
+        for e0, e1, q0, q1 in self._chunks():
+            Uq = U[self.disc.element_dofs[self.quad.element[q0:q1]]]
+            # batched matmul, not einsum: 4-5 times faster on these 3x3 / 4x3 batches
+            yield e0, e1, q0, q1, _I3 + np.matmul(Uq.transpose(0, 2, 1), self.dN[q0:q1])
+
+    def _tangent_accumulator(self):
+        """A fresh accumulator, or None when a linear material's matrix is kept."""
+        if self.material.linear and self._K_linear is not None:
+            return None
+        return self.disc.pattern.accumulator()
+
+    def _add_tangent(self, acc, F: np.ndarray, e0: int, e1: int, q0: int, q1: int) -> None:
+        mat, nloc = self.material, self.disc.nloc
+        dN, w = self.dN[q0:q1], self.quad.w[q0:q1]
+        # a material with its own point-last kernel (the generic one only moves the axis)
+        if type(mat).tangent_matrices_last is not Material.tangent_matrices_last:
+            Kq = mat.tangent_matrices_last(F, dN, w).reshape(-1, len(w)).T
+        else:
+            Kq = mat.tangent_matrices(F, dN, w)                    # (nq, nloc, 3, nloc, 3)
+        Ke = self._reduce(Kq.reshape(len(w), 3 * nloc, 3 * nloc), e0, e1, q0)
+        acc.add(slice(e0, e1), Ke)
+
+    def _tangent_matrix(self, acc) -> sp.csr_matrix:
+        if acc is None:
+            return self._K_linear
+        K = acc.matrix()
+        if not np.all(np.isfinite(K.data)):
+            raise SolverError("tangent matrix is not finite")
+        if self.material.linear:
+            self._K_linear = K
+        return K
 
     def _reduce(self, vals: np.ndarray, e0: int, e1: int, q0: int) -> np.ndarray:
         """Sum per-point values over the points of each element in [e0, e1)."""

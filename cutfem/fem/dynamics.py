@@ -61,6 +61,9 @@ class _StepSystem:
             K = K + self.dyn._mass_matrix(self.c)
         return E, g, K
 
+    def tangent(self, u, s):
+        return self.dyn.problem.tangent(u, 1.0) + self.dyn._mass_matrix(self.c)
+
     def energy(self, u, s):
         E = self.dyn.problem.energy(u, 1.0)
         d = u - self.u_pred

@@ -150,7 +150,8 @@ def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOption
     """Minimize ``system.energy(u, s)`` over ``u[free]``.
 
     ``system`` provides ``evaluate(u, s, tangent) -> (energy, gradient, K)``,
-    ``energy(u, s) -> float`` and ``load_norm(s, free) -> float``.
+    ``tangent(u, s) -> K``, ``energy(u, s) -> float`` and ``load_norm(s, free) -> float``.
+    The tangent is assembled only at iterates that have not converged.
     """
     u = np.array(u, dtype=float)
     stats = NewtonStats()
@@ -159,7 +160,8 @@ def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOption
     restrict = Restriction(free)
     for it in range(opts.max_iterations + 1):
         t0 = time.perf_counter()
-        E, g, K = system.evaluate(u, s, tangent=True)
+        # the gradient first: a converged iterate needs no tangent
+        E, g, _ = system.evaluate(u, s, tangent=False)
         timings.assembly += time.perf_counter() - t0
         gf = g[free]
         rn = float(np.linalg.norm(gf))
@@ -177,7 +179,7 @@ def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOption
         if it == opts.max_iterations:
             break
         t0 = time.perf_counter()
-        Kff = restrict(K)                               # counted as assembly of the system
+        Kff = restrict(system.tangent(u, s))            # counted as assembly of the system
         timings.assembly += time.perf_counter() - t0
         du, info = solve_linear(Kff, -gf, opts.linear_solver, near_null=B,
                                 rtol=opts.linear_rtol, blocks=blocks, accept=1e-3,

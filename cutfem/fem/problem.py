@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 
 from ..errors import CutfemError, SingularSystemError, SolverError
 from .assembly import Discretization, ElasticAssembler
@@ -193,6 +194,17 @@ class Problem:
         if tangent and K is not None and not K.has_sorted_indices:
             K.sort_indices()
         return E, g, K
+
+    def tangent(self, u: np.ndarray, s: float = 1.0) -> sp.csr_matrix:
+        """The tangent matrix at ``u`` alone (what ``evaluate`` gives as K, without E and g)."""
+        K = self.elastic.tangent(u)
+        for term in self.terms:
+            Kt = term.tangent(u)
+            if Kt is not None:
+                K = K + Kt
+        if not K.has_sorted_indices:
+            K.sort_indices()
+        return K
 
     def energy(self, u: np.ndarray, s: float = 1.0) -> float:
         """Total potential energy (``inf`` if det F <= 0 for Neo-Hookean)."""
