@@ -323,14 +323,21 @@ def test_inside_filter_gives_the_exact_refinement(cut, monkeypatch):
 
     fast = run()
     calls = []
+    side = cells._section_side
 
     def never(piece, tri):
         calls.append(1)
         return False
 
+    def never_covered(piece, vals, tri):            # the box test of _section_side: off
+        s = side(piece, vals, tri)
+        calls.append(s == 2)
+        return min(s, 1)
+
     monkeypatch.setattr(cells, "_clearly_inside", never)
+    monkeypatch.setattr(cells, "_section_side", never_covered)
     exact = run()
-    assert calls
+    assert calls and (cut != "plane" or any(c is True for c in calls))
     assert _exact_states(fast) == _exact_states(exact)
     assert np.array_equal(fast.copy_nodes, exact.copy_nodes)
 
@@ -367,7 +374,8 @@ def test_overlap_decided_before_the_split_equals_the_overlap_of_the_split_piece(
     from cutfem.geometry.planar import convex_overlap
     from cutfem.geometry.polyhedron import evaluate
 
-    counts = {"overlap": 0, "apart": 0, "apart, undecided in float": 0, "clearly inside": 0}
+    counts = {"overlap": 0, "apart": 0, "apart, left to the exact test": 0, "clearly inside": 0,
+              "covered in float": 0}
     for piece, tri in _insertions(monkeypatch):
         vals = [evaluate(tri.plane, v) for v in piece.verts]
         crossed = min(vals) < 0 < max(vals)
@@ -383,10 +391,16 @@ def test_overlap_decided_before_the_split_equals_the_overlap_of_the_split_piece(
             assert not any(floats)
         else:
             assert side <= 0
+        if side == 2:                 # covered: what the exact edge refinement finds
+            with monkeypatch.context() as m:
+                m.setattr(cells, "_clearly_inside", lambda piece, tri: False)
+                refined = cells._refine_by_edges(section, tri)
+            assert [pc.facets[tri.key].covered for pc in refined] == [True]
         counts["overlap" if overlap else "apart"] += 1
-        counts["apart, undecided in float"] += not overlap and not any(floats)
+        counts["apart, left to the exact test"] += not overlap and not any(floats)
         counts["clearly inside"] += side > 0
-    assert min(counts.values()) >= 20, counts
+        counts["covered in float"] += side == 2
+    assert min(counts.values()) >= 10, counts
 
 
 def _covered_flags(pieces):

@@ -86,10 +86,18 @@ def _outside_prism(piece: ConvexPiece, tri: CutTriangle) -> bool:
     return False
 
 
+def _margin(a: float, b: float, c: float, d: float, big: float) -> float:
+    """A bound far above the rounding error of a float plane at points with coordinates up
+    to ``big`` in magnitude (the 1e-300 covers underflow)."""
+    return 1e-9 * ((abs(a) + abs(b) + abs(c)) * big + abs(d)) + 1e-300
+
+
 def _section_side(piece: ConvexPiece, vals: list, tri: CutTriangle) -> int:
     """Float filter: is the piece's section by the triangle's plane clearly outside one prism
     plane (-1: it misses the triangle), clearly inside all of them (1: it overlaps the
-    triangle with positive area), or neither (0)?
+    triangle with positive area; 2: the piece's whole box is also clearly inside every
+    splitting edge plane, so the facet on the plane is covered, as :func:`_clearly_inside`
+    would find), or neither (0)?
 
     ``vals`` are the exact plane values at the vertices. The section is the convex hull of
     the vertices on the plane and of the crossings of every segment between vertices on
@@ -97,6 +105,15 @@ def _section_side(piece: ConvexPiece, vals: list, tri: CutTriangle) -> int:
     has no cancellation since ``f_i`` and ``f_j`` have opposite signs. The section (or the
     facet on the plane, when the plane does not cross the piece) has positive area.
     """
+    # interpolation errors scale with the coordinates, not with the point: margins from the
+    # largest coordinate of the piece
+    (lx, ly, lz), (hx, hy, hz) = piece.lo, piece.hi
+    big = max(abs(lx), abs(ly), abs(lz), abs(hx), abs(hy), abs(hz))
+    # the common case of a piece small against the triangle: its box is inside the prism
+    # and inside every splitting edge plane, so the facet(s) on the plane will be covered
+    if all(d + min(a * lx, a * hx) + min(b * ly, b * hy) + min(c * lz, c * hz)
+           > _margin(a, b, c, d, big) for a, b, c, d in tri.fbounds):
+        return 2
     fv, verts = piece.fverts, piece.verts
     pos = [i for i, v in enumerate(vals) if v > 0]
     neg = [i for i, v in enumerate(vals) if v < 0]
@@ -110,13 +127,10 @@ def _section_side(piece: ConvexPiece, vals: list, tri: CutTriangle) -> int:
             t = a / (a - vals[j] * wi)
             xj, yj, zj = fv[j]
             pts.append((xi + t * (xj - xi), yi + t * (yj - yi), zi + t * (zj - zi)))
-    # interpolation errors scale with the coordinates, not with the point: one margin from
-    # the largest coordinate of the piece, far above the rounding error (see _outside_prism)
-    big = max(max(abs(c) for c in lo_hi) for lo_hi in (piece.lo, piece.hi))
     inside = True
     for a, b, c, d in tri.fedges:
-        # (the 1e-300 covers underflow; all() and not max() so that a NaN decides nothing)
-        margin = 1e-9 * ((abs(a) + abs(b) + abs(c)) * big + abs(d)) + 1e-300
+        margin = _margin(a, b, c, d, big)
+        # all() and not max(), so that a NaN decides nothing
         values = [a * x + b * y + c * z + d for x, y, z in pts]
         if all(v < -margin for v in values):
             return -1
@@ -201,10 +215,10 @@ def insert_triangle(piece: ConvexPiece, tri: CutTriangle) -> list[ConvexPiece] |
                                   or _apart(piece, vals, tri)):
         return None
     if not crossed:
-        return _refine_by_edges(piece, tri)
+        return [_covered(piece, tri)] if side == 2 else _refine_by_edges(piece, tri)
     plus, minus = piece.split(tri.plane, tri.key, vals)
     # the halves share their facet on the plane: one inside test serves both
-    if _clearly_inside(plus, tri):
+    if side == 2 or _clearly_inside(plus, tri):
         return [_covered(plus, tri), _covered(minus, tri)]
     return _refine_by_edges(plus, tri) + _refine_by_edges(minus, tri)
 

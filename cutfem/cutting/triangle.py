@@ -46,6 +46,8 @@ class CutTriangle:
         Float coefficients of the edge planes that split (the non-None ``edge_planes``).
     fverts : tuple
         The vertices rounded to float (for filters only).
+    fbounds : tuple
+        ``fedges`` and ``fsplits`` without repeats: every plane a covered facet is inside.
     """
 
     verts: tuple
@@ -62,6 +64,7 @@ class CutTriangle:
     fedges: tuple
     fsplits: tuple
     fverts: tuple
+    fbounds: tuple
 
 
 def _edge_plane(p, q, inside, axis):
@@ -128,12 +131,12 @@ def make_cut_polygon(verts, source: int, edges) -> CutTriangle | None:
     lo = np.nextafter(np.nextafter(f.min(axis=0), -np.inf), -np.inf)
     hi = np.nextafter(np.nextafter(f.max(axis=0), np.inf), np.inf)
     scaled = _float_plane(plane)
+    fedges = tuple(float_plane(e) for e in prism)
+    fsplits = tuple(float_plane(e[0]) for e in edge_planes if e is not None)
     return CutTriangle(tuple(verts), plane, key, tuple(poly[i] for i in order),
                        tuple(edge_planes), source, lo, hi, scaled[:3], float(scaled[3]),
-                       tuple(prism), tuple(float_plane(e) for e in prism),
-                       tuple(tuple(_float_plane(e[0]).tolist()) for e in edge_planes
-                             if e is not None),
-                       tuple(map(tuple, f.tolist())))
+                       tuple(prism), fedges, fsplits, tuple(map(tuple, f.tolist())),
+                       tuple(dict.fromkeys(fedges + fsplits)))
 
 
 @lru_cache(maxsize=1 << 16)
