@@ -357,10 +357,10 @@ def extreme_eigenvalues(A: sp.spmatrix, near_null: np.ndarray | None = None,
     if mass is not None:
         s = sp.diags(1.0 / np.sqrt(np.asarray(mass, float)))
         A = sp.csr_matrix(s @ A @ s)
-    lmax = float(spla.eigsh(A, 1, which="LA", return_eigenvectors=False, tol=1e-6)[0])
+    lmax = _largest(A)
     n = A.shape[0]
     if n <= SHIFT_INVERT_LIMIT:
-        lmin = float(spla.eigsh(A.tocsc(), 1, sigma=0, which="LM",
+        lmin = float(spla.eigsh(A.tocsc(), 1, sigma=0, which="LM", v0=_start(n),
                                 return_eigenvectors=False)[0])
     else:
         import pyamg
@@ -461,8 +461,18 @@ def measure(emb, integration: str = "element", min_fraction: float = MIN_FRACTIO
 
 def _lam_max(K, mass):
     s = sp.diags(1.0 / np.sqrt(np.asarray(mass, float)))
-    A = sp.csr_matrix(s @ K @ s)
-    return float(spla.eigsh(A, 1, which="LA", return_eigenvectors=False, tol=1e-6)[0])
+    return _largest(sp.csr_matrix(s @ K @ s))
+
+
+def _start(n: int) -> np.ndarray:
+    """A fixed Lanczos start vector: ARPACK's default is random, and the estimates (to tol
+    1e-6) then move in their fourth digit from one report to the next."""
+    return np.random.default_rng(0).standard_normal(n)
+
+
+def _largest(A) -> float:
+    return float(spla.eigsh(A, 1, which="LA", v0=_start(A.shape[0]),
+                            return_eigenvectors=False, tol=1e-6)[0])
 
 
 # ---------------------------------------------------------------------------- table
