@@ -27,7 +27,7 @@ def _clearly_inside(piece: ConvexPiece, tri: CutTriangle) -> bool:
     on the positive side of every splitting edge plane and of every prism plane?"""
     verts = [piece.fverts[i] for i in piece.facet_vertices(tri.key)]
     for a, b, c, d in tri.fsplits + tri.fedges:
-        # the margin is far above the rounding error of the evaluation (see _outside_prism)
+        # the margin is far above the rounding error of the evaluation (see _clearly_below)
         for x, y, z in verts:
             if a * x + b * y + c * z + d <= 1e-9 * (abs(a * x) + abs(b * y) + abs(c * z)
                                                     + abs(d)) + 1e-300:
@@ -76,14 +76,18 @@ def _refine_by_edges(piece: ConvexPiece, tri: CutTriangle) -> list[ConvexPiece]:
 
 def _outside_prism(piece: ConvexPiece, tri: CutTriangle) -> bool:
     """Float filter: is the piece clearly outside the prism over the triangle's edges?"""
-    verts = piece.fverts
-    for a, b, c, d in tri.fedges:
-        # scale bounds the terms' magnitudes; 1e-9 of it is far above the rounding error
-        if all(a * x + b * y + c * z + d < -1e-9 * (abs(a * x) + abs(b * y) + abs(c * z) + abs(d))
-               - 1e-300
-               for x, y, z in verts):
-            return True
-    return False
+    return any(_clearly_below(plane, piece.fverts) for plane in tri.fedges)
+
+
+def _clearly_below(plane: tuple, points) -> bool:
+    """Float filter: is every rounded point clearly on the negative side of a float plane?
+
+    The margin, 1e-9 of the terms' magnitudes, is far above the rounding error of the
+    evaluation; the 1e-300 covers underflow.
+    """
+    a, b, c, d = plane
+    return all(a * x + b * y + c * z + d < -1e-9 * (abs(a * x) + abs(b * y) + abs(c * z)
+                                                    + abs(d)) - 1e-300 for x, y, z in points)
 
 
 def _margin(a: float, b: float, c: float, d: float, big: float) -> float:
@@ -147,12 +151,10 @@ def _triangle_clearly_outside(piece: ConvexPiece, tri: CutTriangle) -> bool:
     for key, facet in piece.facets.items():
         if key == tri.key:
             continue
-        a, b, c, d = float_plane(key)
+        plane = float_plane(key)
         if facet.side < 0:
-            a, b, c, d = -a, -b, -c, -d
-        if all(a * x + b * y + c * z + d < -1e-9 * (abs(a * x) + abs(b * y) + abs(c * z) + abs(d))
-               - 1e-300
-               for x, y, z in tri.fverts):
+            plane = tuple(-v for v in plane)
+        if _clearly_below(plane, tri.fverts):
             return True
     return False
 
