@@ -41,6 +41,35 @@ def test_vcycle_is_symmetric_positive_definite(smoother):
         assert v @ M(v) > 0
 
 
+def _textbook_cycle(M, lvl, b):
+    """The point V-cycle with the level residual formed as ``b - A x`` (pyamg's pieces)."""
+    from pyamg.relaxation.relaxation import gauss_seidel
+
+    levels = M.ml.levels
+    if lvl == len(levels) - 1:
+        return np.asarray(M.ml.coarse_solver(levels[lvl].A, b)).ravel()
+    A = sp.csr_matrix(levels[lvl].A)
+    x = np.zeros_like(b)
+    gauss_seidel(A, x, b, sweep="forward")
+    x += levels[lvl].P @ _textbook_cycle(M, lvl + 1, levels[lvl].R @ (b - A @ x))
+    gauss_seidel(A, x, b, sweep="backward")
+    return x
+
+
+def test_vcycle_residual_from_the_upper_triangle_equals_the_textbook_cycle():
+    """After the forward sweep from zero, ``-U x`` stands for ``b - A x``: the cycle is the
+    same operator, to rounding."""
+    from cutfem.fem.linsolve import AMG_OPTIONS
+
+    A, _, B = _system()
+    M = AMGPreconditioner(A, B, options={**AMG_OPTIONS, "max_coarse": 20})   # three levels
+    assert len(M.ml.levels) >= 3 and len(M._upper) == len(M.ml.levels) - 1
+    for seed in range(3):
+        r = np.random.default_rng(seed).standard_normal(A.shape[0])
+        ref = _textbook_cycle(M, 0, r)
+        assert np.linalg.norm(M(r) - ref) <= 1e-12 * np.linalg.norm(ref)
+
+
 def test_pcg_agrees_with_scipy_cg():
     A, b, B = _system()
     M = AMGPreconditioner(A, B)

@@ -133,8 +133,11 @@ class AMGPreconditioner:
                 lvl.A = M
         self.A = self._csr[0]
         self._single = None
+        self._upper = []
         if dtype == np.float32 and smoother == "point" and len(self.ml.levels) > 1:
             self._single = _SingleCycle(self.ml, self._csr)
+        elif smoother == "point":
+            self._upper = [_strict_upper(M, -1.0) for M in self._csr[:-1]]
         self.setup_time = time.perf_counter() - t0
 
     def __call__(self, r: np.ndarray) -> np.ndarray:
@@ -153,9 +156,12 @@ class AMGPreconditioner:
         A = self._csr[lvl]
         if self.smoother == "point":
             self._gs(A, x, b, sweep="forward")
+            # the sweep from x = 0 solves (D + L) x = b, so b - A x = -U x: half a product
+            residual = self._upper[lvl] @ x
         else:
             L.presmoother(L.A, x, b)
-        coarse = L.R @ (b - A @ x)
+            residual = b - A @ x
+        coarse = L.R @ residual
         x += L.P @ self._cycle(lvl + 1, coarse)
         if self.smoother == "point":
             self._gs(A, x, b, sweep="backward")
