@@ -353,13 +353,15 @@ class EmbeddedMesh:
 
     def _face_pairs(self, f: int, a: int, b: int) -> set:
         """Cell pairs glued across interior face ``f`` between tetrahedra ``a`` and ``b``."""
-        base, states = self._base, self._states
-        if a in states and b in states:
-            return contiguous_cells(states[a], states[b], base.face_key(a, int(base.pair_i1[f])))
-        if a in states:
-            return {(c, 0) for c in uncovered_cells(states[a],
-                                                    base.face_key(a, int(base.pair_i1[f])))}
-        return {(0, c) for c in uncovered_cells(states[b], base.face_key(b, int(base.pair_i2[f])))}
+        base = self._base
+        sa, sb = self._states.get(a), self._states.get(b)
+        if any(st is not None and not any(st.cell_material) for st in (sa, sb)):
+            return set()                    # one side holds no material (carved away)
+        if sa is not None and sb is not None:
+            return contiguous_cells(sa, sb, base.face_key(a, int(base.pair_i1[f])))
+        if sa is not None:
+            return {(c, 0) for c in uncovered_cells(sa, base.face_key(a, int(base.pair_i1[f])))}
+        return {(0, c) for c in uncovered_cells(sb, base.face_key(b, int(base.pair_i2[f])))}
 
     def state(self, t: int) -> TetCells:
         """The cells of tetrahedron ``t`` (an uncut tetrahedron has one)."""
@@ -536,8 +538,7 @@ class EmbeddedMesh:
                 st = cut.state(t)
                 states[t] = (st, list(st.cell_material))
             states[t][1][int(cut.copy_cell[k])] = False
-        states = {t: TetCells(st.pieces, st.piece_cell, tuple(mat), tuple(range(len(mat))))
-                  for t, (st, mat) in states.items()}
+        states = {t: st.with_material(mat) for t, (st, mat) in states.items()}
         out = cut._derived(states)
         out.copy_origin = cut.copy_origin[out.copy_origin]
         out.node_origin = cut.node_origin[out.node_origin]

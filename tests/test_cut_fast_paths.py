@@ -436,3 +436,37 @@ def test_coverage_pass_skipped_only_where_it_would_mark_nothing(monkeypatch):
     for surface in (_strip(5), _l_shape()):
         cutfem.EmbeddedMesh(mesh).cut(surface)
     assert len(batches) > 50
+
+
+def test_carve_shortcuts_equal_the_plain_computations():
+    """A carve re-flags its states with :meth:`TetCells.with_material` (exact volumes kept, not
+    recomputed) and glues nothing across a face with a carved-away side: the kept volumes equal
+    fresh ones, and the full face computation finds no pair there either."""
+    from cutfem.cutting.cells import TetCells
+    from cutfem.cutting.glue import contiguous_cells, uncovered_cells
+
+    carved = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (3, 3, 3), "bcc")).carve(
+        octahedron([0.51, 0.49, 0.5], 0.4))
+    states, base = carved._states, carved._base
+    voids = {t for t, st in states.items() if not any(st.cell_material)}
+    assert voids and len(voids) < len(states)
+    kept = [st for st in states.values() if "cell_volumes" in st.__dict__]
+    assert len(kept) > 10                   # the cut tetrahedra, volumes carried from the cut
+    for st in kept:
+        fresh = TetCells(st.pieces, st.piece_cell, st.cell_material, st.cell_origin)
+        assert st.cell_volumes == fresh.cell_volumes
+    with pytest.raises(ValueError, match="material flags"):
+        next(iter(states.values())).with_material([True] * 99)
+    checked = 0
+    for f in range(len(base.pair_t1)):
+        a, b = int(base.pair_t1[f]), int(base.pair_t2[f])
+        if a not in voids and b not in voids:
+            continue
+        sa, sb = carved.state(a), carved.state(b)
+        pairs = contiguous_cells(sa, sb, base.face_key(a, int(base.pair_i1[f])))
+        if a in states and b not in states:
+            pairs |= uncovered_cells(sa, base.face_key(a, int(base.pair_i1[f])))
+        assert pairs == set() and carved._face_pairs(f, a, b) == set()
+        checked += 1
+    assert checked > 0
+    check_invariants(carved)

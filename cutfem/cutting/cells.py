@@ -284,6 +284,17 @@ class TetCells:
     def cell_pieces(self, cell: int) -> list[ConvexPiece]:
         return [p for p, c in zip(self.pieces, self.piece_cell, strict=True) if c == cell]
 
+    def with_material(self, material) -> TetCells:
+        """The same partition and cells with another material flag per cell (each cell its own
+        origin); exact volumes already computed are kept."""
+        out = TetCells(self.pieces, self.piece_cell, tuple(bool(m) for m in material),
+                       tuple(range(self.n_cells)))
+        if len(out.cell_material) != self.n_cells:
+            raise ValueError(f"{len(out.cell_material)} material flags for {self.n_cells} cells")
+        if "cell_volumes" in self.__dict__:
+            out.__dict__["cell_volumes"] = self.cell_volumes
+        return out
+
     @cached_property
     def cell_volumes(self) -> tuple[Fraction, ...]:
         """Exact volume of each cell (computed once per state)."""
