@@ -75,7 +75,9 @@ class AMGPreconditioner:
     pointwise Gauss-Seidel on a CSR copy before the coarse correction and one backward sweep
     after: at 95k DOFs a sweep costs 0.8 products with ``A`` against 1.9 for block
     Gauss-Seidel on BSR, for one CG iteration more (22 against 21), and the V-cycle stays
-    symmetric (so CG applies).
+    symmetric (so CG applies). The residual handed down after the forward sweep is ``-U x``
+    (``U`` the strict upper triangle of the level matrix, kept per level): the sweep from zero
+    solves ``(D + L) x = b``, so this is ``b - A x`` at half the cost.
 
     Parameters
     ----------
