@@ -11,12 +11,14 @@ partition changes, the material cells it defines do not.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
 
 import numpy as np
 
+from ..errors import CutfemError
 from ..geometry.planar import centroid, inside_closed, projection, to2d
 from ..geometry.polyhedron import ConvexPiece, Facet, evaluate
 from .triangle import CutTriangle, float_plane
@@ -327,13 +329,102 @@ def _candidates(lo, hi, tri: CutTriangle) -> np.ndarray:
     return near[(vmin <= margin) & (vmax >= -margin)]
 
 
+KERNELS = ("auto", "compiled", "reference", "check")
+
+
+class KernelMismatch(AssertionError):
+    """The compiled kernel and the reference path refined a tetrahedron differently."""
+
+
+def kernel_name() -> str:
+    """The refinement kernel in use, from ``CUTFEM_KERNEL``:
+
+    * ``auto`` (the default): the compiled kernel once it is compiled on this machine; until
+      then the reference path, while one background process compiles it (see
+      :func:`cutfem.cutting.compiled.ready`);
+    * ``compiled``: the compiled kernel, compiling it here if needed;
+    * ``reference``: the pure-Python exact path the compiled one is tested against;
+    * ``check``: both, raising :class:`KernelMismatch` where their pieces differ (for tests).
+    """
+    name = os.environ.get("CUTFEM_KERNEL", "auto")
+    if name not in KERNELS:
+        raise CutfemError(f"CUTFEM_KERNEL must be one of {', '.join(KERNELS)}; got {name!r}")
+    if name == "auto":
+        from .compiled import ready
+
+        name = "compiled" if ready() else "reference"
+    return name
+
+
+def _refine_pieces_checked(state: TetCells, insertions) -> tuple[list, list] | None:
+    """Both paths; their pieces must be identical (vertices, supporting planes, facets in
+    order, rings, exact volumes), in the same order and cells."""
+    from .compiled import refine_pieces
+
+    fast, ref = refine_pieces(state, insertions), _refine_pieces_reference(state, insertions)
+    if (fast is None) != (ref is None):
+        raise KernelMismatch(f"touched: compiled {fast is not None}, reference {ref is not None}")
+    if fast is None:
+        return None
+    if fast[1] != ref[1] or len(fast[0]) != len(ref[0]):
+        raise KernelMismatch(f"{len(fast[0])} pieces against {len(ref[0])}, or other cells")
+    for n, (a, b) in enumerate(zip(fast[0], ref[0], strict=True)):
+        what = _piece_difference(a, b)
+        if what:
+            raise KernelMismatch(f"piece {n}: {what} differ")
+    return ref
+
+
 def refine_cells(state: TetCells, insertions: list[tuple[CutTriangle, int]]) -> TetCells | None:
     """Insert triangles, each into one cell of ``state``, and recompute the cells.
 
-    Returns None when no piece was touched (the state is unchanged).
+    Returns None when no piece was touched (the state is unchanged). The compiled kernel
+    (:mod:`cutfem.geometry.kernel`) and the reference path give identical states.
     """
+    name = kernel_name()
+    if name == "compiled":
+        from .compiled import refine_pieces
+    elif name == "check":
+        refine_pieces = _refine_pieces_checked
+    else:
+        refine_pieces = _refine_pieces_reference
+    got = refine_pieces(state, insertions)
+    if got is None:
+        return None
+    return _cells_of(state, got[0], got[1], insertions)
+
+
+def _piece_difference(a: ConvexPiece, b: ConvexPiece) -> str:
+    """What differs between two pieces ('' when nothing)."""
+    if a.verts != b.verts:
+        return "vertices"
+    if a.vplanes != b.vplanes:
+        return "supporting planes"
+    if list(a.facets.items()) != list(b.facets.items()):
+        return "facets"
+    if a.fverts != b.fverts or a.bbox() != b.bbox():
+        return "float vertices"
+    if any(a.facet_polygon(k) != b.facet_polygon(k) for k in a.facets):
+        return "facet rings"
+    if a.volume() != b.volume():
+        return "exact volumes"
+    return ""
+
+
+def _cells_of(state: TetCells, pieces: list, cells: list, insertions) -> TetCells:
+    """The state made of refined pieces (each with its old cell): coverage by the union of
+    the batch, then the material components."""
     from .components import material_cells
 
+    pieces = _mark_covered(pieces, cells, insertions)
+    labels, origin = material_cells(pieces, cells)
+    material = tuple(state.cell_material[o] for o in origin)
+    return TetCells(tuple(pieces), tuple(labels), material, tuple(origin))
+
+
+def _refine_pieces_reference(state: TetCells, insertions) -> tuple[list, list] | None:
+    """The refined pieces and their old cells, in pure-Python exact arithmetic (None when no
+    piece was touched)."""
     pieces = list(state.pieces)
     cells = list(state.piece_cell)
     lo = np.array([p.lo for p in pieces])
@@ -367,7 +458,4 @@ def refine_cells(state: TetCells, insertions: list[tuple[CutTriangle, int]]) -> 
         hi = np.array([p.hi for p in pieces])
     if not touched:
         return None
-    pieces = _mark_covered(pieces, cells, insertions)
-    labels, origin = material_cells(pieces, cells)
-    material = tuple(state.cell_material[o] for o in origin)
-    return TetCells(tuple(pieces), tuple(labels), material, tuple(origin))
+    return pieces, cells

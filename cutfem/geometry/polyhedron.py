@@ -86,6 +86,18 @@ class ConvexPiece:
         self._complement = None     # (parent volume, other half) when the parent's was known
         self._rings = {}
 
+    @classmethod
+    def assemble(cls, verts: tuple, vplanes: tuple, facets: dict, fverts: tuple, lo: tuple,
+                 hi: tuple, rings: dict) -> ConvexPiece:
+        """A piece from parts already known: ``fverts`` the vertices rounded to float, ``lo``
+        and ``hi`` its widened box (as :meth:`__init__` computes them) and ``rings`` the
+        facet rings (as :meth:`facet_polygon` returns them)."""
+        pc = object.__new__(cls)
+        pc.verts, pc.vplanes, pc.facets = verts, vplanes, facets
+        pc.fverts, pc.lo, pc.hi = fverts, lo, hi
+        pc._volume, pc._complement, pc._rings = None, None, rings
+        return pc
+
     # ------------------------------------------------------------------ queries
     def bbox(self) -> tuple[tuple, tuple]:
         """Float bounding box, widened outward to contain the exact piece."""

@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 from _results import scaling, write
+from _sidebyside import emit, merge, reset_kernel_stats, side_by_side, worker_argv
 
 import cutfem
 
@@ -36,47 +37,65 @@ def blade_step(k: int, h: float = 1 / 26):
     return pts, np.array(tris)
 
 
+def worker(n: int, steps: int) -> None:
+    """The blade on an n^3-cube box, in this process (after a warm-up step on a small mesh)."""
+    cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (4, 4, 4), "6tet")).cut(blade_step(0, 0.25))
+    reset_kernel_stats()
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (n, n, n), "6tet"))
+    times, changed, new, pieces = [], [], [], []
+    for k in range(steps + 1):
+        t0 = time.perf_counter()
+        nxt = emb.cut(blade_step(k, 1.0 / n))
+        times.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        _ = nxt.n_pieces
+        pieces.append(time.perf_counter() - t0)
+        changed.append(sum(1 for t, st in nxt._states.items() if emb._states.get(t) is not st))
+        new.append(len(nxt._states) - len(emb._states))
+        emb = nxt
+    first, times, changed, new = times[0], times[1:], changed[1:], new[1:]
+    t0 = time.perf_counter()
+    type(emb)._from_states(emb._base, emb._states)
+    rebuild = time.perf_counter() - t0
+    emit({"tets": int(emb._base.T.shape[0]), "changed_per_step": float(np.mean(changed)),
+          "new_per_step": float(np.mean(new)), "first_step_ms": 1e3 * first,
+          "median_step_ms": 1e3 * float(np.median(times)),
+          "pieces_ms": 1e3 * float(np.median(pieces[1:])), "rebuild_ms": 1e3 * rebuild})
+
+
 def main(argv=None) -> list[dict]:
+    work = worker_argv(argv)
+    if work is not None:
+        return worker(int(work[0]), int(work[1]))
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[12, 26, 40],
-                        help="cubes per edge (6 tetrahedra per cube)")
+                        help="cubes per edge (6 tetrahedra per cube; 55: 1M elements)")
     parser.add_argument("--steps", type=int, default=6)
+    parser.add_argument("--runs", type=int, default=1, help="interleaved processes (best)")
+    parser.add_argument("--no-before", action="store_true", help="skip the baseline column")
     args = parser.parse_args(argv)
     print(f"machine: {platform.machine()}, python {platform.python_version()}")
     print(f"{'tets':>8s} {'re-cut/step':>12s} {'new/step':>9s} {'first ms':>9s} "
-          f"{'median ms':>10s} {'pieces ms':>10s} {'rebuild ms':>11s}")
+          f"{'before ms':>10s} {'median ms':>10s} {'speed-up':>8s} {'MB before':>9s} "
+          f"{'MB':>6s} {'pieces ms':>10s} {'rebuild ms':>11s}")
     rows = []
     for n in args.sizes:
-        emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (n, n, n), "6tet"))
-        times, changed, new, pieces = [], [], [], []
-        for k in range(args.steps + 1):
-            t0 = time.perf_counter()
-            nxt = emb.cut(blade_step(k, 1.0 / n))
-            times.append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            _ = nxt.n_pieces
-            pieces.append(time.perf_counter() - t0)
-            changed.append(sum(1 for t, st in nxt._states.items() if emb._states.get(t) is not st))
-            new.append(len(nxt._states) - len(emb._states))
-            emb = nxt
-        first, times, changed, new = times[0], times[1:], changed[1:], new[1:]
-        t0 = time.perf_counter()
-        type(emb)._from_states(emb._base, emb._states)
-        rebuild = time.perf_counter() - t0
-        row = {"tets": int(emb._base.T.shape[0]), "changed_per_step": float(np.mean(changed)),
-               "new_per_step": float(np.mean(new)), "first_step_ms": 1e3 * first,
-               "median_step_ms": 1e3 * float(np.median(times)),
-               "pieces_ms": 1e3 * float(np.median(pieces[1:])), "rebuild_ms": 1e3 * rebuild}
+        before, after = side_by_side(__file__, [str(n), str(args.steps)], repeat=args.runs,
+                                     before=not args.no_before, key="median_step_ms")
+        row = merge(before, after, keys=("median_step_ms",))
+        row["exact_percent"] = 100 * row.get("exact_fraction", 0.0)
         rows.append(row)
         print(f"{row['tets']:8d} {row['changed_per_step']:12.0f} {row['new_per_step']:9.0f} "
-              f"{row['first_step_ms']:9.1f} {row['median_step_ms']:10.1f} "
-              f"{row['pieces_ms']:10.1f} {row['rebuild_ms']:11.1f}")
+              f"{row['first_step_ms']:9.1f} {row.get('before_median_step_ms', np.nan):10.1f} "
+              f"{row['median_step_ms']:10.1f} {row.get('speedup_median_step_ms') or np.nan:8.2f} "
+              f"{row.get('before_peak_mb', np.nan):9.0f} {row['peak_mb']:6.0f} "
+              f"{row['pieces_ms']:10.1f} {row['rebuild_ms']:11.1f}", flush=True)
     fit = scaling(rows, "tets", "median_step_ms", "blade step: ms against mesh elements")
-    near = min(rows, key=lambda r: abs(r["tets"] - 100_000))
-    targets = [{"what": f"blade step, 10 triangles, {near['changed_per_step']:.0f} elements "
-                        f"re-cut, {near['tets']}-element mesh",
-                "target": "< 50 ms", "measured": f"{near['median_step_ms']:.1f} ms",
-                "met": near["median_step_ms"] < 50.0},
+    big = max(rows, key=lambda r: r["tets"])
+    targets = [{"what": f"blade step, 10 triangles, {big['changed_per_step']:.0f} elements "
+                        f"re-cut, {big['tets']}-element mesh",
+                "target": "<= 10 ms at 1M elements", "measured": f"{big['median_step_ms']:.1f} ms",
+                "met": big["tets"] >= 950_000 and big["median_step_ms"] <= 10.0},
                {"what": "step time against mesh size", "target": "independent (exponent ~0)",
                 "measured": "n/a" if fit["exponent"] is None else f"{fit['exponent']:.2f}",
                 "met": fit["exponent"] is not None and fit["exponent"] < 0.15}]
@@ -85,9 +104,13 @@ def main(argv=None) -> list[dict]:
           columns=[("tets", "elements"), ("changed_per_step", "elements re-cut / step"),
                    ("new_per_step", "newly cut / step"),
                    ("first_step_ms", "first step ms (builds indexes)"),
+                   ("before_median_step_ms", "before: median step ms (9e05139)"),
                    ("median_step_ms", "median step ms"),
+                   ("speedup_median_step_ms", "speed-up"),
+                   ("before_peak_mb", "before: peak MB"), ("peak_mb", "peak MB"),
                    ("pieces_ms", "piece labels ms (on demand)"),
-                   ("rebuild_ms", "mesh from states ms")])
+                   ("rebuild_ms", "mesh from states ms"),
+                   ("exact_percent", "% signs decided exactly")])
     return rows
 
 

@@ -23,6 +23,7 @@ import time
 import numpy as np
 import pyvista as pv
 from _results import scaling, write
+from _sidebyside import emit, merge, reset_kernel_stats, side_by_side, worker_argv
 
 import cutfem
 from cutfem.cutting.parallel import default_workers
@@ -52,7 +53,11 @@ def cpu_all() -> float:
     return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def run(n_tris: int, n_tets: int) -> dict:
+def run(n_tris: int, n_tets: int) -> None:
+    """One carve in this process (a worker), after a small warm-up carve."""
+    pts, tris = sphere(200)
+    cutfem.EmbeddedMesh(bcc(400)).carve((pts, tris))
+    reset_kernel_stats()
     pts, tris = sphere(n_tris)
     emb = cutfem.EmbeddedMesh(bcc(n_tets))
     c0, w0 = cpu_all(), time.perf_counter()
@@ -60,43 +65,62 @@ def run(n_tris: int, n_tets: int) -> dict:
     wall, cpu = time.perf_counter() - w0, cpu_all() - c0
     cut = [t for t, st in out._states.items() if len(st.pieces) > 1]
     pieces = sum(len(out._states[t].pieces) for t in cut)
-    return {"triangles": int(len(tris)), "tets": int(emb.n_elements), "cut_tets": len(cut),
-            "pieces": int(pieces), "copies": int(out.n_elements), "wall_s": wall, "cpu_s": cpu,
-            "ms_per_piece": 1e3 * wall / max(pieces, 1),
-            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+    emit({"triangles": int(len(tris)), "tets": int(emb.n_elements), "cut_tets": len(cut),
+          "pieces": int(pieces), "copies": int(out.n_elements), "wall_s": wall, "cpu_s": cpu,
+          "ms_per_piece": 1e3 * wall / max(pieces, 1)})
 
 
 def main(argv=None) -> list[dict]:
+    work = worker_argv(argv)
+    if work is not None:
+        return run(*(int(v) for v in work[0].split(":")))
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", nargs="+", default=["2000:4000", "10000:20000"],
                         help="triangles:elements pairs")
+    parser.add_argument("--no-before", action="store_true",
+                        help="skip the baseline column (the Fig. 10 size takes the baseline "
+                             "half an hour and 15 GiB)")
     args = parser.parse_args(argv)
     print(f"machine: {platform.machine()}, python {platform.python_version()}, "
           f"{default_workers()} worker processes")
-    print(f"{'tris':>7s} {'tets':>7s} {'cut':>6s} {'pieces':>8s} {'copies':>7s} {'wall s':>8s} "
-          f"{'cpu s':>8s} {'ms/piece':>8s} {'RSS MB':>7s}")
+    print(f"{'tris':>7s} {'tets':>7s} {'cut':>6s} {'pieces':>8s} {'copies':>7s} "
+          f"{'before s':>8s} {'wall s':>8s} {'speed-up':>8s} {'cpu s':>8s} {'ms/piece':>8s} "
+          f"{'MB before':>9s} {'MB':>7s} {'exact %':>8s}")
     rows = []
     for size in args.sizes:
-        n_tris, n_tets = (int(v) for v in size.split(":"))
-        r = run(n_tris, n_tets)
+        before, after = side_by_side(__file__, [size], before=not args.no_before)
+        r = merge(before, after, keys=("wall_s", "cpu_s"))
+        r["exact_percent"] = 100 * r.get("exact_fraction", 0.0)
         rows.append(r)
         print(f"{r['triangles']:7d} {r['tets']:7d} {r['cut_tets']:6d} {r['pieces']:8d} "
-              f"{r['copies']:7d} {r['wall_s']:8.1f} {r['cpu_s']:8.1f} {r['ms_per_piece']:8.2f} "
-              f"{r['peak_rss_mb']:7.0f}", flush=True)
+              f"{r['copies']:7d} {r.get('before_wall_s', np.nan):8.1f} {r['wall_s']:8.1f} "
+              f"{r.get('speedup_wall_s') or np.nan:8.2f} {r['cpu_s']:8.1f} "
+              f"{r['ms_per_piece']:8.2f} {r.get('before_peak_mb', np.nan):9.0f} "
+              f"{r['peak_mb']:7.0f} {r['exact_percent']:8.4f}", flush=True)
     fit = scaling(rows, "triangles", "wall_s", "carve: wall s against triangles (2 per element)")
     if fit["exponent"] is not None:
         print(f"fitted exponent of time against triangles: {fit['exponent']:.2f}")
     big = max(rows, key=lambda r: r["triangles"])
     targets = [{"what": f"carve {big['triangles']} triangles into {big['tets']} BCC elements",
-                "target": "< 120 s for 100k triangles into 200k elements",
-                "measured": f"{big['wall_s']:.0f} s wall",
-                "met": big["triangles"] >= 95_000 and big["wall_s"] < 120}]
+                "target": "<= 60 s and <= 2 GiB for 100k triangles into 200k elements",
+                "measured": f"{big['wall_s']:.0f} s wall, {big['peak_mb']:.0f} MB",
+                "met": big["triangles"] >= 95_000 and big["wall_s"] <= 60
+                and big["peak_mb"] <= 2048},
+               {"what": "carve at the Fig. 10 scale (250k triangles into 850k+ elements)",
+                "target": "<= 5 min and <= 5 GiB",
+                "measured": next((f"{r['wall_s']:.0f} s wall, {r['peak_mb']:.0f} MB"
+                                  for r in rows if r["triangles"] >= 240_000), "not run"),
+                "met": any(r["triangles"] >= 240_000 and r["wall_s"] <= 300
+                           and r["peak_mb"] <= 5120 for r in rows)}]
     write(__file__, title="Carving a fine closed surface into a BCC mesh", rows=rows,
           targets=targets, scalings=[fit],
           columns=[("triangles", "triangles"), ("tets", "elements"), ("cut_tets", "cut elements"),
-                   ("pieces", "convex pieces"), ("copies", "copies"), ("wall_s", "wall s"),
+                   ("pieces", "convex pieces"), ("copies", "copies"),
+                   ("before_wall_s", "before: wall s (9e05139)"), ("wall_s", "wall s"),
+                   ("speedup_wall_s", "speed-up (wall)"),
                    ("cpu_s", "CPU s (all processes)"), ("ms_per_piece", "ms / piece"),
-                   ("peak_rss_mb", "peak RSS MB")])
+                   ("before_peak_mb", "before: peak MB"), ("peak_mb", "peak MB"),
+                   ("exact_percent", "% signs decided exactly")])
     return rows
 
 

@@ -1,9 +1,15 @@
-"""Cutting throughput: one plane through box meshes of growing size.
+"""Cutting throughput: one plane through box meshes of growing size, and the first cut of a
+1M-element box.
 
-Prints, per size, the number of tetrahedra, the number the plane cuts, the cut time (median of
-``--repeat`` runs, process CPU time and wall time), cut tetrahedra per second, and the fitted
-exponent of time against the number of cut tetrahedra (1 means linear in what the cut touches);
-writes ``bench_cut_scaling.json`` beside this file.
+Prints, per size, the number of tetrahedra, the number the plane cuts, the cut time (process
+CPU time and wall time) before (the baseline tree, see ``_sidebyside.py``) and now, the
+speed-up, the peak memory of each, cut tetrahedra per second and the fitted exponent of time
+against the number of cut tetrahedra (1 means linear in what the cut touches); then, with
+``--first-cut N``, the whole first cut of an ``N^3``-cube box: ``box_mesh``,
+``EmbeddedMesh(mesh)`` and one tilted plane, each timed. Writes ``bench_cut_scaling.json``.
+
+    python validation/bench/bench_cut_scaling.py                      # 6k to 384k elements
+    python validation/bench/bench_cut_scaling.py --sizes 10 40 55 --first-cut 55   # with 1M
 """
 
 from __future__ import annotations
@@ -14,49 +20,104 @@ import time
 
 import numpy as np
 from _results import scaling, write
+from _sidebyside import emit, merge, reset_kernel_stats, side_by_side, worker_argv
 
 import cutfem
 from cutfem.examples import plane_square
 
+SURFACE = ([0.5037, 0.5, 0.5], [1.0, 0.1, 0.05], 2.0)
+
+
+def warm_up() -> None:
+    """One small cut: imports and compilation are not part of the timed cut."""
+    cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (3, 3, 3), "6tet")).cut(
+        plane_square(*SURFACE))
+    reset_kernel_stats()
+
+
+def plane_cut(n: int) -> None:
+    warm_up()
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (n, n, n), "6tet"))
+    surface = plane_square(*SURFACE)
+    c0, w0 = time.process_time(), time.perf_counter()
+    cut = emb.cut(surface)
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    emit({"tets": int(emb.n_elements), "cut_tets": len(cut.cut_tetrahedra()), "cpu_s": cpu,
+          "wall_s": wall})
+
+
+def first_cut(n: int) -> None:
+    warm_up()
+    w0 = time.perf_counter()
+    mesh = cutfem.box_mesh((1, 1, 1), (n, n, n), "6tet")
+    w1 = time.perf_counter()
+    emb = cutfem.EmbeddedMesh(mesh)
+    w2 = time.perf_counter()
+    cut = emb.cut(plane_square(*SURFACE))
+    w3 = time.perf_counter()
+    emit({"tets": int(emb.n_elements), "cut_tets": len(cut.cut_tetrahedra()),
+          "box_mesh_s": w1 - w0, "embed_s": w2 - w1, "cut_s": w3 - w2, "wall_s": w3 - w0})
+
 
 def main(argv=None) -> list[dict]:
+    work = worker_argv(argv)
+    if work is not None:
+        return (first_cut if work[0] == "first" else plane_cut)(int(work[1]))
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[10, 20, 30, 40],
                         help="cubes per edge (6 tetrahedra per cube)")
-    parser.add_argument("--repeat", type=int, default=1)
+    parser.add_argument("--first-cut", type=int, default=0,
+                        help="cubes per edge of the first-cut case (55: 1M elements; 0: none)")
+    parser.add_argument("--runs", type=int, default=1, help="interleaved processes (best)")
+    parser.add_argument("--no-before", action="store_true", help="skip the baseline column")
     args = parser.parse_args(argv)
     print(f"machine: {platform.machine()}, python {platform.python_version()}")
-    print(f"{'tets':>8s} {'cut tets':>9s} {'cpu s':>7s} {'wall s':>7s} {'cut tets/s':>10s}")
+    print(f"{'tets':>8s} {'cut tets':>9s} {'before s':>9s} {'wall s':>7s} {'speed-up':>8s} "
+          f"{'MB before':>9s} {'MB':>6s} {'exact %':>8s}")
     rows = []
-    surface = plane_square([0.5037, 0.5, 0.5], [1.0, 0.1, 0.05], 2.0)
     for n in args.sizes:
-        emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (n, n, n), "6tet"))
-        cpu, wall = [], []
-        for _ in range(args.repeat):
-            c0, w0 = time.process_time(), time.perf_counter()
-            cut = emb.cut(surface)
-            cpu.append(time.process_time() - c0)
-            wall.append(time.perf_counter() - w0)
-        row = {"tets": int(emb.n_elements), "cut_tets": len(cut.cut_tetrahedra()),
-               "cpu_s": float(np.median(cpu)), "wall_s": float(np.median(wall))}
+        before, after = side_by_side(__file__, ["plane", str(n)], repeat=args.runs,
+                                     before=not args.no_before)
+        row = merge(before, after, keys=("wall_s", "cpu_s"))
         row["cut_tets_per_s"] = row["cut_tets"] / row["wall_s"]
+        row["exact_percent"] = 100 * row.get("exact_fraction", 0.0)
         rows.append(row)
-        print(f"{row['tets']:8d} {row['cut_tets']:9d} {row['cpu_s']:7.2f} {row['wall_s']:7.2f} "
-              f"{row['cut_tets_per_s']:10.0f}")
+        print(f"{row['tets']:8d} {row['cut_tets']:9d} {row.get('before_wall_s', np.nan):9.2f} "
+              f"{row['wall_s']:7.2f} {row.get('speedup_wall_s') or np.nan:8.2f} "
+              f"{row.get('before_peak_mb', np.nan):9.0f} {row['peak_mb']:6.0f} "
+              f"{row['exact_percent']:8.4f}", flush=True)
     fit = scaling(rows, "cut_tets", "wall_s", "plane cut: wall s against cut tetrahedra")
     if fit["exponent"] is not None:
         print(f"fitted exponent of time against cut tetrahedra: {fit['exponent']:.2f}")
     big = max(rows, key=lambda r: r["tets"])
     targets = [{"what": f"a plane through {big['tets']} elements ({big['cut_tets']} cut)",
-                "target": "< 5 s (for 400k elements)", "measured": f"{big['wall_s']:.2f} s wall",
-                "met": big["tets"] >= 380_000 and big["wall_s"] < 5.0},
+                "target": "<= 2 s at 1M elements", "measured": f"{big['wall_s']:.2f} s wall",
+                "met": big["tets"] >= 950_000 and big["wall_s"] <= 2.0},
                {"what": "time against cut tetrahedra", "target": "exponent close to 1",
                 "measured": "n/a" if fit["exponent"] is None else f"{fit['exponent']:.2f}",
                 "met": fit["exponent"] is not None and abs(fit["exponent"] - 1) < 0.2}]
+    extra = {}
+    if args.first_cut:
+        before, after = side_by_side(__file__, ["first", str(args.first_cut)], repeat=1,
+                                     before=not args.no_before)
+        first = merge(before, after, keys=("wall_s", "box_mesh_s", "embed_s", "cut_s"))
+        extra["first_cut"] = first
+        print(f"first cut of {first['tets']} elements: box_mesh {first['box_mesh_s']:.2f} s, "
+              f"EmbeddedMesh {first['embed_s']:.2f} s, plane {first['cut_s']:.2f} s, total "
+              f"{first['wall_s']:.2f} s (before {first.get('before_wall_s', np.nan):.2f} s); "
+              f"peak {first['peak_mb']:.0f} MB (before {first.get('before_peak_mb', np.nan):.0f})")
+        targets.append({"what": f"first cut of a {first['tets']}-element box (box_mesh, "
+                                "EmbeddedMesh, one tilted plane)", "target": "<= 3 s in all",
+                        "measured": f"{first['wall_s']:.2f} s wall",
+                        "met": first["tets"] >= 950_000 and first["wall_s"] <= 3.0})
     write(__file__, title="Cutting throughput: one plane through box meshes", rows=rows,
-          targets=targets, scalings=[fit],
-          columns=[("tets", "elements"), ("cut_tets", "cut elements"), ("cpu_s", "CPU s"),
-                   ("wall_s", "wall s"), ("cut_tets_per_s", "cut elements / s")])
+          targets=targets, scalings=[fit], extra=extra,
+          columns=[("tets", "elements"), ("cut_tets", "cut elements"),
+                   ("before_wall_s", "before: wall s (9e05139)"), ("wall_s", "wall s"),
+                   ("speedup_wall_s", "speed-up (wall)"), ("cpu_s", "CPU s"),
+                   ("before_peak_mb", "before: peak MB"), ("peak_mb", "peak MB"),
+                   ("cut_tets_per_s", "cut elements / s"),
+                   ("exact_percent", "% signs decided exactly")])
     return rows
 
 

@@ -1,0 +1,172 @@
+"""The compiled plane-based kernel against the pure-Python reference path (issue 15).
+
+* The degeneracy battery and the fuzz properties run again here with ``CUTFEM_KERNEL=check``:
+  every tetrahedron refined in them is refined by both paths, which must give identical pieces
+  (vertices, supporting planes, facets in order, rings, exact volumes, cells); see
+  :func:`cutfem.cutting.cells._refine_pieces_checked`.
+* The example scenes, a carve, a deformed cut and an incremental blade give the same answers on
+  both paths: piece count, every copy's exact material volume, ``element_parent``, the glued node
+  numbering and the material surface area.
+* A filter bound broken on purpose makes the check fail.
+* The certified predicates agree with exact integer signs on random and degenerate rows.
+"""
+
+from __future__ import annotations
+
+import random
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from test_degeneracy_battery import *  # noqa: F401,F403  (re-collected below, in check mode)
+from test_degeneracy_battery import cube  # noqa: F401  (its fixture)
+from test_fuzz import (  # noqa: F401  (re-collected below, in check mode)
+    test_fuzz_carve_then_cut,
+    test_fuzz_incremental_equals_batch,
+    test_fuzz_invariants,
+)
+
+import cutfem
+from cutfem.cutting import compiled
+from cutfem.cutting.cells import KernelMismatch
+from cutfem.examples import fig4_sticks
+from cutfem.geometry import filters
+from cutfem.geometry.polyhedron import det4
+
+
+@pytest.fixture(autouse=True)
+def _check_mode(monkeypatch):
+    """Every test of this module (including the battery and fuzz tests re-collected here) runs
+    both kernels on every refinement."""
+    monkeypatch.setenv("CUTFEM_KERNEL", "check")
+
+
+def answers(emb) -> dict:
+    """What a user gets from a cut mesh, exactly."""
+    return {"pieces": emb.n_pieces, "volumes": [emb.material_volume_exact(k)
+                                                 for k in range(emb.n_elements)],
+            "element_parent": emb.element_parent.tolist(), "nodes": emb.copy_nodes.tolist(),
+            "node_parent": emb.node_parent.tolist(), "area": emb.material_surface().area(),
+            "surface": emb.material_surface().triangles.tolist()}
+
+
+def both(monkeypatch, make):
+    out = {}
+    for name in ("compiled", "reference"):
+        monkeypatch.setenv("CUTFEM_KERNEL", name)
+        out[name] = answers(make())
+    return out["compiled"], out["reference"]
+
+
+def _fig2():
+    from pathlib import Path
+
+    surf = cutfem.read_surface(Path(__file__).parents[1] / "docs/examples/fig2_triangles.obj")
+    tet = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
+    return cutfem.EmbeddedMesh((tet, np.array([[0, 1, 2, 3]]))).cut(surf)
+
+
+def _fig4():
+    mesh, surf = fig4_sticks()
+    return cutfem.EmbeddedMesh(mesh).cut(surf)
+
+
+def _carve():
+    from conftest import octahedron
+
+    mesh = cutfem.box_mesh((1, 1, 1), (3, 3, 3), "bcc")
+    return cutfem.EmbeddedMesh(mesh).carve(octahedron((0.51, 0.49, 0.52), 0.37))
+
+
+def _blade():
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (4, 4, 4), "6tet"))
+    for k in range(3):
+        x0 = 0.1 + 0.2 * k
+        pts = np.array([[x0, 0.5031, 0.3], [x0 + 0.2, 0.5031, 0.3], [x0 + 0.2, 0.5031, 0.7],
+                        [x0, 0.5031, 0.7]])
+        emb = emb.cut((pts, np.array([[0, 1, 2], [0, 2, 3]])))
+    return emb
+
+
+def _deformed():
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (3, 3, 3), "6tet"))
+    emb = emb.cut(cutfem.examples.plane_square([0.5, 0.5, 0.41], [0.1, 0.2, 1.0], 2.0))
+    x = emb.mesh.p.T + 0.03 * np.sin(3 * emb.mesh.p.T[:, [1, 2, 0]])
+    return emb.cut(cutfem.examples.plane_square([0.47, 0.5, 0.5], [1.0, 0.05, 0.1], 2.0),
+                   positions=x)
+
+
+@pytest.mark.parametrize("make", [_fig2, _fig4, _carve, _blade, _deformed],
+                         ids=["fig2", "fig4", "carve", "blade", "deformed"])
+def test_same_answers_as_the_reference(make, monkeypatch):
+    fast, ref = both(monkeypatch, make)
+    assert fast == ref
+    assert sum(fast["volumes"], Fraction(0)) > 0
+
+
+def test_a_broken_filter_bound_is_caught(monkeypatch):
+    # a filter that trusts every float sign: an exact zero (a cut through mesh nodes) computed
+    # as 0.0 in float then reads as negative, and the check finds the pieces differ
+    monkeypatch.setattr(compiled, "_BOUNDS", np.array([-1.0, -1.0]))
+    with pytest.raises(KernelMismatch):
+        cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (2, 2, 2), "6tet")).cut(
+            cutfem.examples.plane_square([0.5, 0.5, 0.5], [1.0, 1.0, 0.0], 2.0))
+
+
+def _random_rows(rng, n, degenerate):
+    rows = []
+    for _ in range(n):
+        if degenerate and rows and rng.random() < 0.5:
+            # a combination of earlier rows: its determinants with them are exactly zero
+            a, b = rng.choice(rows), rng.choice(rows)
+            c, d = rng.randint(-3, 3), rng.randint(-3, 3)
+            row = tuple(c * x + d * y for x, y in zip(a, b, strict=True))
+            if any(row):
+                rows.append(row)
+                continue
+        bits = rng.choice([3, 30, 60, 200])
+        rows.append(tuple(rng.randint(-(1 << bits), 1 << bits) for _ in range(4)))
+    return rows
+
+
+@pytest.mark.parametrize("degenerate", [False, True])
+def test_filtered_predicates_equal_exact_signs(degenerate):
+    from cutfem.geometry import kernel as K
+
+    rng = random.Random(7)
+    rows = _random_rows(rng, 40, degenerate)
+    P, F = filters.float_rows(rows)
+    bnd = np.array([filters.REL_BOUND, filters.ABS_BOUND])
+    for _ in range(400):
+        p, q, r, s = (rng.randrange(len(rows)) for _ in range(4))
+        KN, QY = np.zeros((1, 6), np.int64), np.zeros(8, np.int64)
+        got = K.det4_sign(P, F, bnd, KN, QY, p, q, r, s)
+        exact = filters.sign(det4([rows[p], rows[q], rows[r], rows[s]]))
+        if QY[K.FLAG] == K.NEED_SIGN:         # undecided in float: the exact sign is asked for
+            assert QY[1:6].tolist() == [K.DET4, p, q, r, s]
+            assert filters.exact_sign(K.DET4, [p, q, r, s], rows, []) == exact
+        else:
+            assert got == exact
+        KN, QY = np.zeros((1, 6), np.int64), np.zeros(8, np.int64)
+        got = K.det3_sign(P, F, bnd, KN, QY, p, q, r)
+        if QY[K.FLAG] == K.OK:
+            assert got == filters.sign(filters.det3(rows[p], rows[q], rows[r]))
+
+
+def test_meet_is_on_its_planes_and_gives_the_determinant():
+    rng = random.Random(3)
+    for _ in range(50):
+        p, q, r, s = _random_rows(rng, 4, False)
+        h = filters.meet(p, q, r)
+        assert all(sum(a * b for a, b in zip(pl, h, strict=True)) == 0 for pl in (p, q, r))
+        assert sum(a * b for a, b in zip(s, h, strict=True)) == det4([p, q, r, s])
+        assert h[3] == filters.det3(p, q, r)
+
+
+def test_float_rows_are_scaled_copies():
+    row = (3 << 500, -(1 << 400), 7, 0)
+    vals, ok = filters.float_row(row)
+    assert ok is False                          # 7 / 2^502 is below the filter's range
+    vals, ok = filters.float_row((3 << 500, -(1 << 499), 1 << 450, 0))
+    assert ok and 0.5 <= max(map(abs, vals)) <= 1 and vals[3] == 0.0
+    assert [np.sign(v) for v in vals] == [1, -1, 1, 0]
