@@ -12,15 +12,15 @@ pattern never changes between Newton iterations.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.sparse as sp
 import skfem
 
 from ..errors import SolverError
-from .materials import Material, det3
+from .materials import Deformation, Material
 from .quadrature import QuadratureSet, element_geometry, shape_functions
-
-_I3 = np.eye(3)
 
 
 class Discretization:
@@ -195,8 +195,30 @@ class _Accumulator:
         return self.p.matrix(self.data)
 
 
+@dataclass
+class Evaluation:
+    """Energy, gradient and (optionally) tangent at one state, with their round-off scales.
+
+    ``energy_scale`` is the sum of the magnitudes of the terms summed into ``energy`` and
+    ``gradient_scale`` a bound on the 2-norm of the per-DOF sums of the magnitudes of the terms
+    summed into ``gradient``: a few ulps of them are the round-off level of each, below which
+    differences of energies and residual norms carry no information (see docs/solver.md).
+    """
+
+    energy: float
+    gradient: np.ndarray
+    tangent: sp.csr_matrix | None = None
+    energy_scale: float = 0.0
+    gradient_scale: float = 0.0
+
+
 class ElasticAssembler:
     """Energy, internal force and tangent of a hyperelastic material.
+
+    The material is evaluated on the displacement gradient ``H = grad u`` (not on
+    ``F = I + H``, which rounds away the digits of a small ``H``), formed from the
+    displacements relative to each element's first node so that a rigid translation adds no
+    rounding to it.
 
     Parameters
     ----------
@@ -218,13 +240,22 @@ class ElasticAssembler:
         nq_per = max(1, len(quad.w) // max(1, disc.n_elements))
         self.chunk = chunk or max(64, 2000 // (nq_per * (disc.nloc // 4)))
         self._K_linear = None
-        self.min_J = np.inf
+        # elements around each vector DOF: the Cauchy-Schwarz factor of gradient_scale
+        valence = np.bincount(disc.vector_dofs.ravel(), minlength=disc.n_dofs)
+        self._entry_valence = valence[disc.vector_dofs].astype(float)   # (n_el, 3 nloc)
+
+    def displacement_gradient(self, u: np.ndarray) -> np.ndarray:
+        """``H = grad u`` at every quadrature point, (nq, 3, 3)."""
+        return np.concatenate([d.H for *_, d in self._deformations(u)] or
+                              [np.zeros((0, 3, 3))])
+
+    def deformation(self, u: np.ndarray) -> Deformation:
+        """The :class:`~cutfem.fem.materials.Deformation` at every quadrature point."""
+        return Deformation(self.displacement_gradient(u))
 
     def deformation_gradient(self, u: np.ndarray) -> np.ndarray:
         """F at every quadrature point, (nq, 3, 3)."""
-        d = self.disc
-        U = np.asarray(u).reshape(-1, 3)[d.element_dofs[self.quad.element]]   # (nq, nloc, 3)
-        return _I3 + np.matmul(U.transpose(0, 2, 1), self.dN)
+        return self.deformation(u).F
 
     def _chunks(self):
         ne = self.disc.n_elements
@@ -237,13 +268,49 @@ class ElasticAssembler:
     def energy(self, u: np.ndarray) -> float:
         """Elastic energy (``inf`` if det F <= 0 for a material that needs J > 0)."""
         total = 0.0
-        minJ = np.inf
-        for _e0, _e1, q0, q1, F in self._gradients(u):
-            if self.material.needs_positive_J:
-                minJ = min(minJ, float(det3(F).min()))
-            total += float(np.dot(self.quad.w[q0:q1], self.material.energy(F)))
-        self.min_J = minJ
+        for _e0, _e1, q0, q1, d in self._deformations(u):
+            total += float(np.dot(self.quad.w[q0:q1], self.material.energy(d)))
         return total
+
+    def evaluate(self, u: np.ndarray, tangent: bool = False) -> Evaluation:
+        """Energy, gradient (n_dofs,), their round-off scales and optionally the tangent.
+
+        An inadmissible state (det F <= 0 somewhere for a material that needs J > 0) gives
+        ``energy = inf`` and no gradient, so that a line search can reject it.
+
+        Raises
+        ------
+        SolverError
+            If a result is not finite at an admissible state.
+        """
+        d = self.disc
+        mat = self.material
+        grad = np.zeros(d.n_dofs)
+        acc = self._tangent_accumulator() if tangent else None
+        energy = 0.0
+        energy_abs = 0.0
+        grad_sq = 0.0
+        for e0, e1, q0, q1, df in self._deformations(u):
+            w = self.quad.w[q0:q1]
+            wpsi = w * mat.energy(df)
+            if mat.needs_positive_J and not np.all(df.J > 0):
+                return Evaluation(np.inf, np.full(d.n_dofs, np.nan))
+            energy += float(wpsi.sum())
+            energy_abs += float(np.abs(wpsi).sum())
+            P = mat.stress(df)
+            fq = w[:, None, None] * np.matmul(self.dN[q0:q1], P.transpose(0, 2, 1))
+            red = self._reduce(fq, e0, e1, q0).reshape(e1 - e0, -1)         # (ne, 3 nloc)
+            grad_sq += float(np.sum(self._entry_valence[e0:e1] * red * red))
+            # scatter-add into grad (a bincount of minlength n_dofs per chunk would cost
+            # O(n_dofs) per chunk: quadratic in the mesh size)
+            np.add.at(grad, d.vector_dofs[e0:e1].ravel(), red.ravel())
+            if acc is not None:
+                self._add_tangent(acc, df, e0, e1, q0, q1)
+        if not np.isfinite(energy) or not np.all(np.isfinite(grad)):
+            raise SolverError("elastic energy or internal force is not finite "
+                              "(inverted elements?)")
+        return Evaluation(energy, grad, self._tangent_matrix(acc) if tangent else None,
+                          energy_abs, float(np.sqrt(grad_sq)))
 
     def assemble(self, u: np.ndarray, tangent: bool = True
                  ) -> tuple[float, np.ndarray, sp.csr_matrix | None]:
@@ -254,26 +321,11 @@ class ElasticAssembler:
         SolverError
             If det F <= 0 somewhere (Neo-Hookean) or a result is not finite.
         """
-        d = self.disc
-        mat = self.material
-        grad = np.zeros(d.n_dofs)
-        acc = self._tangent_accumulator() if tangent else None
-        energy = 0.0
-        for e0, e1, q0, q1, F in self._gradients(u):
-            w = self.quad.w[q0:q1]
-            energy += float(np.dot(w, mat.energy(F)))
-            P = mat.stress(F)
-            fq = w[:, None, None] * np.matmul(self.dN[q0:q1], P.transpose(0, 2, 1))
-            red = self._reduce(fq, e0, e1, q0)                              # (ne, nloc, 3)
-            # scatter-add into grad (a bincount of minlength n_dofs per chunk would cost
-            # O(n_dofs) per chunk: quadratic in the mesh size)
-            np.add.at(grad, d.vector_dofs[e0:e1].ravel(), red.ravel())
-            if acc is not None:
-                self._add_tangent(acc, F, e0, e1, q0, q1)
-        if not np.isfinite(energy) or not np.all(np.isfinite(grad)):
+        ev = self.evaluate(u, tangent=tangent)
+        if not np.isfinite(ev.energy):
             raise SolverError("elastic energy or internal force is not finite "
                               "(inverted elements?)")
-        return energy, grad, (self._tangent_matrix(acc) if tangent else None)
+        return ev.energy, ev.gradient, ev.tangent
 
     def tangent(self, u: np.ndarray) -> sp.csr_matrix:
         """The tangent matrix at ``u`` alone (no energy, no gradient).
@@ -283,17 +335,21 @@ class ElasticAssembler:
         """
         acc = self._tangent_accumulator()
         if acc is not None:
-            for e0, e1, q0, q1, F in self._gradients(u):
-                self._add_tangent(acc, F, e0, e1, q0, q1)
+            for e0, e1, q0, q1, d in self._deformations(u):
+                self._add_tangent(acc, d, e0, e1, q0, q1)
         return self._tangent_matrix(acc)
 
-    def _gradients(self, u: np.ndarray):
-        """Per chunk of elements: ``(e0, e1, q0, q1, F)`` with F at the chunk's points."""
+    def _deformations(self, u: np.ndarray):
+        """Per chunk of elements: ``(e0, e1, q0, q1, deformation at the chunk's points)``."""
         U = np.asarray(u).reshape(-1, 3)
         for e0, e1, q0, q1 in self._chunks():
-            Uq = U[self.disc.element_dofs[self.quad.element[q0:q1]]]
+            Uq = U[self.disc.element_dofs[self.quad.element[q0:q1]]]      # (nq, nloc, 3)
+            # relative to the first node: the shape-function gradients sum to zero, and the
+            # differences are exact for nearby values, so a translation adds no rounding
+            Uq = Uq - Uq[:, :1]
             # batched matmul, not einsum: 4-5 times faster on these 3x3 / 4x3 batches
-            yield e0, e1, q0, q1, _I3 + np.matmul(Uq.transpose(0, 2, 1), self.dN[q0:q1])
+            yield e0, e1, q0, q1, Deformation(np.matmul(Uq.transpose(0, 2, 1),
+                                                        self.dN[q0:q1]))
 
     def _tangent_accumulator(self):
         """A fresh accumulator, or None when a linear material's matrix is kept."""
@@ -301,14 +357,14 @@ class ElasticAssembler:
             return None
         return self.disc.pattern.accumulator()
 
-    def _add_tangent(self, acc, F: np.ndarray, e0: int, e1: int, q0: int, q1: int) -> None:
+    def _add_tangent(self, acc, d: Deformation, e0: int, e1: int, q0: int, q1: int) -> None:
         mat, nloc = self.material, self.disc.nloc
         dN, w = self.dN[q0:q1], self.quad.w[q0:q1]
         # a material with its own point-last kernel (the generic one only moves the axis)
         if type(mat).tangent_matrices_last is not Material.tangent_matrices_last:
-            Kq = mat.tangent_matrices_last(F, dN, w).reshape(-1, len(w)).T
+            Kq = mat.tangent_matrices_last(d, dN, w).reshape(-1, len(w)).T
         else:
-            Kq = mat.tangent_matrices(F, dN, w)                    # (nq, nloc, 3, nloc, 3)
+            Kq = mat.tangent_matrices(d, dN, w)                    # (nq, nloc, 3, nloc, 3)
         Ke = self._reduce(Kq.reshape(len(w), 3 * nloc, 3 * nloc), e0, e1, q0)
         acc.add(slice(e0, e1), Ke)
 

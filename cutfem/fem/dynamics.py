@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import CutfemError
+from .assembly import Evaluation
 from .effects import Gravity, LoadTerm
 from .newton import NewtonOptions, Timings, newton
 from .problem import Problem
@@ -36,35 +37,52 @@ class DynamicState:
 
 @dataclass
 class DynamicsLog:
-    """Per-step record: times, Newton iterations, residual histories, timings."""
+    """Per-step record: times, Newton iterations, residual histories, timings, and the
+    whole :class:`~cutfem.fem.newton.NewtonStats` of every step."""
 
     times: list = field(default_factory=list)
     iterations: list = field(default_factory=list)
     residuals: list = field(default_factory=list)
     timings: Timings = field(default_factory=Timings)
+    stats: list = field(default_factory=list)
 
 
 class _StepSystem:
+    """The incremental potential of one time step, in the protocol of
+    :func:`~cutfem.fem.newton.newton`."""
+
     def __init__(self, dyn: Dynamics, u_pred: np.ndarray, c: float):
         self.dyn, self.u_pred, self.c = dyn, u_pred, c
-        self.Md = None
+        self.is_linear = dyn.problem.is_linear
 
-    def evaluate(self, u, s, tangent=True):
-        E, g, K = self.dyn.problem.evaluate(u, 1.0, tangent=tangent)
-        E += self.dyn._extra_energy(u)
-        g = g + self.dyn._extra_gradient()
+    def evaluation(self, u, s=1.0, tangent=False) -> Evaluation:
+        ev = self.dyn.problem.evaluation(u, 1.0, tangent=tangent)
+        if not np.isfinite(ev.energy):
+            return ev
+        corr = self.dyn._gravity_correction
         d = u - self.u_pred
-        m = self.dyn.mass
-        E += 0.5 * self.c * float(np.dot(m * d, d))
-        g = g + self.c * m * d
+        md = self.dyn.mass * d
+        ev.energy += 0.5 * self.c * float(np.dot(md, d)) - float(corr @ u)
+        ev.gradient = ev.gradient + self.c * md - corr
+        # d = u - u_pred is rounded at the size of u and u_pred: the mass term's round-off
+        size = np.abs(u) + np.abs(self.u_pred)
+        ev.energy_scale += (0.5 * self.c * float(np.dot(np.abs(md), np.abs(d)))
+                            + self.c * float(np.dot(np.abs(md), size))
+                            + float(np.linalg.norm(corr) * np.linalg.norm(u)))
+        ev.gradient_scale += (self.c * float(np.linalg.norm(self.dyn.mass * size))
+                              + float(np.linalg.norm(corr)))
         if tangent:
-            K = K + self.dyn._mass_matrix(self.c)
-        return E, g, K
+            ev.tangent = ev.tangent + self.dyn._mass_matrix(self.c)
+        return ev
 
-    def tangent(self, u, s):
+    def evaluate(self, u, s=1.0, tangent=True):
+        ev = self.evaluation(u, s, tangent=tangent)
+        return ev.energy, ev.gradient, ev.tangent
+
+    def tangent(self, u, s=1.0):
         return self.dyn.problem.tangent(u, 1.0) + self.dyn._mass_matrix(self.c)
 
-    def energy(self, u, s):
+    def energy(self, u, s=1.0):
         E = self.dyn.problem.energy(u, 1.0)
         d = u - self.u_pred
         return E + self.dyn._extra_energy(u) + 0.5 * self.c * float(np.dot(self.dyn.mass * d, d))
@@ -155,9 +173,8 @@ class Dynamics:
             beta = 1.0
             u_pred = st.u + dt * st.v
         c = 1.0 / (beta * dt * dt)
-        u0 = u_pred.copy()
-        u0[self.fixed] = self.values
         system = _StepSystem(self, u_pred, c)
+        u0 = self._start(system, st.u, u_pred)
         p = self.problem
         u, stats = newton(system, u0, self.free, 1.0, self.opts, self.log.timings,
                           null_space=p.null_space, blocks=self.blocks)
@@ -173,7 +190,30 @@ class Dynamics:
         self.log.times.append(self.state.t)
         self.log.iterations.append(stats.iterations)
         self.log.residuals.append(stats.residuals)
+        self.log.stats.append(stats)
         return self.state
+
+    def _start(self, system: _StepSystem, u_prev: np.ndarray, u_pred: np.ndarray
+               ) -> np.ndarray:
+        """Newton's starting point: the previous displacement or the predictor, whichever
+        has the lower incremental potential (the one closer to the solution in the energy
+        norm of the step, where ``Pi(u) - Pi(u*) ~ |u - u*|^2 / 2``).
+
+        The predictor extrapolates the last acceleration over the step. In a stiff, light
+        part (a time step far above the periods of its highest modes, as with steel or
+        aluminium under gravity) that acceleration is the start-up transient of a few surface
+        nodes, and the extrapolation strains them by percent where the solution moves by
+        microstrains; from the previous displacement Newton then converges in one or two
+        iterations instead of six to eight. In fast motion the predictor is the better one.
+        """
+        best, best_energy = None, np.inf
+        for cand in (u_prev, u_pred):
+            u0 = cand.copy()
+            u0[self.fixed] = self.values
+            energy = system.energy(u0, 1.0)
+            if best is None or energy < best_energy:
+                best, best_energy = u0, energy
+        return best
 
     def run(self, t_end: float, dt: float,
             callback: Callable[[DynamicState], None] | None = None) -> DynamicState:

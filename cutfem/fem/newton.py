@@ -1,10 +1,24 @@
-"""Newton's method with a backtracking line search on the energy.
+"""Newton's method with a line search that sees round-off.
 
 The energy is minimized over the free DOFs (the constrained ones hold their prescribed values).
-A step is accepted when it satisfies the Armijo condition on the energy, which is ``inf`` where
-det F <= 0 for Neo-Hookean, so the line search also keeps J > 0 at every quadrature point.
-Convergence: ``|r_free| <= rtol * max(|f_load_free|, |r_free|, |reactions|)`` (the latter two at
-the step's first iterate).
+Every evaluation carries the magnitudes of the terms it summed
+(:class:`~cutfem.fem.assembly.Evaluation`), which give two round-off levels: the energy's
+(``NOISE * eps * energy_scale``) and the residual's (``FLOOR * eps * gradient_scale``).
+
+* Line search: the full Newton step is tried first. Where the decrease it predicts is well
+  above the energy's round-off, it is accepted by the Armijo condition on the energy (``inf``
+  where det F <= 0 for Neo-Hookean, so J > 0 holds at every accepted iterate). Below that
+  level the energies compare round-off, and the step is accepted when it reduces the residual
+  norm. A rejected step is shortened to the zero of the directional derivative interpolated
+  between the two ends (safeguarded to [0.1, 0.5] of the step).
+* Convergence: ``|r_free| <= rtol * max(|f_load_free|, |r_0|, |reactions|)`` (the latter two at
+  the step's first iterate), or ``|r_free| <= atol``, or ``|r_free|`` at the residual's
+  round-off floor, below which no iterate can be told apart, or within ``STALL`` floors of it
+  when no step improves on it any more (both reported in :class:`NewtonStats`).
+* A problem that is linear (``system.is_linear``) is solved in one Newton step: the linear
+  solve then runs to the Newton tolerance.
+
+The rules are stated in docs/solver.md.
 """
 
 from __future__ import annotations
@@ -16,6 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import ConvergenceError, SolverError
+from .assembly import Evaluation
 from .linsolve import AMGCache, solve_linear
 
 
@@ -85,6 +100,13 @@ class NewtonStats:
     converged: bool = False
     #: Per linear solve: True when it reused a kept AMG hierarchy (no setup).
     amg_reused: list = field(default_factory=list)
+    #: Round-off floor of the residual norm at every iterate (``FLOOR * eps * scale``).
+    floors: list = field(default_factory=list)
+    #: True when the step converged at its round-off floor, above ``rtol * reference``.
+    at_floor: bool = False
+    #: Newton decrement ``sqrt(-r . du)`` of every Newton step (the energy norm of the step,
+    #: in which Newton's quadratic convergence shows without the tangent's conditioning).
+    decrements: list = field(default_factory=list)
 
     @property
     def iterations(self) -> int:
@@ -144,26 +166,56 @@ class Restriction:
         return A
 
 
+#: Round-off level of an energy: this many ulps of the sum of the magnitudes of its terms.
+NOISE = 64.0
+#: Round-off floor of a residual norm: this many ulps of the bound on its terms' magnitudes.
+FLOOR = 64.0
+#: A line search that finds no better iterate within this many floors has converged there.
+STALL = 4.0
+#: The energy decides a step only where the predicted decrease exceeds its noise this often.
+RESOLVED = 10.0
+_EPS = float(np.finfo(float).eps)
+
+
+def evaluation(system, u: np.ndarray, s: float) -> Evaluation:
+    """``system.evaluation(u, s)`` when the system has it, else built from ``evaluate``."""
+    if hasattr(system, "evaluation"):
+        return system.evaluation(u, s)
+    E, g, _ = system.evaluate(u, s, tangent=False)
+    return Evaluation(E, g, None, abs(E), float(np.linalg.norm(g)))
+
+
 def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOptions,
            timings: Timings, null_space=None,
            blocks: bool = True) -> tuple[np.ndarray, NewtonStats]:
     """Minimize ``system.energy(u, s)`` over ``u[free]``.
 
-    ``system`` provides ``evaluate(u, s, tangent) -> (energy, gradient, K)``,
-    ``tangent(u, s) -> K``, ``energy(u, s) -> float`` and ``load_norm(s, free) -> float``.
-    The tangent is assembled only at iterates that have not converged.
+    ``system`` provides ``evaluation(u, s) -> Evaluation`` (energy and gradient with their
+    scales; energy ``inf`` where the state is inadmissible), ``tangent(u, s) -> K`` and
+    ``load_norm(s, free) -> float``, and optionally ``is_linear``. The tangent is assembled
+    only at iterates that have not converged, and the gradient of an accepted line-search
+    trial is the next iterate's.
+
+    Raises
+    ------
+    ConvergenceError
+        With the residual history, when the line search finds no acceptable step or the
+        iterations run out.
     """
     u = np.array(u, dtype=float)
     stats = NewtonStats()
     f_ref = system.load_norm(s, free)
     B = None if null_space is None else null_space(free)
     restrict = Restriction(free)
+    linear = bool(getattr(system, "is_linear", False))
+    t0 = time.perf_counter()
+    ev = evaluation(system, u, s)
+    timings.assembly += time.perf_counter() - t0
     for it in range(opts.max_iterations + 1):
-        t0 = time.perf_counter()
-        # the gradient first: a converged iterate needs no tangent
-        E, g, _ = system.evaluate(u, s, tangent=False)
-        timings.assembly += time.perf_counter() - t0
-        gf = g[free]
+        if not np.isfinite(ev.energy):
+            raise SolverError("Newton: the start of the step is inadmissible (det F <= 0 "
+                              "somewhere)")
+        gf = ev.gradient[free]
         rn = float(np.linalg.norm(gf))
         if not np.isfinite(rn):
             raise SolverError("Newton: residual is not finite")
@@ -171,49 +223,87 @@ def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOption
             # the load: external forces, or the reactions for displacement-driven steps
             fixed = np.ones(len(u), dtype=bool)
             fixed[free] = False
-            stats.reference = max(f_ref, rn, float(np.linalg.norm(g[fixed])))
+            stats.reference = max(f_ref, rn, float(np.linalg.norm(ev.gradient[fixed])))
+        floor = FLOOR * _EPS * ev.gradient_scale
         stats.residuals.append(rn)
+        stats.floors.append(floor)
         if rn <= opts.rtol * stats.reference or rn <= opts.atol:
             stats.converged = True
+            return u, stats
+        if rn <= floor:
+            stats.converged = stats.at_floor = True
             return u, stats
         if it == opts.max_iterations:
             break
         t0 = time.perf_counter()
         Kff = restrict(system.tangent(u, s))            # counted as assembly of the system
         timings.assembly += time.perf_counter() - t0
-        du, info = solve_linear(Kff, -gf, opts.linear_solver, near_null=B,
-                                rtol=opts.linear_rtol, blocks=blocks, accept=1e-3,
-                                cache=opts.amg_cache)
+        lin_rtol = opts.linear_rtol
+        if linear:                                     # one step: solve to the Newton tolerance
+            lin_rtol = min(lin_rtol, 0.5 * max(opts.rtol * stats.reference, floor) / rn)
+        du, info = solve_linear(Kff, -gf, opts.linear_solver, near_null=B, rtol=lin_rtol,
+                                blocks=blocks, accept=1e-3, cache=opts.amg_cache)
         timings.amg_setup += info.setup_time
         timings.solve += info.solve_time
         stats.linear_iterations.append(info.iterations)
         stats.amg_reused.append(info.reused)
-        slope = float(gf @ du)
-        if slope > 0:                                  # indefinite tangent: ascent direction
-            du, slope = -du, -slope
+        stats.decrements.append(float(np.sqrt(abs(gf @ du))))
         t0 = time.perf_counter()
-        alpha = 1.0
-        trial = u.copy()
-        for _ in range(opts.max_halvings):
-            trial[free] = u[free] + alpha * du
-            Et = system.energy(trial, s)
-            tol = 1e-12 * (abs(E) + 1e-300) + 1e-14 * abs(slope)
-            if np.isfinite(Et) and Et <= E + opts.armijo * alpha * slope + tol:
-                break
-            if np.isfinite(Et) and abs(Et - E) <= 1e-8 * max(abs(E), 1e-300):
-                # the energy change is at round-off level: decide on the residual instead
-                _, gt, _ = system.evaluate(trial, s, tangent=False)
-                if np.linalg.norm(gt[free]) <= (1 - 1e-4 * alpha) * rn:
-                    break
-            alpha *= 0.5
-        else:
-            timings.line_search += time.perf_counter() - t0
+        try:
+            u, ev, alpha = line_search(system, u, free, du, ev, s, opts)
+        except ConvergenceError as err:
+            if rn <= STALL * floor:                    # no step can improve on round-off
+                stats.converged = stats.at_floor = True
+                return u, stats
             raise ConvergenceError(f"Newton: line search failed at iteration {it} (residual "
-                                   f"{rn:.3e})", history=stats.residuals)
-        timings.line_search += time.perf_counter() - t0
+                                   f"{rn:.3e}, round-off floor {floor:.1e}): {err}",
+                                   history=stats.residuals) from None
+        finally:
+            timings.line_search += time.perf_counter() - t0
         stats.steps.append(alpha)
-        u = trial
     raise ConvergenceError(
         f"Newton did not converge in {opts.max_iterations} iterations: residual "
-        f"{stats.residuals[-1]:.3e} > {opts.rtol:g} x {stats.reference:.3e}",
+        f"{stats.residuals[-1]:.3e} > {opts.rtol:g} x {stats.reference:.3e} (round-off floor "
+        f"{stats.floors[-1]:.1e}); residuals "
+        + ", ".join(f"{r:.2e}" for r in stats.residuals[-6:]),
         history=stats.residuals)
+
+
+def line_search(system, u: np.ndarray, free: np.ndarray, du: np.ndarray, ev: Evaluation,
+                s: float, opts: NewtonOptions) -> tuple[np.ndarray, Evaluation, float]:
+    """The accepted iterate ``u + alpha du``, its evaluation and ``alpha`` (rules: module doc).
+
+    ``du`` is turned into a descent direction if it is not one (an indefinite tangent).
+    """
+    g0 = ev.gradient[free]
+    rn = float(np.linalg.norm(g0))
+    slope = float(g0 @ du)
+    if slope > 0:                                      # indefinite tangent: ascent direction
+        du, slope = -du, -slope
+    noise0 = NOISE * _EPS * ev.energy_scale
+    alpha = 1.0
+    trial = u.copy()
+    for _ in range(opts.max_halvings):
+        trial[free] = u[free] + alpha * du
+        et = evaluation(system, trial, s)
+        if np.isfinite(et.energy):
+            noise = noise0 + NOISE * _EPS * et.energy_scale
+            gt = et.gradient[free]
+            if 0.5 * alpha * -slope > RESOLVED * noise:
+                accept = et.energy - ev.energy <= opts.armijo * alpha * slope + noise
+            else:                                      # energies at round-off: the residual
+                accept = float(np.linalg.norm(gt)) < rn
+            if accept:
+                return trial, et, alpha
+            alpha *= _shortening(slope, float(gt @ du))
+        else:
+            alpha *= 0.5                               # inadmissible (det F <= 0): halve
+    raise ConvergenceError(f"no acceptable step down to {alpha:.1e} of the Newton step")
+
+
+def _shortening(slope: float, dphi: float) -> float:
+    """Factor that moves a rejected step to the zero of the directional derivative, linearly
+    interpolated between ``slope`` at its start and ``dphi`` at its end; in [0.1, 0.5]."""
+    if dphi <= slope:                                  # no curvature seen: plain halving
+        return 0.5
+    return min(0.5, max(0.1, slope / (slope - dphi)))

@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .materials import Deformation
+
 #: Index pairs of the Voigt components ``xx, yy, zz, yz, xz, xy``.
 VOIGT_INDEX = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
 
@@ -65,20 +67,19 @@ def element_fields(problem, u: np.ndarray) -> dict[str, np.ndarray]:
     asm = problem.elastic
     quad = asm.quad
     n = problem.disc.n_elements
-    F = asm.deformation_gradient(np.asarray(u, dtype=float))
+    d = asm.deformation(np.asarray(u, dtype=float))
     w = np.asarray(quad.w, dtype=float)
     el = np.asarray(quad.element)
     mat = problem.material
-    psi = np.asarray(mat.energy(F), dtype=float)
+    psi = np.asarray(mat.energy(d), dtype=float)
     if mat.linear:
-        sig = mat.cauchy(F)
+        sig = mat.cauchy(d)
         ok = np.ones(len(w), dtype=bool)
     else:
-        J = np.linalg.det(F)
-        ok = J > 0
-        sig = np.zeros_like(F)
+        ok = d.J > 0
+        sig = np.zeros_like(d.H)
         if np.any(ok):
-            sig[ok] = mat.cauchy(F[ok])
+            sig[ok] = mat.cauchy(Deformation(d.H[ok]))
     ok &= np.isfinite(psi)
     wk = np.where(ok, w, 0.0)
     wsum = np.bincount(el, weights=wk, minlength=n)

@@ -21,15 +21,17 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import CutfemError, SingularSystemError, SolverError
-from .assembly import Discretization, ElasticAssembler
+from .assembly import Discretization, ElasticAssembler, Evaluation
 from .dirichlet import DirichletCondition, combine, material_touching
 from .effects import Gravity, LoadTerm, PointLoad, Spring, SpringTerm, Traction, surface_load
 from .linsolve import solve_linear
 from .materials import Material
-from .newton import NewtonOptions, NewtonStats, Timings, newton
+from .newton import FLOOR, NewtonOptions, NewtonStats, Timings, newton
 from .pieces import check_support, near_null_space, piece_labels
 from .quadrature import fragment_quadrature, shape_functions, stiffness_quadrature
 from .regions import mesh_bounds, select_triangles
+
+_EPS = float(np.finfo(float).eps)
 
 #: Default floor of the integrated volume of a copy, as a fraction of its tetrahedron's volume.
 DEFAULT_MIN_FRACTION = 1e-3
@@ -181,19 +183,42 @@ class Problem:
             self._terms = terms
         return self._terms
 
-    def evaluate(self, u: np.ndarray, s: float = 1.0, tangent: bool = True):
-        """Total energy, gradient and (optionally) tangent at ``u``, load factor ``s``."""
-        E, g, K = self.elastic.assemble(u, tangent=tangent)
+    def evaluation(self, u: np.ndarray, s: float = 1.0, tangent: bool = False) -> Evaluation:
+        """Total energy and gradient at ``u`` (load factor ``s``) with their round-off
+        scales, and optionally the tangent; ``energy = inf`` at an inadmissible state."""
+        ev = self.elastic.evaluate(u, tangent=tangent)
+        if not np.isfinite(ev.energy):
+            return ev
+        unorm = float(np.linalg.norm(u))
         for term in self.terms:
-            E += term.energy(u, s)
-            g = g + term.gradient(u, s)
+            e, g = term.energy(u, s), term.gradient(u, s)
+            gnorm = float(np.linalg.norm(g))
+            ev.energy += e
+            ev.gradient = ev.gradient + g
+            # |f.u| <= |f| |u| bounds the magnitudes the load's energy sums
+            ev.energy_scale += max(abs(e), gnorm * unorm)
+            ev.gradient_scale += gnorm
             if tangent:
                 Kt = term.tangent(u)
                 if Kt is not None:
-                    K = K + Kt
-        if tangent and K is not None and not K.has_sorted_indices:
-            K.sort_indices()
-        return E, g, K
+                    ev.tangent = ev.tangent + Kt
+        if tangent and not ev.tangent.has_sorted_indices:
+            ev.tangent.sort_indices()
+        return ev
+
+    def evaluate(self, u: np.ndarray, s: float = 1.0, tangent: bool = True):
+        """Total energy, gradient and (optionally) tangent at ``u``, load factor ``s``.
+
+        Raises
+        ------
+        SolverError
+            At an inadmissible state (det F <= 0 somewhere for Neo-Hookean).
+        """
+        ev = self.evaluation(u, s, tangent=tangent)
+        if not np.isfinite(ev.energy):
+            raise SolverError("elastic energy or internal force is not finite "
+                              "(inverted elements?)")
+        return ev.energy, ev.gradient, ev.tangent
 
     def tangent(self, u: np.ndarray, s: float = 1.0) -> sp.csr_matrix:
         """The tangent matrix at ``u`` alone (what ``evaluate`` gives as K, without E and g)."""
@@ -342,23 +367,28 @@ class Problem:
         if self.is_linear:
             u[fixed] = values
             t0 = time.perf_counter()
-            E, g, K = self.evaluate(u, 1.0, tangent=True)
+            ev = self.evaluation(u, 1.0, tangent=True)
             timings.assembly += time.perf_counter() - t0
-            Kff = K[free][:, free]
+            g = ev.gradient
+            Kff = ev.tangent[free][:, free]
+            r0 = float(np.linalg.norm(g[free]))
+            reference = max(self.load_norm(1.0, free), r0)
+            # one solve is the whole Newton iteration: it runs to the Newton tolerance
+            lin_rtol = min(linear_rtol, rtol * reference / r0) if r0 > 0 else linear_rtol
             du, info = solve_linear(Kff, -g[free], solver, near_null=self.null_space(free),
-                                    rtol=linear_rtol, blocks=blocks)
+                                    rtol=lin_rtol, blocks=blocks)
             timings.amg_setup += info.setup_time
             timings.solve += info.solve_time
             u[free] += du
             lin_its.append(info.iterations)
             t0 = time.perf_counter()
-            _, g2, _ = self.evaluate(u, 1.0, tangent=False)
+            ev2 = self.evaluation(u, 1.0)
             timings.assembly += time.perf_counter() - t0
-            st = NewtonStats(residuals=[float(np.linalg.norm(g[free])),
-                                        float(np.linalg.norm(g2[free]))],
+            st = NewtonStats(residuals=[r0, float(np.linalg.norm(ev2.gradient[free]))],
                              steps=[1.0], linear_iterations=[info.iterations],
-                             reference=max(self.load_norm(1.0, free),
-                                           float(np.linalg.norm(g[free]))), converged=True)
+                             reference=reference, converged=True,
+                             floors=[FLOOR * _EPS * e.gradient_scale for e in (ev, ev2)],
+                             decrements=[float(np.sqrt(abs(g[free] @ du)))])
             steps.append(st)
         else:
             n = int(load_steps)

@@ -1,0 +1,141 @@
+"""Newton in the ordinary regime: stiff parts in physical units, strains far below 1e-3.
+
+Each case here failed before the materials were written in the displacement gradient and the
+line search learned to see round-off (issue 21): steel in SI under its own weight, an
+aluminium bar in mm-MPa-t, Newmark on that bar with P1 and with P2 and AMG.
+"""
+
+import numpy as np
+import pytest
+
+import cutfem
+from cutfem.fem import Dynamics, LinearElastic, NeoHookean, Problem, StVenantKirchhoff
+from cutfem.fem.newton import NewtonOptions, Timings, newton
+
+
+def _steel_cantilever(cls, order=1):
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1.0, 0.1, 0.1), (20, 2, 2), "6tet"))
+    prob = Problem(emb, cls.from_E_nu(2.1e11, 0.3, density=7850.0), order=order)
+    prob.add_dirichlet("x-")
+    prob.add_gravity((0.0, -9.81, 0.0))
+    return prob
+
+
+def _aluminium_bar(cls, order=1):
+    """The bar of docs/scene.md's complete example, uncut: clamped at both ends, gravity
+    and a small traction on top (mm, MPa, t/mm^3)."""
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((200.0, 20.0, 10.0), (40, 4, 2), "6tet"))
+    prob = Problem(emb, cls.from_E_nu(70000.0, 0.3, density=2.7e-9), order=order)
+    prob.add_dirichlet("x-")
+    prob.add_dirichlet("x+")
+    prob.add_gravity((0.0, -9810.0, 0.0))
+    prob.add_traction("y+", traction=(0.0, -0.01, 0.0))
+    return prob
+
+
+@pytest.mark.parametrize("cls", [StVenantKirchhoff, NeoHookean])
+@pytest.mark.parametrize("order", [1, 2])
+def test_steel_under_its_own_weight_converges_quadratically(cls, order):
+    res = _steel_cantilever(cls, order).solve()                # default rtol 1e-8
+    lin = _steel_cantilever(LinearElastic, order).solve(rtol=1e-12, linear_rtol=1e-12)
+    assert res.converged and res.iterations <= 2
+    r = res.steps[0].residuals
+    assert r[-1] <= 1e-8 * res.steps[0].reference
+    # strains of 1e-5: the nonlinear and the linear deflections agree to that order
+    tip = np.argmin(res.displacement[:, 1])
+    assert res.displacement[tip, 1] == pytest.approx(lin.displacement[tip, 1], rel=1e-4)
+
+
+def test_aluminium_bar_neo_hookean_static_to_1e_10():
+    res = _aluminium_bar(NeoHookean).solve(rtol=1e-10)
+    assert res.converged and res.iterations <= 3
+    assert res.residuals[-1] <= 1e-10 * res.steps[0].reference
+
+
+@pytest.mark.parametrize("scheme", ["newmark", "backward-euler"])
+def test_dynamics_on_the_bar_takes_at_most_three_iterations_per_step(scheme):
+    dyn = Dynamics(_aluminium_bar(NeoHookean), scheme=scheme, rtol=1e-9)
+    for _ in range(4):
+        dyn.step(1e-3)
+    assert max(dyn.log.iterations) <= 3
+    for st in dyn.log.stats:
+        assert st.converged and st.residuals[-1] <= 1e-9 * st.reference
+
+
+def test_newmark_p2_with_amg_on_the_bar():
+    dyn = Dynamics(_aluminium_bar(NeoHookean, order=2), scheme="newmark", rtol=1e-9,
+                   solver="amg")
+    for _ in range(2):
+        dyn.step(1e-3)
+    assert max(dyn.log.iterations) <= 3
+
+
+def test_newmark_linear_material_one_iteration_per_step():
+    dyn = Dynamics(_aluminium_bar(LinearElastic), scheme="newmark", rtol=1e-10)
+    for _ in range(3):
+        dyn.step(1e-3)
+    assert dyn.log.iterations == [1, 1, 1]
+
+
+def test_newmark_neo_hookean_matches_linear_at_small_strain():
+    """Same start, same steps: at microstrains the two materials give the same motion (to
+    the order of the strain), so the predictor choice did not change the dynamics."""
+    a = Dynamics(_aluminium_bar(NeoHookean), scheme="newmark", rtol=1e-10)
+    b = Dynamics(_aluminium_bar(LinearElastic), scheme="newmark", rtol=1e-10)
+    for _ in range(3):
+        a.step(1e-3)
+        b.step(1e-3)
+    scale = np.abs(b.state.u).max()
+    assert np.abs(a.state.u - b.state.u).max() <= 1e-3 * scale
+
+
+class _NoisyEnergy:
+    """A problem whose energy carries noise far above the decrease Newton's last steps
+    predict, but within the round-off level it reports: the line search must decide on the
+    residual there, and still converge."""
+
+    def __init__(self, prob, amplitude):
+        self.prob, self.amplitude = prob, amplitude
+        self.rng = np.random.default_rng(0)
+        self.is_linear = False
+
+    def evaluation(self, u, s):
+        ev = self.prob.evaluation(u, s)
+        ev.energy_scale = max(ev.energy_scale, self.amplitude / 1e-14)
+        ev.energy += self.amplitude * self.rng.uniform(-1, 1)
+        return ev
+
+    def tangent(self, u, s):
+        return self.prob.tangent(u, s)
+
+    def load_norm(self, s, free):
+        return self.prob.load_norm(s, free)
+
+
+def test_line_search_decides_on_the_residual_below_the_energy_noise():
+    prob = _aluminium_bar(NeoHookean)
+    fixed, _ = prob.constraints()
+    free = np.setdiff1d(np.arange(prob.n_dofs), fixed)
+    u0 = np.zeros(prob.n_dofs)
+    system = _NoisyEnergy(prob, amplitude=1e-6 * abs(prob.solve().energy))
+    u, stats = newton(system, u0, free, 1.0, NewtonOptions(rtol=1e-10), Timings())
+    assert stats.converged and len(stats.steps) <= 4
+    assert all(a == 1.0 for a in stats.steps)
+
+
+def test_an_unreachable_tolerance_ends_at_the_round_off_floor():
+    prob = _steel_cantilever(NeoHookean)
+    res = prob.solve(rtol=1e-30)
+    st = res.steps[0]
+    assert st.converged and st.at_floor
+    assert st.residuals[-1] <= st.floors[-1]
+    # the floor is far below any tolerance one asks for in practice
+    assert st.floors[-1] <= 1e-11 * st.reference
+
+
+def test_non_convergence_is_reported_with_its_history():
+    prob = _steel_cantilever(NeoHookean)
+    with pytest.raises(cutfem.ConvergenceError) as err:
+        prob.solve(rtol=1e-12, max_iterations=1)
+    assert len(err.value.history) == 2
+    assert "round-off floor" in str(err.value)
