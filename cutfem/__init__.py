@@ -4,8 +4,10 @@ The cutting algorithm is that of Sifakis, Der and Fedkiw, "Arbitrary cutting of 
 tetrahedralized objects" (SCA 2007), with every topological decision made in exact arithmetic.
 """
 
-from .cutting.soup import merge_surfaces
-from .embedded import EmbeddedMesh
+from .box_meshes import box_mesh
+from .cutting.embedded import EmbeddedMesh
+from .cutting.locate import locate
+from .cutting.soup import merge_surfaces, read_surface
 from .errors import (
     ConvergenceError,
     CutError,
@@ -22,20 +24,17 @@ from .fem import (
     NeoHookean,
     Problem,
     StVenantKirchhoff,
-    locate,
     make_material,
     solve_dynamic,
 )
-from .mesh import as_tet_mesh, check_tet_mesh, read_mesh, read_surface
-from .meshes import box_mesh
-from .scene import Scene as Scene
-
-__version__ = "0.1.0"
+from .mesh_input import as_tet_mesh, check_tet_mesh, read_mesh
+from .scene import Scene
+from .version import __version__
 
 __all__ = [
     "ConvergenceError", "CutError", "CutfemError", "MeshError", "SceneError",
     "SingularSystemError", "EmbeddedMesh", "SolverError", "SurfaceError",
     "as_tet_mesh", "box_mesh", "merge_surfaces", "check_tet_mesh", "read_mesh", "read_surface",
     "Dynamics", "LinearElastic", "NeoHookean", "Problem", "StVenantKirchhoff", "locate",
-    "make_material", "solve_dynamic",
+    "Scene", "make_material", "solve_dynamic", "__version__",
 ]

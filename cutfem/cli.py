@@ -20,11 +20,12 @@ from .errors import CutfemError
 
 
 def _cmd_cut(args) -> int:
-    from .embedded import EmbeddedMesh
+    from .cutting.embedded import EmbeddedMesh
+    from .cutting.soup import read_surface
     from .examples import example
     from .io.atomic import atomic_output_dir
     from .io.summary import write_summary
-    from .mesh import read_mesh, read_surface
+    from .mesh_input import read_mesh
 
     if args.example:
         mesh, surface = example(args.example)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import skfem
 
+from .box_meshes import box_mesh
 from .cutting.soup import merge_surfaces
 from .errors import CutfemError
-from .meshes import box_mesh
 
 
 def plane_square(point, normal, half: float):

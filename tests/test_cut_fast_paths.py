@@ -23,9 +23,9 @@ from cutfem.geometry.planar import projection, sort_ccw, to2d
 
 def _nodes_from_scratch(emb):
     """Node of every copy slot and parent of every node, by union-find over all glued faces."""
-    base = emb._base
-    plain, (cpa, cpb, cla, clb) = emb._glue_pairs()
-    off = emb._offset
+    base = emb.topology
+    plain, (cpa, cpb, cla, clb) = emb.glue_pairs()
+    off = emb.copy_offset
     pa = np.concatenate([off[base.pair_t1[plain]], cpa])
     pb = np.concatenate([off[base.pair_t2[plain]], cpb])
     la = np.concatenate([base.local1[plain], cla])
@@ -82,14 +82,14 @@ def test_incremental_node_collapse_equals_union_find_over_all_faces(name, emb):
 def _origins_from_scratch(old, new):
     """Copy and node of ``old`` that every copy and node of ``new`` comes from, by the cell
     origins of every cut tetrahedron and a scatter over every slot."""
-    origin = old._offset[new.element_parent].astype(np.int64)
+    origin = old.copy_offset[new.element_parent].astype(np.int64)
     for k in range(new.n_elements):
         t, c = int(new.element_parent[k]), int(new.copy_cell[k])
-        st = new._states.get(t)
-        if st is not None and old._states.get(t) is not st:
+        st = new.states.get(t)
+        if st is not None and old.states.get(t) is not st:
             c = st.cell_origin[c]
-        if t in old._states:
-            origin[k] = old._copy_of(t, c)
+        if t in old.states:
+            origin[k] = old.copy_of(t, c)
     nodes = np.empty(new.n_nodes, dtype=np.int64)
     nodes[new.copy_nodes.ravel()] = old.copy_nodes[origin].ravel()
     return origin, nodes
@@ -115,15 +115,15 @@ def _cut_sequence():
 @pytest.mark.parametrize("name, old, new", list(_cut_sequence()),
                          ids=lambda v: v if isinstance(v, str) else "")
 def test_mesh_derived_from_the_previous_equals_the_mesh_built_from_its_states(name, old, new):
-    scratch = type(new)._from_states(new._base, new._states)
+    scratch = type(new).from_states(new.topology, new.states)
     for attr in ("element_parent", "copy_cell", "copy_nodes", "node_parent", "material_volume",
-                 "pieces", "_offset"):
+                 "pieces", "copy_offset"):
         assert np.array_equal(getattr(new, attr), getattr(scratch, attr)), (name, attr)
     assert new.n_pieces == scratch.n_pieces
     assert np.array_equal(new.mesh.p, scratch.mesh.p) and np.array_equal(new.mesh.t, scratch.mesh.t)
-    assert np.array_equal(new._glue_pairs()[0], scratch._glue_pairs()[0])
-    got = sorted(zip(*(a.tolist() for a in new._glue_pairs()[1][:2]), strict=True))
-    want = sorted(zip(*(a.tolist() for a in scratch._glue_pairs()[1][:2]), strict=True))
+    assert np.array_equal(new.glue_pairs()[0], scratch.glue_pairs()[0])
+    got = sorted(zip(*(a.tolist() for a in new.glue_pairs()[1][:2]), strict=True))
+    want = sorted(zip(*(a.tolist() for a in scratch.glue_pairs()[1][:2]), strict=True))
     assert got == want, name
     origin, nodes = _origins_from_scratch(old, new)
     assert np.array_equal(new.copy_origin, origin), name
@@ -148,7 +148,7 @@ def test_rings_carried_through_splits_equal_a_fresh_sort():
     emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (2, 2, 2), "bcc")).carve(
         octahedron([0.5, 0.52, 0.49], 0.42)).cut(square(0, 0.47))
     checked = 0
-    for st in emb._states.values():
+    for st in emb.states.values():
         for pc in st.pieces:
             for q in pc.facets:
                 assert pc.facet_polygon(q) == _fresh_ring(pc, q)
@@ -160,7 +160,7 @@ def test_float_vertices_carried_through_splits_equal_the_rounded_exact_ones():
     emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (2, 2, 2), "bcc", perturb=0.1,
                                               seed=2)).carve(
         octahedron([0.5, 0.52, 0.49], 0.42)).cut(square(0, 0.47))
-    pieces = [pc for st in emb._states.values() for pc in st.pieces]
+    pieces = [pc for st in emb.states.values() for pc in st.pieces]
     assert len(pieces) > 100
     for pc in pieces:
         assert pc.fverts == tuple((v[0] / v[3], v[1] / v[3], v[2] / v[3]) for v in pc.verts)
@@ -168,7 +168,7 @@ def test_float_vertices_carried_through_splits_equal_the_rounded_exact_ones():
 
 def test_volumes_derived_from_the_parent_equal_the_fan_volume():
     emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (1, 1, 1), "5tet"))
-    piece = emb._base.tet_piece(0)[0]
+    piece = emb.topology.tet_piece(0)[0]
     rng = np.random.default_rng(5)
     derived, pending = 0, [piece]
     while pending and derived < 40:
@@ -197,9 +197,9 @@ def test_parallel_refinement_equals_serial(monkeypatch):
     serial = cutfem.EmbeddedMesh(mesh).carve(surface)
     monkeypatch.setenv("CUTFEM_WORKERS", "2")
     forked = cutfem.EmbeddedMesh(mesh).carve(surface)
-    assert sorted(serial._states) == sorted(forked._states)
-    for t, st in serial._states.items():
-        other = forked._states[t]
+    assert sorted(serial.states) == sorted(forked.states)
+    for t, st in serial.states.items():
+        other = forked.states[t]
         assert [p.verts for p in st.pieces] == [p.verts for p in other.pieces]
         assert st.piece_cell == other.piece_cell and st.cell_material == other.cell_material
     assert np.array_equal(serial.copy_nodes, forked.copy_nodes)
@@ -253,11 +253,11 @@ def _summary(emb):
 @pytest.mark.parametrize("surface", [_strip(5), _l_shape(), square(0, 0.43)],
                          ids=["strip", "L", "square"])
 def test_merged_coplanar_polygons_cut_as_the_triangles_do(surface, monkeypatch):
-    import cutfem.embedded as embedded
+    import cutfem.cutting.distribution as distribution
 
     mesh = cutfem.box_mesh((1, 1, 1), (3, 3, 3), "6tet", perturb=0.1, seed=1)
     merged = cutfem.EmbeddedMesh(mesh).cut(surface)
-    monkeypatch.setattr(embedded, "merge_coplanar", _separately)
+    monkeypatch.setattr(distribution, "merge_coplanar", _separately)
     plain = cutfem.EmbeddedMesh(mesh).cut(surface)
     assert _summary(merged) == _summary(plain)
     assert check_invariants(merged) == []
@@ -305,7 +305,7 @@ def test_facet_records_are_interned_and_survive_pickling():
 def _exact_states(emb):
     return {t: [(pc.verts, sorted((k, f.side, f.covered) for k, f in pc.facets.items()), c)
                 for pc, c in zip(st.pieces, st.piece_cell, strict=True)] + [st.cell_material]
-            for t, st in emb._states.items()}
+            for t, st in emb.states.items()}
 
 
 @pytest.mark.parametrize("cut", ["plane", "blade", "carve"])
@@ -447,7 +447,7 @@ def test_carve_shortcuts_equal_the_plain_computations():
 
     carved = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (3, 3, 3), "bcc")).carve(
         octahedron([0.51, 0.49, 0.5], 0.4))
-    states, base = carved._states, carved._base
+    states, base = carved.states, carved.topology
     voids = {t for t, st in states.items() if not any(st.cell_material)}
     assert voids and len(voids) < len(states)
     kept = [st for st in states.values() if "cell_volumes" in st.__dict__]
@@ -466,7 +466,7 @@ def test_carve_shortcuts_equal_the_plain_computations():
         pairs = contiguous_cells(sa, sb, base.face_key(a, int(base.pair_i1[f])))
         if a in states and b not in states:
             pairs |= uncovered_cells(sa, base.face_key(a, int(base.pair_i1[f])))
-        assert pairs == set() and carved._face_pairs(f, a, b) == set()
+        assert pairs == set() and carved.face_pairs(f, a, b) == set()
         checked += 1
     assert checked > 0
     check_invariants(carved)

@@ -149,7 +149,7 @@ def test_fig2_one_tetrahedron_into_over_a_thousand_pieces():
     assert emb.n_pieces > 1000
     assert sum(exact_piece_volumes(emb)) == Fraction(1, 6)
     st = emb.state(0)
-    faces = [emb._base.face_key(0, i) for i in range(4)]
+    faces = [emb.topology.face_key(0, i) for i in range(4)]
     interior = [c for c in range(st.n_cells)
                 if not any(f in pc.facets for pc in st.cell_pieces(c) for f in faces)]
     assert len(interior) > 100                 # many pieces wholly inside the tetrahedron

@@ -87,14 +87,3 @@ def test_load_totals(emb, order):
     x = prob.disc.doflocs
     f = prob.terms[1].f.reshape(-1, 3)
     assert np.sum(x[:, 1] * f[:, 2]) == pytest.approx(-3.0 * A * 0.4, rel=1e-12)
-
-
-def test_locate(emb):
-    from cutfem.fem import locate
-    pts = np.array([[0.4, 0.3, 0.2], [0.0, 0.0, 0.0], [1.0, 0.8, 0.6], [0.5, 0.4, 0.3]])
-    el, bary = locate(emb, pts)
-    p = emb.mesh.p.T[emb.mesh.t.T[el]]
-    np.testing.assert_allclose(np.einsum("nk,nkd->nd", bary, p), pts, atol=1e-12)
-    assert np.all(bary >= -1e-12)
-    with pytest.raises(cutfem.CutfemError):
-        locate(emb, [[2.0, 0.0, 0.0]])

@@ -7,6 +7,8 @@ few; the exact tests in :mod:`cutfem.cutting.cells` decide.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 
@@ -26,6 +28,18 @@ class ElementIndex:
         # widened by a relative 1e-9: the tree's float distances decide nothing exactly
         idx = self.tree.query_ball_point(c, (r + self.reach) * (1 + 1e-9) + 1e-300)
         return np.array(sorted(idx), dtype=np.int64)
+
+    def near_points(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(point, element)`` pairs of elements that may contain each point (a superset),
+        sorted by point, then element; one vectorised query for all points."""
+        # an element holding a point has its centroid within ``reach`` of it
+        found = self.tree.query_ball_point(points, self.reach * (1 + 1e-9) + 1e-300)
+        counts = np.fromiter(map(len, found), dtype=np.int64, count=len(found))
+        element = np.fromiter(itertools.chain.from_iterable(found), dtype=np.int64,
+                              count=int(counts.sum()))
+        point = np.repeat(np.arange(len(found), dtype=np.int64), counts)
+        order = np.lexsort((element, point))
+        return point[order], element[order]
 
 
 def candidates(lo: np.ndarray, hi: np.ndarray, verts: np.ndarray, tri: np.ndarray,

@@ -21,18 +21,18 @@ from .glue import face_facets
 def volume_defects(emb) -> list[tuple[int, Fraction]]:
     """(tet, exact defect) for tetrahedra whose pieces do not tile them exactly."""
     bad = []
-    for t, st in emb._states.items():
+    for t, st in emb.states.items():
         total = sum((p.volume() for p in st.pieces), Fraction(0))
-        if total != emb._base.exact_volume(t):
-            bad.append((t, total - emb._base.exact_volume(t)))
+        if total != emb.topology.exact_volume(t):
+            bad.append((t, total - emb.topology.exact_volume(t)))
     return bad
 
 
 def face_mismatches(emb) -> list[int]:
     """Interior faces (index into the base face pairs) where the two sides disagree."""
-    base = emb._base
+    base = emb.topology
     bad = []
-    cut = set(emb._states)
+    cut = set(emb.states)
     for f in range(len(base.pair_t1)):
         a, b = int(base.pair_t1[f]), int(base.pair_t2[f])
         if a not in cut and b not in cut:

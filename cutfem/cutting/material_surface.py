@@ -12,14 +12,62 @@ from __future__ import annotations
 
 from bisect import bisect_right
 from collections import defaultdict
+from dataclasses import dataclass
 from fractions import Fraction
 from math import gcd
 
 import numpy as np
 
-from ..geometry.exact import canonical
+from ..geometry.exact import canonical, homogeneous_from_floats
 from ..geometry.planar import centroid, projection
 from ..geometry.polyhedron import evaluate
+
+
+@dataclass
+class MaterialSurface:
+    """The triangulated material surface with its embedding in the simulation mesh.
+
+    Attributes
+    ----------
+    points : ndarray (n, 3)
+        Rest positions of the surface vertices.
+    triangles : ndarray (m, 3)
+        Vertex indices, counter-clockwise seen from outside the material.
+    triangle_element : ndarray (m,)
+        Copy (element of the simulation mesh) that holds each triangle.
+    triangle_bary : ndarray (m, 3, 4)
+        Barycentric coordinates of the triangle's vertices in ``triangle_element``.
+    triangle_piece : ndarray (m,)
+        Piece label of each triangle.
+    vertex_element, vertex_bary : ndarray (n,), (n, 4)
+        One embedding of every vertex: ``x = sum_i bary[i] * x[mesh.t[i, element]]``.
+    element_nodes : ndarray (n_elements, 4)
+        Nodes of every element (``mesh.t.T``).
+    exact_points : list of (X, Y, Z, W)
+        Exact homogeneous rest positions of the vertices.
+    """
+
+    points: np.ndarray
+    triangles: np.ndarray
+    triangle_element: np.ndarray
+    triangle_bary: np.ndarray
+    triangle_piece: np.ndarray
+    vertex_element: np.ndarray
+    vertex_bary: np.ndarray
+    element_nodes: np.ndarray
+    exact_points: list | None = None
+
+    def positions(self, x: np.ndarray) -> np.ndarray:
+        """Vertex positions for simulation-node positions ``x`` of shape (n_nodes, 3)."""
+        x = np.asarray(x, dtype=float)
+        nodes = self.element_nodes[self.vertex_element]
+        return np.einsum("nk,nkd->nd", self.vertex_bary, x[nodes])
+
+    def area(self) -> float:
+        """Total rest area."""
+        a = self.points[self.triangles]
+        return float(np.linalg.norm(np.cross(a[:, 1] - a[:, 0], a[:, 2] - a[:, 0]), axis=1).sum()
+                     / 2)
 
 
 class _Keys:
@@ -34,7 +82,7 @@ class _Keys:
 
     def _tet(self, copy: int):
         t = int(self.emb.element_parent[copy])
-        piece, planes = self.emb._base.tet_piece(t)
+        piece, planes = self.emb.topology.tet_piece(t)
         return piece.verts, planes
 
     def weights(self, copy: int, h) -> list[float]:
@@ -104,9 +152,9 @@ _FACE_ORDER = np.array([(1, 2, 3), (0, 3, 2), (0, 1, 3), (0, 2, 1)])   # outward
 def _uncut_boundary_faces(emb, near: bool):
     """Mesh-boundary faces (tet, local face) of uncut tetrahedra that share a vertex with a cut
     tetrahedron (``near``) or do not (``not near``)."""
-    base = emb._base
+    base = emb.topology
     bt, bi = np.nonzero(base.boundary_face)
-    cut = emb._cut_mask()
+    cut = emb.cut_mask()
     touched = np.zeros(len(base.X), dtype=bool)
     touched[base.T[cut].ravel()] = True
     close = np.any(touched[base.T[bt]], axis=1)
@@ -116,14 +164,14 @@ def _uncut_boundary_faces(emb, near: bool):
 
 def _polygons(emb):
     """(copy, ring of homogeneous points) for every boundary polygon of the material."""
-    base = emb._base
+    base = emb.topology
     polys = []
-    for t, st in emb._states.items():
+    for t, st in emb.states.items():
         face_keys = [base.face_key(t, i) for i in range(4)]
         for pc, cell in zip(st.pieces, st.piece_cell, strict=True):
             if not st.cell_material[cell]:
                 continue
-            copy = emb._copy_of(t, cell)
+            copy = emb.copy_of(t, cell)
             for key, facet in pc.facets.items():
                 if key in face_keys:
                     i = face_keys.index(key)
@@ -131,8 +179,8 @@ def _polygons(emb):
                     ring = _oriented_ring(pc, key)
                     if nb < 0 or facet.covered:
                         polys.append((copy, ring))
-                    elif nb in emb._states:
-                        nst = emb._states[nb]
+                    elif nb in emb.states:
+                        nst = emb.states[nb]
                         for npc, ncell in zip(nst.pieces, nst.piece_cell, strict=True):
                             if nst.cell_material[ncell] or key not in npc.facets:
                                 continue
@@ -144,7 +192,7 @@ def _polygons(emb):
     # boundary faces of uncut tetrahedra next to a cut one (their edges may need splitting)
     bt, bi = _uncut_boundary_faces(emb, near=True)
     for t, i in zip(bt, bi, strict=True):
-        copy = emb._copy_of(int(t), 0)
+        copy = emb.copy_of(int(t), 0)
         ring = [base.hvert(int(base.T[t, j])) for j in _FACE_ORDER[int(i)]]
         polys.append((copy, ring))
     return polys
@@ -171,14 +219,10 @@ def _param(h, d):
 
 def _uncut_surface(emb):
     """The boundary of an uncut mesh, vectorised (no exact work needed)."""
-    from ..embedded import MaterialSurface
-    from ..geometry.exact import homogeneous_from_floats
-
-    base = emb._base
-    order = np.array([(1, 2, 3), (0, 3, 2), (0, 1, 3), (0, 2, 1)])
+    base = emb.topology
     bt, bi = np.nonzero(base.boundary_face)
-    local = order[bi]                                            # (m, 3) local vertex ids
-    copies = emb._offset[bt]
+    local = _FACE_ORDER[bi]                                           # (m, 3) local vertex ids
+    copies = emb.copy_offset[bt]
     nodes = emb.copy_nodes[copies[:, None], local]
     used, inv = np.unique(nodes, return_inverse=True)
     tris = inv.reshape(nodes.shape)
@@ -202,10 +246,10 @@ def _far_triangles(emb, reg):
     Their edges are shared only with other uncut tetrahedra, so no vertex can lie inside them;
     their vertices are mesh nodes, keyed ``(rest point, (node,))`` like everywhere else.
     """
-    base = emb._base
+    base = emb.topology
     bt, bi = _uncut_boundary_faces(emb, near=False)
     local = _FACE_ORDER[bi]                                           # (m, 3)
-    copies = emb._offset[bt].astype(np.int64)
+    copies = emb.copy_offset[bt].astype(np.int64)
     nodes = emb.copy_nodes[copies[:, None], local]                    # (m, 3)
     uniq, first, inv = np.unique(nodes, return_index=True, return_inverse=True)
     index = np.empty(len(uniq), dtype=np.int64)
@@ -230,10 +274,8 @@ def _far_triangles(emb, reg):
 
 
 def extract_surface(emb):
-    """Build the :class:`~cutfem.embedded.MaterialSurface` of an embedded mesh."""
-    from ..embedded import MaterialSurface
-
-    if not emb._states:
+    """Build the :class:`MaterialSurface` of an embedded mesh."""
+    if not emb.states:
         return _uncut_surface(emb)
     reg = _Keys(emb)
     polys = []

@@ -1,7 +1,8 @@
-"""Input triangle soups: normalisation and validation of cutting and carving surfaces."""
+"""Input triangle soups: normalisation, validation and reading of cutting and carving surfaces."""
 
 from __future__ import annotations
 
+import os
 from collections import Counter
 
 import numpy as np
@@ -9,6 +10,7 @@ import numpy as np
 from ..errors import SurfaceError
 from ..geometry.exact import homogeneous_from_floats, plane_key, plane_through
 from ..geometry.planar import orient2d, projection, to2d
+from ..mesh_input import read_meshio
 
 
 def as_triangle_soup(surface, where: str = "surface") -> tuple[np.ndarray, np.ndarray]:
@@ -57,6 +59,11 @@ def as_triangle_soup(surface, where: str = "surface") -> tuple[np.ndarray, np.nd
             raise SurfaceError(f"{where}: triangle {i} has zero area (vertices {a}, {b}, {c} are "
                                "collinear)")
     return p, t
+
+
+def read_surface(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
+    """Read a triangle surface (any format meshio reads) as ``(points, triangles)``."""
+    return as_triangle_soup(read_meshio(path, "surface"), where=str(path))
 
 
 def _unpack(surface, where):

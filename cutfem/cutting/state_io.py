@@ -16,7 +16,10 @@ import numpy as np
 
 from ..errors import CutfemError
 from ..geometry.polyhedron import ConvexPiece, Facet
+from ..io.atomic import write_bytes
+from ..mesh_input import make_tet_mesh
 from .cells import TetCells
+from .rest_topology import RestTopology
 
 FORMAT = "cutfem-state"
 VERSION = 1
@@ -56,21 +59,20 @@ def _decode_state(d: dict) -> TetCells:
 
 def save_state(emb, path: str | os.PathLike) -> None:
     """Write the cutting state of an :class:`~cutfem.EmbeddedMesh` to ``path`` atomically."""
-    from ..io.atomic import write_bytes
-
-    base = emb._base
+    top = emb.topology
     doc = {"format": FORMAT, "version": VERSION,
-           "points": base.X.tolist(), "tets": base.T.tolist(),
-           "states": {str(t): _encode_state(st) for t, st in emb._states.items()},
+           "points": top.X.tolist(), "tets": top.T.tolist(),
+           "states": {str(t): _encode_state(st) for t, st in emb.states.items()},
            "copy_origin": emb.copy_origin.tolist(), "node_origin": emb.node_origin.tolist()}
     write_bytes(path, gzip.compress(json.dumps(doc).encode()))
 
 
-def load_state(path: str | os.PathLike):
-    """Read a state written by :func:`save_state` and rebuild the :class:`~cutfem.EmbeddedMesh`."""
-    from ..embedded import EmbeddedMesh, _Base
-    from ..mesh import make_tet_mesh
+def load_state(path: str | os.PathLike, mesh_type):
+    """Read a state written by :func:`save_state` and rebuild the mesh.
 
+    ``mesh_type`` is the embedded-mesh class (:class:`~cutfem.EmbeddedMesh`, whose
+    ``load_state`` calls this); the mesh is built by its ``from_states``.
+    """
     try:
         with open(path, "rb") as fh:
             doc = json.loads(gzip.decompress(fh.read()))
@@ -83,10 +85,10 @@ def load_state(path: str | os.PathLike):
     if doc.get("version") != VERSION:
         raise CutfemError(f"{path}: state format version {doc.get('version')} is not supported")
     try:
-        base = _Base(make_tet_mesh(np.array(doc["points"], float), np.array(doc["tets"]),
-                                   where=str(path)))
+        top = RestTopology(make_tet_mesh(np.array(doc["points"], float), np.array(doc["tets"]),
+                                         where=str(path)))
         states = {int(t): _decode_state(d) for t, d in doc["states"].items()}
-        emb = EmbeddedMesh._from_states(base, states)
+        emb = mesh_type.from_states(top, states)
         emb.copy_origin = np.array(doc["copy_origin"], dtype=np.int64)
         emb.node_origin = np.array(doc["node_origin"], dtype=np.int64)
     except (KeyError, TypeError, IndexError, ValueError) as exc:

@@ -2,15 +2,14 @@
 
 Public entry points: :class:`Problem` (static), :class:`Dynamics` / :func:`solve_dynamic`
 (implicit dynamics), the materials :class:`LinearElastic`, :class:`StVenantKirchhoff`,
-:class:`NeoHookean`, the regions :class:`Box`, :class:`Plane`, :class:`Side`, and
-:func:`locate`.
+:class:`NeoHookean`, the regions :class:`Box`, :class:`Plane`, :class:`Side`. Points are located
+in the mesh by :meth:`cutfem.EmbeddedMesh.locate`.
 """
 
 from .assembly import CSRPattern, Discretization, ElasticAssembler
 from .dynamics import Dynamics, DynamicState, solve_dynamic
 from .effects import Gravity, PointLoad, Spring, Traction
 from .linsolve import LinearSolveInfo, solve_linear
-from .locate import barycentric, locate
 from .materials import (
     LinearElastic,
     Material,
@@ -35,8 +34,8 @@ __all__ = [
     "ElasticAssembler", "Gravity", "LinearElastic", "LinearSolveInfo", "Material", "NeoHookean",
     "NewtonOptions", "NewtonStats", "PointLoad", "Problem", "QuadratureSet", "Spring",
     "StVenantKirchhoff", "StaticResult", "Timings", "Traction", "Box", "Everywhere", "Plane",
-    "Side", "Union", "as_region", "barycentric", "check_support", "element_components",
-    "element_quadrature", "fragment_quadrature", "lame_from_E_nu", "locate", "make_material",
+    "Side", "Union", "as_region", "check_support", "element_components",
+    "element_quadrature", "fragment_quadrature", "lame_from_E_nu", "make_material",
     "piece_labels", "rigid_modes", "select_points", "solve_dynamic", "solve_linear",
     "stiffness_quadrature",
 ]

@@ -19,7 +19,6 @@ from skfem.refdom import RefTri
 
 from ..errors import SceneError
 from .assembly import Discretization
-from .locate import locate
 from .quadrature import fragment_quadrature
 from .regions import select_triangles
 
@@ -155,7 +154,7 @@ class PointLoad:
     def compile(self, disc: Discretization, emb, material) -> Term:
         pts = np.atleast_2d(np.asarray(self.points, float))
         frc = np.broadcast_to(np.asarray(self.forces, float), pts.shape)
-        el, bary = locate(emb, pts)
+        el, bary = emb.locate(pts)
         D = disc.point_operator(el, bary)
         return LoadTerm("point", D.T @ frc.ravel())
 
@@ -173,8 +172,8 @@ class Spring:
         pb = np.atleast_2d(np.asarray(self.b, float))
         if pa.shape != pb.shape:
             raise SceneError("spring: the two point sets differ in shape")
-        ea, ba = locate(emb, pa)
-        eb, bb = locate(emb, pb)
+        ea, ba = emb.locate(pa)
+        eb, bb = emb.locate(pb)
         return pa, pb, ea, ba, eb, bb
 
     def compile(self, disc: Discretization, emb, material) -> Term:

@@ -178,6 +178,47 @@ def write_surface(path: str | os.PathLike, points, triangles,
     return write_with(path, lambda tmp: poly.save(tmp, binary=True), suffix=".vtp")
 
 
+def write_embedded(path: str | os.PathLike, emb, positions: np.ndarray | None = None,
+                   point_data: Mapping | None = None) -> tuple[str, str]:
+    """Write an embedded mesh (``.vtu``) and its material surface (``_surface.vtp``).
+
+    Parameters
+    ----------
+    path : str or path
+        The volume file; ``.vtu`` is appended when missing, the surface file is
+        ``<stem>_surface.vtp``.
+    emb : EmbeddedMesh
+        Read through its public attributes (``mesh``, ``copy_nodes``, ``pieces``,
+        ``element_parent``, ``material_fraction``, ``material_surface()``).
+    positions : ndarray (n_nodes, 3), optional
+        Checked current node positions (default: rest); they add point data ``displacement``.
+    point_data : mapping, optional
+        Point arrays of the simulation nodes; the surface gets them interpolated.
+
+    Returns
+    -------
+    (volume path, surface path)
+    """
+    path = os.fspath(path)
+    stem = path[:-4] if path.endswith(".vtu") else path
+    vol_path, surf_path = stem + ".vtu", stem + "_surface.vtp"
+    x = emb.mesh.p.T if positions is None else positions
+    pdata = dict(point_data or {})
+    if positions is not None:
+        pdata.setdefault("displacement", x - emb.mesh.p.T)
+    write_volume(vol_path, x, emb.copy_nodes, point_data=pdata,
+                 cell_data={"piece": emb.pieces, "parent": emb.element_parent,
+                            "material_fraction": emb.material_fraction})
+    s = emb.material_surface()
+    sdata = {k: np.einsum("nk,nk...->n...", s.vertex_bary,
+                          np.asarray(v)[s.element_nodes[s.vertex_element]])
+             for k, v in pdata.items()}
+    write_surface(surf_path, s.positions(x), s.triangles, point_data=sdata,
+                  cell_data={"piece": s.triangle_piece,
+                             "parent": emb.element_parent[s.triangle_element]})
+    return vol_path, surf_path
+
+
 def write_pvd(path: str | os.PathLike, entries: Sequence[tuple[float, str]]) -> Path:
     """Write a ParaView collection (.pvd) that lists the frames of a time series, atomically.
 

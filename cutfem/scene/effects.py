@@ -21,7 +21,6 @@ import scipy.sparse as sp
 from ..errors import CutfemError, SceneError
 from ..fem import Box, Plane, Problem, Side, make_material
 from ..fem.effects import Spring, Term
-from ..fem.locate import locate as _fem_locate
 from .schema import CutSpec, RegionSpec, SceneSpec, SpringLoad
 
 #: Names of every effect a scene can build, in the order ``summary.json`` lists them.
@@ -61,8 +60,8 @@ class BuildLog:
 
 def build_mesh(spec: SceneSpec):
     """The uncut tetrahedral mesh of ``[mesh]`` (a ``skfem.MeshTet``)."""
-    from ..mesh import read_mesh
-    from ..meshes import box_mesh
+    from ..box_meshes import box_mesh
+    from ..mesh_input import read_mesh
 
     m = spec.mesh
     try:
@@ -112,7 +111,7 @@ def read_surface(path: str | os.PathLike, where: str = "surface"
     """
     from ..cutting.soup import as_triangle_soup
     from ..errors import MeshError
-    from ..mesh import read_meshio
+    from ..mesh_input import read_meshio
 
     try:
         m = read_meshio(path, "triangle surface")
@@ -298,49 +297,6 @@ def _add_spring(prob: Problem, emb, load: SpringLoad, key: str) -> None:
 
 def _check_inside(emb, points: Sequence, key: str) -> None:
     try:
-        locate_points(emb, points)
+        emb.locate(points)
     except CutfemError:
         raise SceneError(f"{key}: {list(points[0])} lies outside the mesh") from None
-
-
-def locate_points(emb, points) -> tuple[np.ndarray, np.ndarray]:
-    """Element and barycentric coordinates (n, 4) of rest points in the simulation mesh.
-
-    Where several copies of a cut tetrahedron overlap a point, the copy whose material holds
-    the point is chosen. Uses ``emb.locate`` when the embedded mesh provides it; otherwise
-    :func:`cutfem.fem.locate` and then, among the copies of the located tetrahedron, the copy
-    whose material sub-tetrahedra (``emb.fragment_tets()``) contain the point (the deepest one
-    when the point is on a cut, up to round-off).
-    """
-    pts = np.atleast_2d(np.asarray(points, float))
-    if hasattr(emb, "locate"):
-        el, bary = emb.locate(pts)
-        return np.asarray(el, dtype=np.int64), np.asarray(bary, float)
-    el, bary = _fem_locate(emb, pts)
-    parent = np.asarray(emb.element_parent)
-    counts = np.bincount(parent, minlength=int(parent.max()) + 1)
-    if not np.any(counts[parent[el]] > 1):
-        return el, bary
-    from ..fem.locate import barycentric
-
-    f_el, f_v = emb.fragment_tets()
-    for i, x in enumerate(pts):
-        t = parent[el[i]]
-        if counts[t] < 2:
-            continue
-        cand = np.flatnonzero(parent[f_el] == t)
-        best, depth = None, -np.inf
-        for j in cand:
-            v = f_v[j]
-            M = np.column_stack([v[1] - v[0], v[2] - v[0], v[3] - v[0]])
-            try:
-                lam = np.linalg.solve(M, x - v[0])
-            except np.linalg.LinAlgError:
-                continue
-            d = min(1.0 - lam.sum(), *lam)
-            if d > depth:
-                best, depth = int(f_el[j]), d
-        if best is not None and depth >= -1e-9:
-            el[i] = best
-            bary[i] = barycentric(emb.mesh, np.array([best]), x[None, :])[0]
-    return el, bary

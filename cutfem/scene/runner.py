@@ -38,7 +38,7 @@ from ..io import (
     write_volume,
 )
 from ..progress import Progress, as_progress
-from .effects import BuildLog, build_mesh, build_problem, cut_surface, locate_points
+from .effects import BuildLog, build_mesh, build_problem, cut_surface
 from .schema import SceneSpec, load_scene, scene_to_dict, validate_scene_dict
 
 STAGES = ("mesh", "cut", "assemble", "solve", "output")
@@ -216,7 +216,7 @@ class _Run:
         spec = self.spec
         msg = self.progress.message
         with self.stages("mesh"):
-            from ..embedded import EmbeddedMesh
+            from ..cutting.embedded import EmbeddedMesh
 
             mesh = build_mesh(spec)
             self.base_mesh = mesh
@@ -433,11 +433,11 @@ class _Run:
         if self._probe_op is None:
             for i, p in enumerate(self.spec.probe):
                 try:
-                    locate_points(self.emb, [p.point])
+                    self.emb.locate([p.point])
                 except CutfemError:
                     raise SceneError(f"{self.spec.source}: probe[{i}].point: {list(p.point)} "
                                      "lies outside the mesh") from None
-            el, bary = locate_points(self.emb, [p.point for p in self.spec.probe])
+            el, bary = self.emb.locate([p.point for p in self.spec.probe])
             self._probe_op = prob.disc.point_operator(el, bary)
         return self._probe_op
 
@@ -499,7 +499,7 @@ class _Run:
 
     # ------------------------------------------------------------------ summary
     def _summary(self, total: float) -> dict:
-        from .. import __version__
+        from ..version import __version__
 
         spec, emb, prob = self.spec, self.emb, self.problem
         probes = {}

@@ -56,14 +56,14 @@ def main(argv=None) -> list[dict]:
             t0 = time.perf_counter()
             _ = nxt.n_pieces
             pieces.append(time.perf_counter() - t0)
-            changed.append(sum(1 for t, st in nxt._states.items() if emb._states.get(t) is not st))
-            new.append(len(nxt._states) - len(emb._states))
+            changed.append(sum(1 for t, st in nxt.states.items() if emb.states.get(t) is not st))
+            new.append(len(nxt.states) - len(emb.states))
             emb = nxt
         first, times, changed, new = times[0], times[1:], changed[1:], new[1:]
         t0 = time.perf_counter()
-        type(emb)._from_states(emb._base, emb._states)
+        type(emb).from_states(emb.topology, emb.states)
         rebuild = time.perf_counter() - t0
-        row = {"tets": int(emb._base.T.shape[0]), "changed_per_step": float(np.mean(changed)),
+        row = {"tets": int(emb.topology.T.shape[0]), "changed_per_step": float(np.mean(changed)),
                "new_per_step": float(np.mean(new)), "first_step_ms": 1e3 * first,
                "median_step_ms": 1e3 * float(np.median(times)),
                "pieces_ms": 1e3 * float(np.median(pieces[1:])), "rebuild_ms": 1e3 * rebuild}

@@ -58,8 +58,8 @@ def run(n_tris: int, n_tets: int) -> dict:
     c0, w0 = cpu_all(), time.perf_counter()
     out = emb.carve((pts, tris))
     wall, cpu = time.perf_counter() - w0, cpu_all() - c0
-    cut = [t for t, st in out._states.items() if len(st.pieces) > 1]
-    pieces = sum(len(out._states[t].pieces) for t in cut)
+    cut = [t for t, st in out.states.items() if len(st.pieces) > 1]
+    pieces = sum(len(out.states[t].pieces) for t in cut)
     return {"triangles": int(len(tris)), "tets": int(emb.n_elements), "cut_tets": len(cut),
             "pieces": int(pieces), "copies": int(out.n_elements), "wall_s": wall, "cpu_s": cpu,
             "ms_per_piece": 1e3 * wall / max(pieces, 1),

@@ -9,7 +9,7 @@ import numpy as np
 import skfem
 
 from .errors import MeshError
-from .mesh import make_tet_mesh
+from .mesh_input import make_tet_mesh
 
 PATTERNS = ("5tet", "6tet", "bcc")
 

@@ -1,4 +1,5 @@
-"""The tetrahedral mesh type (``skfem.MeshTet``), its validation and reading from files."""
+"""Input tetrahedral meshes: the accepted types (``skfem.MeshTet``, ``meshio.Mesh``, a
+``(points, tets)`` pair), their validation, and reading them from files."""
 
 from __future__ import annotations
 
@@ -146,13 +147,6 @@ def read_meshio(path: str | os.PathLike, what: str = "mesh"):
         said = " ".join((err.getvalue() + " " + out.getvalue()).split())
         detail = said if said else f"{type(exc).__name__}: {exc}"
         raise MeshError(f"{path}: cannot be read as a {what} ({detail})") from None
-
-
-def read_surface(path: str | os.PathLike):
-    """Read a triangle surface (any format meshio reads) as ``(points, triangles)``."""
-    from .cutting.soup import as_triangle_soup
-
-    return as_triangle_soup(read_meshio(path, "surface"), where=str(path))
 
 
 def read_mesh(path: str | os.PathLike, orient: bool = False) -> skfem.MeshTet:
