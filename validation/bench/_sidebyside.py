@@ -93,6 +93,23 @@ def merge(before: dict | None, after: dict, keys=("wall_s",)) -> dict:
     return row
 
 
+def states(emb) -> dict:
+    """The cut states of a mesh (``states`` now, ``_states`` in the baseline tree)."""
+    return emb.states if hasattr(emb, "states") else emb._states
+
+
+def from_states(emb):
+    """The mesh rebuilt from its states (the public name now, the private one before)."""
+    if hasattr(type(emb), "from_states"):
+        return type(emb).from_states(emb.topology, emb.states)
+    return type(emb)._from_states(emb._base, emb._states)
+
+
+def n_tets(emb) -> int:
+    """Tetrahedra of the original mesh."""
+    return int(emb.base_mesh.t.shape[1])
+
+
 def worker_argv(argv: list[str] | None) -> list[str] | None:
     """The worker's arguments when the script was started as a worker, else None."""
     argv = sys.argv[1:] if argv is None else argv

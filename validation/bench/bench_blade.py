@@ -16,7 +16,16 @@ import time
 
 import numpy as np
 from _results import scaling, write
-from _sidebyside import emit, merge, reset_kernel_stats, side_by_side, worker_argv
+from _sidebyside import (
+    emit,
+    from_states,
+    merge,
+    n_tets,
+    reset_kernel_stats,
+    side_by_side,
+    states,
+    worker_argv,
+)
 
 import cutfem
 
@@ -50,14 +59,14 @@ def worker(n: int, steps: int) -> None:
         t0 = time.perf_counter()
         _ = nxt.n_pieces
         pieces.append(time.perf_counter() - t0)
-        changed.append(sum(1 for t, st in nxt._states.items() if emb._states.get(t) is not st))
-        new.append(len(nxt._states) - len(emb._states))
+        changed.append(sum(1 for t, st in states(nxt).items() if states(emb).get(t) is not st))
+        new.append(len(states(nxt)) - len(states(emb)))
         emb = nxt
     first, times, changed, new = times[0], times[1:], changed[1:], new[1:]
     t0 = time.perf_counter()
-    type(emb)._from_states(emb._base, emb._states)
+    from_states(emb)
     rebuild = time.perf_counter() - t0
-    emit({"tets": int(emb._base.T.shape[0]), "changed_per_step": float(np.mean(changed)),
+    emit({"tets": n_tets(emb), "changed_per_step": float(np.mean(changed)),
           "new_per_step": float(np.mean(new)), "first_step_ms": 1e3 * first,
           "median_step_ms": 1e3 * float(np.median(times)),
           "pieces_ms": 1e3 * float(np.median(pieces[1:])), "rebuild_ms": 1e3 * rebuild})

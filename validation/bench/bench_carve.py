@@ -23,7 +23,7 @@ import time
 import numpy as np
 import pyvista as pv
 from _results import scaling, write
-from _sidebyside import emit, merge, reset_kernel_stats, side_by_side, worker_argv
+from _sidebyside import emit, merge, reset_kernel_stats, side_by_side, states, worker_argv
 
 import cutfem
 from cutfem.cutting.parallel import default_workers
@@ -63,8 +63,8 @@ def run(n_tris: int, n_tets: int) -> None:
     c0, w0 = cpu_all(), time.perf_counter()
     out = emb.carve((pts, tris))
     wall, cpu = time.perf_counter() - w0, cpu_all() - c0
-    cut = [t for t, st in out._states.items() if len(st.pieces) > 1]
-    pieces = sum(len(out._states[t].pieces) for t in cut)
+    cut = [t for t, st in states(out).items() if len(st.pieces) > 1]
+    pieces = sum(len(states(out)[t].pieces) for t in cut)
     emit({"triangles": int(len(tris)), "tets": int(emb.n_elements), "cut_tets": len(cut),
           "pieces": int(pieces), "copies": int(out.n_elements), "wall_s": wall, "cpu_s": cpu,
           "ms_per_piece": 1e3 * wall / max(pieces, 1)})
