@@ -45,6 +45,8 @@ LONG_FILES = {
     "cutfem/scene/schema.py": "issue 18 item 4 splits it",
     "cutfem/scene/runner.py": "issue 18 item 3 moves the load-step loop and P2 transfer to fem",
     "cutfem/fem/linsolve.py": "issue 18 item 6 removes its dead code",
+    "cutfem/geometry/kernel.py": "issue 15: numba's cache sees changes of the entry point's file "
+                                 "only, so the compiled kernel and its predicates stay in one",
 }
 MAX_LINES = 500
 

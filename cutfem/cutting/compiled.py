@@ -80,9 +80,10 @@ def ready() -> bool:
 
 def compile_kernel() -> None:
     """Compile (or load from numba's cache) the kernel with one small refinement."""
+    from types import SimpleNamespace
+
     from ..geometry.exact import homogeneous_from_floats, plane_key, plane_through
     from ..geometry.polyhedron import evaluate, tetrahedron
-    from .cells import initial_cells
     from .triangle import make_cut_triangle
 
     verts = [homogeneous_from_floats(p) for p in ((0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1))]
@@ -92,7 +93,9 @@ def compile_kernel() -> None:
         planes.append(p if evaluate(p, verts[i]) > 0 else tuple(-x for x in p))
     tri = make_cut_triangle([homogeneous_from_floats(p) for p in ((-1, -1, 0.3), (3, -1, 0.3),
                                                                     (-1, 3, 0.3))], 0)
-    refine_pieces(initial_cells(tetrahedron(verts, planes)), [(tri, 0)])
+    state = SimpleNamespace(pieces=(tetrahedron(verts, planes),), piece_cell=(0,),
+                            cell_material=(True,))
+    refine_pieces(state, [(tri, 0)])
     mark_compiled()
 
 
@@ -218,31 +221,32 @@ class _Run:
         """Run the kernel to the end, computing the signs it asks for exactly and enlarging
         the pools it fills."""
         from ..geometry import kernel as K
+        from ..geometry import kernel as Q
 
         m, n = 0, len(self.ins[0])
         while True:
             m = K.refine(m, self.P, self.F, _BOUNDS, self.Q, self.G, self.PS, self.KN, self.QY,
                          self.VT, self.SV, self.SB, self.FA, self.RG, self.PR, self.CNT,
                          self.ORD, self.OCELL, self.ORD2, self.OCELL2, self.material, *self.ins)
-            flag = self.QY[K.FLAG]
-            if flag == K.OK:
+            flag = self.QY[Q.FLAG]
+            if flag == Q.OK:
                 break
-            if flag == K.NEED_SIGN:
-                q = self.QY[K.QUERY:K.QUERY + 5].tolist()
-                k = int(self.QY[K.N_KNOWN])
+            if flag == Q.NEED_SIGN:
+                q = self.QY[Q.QUERY:Q.QUERY + 5].tolist()
+                k = int(self.QY[Q.N_KNOWN])
                 if k == len(self.KN):
                     self.KN = np.concatenate([self.KN, np.zeros_like(self.KN)])
                 self.KN[k, :5] = q
                 self.KN[k, 5] = filters.exact_sign(q[0], q[1:], self.keys, self.points)
-                self.QY[K.N_KNOWN] = k + 1
+                self.QY[Q.N_KNOWN] = k + 1
             else:
                 for name in ("VT", "SV", "SB", "FA", "RG", "PR", "ORD", "OCELL"):
                     arr = getattr(self, name)
                     setattr(self, name, np.concatenate([arr, np.zeros_like(arr)]))
                 self.ORD2, self.OCELL2 = np.empty_like(self.ORD), np.empty_like(self.OCELL)
-            self.QY[K.FLAG] = K.OK
+            self.QY[Q.FLAG] = Q.OK
         assert m == n
-        filters.add_filtered(int(self.QY[K.N_FILTERED]))
+        filters.add_filtered(int(self.QY[Q.N_FILTERED]))
 
 
 @lru_cache(maxsize=1 << 16)
@@ -317,20 +321,16 @@ class _Pieces:
 
     def convert(self, live: np.ndarray) -> list:
         run, keys = self.run, self.run.keys
-        PR, SV, SB, FA, RG = run.PR, run.SV, run.SB, run.FA, run.RG
-        rec = PR[live]
-        new = np.flatnonzero(rec[:, 4] < 0)
-        boxes = self.boxes(rec[new])
-        out = [None] * len(live)
-        families: dict = {}
-        for n, (s0, s1, f0, f1, orig, root) in enumerate(rec.tolist()):
+        SV, SB, FA, RG = run.SV, run.SB, run.FA, run.RG
+        out, parts, families = [], [], {}
+        for s0, s1, f0, f1, orig, root in run.PR[live].tolist():
             fac = FA[f0:f1].tolist()
             if orig >= 0:
                 pc = self.originals[orig]
                 for key, (_, _, flag, _, _) in zip(pc.facets, fac, strict=True):
                     if bool(flag) != pc.facets[key].covered:
                         pc = pc.with_facet(key, Facet(pc.facets[key].side, bool(flag)))
-                out[n] = pc
+                out.append(pc)
                 continue
             verts = tuple(self.point(v) for v in SV[s0:s1].tolist())
             fverts = tuple(self.fpoint(h) for h in verts)
@@ -342,7 +342,10 @@ class _Pieces:
                 key = keys[f]
                 facets[key] = Facet(side, bool(cov))
                 rings[key] = _canonical_ring(RG[r0:r0 + rl].tolist(), verts, fverts, key)
-            lo, hi = boxes.pop(0)
+            parts.append((len(out), root, verts, vplanes, facets, fverts, rings))
+            out.append(None)
+        for (n, root, verts, vplanes, facets, fverts, rings), (lo, hi) in zip(
+                parts, _boxes([p[5] for p in parts]), strict=True):
             out[n] = ConvexPiece.assemble(verts, vplanes, facets, fverts, lo, hi, rings)
             families.setdefault(root, []).append(out[n])
         for root, kids in families.items():
@@ -362,16 +365,17 @@ class _Pieces:
             ps = self.plane_sets[raw] = frozenset(out)
         return ps
 
-    def boxes(self, rec: np.ndarray) -> list:
-        """Widened float boxes of new pieces (as :class:`ConvexPiece` computes them)."""
-        if len(rec) == 0:
-            return []
-        slots = np.concatenate([np.arange(a, b) for a, b in rec[:, :2].tolist()])
-        pts = np.array([self.fpoint(self.point(v)) for v in self.run.SV[slots].tolist()])
-        starts = np.r_[0, np.cumsum(rec[:, 1] - rec[:, 0])[:-1]]
-        lo = np.nextafter(np.nextafter(np.minimum.reduceat(pts, starts), -np.inf), -np.inf)
-        hi = np.nextafter(np.nextafter(np.maximum.reduceat(pts, starts), np.inf), np.inf)
-        return [(tuple(a), tuple(b)) for a, b in zip(lo.tolist(), hi.tolist(), strict=True)]
+
+def _boxes(fverts: list) -> list:
+    """Widened float boxes of pieces from their rounded vertices (as :class:`ConvexPiece`
+    computes them: two ulps outward of the extreme rounded coordinates)."""
+    if not fverts:
+        return []
+    pts = np.array([p for fv in fverts for p in fv])
+    starts = np.r_[0, np.cumsum([len(fv) for fv in fverts])[:-1]]
+    lo = np.nextafter(np.nextafter(np.minimum.reduceat(pts, starts), -np.inf), -np.inf)
+    hi = np.nextafter(np.nextafter(np.maximum.reduceat(pts, starts), np.inf), np.inf)
+    return [(tuple(a), tuple(b)) for a, b in zip(lo.tolist(), hi.tolist(), strict=True)]
 
 
 def _canonical_ring(ring: list, verts: tuple, fverts: tuple, key) -> list:

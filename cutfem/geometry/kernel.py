@@ -1,38 +1,31 @@
 """Compiled plane-based refinement of the convex pieces of one tetrahedron (numba, nopython).
 
-The pieces are held by planes only. Every plane the refinement meets (the tetrahedron's faces,
-earlier cuts, and for each inserted polygon its plane, its splitting edge planes and its prism
-planes) gets an index into one table; a vertex is the meeting point of three independent
-planes of that table (its *defining* planes) and every vertex of a piece carries the bit set of
-all the piece's supporting planes through it. A facet is a plane index, the side of the plane
-the piece lies on, and a covered flag. So the refinement never makes a coordinate: the side of
-plane ``s`` at vertex ``(p, q, r)`` is ``sign(det[p; q; r; s]) * sign(det3(normals of p, q,
-r))``, whose entries are the input-bounded plane coefficients, whatever the number of cuts.
+Pieces are held by planes only (see docs/method.md, "The compiled kernel"). Every plane met
+(the tetrahedron's faces, earlier cuts, each polygon's plane, splitting edge planes and prism
+planes) is an index into one table; a vertex is three independent planes of it (its
+*defining* planes), and each vertex of a piece carries the bit set of the piece's supporting
+planes through it. No coordinate is ever made: the side of plane ``s`` at vertex ``(p, q, r)``
+is ``sign(det[p; q; r; s]) * sign(det3(normals))``, from float64 with the certified bound of
+:mod:`cutfem.geometry.filters` (passed in as ``BND``, so that a test can break it). A sign the
+bound does not certify is looked up in ``KN``, the signs computed exactly so far; when it is
+not there the query goes to the status array ``QY`` (``QY[FLAG] = NEED_SIGN``, kind and
+indices in ``QY[1:6]``), the insertion is abandoned, and the caller computes the sign with
+:func:`cutfem.geometry.filters.exact_sign` and runs the kernel again from that insertion.
+The predicates, the pieces and the driver loop live in this one module because numba's cache
+is invalidated by changes of the file of the compiled entry point only.
 
-Signs are taken from float64 with the certified bound of :mod:`cutfem.geometry.filters` (passed
-in as ``BND = (relative, absolute)``, so that a test can break it on purpose). A
-sign the filter cannot decide is looked up in a table of exactly computed signs; when it is not
-there, the kernel abandons the insertion it is working on (nothing of it is committed), and
-returns the query, which the caller computes with Python integers, adds to the table, and runs
-the kernel again from that insertion. Likewise when a pool is full: the caller enlarges it.
-
-Storage is flat (no Python objects, nothing that grows inside the kernel): pools of vertices
-``VT`` (defining planes, sign of their normals' determinant), vertex slots ``SV``/``SB`` (vertex
-id and supporting-plane bit set of each vertex of each piece), facet slots ``FA`` (plane, side,
-covered, ring range), rings ``RG`` (vertex order around each facet, as indices into the piece's
-slots) and piece records ``PR`` (slot range, facet range, input index or -1, the input piece
-it was split from). Pieces are
-immutable once made: a split or a new covered flag makes new records (sharing slots where they
-are unchanged). The ordered list of live pieces and their cells is ``ORD``/``OCELL``.
+Storage is flat (pools the caller owns and enlarges on ``NEED_SPACE``): vertices ``VT``
+(defining planes, sign of their normals' determinant), vertex slots ``SV``/``SB`` (vertex id
+and plane bit set of each vertex of each piece), facet slots ``FA`` (plane, side, covered,
+ring range), rings ``RG`` (the vertex order around each facet, counter-clockwise in the plane's
+2D projection up to its start) and piece records ``PR`` (slot range, facet range, input index
+or -1, the input piece it was split from). Pieces are immutable once made. The live pieces and
+their cells are ``ORD``/``OCELL``. An insertion that needs an exact sign or more room is
+abandoned uncommitted, and the caller runs the kernel again from it.
 
 The decisions are those of the pure-Python reference path (:func:`cutfem.cutting.cells.
-insert_triangle` and its helpers), each made exactly; its float shortcuts are replaced by the
-filtered exact predicates, which decide the same thing. The order of pieces, vertices and
+insert_triangle` and its helpers), each made exactly, and the order of pieces, vertices and
 facets is the reference's, so converting the result back gives identical pieces.
-
-Nothing here is specific to three dimensions except the order of the determinants: a 2D kernel
-holds vertices as meeting points of two lines and uses order-3 determinants with the same
-filter and the same fallback protocol.
 """
 
 from __future__ import annotations
@@ -43,18 +36,15 @@ from numba import njit
 _ONE = np.uint64(1)
 _ZERO = np.uint64(0)
 
+# --------------------------------------------------------------------------- predicates
 #: Layout of the status array ``QY``.
 FLAG, QUERY, N_KNOWN, N_FILTERED = 0, 1, 6, 7
-#: Status flags: done, a sign to compute exactly (kind, a, b, c, d in QY[1:6]), a full pool.
-OK, NEED_SIGN, NEED_SPACE = 0, 1, 2
+#: Status flags: done, a sign to compute exactly (kind, a, b, c, d in QY[1:6]).
+OK, NEED_SIGN = 0, 1
 #: Kinds of exact query: det of three normals, det of four planes, plane at a point.
 DET3, DET4, DOT = 3, 4, 5
-#: Layout of the counters ``CNT``: vertices, slots, facets, pieces, live pieces, touched,
-#: ring entries.
-C_V, C_S, C_F, C_P, C_LIVE, C_TOUCHED, C_R = 0, 1, 2, 3, 4, 5, 6
 
 
-# --------------------------------------------------------------------------- predicates
 @njit(cache=True)
 def _known(KN, QY, kind, a, b, c, d):
     """A sign computed exactly earlier, or 0 with the query raised (the insertion is then
@@ -124,38 +114,55 @@ def dot_sign(P, F, BND, Q, G, KN, QY, s, k):
     return _known(KN, QY, DOT, s, k, -1, -1)
 
 
+# ------------------------------------------------------------- supporting-plane bit sets
 @njit(cache=True)
-def _has(row, s):
+def has(row, s):
     """Is plane s in the bit set ``row``?"""
     return (row[s >> 6] >> np.uint64(s & 63)) & _ONE != _ZERO
 
 
 @njit(cache=True)
-def _vsign(P, F, BND, KN, QY, VT, SV, SB, slot, s):
-    """Side of plane s at the vertex in ``slot`` (0 when s is one of its supporting planes)."""
-    if _has(SB[slot], s):
-        return 0
-    v = SV[slot]
-    return det4_sign(P, F, BND, KN, QY, VT[v, 0], VT[v, 1], VT[v, 2], s) * VT[v, 3]
+def _lowest_bit(x):
+    """Index of the lowest set bit of a nonzero uint64 (binary search, six steps)."""
+    n = 0
+    for width in (32, 16, 8, 4, 2, 1):
+        mask = (_ONE << np.uint64(width)) - _ONE
+        if x & mask == _ZERO:
+            x = x >> np.uint64(width)
+            n += width
+    return n
 
 
 @njit(cache=True)
-def _two_common(a, b):
+def two_common(a, b):
     """The first two planes of the intersection of bit sets a and b, or (-1, -1) when it holds
     fewer than two (then the two vertices are not joined by an edge)."""
     first = -1
     for w in range(len(a)):
         x = a[w] & b[w]
-        bit = 0
         while x != _ZERO:
-            if x & _ONE != _ZERO:
-                if first < 0:
-                    first = w * 64 + bit
-                else:
-                    return first, w * 64 + bit
-            x = x >> _ONE
-            bit += 1
+            plane = w * 64 + _lowest_bit(x)
+            if first >= 0:
+                return first, plane
+            first = plane
+            x = x & (x - _ONE)
     return -1, -1
+
+
+#: Status flag: a pool is full (the caller enlarges the pools and runs the kernel again).
+NEED_SPACE = 2
+#: Layout of the counters ``CNT``: vertices, slots, facets, pieces, live pieces, touched,
+#: ring entries.
+C_V, C_S, C_F, C_P, C_LIVE, C_TOUCHED, C_R = 0, 1, 2, 3, 4, 5, 6
+
+
+@njit(cache=True)
+def _vsign(P, F, BND, KN, QY, VT, SV, SB, slot, s):
+    """Side of plane s at the vertex in ``slot`` (0 when s is one of its supporting planes)."""
+    if has(SB[slot], s):
+        return 0
+    v = SV[slot]
+    return det4_sign(P, F, BND, KN, QY, VT[v, 0], VT[v, 1], VT[v, 2], s) * VT[v, 3]
 
 
 @njit(cache=True)
@@ -226,7 +233,7 @@ def _split(k, s, orient, sg, P, F, BND, KN, QY, VT, SV, SB, FA, RG, PS, PR, cur)
         for j in range(i + 1, n):
             if sg[j] == 0 or sg[j] == sg[i]:
                 continue
-            a, b = _two_common(SB[a0 + i], SB[a0 + j])
+            a, b = two_common(SB[a0 + i], SB[a0 + j])
             if a >= 0:
                 pa[m0], pb[m0] = i, j
                 newat[i, j] = newat[j, i] = m0
@@ -243,7 +250,7 @@ def _split(k, s, orient, sg, P, F, BND, KN, QY, VT, SV, SB, FA, RG, PS, PR, cur)
     v0, slot0 = cur[C_V], cur[C_S]
     for e in range(m0):
         i, j = pa[e], pb[e]
-        a, b = _two_common(SB[a0 + i], SB[a0 + j])
+        a, b = two_common(SB[a0 + i], SB[a0 + j])
         v = v0 + e
         VT[v, 0], VT[v, 1], VT[v, 2] = a, b, s
         VT[v, 3] = det3_sign(P, F, BND, KN, QY, a, b, s)
@@ -279,7 +286,7 @@ def _split(k, s, orient, sg, P, F, BND, KN, QY, VT, SV, SB, FA, RG, PS, PR, cur)
             q = FA[f, 0]
             cnt = 0
             for x in range(start, c):
-                if _has(SB[x], q):
+                if has(SB[x], q):
                     cnt += 1
                     if cnt >= 3:
                         break
@@ -324,7 +331,7 @@ def _new_ring(g, f0, start, c, s, side, SB, FA, RG, PS, cur):
     on = np.empty(c - start, dtype=np.int64)
     m = 0
     for x in range(start, c):
-        if _has(SB[x], s):
+        if has(SB[x], s):
             on[m] = x - start
             m += 1
     r = cur[C_R]
@@ -339,7 +346,7 @@ def _new_ring(g, f0, start, c, s, side, SB, FA, RG, PS, cur):
                 continue
             for f in range(f0, g):
                 q = FA[f, 0]
-                if _has(SB[start + here], q) and _has(SB[start + cand], q):
+                if has(SB[start + here], q) and has(SB[start + cand], q):
                     nxt = cand
                     if step == 1:
                         first_facet = f
@@ -389,7 +396,7 @@ def _inside_all(k, t, prism, porient, P, F, BND, KN, QY, VT, SV, SB, PR):
     """Is every vertex of piece k on plane t on the closed inner side of every prism plane (its
     facet there lies in the closed polygon)?"""
     for x in range(PR[k, 0], PR[k, 1]):
-        if not _has(SB[x], t):
+        if not has(SB[x], t):
             continue
         for j in range(len(prism)):
             if porient[j] * _vsign(P, F, BND, KN, QY, VT, SV, SB, x, prism[j]) < 0:
@@ -418,7 +425,7 @@ def _refine_by_edges(k, t, eidx, eori, prism, porient, P, F, BND, KN, QY, VT, SV
             a0, a1 = PR[p, 0], PR[p, 1]
             pos, neg = False, False
             for x in range(a0, a1):
-                if _has(SB[x], t):
+                if has(SB[x], t):
                     v = o * _vsign(P, F, BND, KN, QY, VT, SV, SB, x, e)
                     pos = pos or v > 0
                     neg = neg or v < 0
@@ -473,7 +480,7 @@ def _apart(k, sg, t, prism, porient, tpts, P, F, BND, Q, G, KN, QY, VT, SV, SB, 
                 for y in range(a0, a1):
                     if sg[y - a0] >= 0:
                         continue
-                    a, b = _two_common(SB[x], SB[y])
+                    a, b = two_common(SB[x], SB[y])
                     if a < 0 or pr == a or pr == b or pr == t:
                         continue
                     w = det3_sign(P, F, BND, KN, QY, a, b, t)
