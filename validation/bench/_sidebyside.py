@@ -72,6 +72,10 @@ def side_by_side(script: str, args: list[str], *, repeat: int = 1, before: bool 
     """``(before, after)``: the worker's results on the baseline tree and on this one, the
     best of ``repeat`` interleaved runs by ``key`` (``before`` is None when skipped)."""
     best_b, best_a = None, None
+    if before and not (BASELINE / "cutfem" / "__init__.py").exists():
+        print(f"no baseline tree at {BASELINE} (set CUTFEM_BASELINE): no before column",
+              file=sys.stderr)
+        before = False
     for _ in range(repeat):
         if before:
             b = run_worker(script, args, BASELINE, timeout)
