@@ -29,7 +29,7 @@ from test_fuzz import (  # noqa: F401  (re-collected below, in check mode)
 import cutfem
 from cutfem.cutting import compiled
 from cutfem.cutting.cells import KernelMismatch
-from cutfem.examples import fig4_sticks
+from cutfem.examples import fig4_sticks, plane_square
 from cutfem.geometry import filters
 from cutfem.geometry.polyhedron import det4
 
@@ -90,9 +90,9 @@ def _blade():
 
 def _deformed():
     emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (3, 3, 3), "6tet"))
-    emb = emb.cut(cutfem.examples.plane_square([0.5, 0.5, 0.41], [0.1, 0.2, 1.0], 2.0))
+    emb = emb.cut(plane_square([0.5, 0.5, 0.41], [0.1, 0.2, 1.0], 2.0))
     x = emb.mesh.p.T + 0.03 * np.sin(3 * emb.mesh.p.T[:, [1, 2, 0]])
-    return emb.cut(cutfem.examples.plane_square([0.47, 0.5, 0.5], [1.0, 0.05, 0.1], 2.0),
+    return emb.cut(plane_square([0.47, 0.5, 0.5], [1.0, 0.05, 0.1], 2.0),
                    positions=x)
 
 
@@ -110,7 +110,7 @@ def test_a_broken_filter_bound_is_caught(monkeypatch):
     monkeypatch.setattr(compiled, "_BOUNDS", np.array([-1.0, -1.0]))
     with pytest.raises(KernelMismatch):
         cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (2, 2, 2), "6tet")).cut(
-            cutfem.examples.plane_square([0.5, 0.5, 0.5], [1.0, 1.0, 0.0], 2.0))
+            plane_square([0.5, 0.5, 0.5], [1.0, 1.0, 0.0], 2.0))
 
 
 def _random_rows(rng, n, degenerate):

@@ -330,6 +330,10 @@ def _candidates(lo, hi, tri: CutTriangle) -> np.ndarray:
 
 
 KERNELS = ("auto", "compiled", "reference", "check")
+#: Tetrahedra with fewer polygon insertions than this are refined by the reference path: one
+#: split costs less in Python than laying the pieces out for the kernel and back (a blade step,
+#: a plane through a mesh). The answers are the same either way.
+KERNEL_MIN_INSERTIONS = 2
 
 
 class KernelMismatch(AssertionError):
@@ -361,7 +365,11 @@ def _refine_pieces_checked(state: TetCells, insertions) -> tuple[list, list] | N
     order, rings, exact volumes), in the same order and cells."""
     from .compiled import refine_pieces
 
-    fast, ref = refine_pieces(state, insertions), _refine_pieces_reference(state, insertions)
+    try:
+        fast = refine_pieces(state, insertions)
+    except Exception as exc:            # a wrong sign can make the kernel's result inconsistent
+        raise KernelMismatch(f"the compiled path failed: {exc!r}") from exc
+    ref = _refine_pieces_reference(state, insertions)
     if (fast is None) != (ref is None):
         raise KernelMismatch(f"touched: compiled {fast is not None}, reference {ref is not None}")
     if fast is None:
@@ -382,6 +390,8 @@ def refine_cells(state: TetCells, insertions: list[tuple[CutTriangle, int]]) -> 
     (:mod:`cutfem.geometry.kernel`) and the reference path give identical states.
     """
     name = kernel_name()
+    if name == "compiled" and len(insertions) < KERNEL_MIN_INSERTIONS:
+        name = "reference"
     if name == "compiled":
         from .compiled import refine_pieces
     elif name == "check":
