@@ -164,9 +164,9 @@ def test_meet_is_on_its_planes_and_gives_the_determinant():
 
 
 def test_float_rows_are_scaled_copies():
-    row = (3 << 500, -(1 << 400), 7, 0)
+    row = (3 << 1000, -(1 << 400), 7, 0)
     vals, ok = filters.float_row(row)
-    assert ok is False                          # 7 / 2^502 is below the filter's range
+    assert ok is False                          # 7 / 2^1002 is below the filter's range
     vals, ok = filters.float_row((3 << 500, -(1 << 499), 1 << 450, 0))
     assert ok and 0.5 <= max(map(abs, vals)) <= 1 and vals[3] == 0.0
     assert [np.sign(v) for v in vals] == [1, -1, 1, 0]

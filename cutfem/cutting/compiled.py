@@ -380,14 +380,14 @@ def _boxes(fverts: list) -> list:
 
 def _canonical_ring(ring: list, verts: tuple, fverts: tuple, key) -> list:
     """A ring rotated to start, as :func:`planar.sort_ccw` starts it, at its lowest vertex in
-    (y, x) of the plane's projection. Rounding to float is monotone, so floats that differ
-    order the exact values the same way; equal floats are compared exactly."""
+    (y, x) of the plane's projection. Rounding to float is monotone, so rounded y values that
+    differ order the exact ones the same way; equal rounded y values are compared exactly."""
     i, j, _ = projection(key)
+    proj = (i, j, 0)
     best = 0
     for k in range(1, len(ring)):
-        a, b = fverts[ring[k]], fverts[ring[best]]
-        if a[j] < b[j] or a[j] == b[j] and (a[i] < b[i] or a[i] == b[i] and lower_yx(
-                to2d(verts[ring[k]], (i, j, 0)), to2d(verts[ring[best]], (i, j, 0)))):
+        a, b = fverts[ring[k]][j], fverts[ring[best]][j]
+        if a < b or a == b and lower_yx(to2d(verts[ring[k]], proj), to2d(verts[ring[best]], proj)):
             best = k
     return ring[best:] + ring[:best]
 
