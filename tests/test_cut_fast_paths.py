@@ -21,6 +21,13 @@ from cutfem.geometry.exact import homogeneous_from_floats, plane_key, plane_thro
 from cutfem.geometry.planar import projection, sort_ccw, to2d
 
 
+@pytest.fixture(autouse=True)
+def _reference_path(monkeypatch):
+    """These tests check the shortcuts of the pure-Python path (its filters, carried rings and
+    volumes); the compiled kernel is compared with it in tests/test_kernel.py."""
+    monkeypatch.setenv("CUTFEM_KERNEL", "reference")
+
+
 def _nodes_from_scratch(emb):
     """Node of every copy slot and parent of every node, by union-find over all glued faces."""
     base = emb.topology
