@@ -129,8 +129,9 @@ def test_an_unreachable_tolerance_ends_at_the_round_off_floor():
     st = res.steps[0]
     assert st.converged and st.at_floor
     assert st.residuals[-1] <= st.floors[-1]
-    # the floor is far below any tolerance one asks for in practice
-    assert st.floors[-1] <= 1e-11 * st.reference
+    # steel in SI: the floor is the residual's sensitivity to the rounding of u (2e-11 of the
+    # load here), far below any tolerance one asks for in practice
+    assert st.floors[-1] <= 1e-10 * st.reference
 
 
 def test_non_convergence_is_reported_with_its_history():
@@ -139,3 +140,39 @@ def test_non_convergence_is_reported_with_its_history():
         prob.solve(rtol=1e-12, max_iterations=1)
     assert len(err.value.history) == 2
     assert "round-off floor" in str(err.value)
+
+
+def _complete_example() -> dict:
+    import tomllib
+    from pathlib import Path
+
+    text = (Path(__file__).parents[1] / "docs" / "scene.md").read_text()
+    block = text.split("## Complete example", 1)[1].split("```toml", 1)[1].split("```", 1)[0]
+    return tomllib.loads(block)
+
+
+@pytest.mark.slow
+def test_docs_complete_example_runs_and_both_cantilevers_sag_alike():
+    """docs/scene.md's complete example, as written (P2 Neo-Hookean aluminium in mm-MPa-t,
+    backward Euler, Newton tolerance 1e-9): it runs to its end, and until the second cut
+    (t = 0.02) the two cantilevers the first cut makes sag alike (mirror images: tips within
+    1e-6 mm) by the static deflection of a clamped beam (backward Euler with dt far above the
+    beam's first period, 0.6 ms, damps it to the static state)."""
+    scene = _complete_example()
+    res = cutfem.Scene(scene).run(out=None, progress="quiet")
+    probes = res.summary["probes"]
+    left = np.array(probes["left-tip"]["history"])          # rows: t, ux, uy, uz
+    right = np.array(probes["right-tip"]["history"])
+    assert left[-1, 0] == pytest.approx(scene["time"]["t_end"])
+    before = left[:, 0] <= 0.02 + 1e-12
+    assert np.abs(left[before, 2] - right[before, 2]).max() <= 1e-6
+    assert np.abs(left[before, 1] + right[before, 1]).max() <= 1e-6
+    # Timoshenko cantilever of length 100 under a uniform load, deflection 99 from the clamp
+    L, b, h, x = 100.0, 10.0, 20.0, 99.0
+    E, nu, rho = (scene["material"][k] for k in ("E", "nu", "density"))
+    q = rho * 9810.0 * b * h + 0.01 * b
+    EI, kGA = E * b * h**3 / 12, 5 / 6 * E / (2 * (1 + nu)) * b * h
+    w = q * x**2 * (6 * L**2 - 4 * L * x + x**2) / (24 * EI) + q * (L * x - x**2 / 2) / kGA
+    sag = -left[before, 2]
+    assert np.all(sag > 0)
+    assert sag[-1] == pytest.approx(w, rel=0.05)

@@ -8,7 +8,9 @@ traction on ``x = L`` sized to give a bending strain ``strain`` at the root) is 
 iterations, the final residual relative to the step's reference and the observed order of the
 last iterations (``log(d_k / d_k-1) / log(d_k-1 / d_k-2)`` of the Newton decrements ``d``).
 
-Pass rules (``check``): every step converges; a linear material takes one iteration per step;
+Newton is asked for 1e-13 (so that the last iterations show the method's order) and every
+case must reach 1e-10 or its round-off floor. Pass rules (``check``): every step converges
+that way; a linear material takes one iteration per step;
 Neo-Hookean at strain 1e-7 at most two; the last three Newton decrements of the longest step
 show an order of at least 1.5 (see ``_order``).
 
@@ -37,7 +39,10 @@ MATERIALS = {"linear": LinearElastic, "stvk": StVenantKirchhoff, "neo-hookean": 
 REGIMES = ("static", "backward-euler", "newmark")
 CUTS = ("uncut", "through", "faces")
 STRAINS = (1e-9, 1e-7, 1e-5, 1e-3, 3e-2, 0.3)
-RTOL = 1e-10
+# asked of Newton: tighter than what is required, so that the last iterations are seen
+RTOL = 1e-13
+#: what every case must reach (or its round-off floor)
+REQUIRED = 1e-10
 TIME_STEPS = 3
 
 
@@ -112,11 +117,11 @@ def _time_step(case: Case) -> float:
 def _order(stats) -> float:
     """Observed order of convergence of a step from its last three Newton decrements (the
     energy norm of the steps; residual norms mix in the tangent's conditioning before the
-    asymptotic regime). A decrement taken at an iterate whose residual is within a thousand
-    times the round-off floor shows round-off, not the method, and is left out. NaN when
-    fewer than three decrements remain."""
+    asymptotic regime). A decrement taken at an iterate whose residual is within ten times
+    the round-off floor (its relative error is floor / residual) shows round-off, not the
+    method, and is left out. NaN when fewer than three decrements remain."""
     dec = [d for d, r, f in zip(stats.decrements, stats.residuals, stats.floors, strict=False)
-           if r > 1e3 * f]
+           if r > 10 * f]
     if len(dec) < 3 or min(dec[-3:]) <= 0 or dec[-2] == dec[-3]:
         return float("nan")
     return math.log(dec[-1] / dec[-2]) / math.log(dec[-2] / dec[-3])
@@ -154,7 +159,7 @@ def check(out: Outcome) -> list[str]:
     if out.error:
         return [out.error]
     problems = []
-    if not (out.residual <= RTOL or out.at_floor):
+    if not (out.residual <= REQUIRED or out.at_floor):
         problems.append(f"final relative residual {out.residual:.1e}")
     if c.material == "linear" and max(out.iterations) != 1:
         problems.append(f"linear material took {max(out.iterations)} iterations")

@@ -201,8 +201,9 @@ class Evaluation:
 
     ``energy_scale`` is the sum of the magnitudes of the terms summed into ``energy`` and
     ``gradient_scale`` a bound on the 2-norm of the per-DOF sums of the magnitudes of the terms
-    summed into ``gradient``: a few ulps of them are the round-off level of each, below which
-    differences of energies and residual norms carry no information (see docs/solver.md).
+    summed into ``gradient`` (one term per quadrature point and local DOF; by Cauchy-Schwarz,
+    ``(sum_k |t_k|)^2 <= n sum_k t_k^2`` over the ``n`` points that reach a DOF). A few ulps of
+    them are the summation round-off of each (see docs/solver.md).
     """
 
     energy: float
@@ -240,9 +241,13 @@ class ElasticAssembler:
         nq_per = max(1, len(quad.w) // max(1, disc.n_elements))
         self.chunk = chunk or max(64, 2000 // (nq_per * (disc.nloc // 4)))
         self._K_linear = None
-        # elements around each vector DOF: the Cauchy-Schwarz factor of gradient_scale
-        valence = np.bincount(disc.vector_dofs.ravel(), minlength=disc.n_dofs)
-        self._entry_valence = valence[disc.vector_dofs].astype(float)   # (n_el, 3 nloc)
+        # quadrature points contributing to each vector DOF: the Cauchy-Schwarz factor of
+        # gradient_scale, per point and local DOF
+        nq_el = np.diff(quad.starts)
+        count = np.bincount(disc.vector_dofs.ravel(),
+                            weights=np.repeat(nq_el, disc.vector_dofs.shape[1]).astype(float),
+                            minlength=disc.n_dofs)
+        self._point_count = count[disc.vector_dofs[quad.element]]        # (nq, 3 nloc)
 
     def displacement_gradient(self, u: np.ndarray) -> np.ndarray:
         """``H = grad u`` at every quadrature point, (nq, 3, 3)."""
@@ -299,8 +304,9 @@ class ElasticAssembler:
             energy_abs += float(np.abs(wpsi).sum())
             P = mat.stress(df)
             fq = w[:, None, None] * np.matmul(self.dN[q0:q1], P.transpose(0, 2, 1))
+            fq2 = fq.reshape(len(w), -1)
+            grad_sq += float(np.sum(self._point_count[q0:q1] * fq2 * fq2))
             red = self._reduce(fq, e0, e1, q0).reshape(e1 - e0, -1)         # (ne, 3 nloc)
-            grad_sq += float(np.sum(self._entry_valence[e0:e1] * red * red))
             # scatter-add into grad (a bincount of minlength n_dofs per chunk would cost
             # O(n_dofs) per chunk: quadratic in the mesh size)
             np.add.at(grad, d.vector_dofs[e0:e1].ravel(), red.ravel())

@@ -3,14 +3,18 @@
 The energy is minimized over the free DOFs (the constrained ones hold their prescribed values).
 Every evaluation carries the magnitudes of the terms it summed
 (:class:`~cutfem.fem.assembly.Evaluation`), which give two round-off levels: the energy's
-(``NOISE * eps * energy_scale``) and the residual's (``FLOOR * eps * gradient_scale``).
+(``NOISE * eps * energy_scale``) and the residual's floor (``eps * (FLOOR * gradient_scale +
+ROUNDING * || K diag(u) ||_F)``, the second term the residual's sensitivity to the rounding of
+``u`` itself, which dominates where displacements are large against the strains, as in
+bending).
 
 * Line search: the full Newton step is tried first. Where the decrease it predicts is well
   above the energy's round-off, it is accepted by the Armijo condition on the energy (``inf``
   where det F <= 0 for Neo-Hookean, so J > 0 holds at every accepted iterate). Below that
   level the energies compare round-off, and the step is accepted when it reduces the residual
-  norm. A rejected step is shortened to the zero of the directional derivative interpolated
-  between the two ends (safeguarded to [0.1, 0.5] of the step).
+  norm by more than its round-off floor. A rejected step is shortened to the zero of the
+  directional derivative interpolated between the two ends (safeguarded to [0.1, 0.5] of the
+  step).
 * Convergence: ``|r_free| <= rtol * max(|f_load_free|, |r_0|, |reactions|)`` (the latter two at
   the step's first iterate), or ``|r_free| <= atol``, or ``|r_free|`` at the residual's
   round-off floor, below which no iterate can be told apart, or within ``STALL`` floors of it
@@ -60,7 +64,7 @@ class NewtonOptions:
     """
 
     rtol: float = 1e-8
-    atol: float = 1e-14
+    atol: float = 0.0
     max_iterations: int = 30
     linear_solver: str = "auto"
     linear_rtol: float = 1e-8
@@ -168,8 +172,12 @@ class Restriction:
 
 #: Round-off level of an energy: this many ulps of the sum of the magnitudes of its terms.
 NOISE = 64.0
-#: Round-off floor of a residual norm: this many ulps of the bound on its terms' magnitudes.
+#: Round-off floor of a residual norm: this many ulps of the bound on its terms' magnitudes,
 FLOOR = 64.0
+#: ... plus this many ulps of its sensitivity to the rounding of u, ``|| K diag(u) ||_F``
+#: (Newton iterates on the solver battery stall at 0.18-0.23 of it, whatever the material,
+#: element, cut, strain or units: python validation/solver_battery.py).
+ROUNDING = 1.0
 #: A line search that finds no better iterate within this many floors has converged there.
 STALL = 4.0
 #: The energy decides a step only where the predicted decrease exceeds its noise this often.
@@ -211,6 +219,7 @@ def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOption
     t0 = time.perf_counter()
     ev = evaluation(system, u, s)
     timings.assembly += time.perf_counter() - t0
+    rounding = 0.0                                     # of the last tangent
     for it in range(opts.max_iterations + 1):
         if not np.isfinite(ev.energy):
             raise SolverError("Newton: the start of the step is inadmissible (det F <= 0 "
@@ -224,20 +233,23 @@ def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOption
             fixed = np.ones(len(u), dtype=bool)
             fixed[free] = False
             stats.reference = max(f_ref, rn, float(np.linalg.norm(ev.gradient[fixed])))
-        floor = FLOOR * _EPS * ev.gradient_scale
         stats.residuals.append(rn)
-        stats.floors.append(floor)
+        stats.floors.append(residual_floor(ev, rounding))
         if rn <= opts.rtol * stats.reference or rn <= opts.atol:
             stats.converged = True
-            return u, stats
-        if rn <= floor:
-            stats.converged = stats.at_floor = True
             return u, stats
         if it == opts.max_iterations:
             break
         t0 = time.perf_counter()
-        Kff = restrict(system.tangent(u, s))            # counted as assembly of the system
+        K = system.tangent(u, s)
+        Kff = restrict(K)                              # counted as assembly of the system
         timings.assembly += time.perf_counter() - t0
+        # the rounding of u itself (eps |u_j| per DOF) moves the residual by K diag(u) eps
+        rounding = rounding_sensitivity(K, u, free)
+        floor = stats.floors[-1] = residual_floor(ev, rounding)
+        if rn <= floor:
+            stats.converged = stats.at_floor = True
+            return u, stats
         lin_rtol = opts.linear_rtol
         if linear:                                     # one step: solve to the Newton tolerance
             lin_rtol = min(lin_rtol, 0.5 * max(opts.rtol * stats.reference, floor) / rn)
@@ -250,7 +262,7 @@ def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOption
         stats.decrements.append(float(np.sqrt(abs(gf @ du))))
         t0 = time.perf_counter()
         try:
-            u, ev, alpha = line_search(system, u, free, du, ev, s, opts)
+            u, ev, alpha = line_search(system, u, free, du, ev, s, opts, floor)
         except ConvergenceError as err:
             if rn <= STALL * floor:                    # no step can improve on round-off
                 stats.converged = stats.at_floor = True
@@ -270,10 +282,13 @@ def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOption
 
 
 def line_search(system, u: np.ndarray, free: np.ndarray, du: np.ndarray, ev: Evaluation,
-                s: float, opts: NewtonOptions) -> tuple[np.ndarray, Evaluation, float]:
+                s: float, opts: NewtonOptions, floor: float = 0.0
+                ) -> tuple[np.ndarray, Evaluation, float]:
     """The accepted iterate ``u + alpha du``, its evaluation and ``alpha`` (rules: module doc).
 
     ``du`` is turned into a descent direction if it is not one (an indefinite tangent).
+    ``floor`` is the residual's round-off floor: a smaller decrease of the residual norm is
+    not one.
     """
     g0 = ev.gradient[free]
     rn = float(np.linalg.norm(g0))
@@ -292,13 +307,31 @@ def line_search(system, u: np.ndarray, free: np.ndarray, du: np.ndarray, ev: Eva
             if 0.5 * alpha * -slope > RESOLVED * noise:
                 accept = et.energy - ev.energy <= opts.armijo * alpha * slope + noise
             else:                                      # energies at round-off: the residual
-                accept = float(np.linalg.norm(gt)) < rn
+                accept = float(np.linalg.norm(gt)) < rn - floor
             if accept:
                 return trial, et, alpha
             alpha *= _shortening(slope, float(gt @ du))
         else:
             alpha *= 0.5                               # inadmissible (det F <= 0): halve
     raise ConvergenceError(f"no acceptable step down to {alpha:.1e} of the Newton step")
+
+
+def residual_floor(ev: Evaluation, rounding: float) -> float:
+    """The residual norm's round-off floor at an evaluation, with ``rounding`` from
+    :func:`rounding_sensitivity` (0 before the first tangent)."""
+    return _EPS * (FLOOR * ev.gradient_scale + ROUNDING * rounding)
+
+
+def rounding_sensitivity(K, u: np.ndarray, rows: np.ndarray, chunk: int = 65536) -> float:
+    """``|| K[rows] diag(u) ||_F``: the root-mean-square change of the residual ``r[rows]``
+    when every ``u_j`` moves by its own rounding, in units of ``eps`` (row blocks, so that no
+    copy of the whole ``K`` is made)."""
+    K = sp.csr_matrix(K)
+    total = 0.0
+    for r0 in range(0, len(rows), chunk):
+        block = K[rows[r0:r0 + chunk]]
+        total += float(np.sum((block.data * u[block.indices]) ** 2))
+    return float(np.sqrt(total))
 
 
 def _shortening(slope: float, dphi: float) -> float:

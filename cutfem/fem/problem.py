@@ -26,12 +26,17 @@ from .dirichlet import DirichletCondition, combine, material_touching
 from .effects import Gravity, LoadTerm, PointLoad, Spring, SpringTerm, Traction, surface_load
 from .linsolve import solve_linear
 from .materials import Material
-from .newton import FLOOR, NewtonOptions, NewtonStats, Timings, newton
+from .newton import (
+    NewtonOptions,
+    NewtonStats,
+    Timings,
+    newton,
+    residual_floor,
+    rounding_sensitivity,
+)
 from .pieces import check_support, near_null_space, piece_labels
 from .quadrature import fragment_quadrature, shape_functions, stiffness_quadrature
 from .regions import mesh_bounds, select_triangles
-
-_EPS = float(np.finfo(float).eps)
 
 #: Default floor of the integrated volume of a copy, as a fraction of its tetrahedron's volume.
 DEFAULT_MIN_FRACTION = 1e-3
@@ -387,7 +392,8 @@ class Problem:
             st = NewtonStats(residuals=[r0, float(np.linalg.norm(ev2.gradient[free]))],
                              steps=[1.0], linear_iterations=[info.iterations],
                              reference=reference, converged=True,
-                             floors=[FLOOR * _EPS * e.gradient_scale for e in (ev, ev2)],
+                             floors=[residual_floor(ev, 0.0), residual_floor(
+                                 ev2, rounding_sensitivity(ev.tangent, u, free))],
                              decrements=[float(np.sqrt(abs(g[free] @ du)))])
             steps.append(st)
         else:
