@@ -10,7 +10,9 @@ from .errors import (
     ConvergenceError,
     CutError,
     CutfemError,
+    InputError,
     MeshError,
+    RegionError,
     SceneError,
     SingularSystemError,
     SolverError,
@@ -33,7 +35,8 @@ from .scene import Scene as Scene
 __version__ = "0.1.0"
 
 __all__ = [
-    "ConvergenceError", "CutError", "CutfemError", "MeshError", "SceneError",
+    "ConvergenceError", "CutError", "CutfemError", "InputError", "MeshError", "RegionError",
+    "SceneError",
     "SingularSystemError", "EmbeddedMesh", "SolverError", "SurfaceError",
     "as_tet_mesh", "box_mesh", "merge_surfaces", "check_tet_mesh", "read_mesh", "read_surface",
     "Dynamics", "LinearElastic", "NeoHookean", "Problem", "StVenantKirchhoff", "locate",

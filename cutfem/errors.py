@@ -24,7 +24,16 @@ class CutError(CutfemError):
     """A cut cannot be applied (for example positions that flatten an element)."""
 
 
-class SceneError(CutfemError, ValueError):
+class InputError(CutfemError, ValueError):
+    """An argument of a cutfem call is invalid (a non-finite value, a point outside the mesh,
+    mismatched shapes); raised by the library layers below the scene format."""
+
+
+class RegionError(InputError):
+    """A geometric region is malformed or selects nothing (no DOF, no surface triangle)."""
+
+
+class SceneError(InputError):
     """A scene file or scene description is invalid; the message names the key path."""
 
 

@@ -100,10 +100,10 @@ def test_mechanism_is_detected():
 def test_empty_selector_is_an_error():
     emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1.0, 1.0, 1.0), (1, 1, 1)))
     prob = Problem(emb, LinearElastic.from_E_nu(1.0, 0.3))
-    with pytest.raises(cutfem.SceneError):
+    with pytest.raises(cutfem.RegionError):
         prob.add_dirichlet({"plane": {"point": [0.5, 0.5, 0.5], "normal": [1, 0, 0],
                                       "tol": 1e-3}})
-    with pytest.raises(cutfem.SceneError):
+    with pytest.raises(cutfem.RegionError):
         prob.add_traction({"box": {"min": [5, 5, 5], "max": [6, 6, 6]}}, (1, 0, 0))
-    with pytest.raises(cutfem.SceneError):
+    with pytest.raises(cutfem.RegionError):
         prob.add_dirichlet("w-")

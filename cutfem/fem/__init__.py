@@ -1,15 +1,16 @@
 """Elasticity on the embedded (virtual-node) mesh: materials, assembly, Newton, AMG, dynamics.
 
-Public entry points: :class:`Problem` (static), :class:`Dynamics` / :func:`solve_dynamic`
-(implicit dynamics), the materials :class:`LinearElastic`, :class:`StVenantKirchhoff`,
-:class:`NeoHookean`, the regions :class:`Box`, :class:`Plane`, :class:`Side`, and
-:func:`locate`.
+Public entry points: :class:`Problem` (static; :meth:`Problem.load_steps` is its load-step
+iterator), :class:`Dynamics` / :func:`solve_dynamic` (implicit dynamics), :func:`transfer_dofs`
+(P1/P2 fields onto a mesh cut from the problem's), the materials :class:`LinearElastic`,
+:class:`StVenantKirchhoff`, :class:`NeoHookean`, the regions :class:`Box`, :class:`Plane`,
+:class:`Side`, and :func:`locate`.
 """
 
 from .assembly import CSRPattern, Discretization, ElasticAssembler
 from .dynamics import Dynamics, DynamicState, solve_dynamic
-from .effects import Gravity, PointLoad, Spring, Traction
 from .linsolve import LinearSolveInfo, solve_linear
+from .loads import Gravity, PointLoad, Spring, Traction
 from .locate import barycentric, locate
 from .materials import (
     LinearElastic,
@@ -28,15 +29,28 @@ from .quadrature import (
     fragment_quadrature,
     stiffness_quadrature,
 )
-from .regions import Box, Everywhere, Plane, Side, Union, as_region, select_points
+from .regions import (
+    REGION_KINDS,
+    SIDES,
+    Box,
+    Everywhere,
+    Plane,
+    Side,
+    Union,
+    as_region,
+    select_points,
+)
+from .stepping import DofPartition, LoadStep, LoadSteps
+from .transfer import transfer_dofs
 
 __all__ = [
-    "CSRPattern", "DEFAULT_MIN_FRACTION", "Discretization", "DynamicState", "Dynamics",
+    "CSRPattern", "DEFAULT_MIN_FRACTION", "Discretization", "DofPartition", "LoadStep",
+    "LoadSteps", "REGION_KINDS", "SIDES", "DynamicState", "Dynamics",
     "ElasticAssembler", "Gravity", "LinearElastic", "LinearSolveInfo", "Material", "NeoHookean",
     "NewtonOptions", "NewtonStats", "PointLoad", "Problem", "QuadratureSet", "Spring",
     "StVenantKirchhoff", "StaticResult", "Timings", "Traction", "Box", "Everywhere", "Plane",
     "Side", "Union", "as_region", "barycentric", "check_support", "element_components",
     "element_quadrature", "fragment_quadrature", "lame_from_E_nu", "locate", "make_material",
     "piece_labels", "rigid_modes", "select_points", "solve_dynamic", "solve_linear",
-    "stiffness_quadrature",
+    "stiffness_quadrature", "transfer_dofs",
 ]

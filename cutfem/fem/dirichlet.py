@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SceneError
+from ..errors import InputError
 from .regions import as_region, select_points
 
 
@@ -48,10 +48,10 @@ class DirichletCondition:
         """
         comps = (0, 1, 2) if self.components is None else tuple(int(c) for c in self.components)
         if not comps or any(c not in (0, 1, 2) for c in comps) or len(set(comps)) != len(comps):
-            raise SceneError(f"dirichlet components must be distinct values in 0..2, got {comps}")
+            raise InputError(f"dirichlet components must be distinct values in 0..2, got {comps}")
         value = np.asarray(self.value, dtype=float).reshape(3)
         if not np.all(np.isfinite(value)):
-            raise SceneError("dirichlet value is not finite")
+            raise InputError("dirichlet value is not finite")
         nodes = select_points(as_region(self.region), doflocs, bounds, what="DOFs (dirichlet)")
         if touching is not None:
             nodes = nodes[touching(as_region(self.region))[nodes]]

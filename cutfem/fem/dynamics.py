@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import CutfemError
-from .effects import Gravity, LoadTerm
+from .loads import Gravity, LoadTerm
 from .newton import NewtonOptions, Timings, newton
 from .problem import Problem
 

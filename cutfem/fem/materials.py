@@ -267,15 +267,19 @@ class NeoHookean(Material):
         return K
 
 
-MATERIALS = {"linear": LinearElastic, "stvk": StVenantKirchhoff, "svk": StVenantKirchhoff,
-             "st-venant-kirchhoff": StVenantKirchhoff, "neo-hookean": NeoHookean,
+#: Every accepted model name (the scene file's ``material.model`` too); the first name of each
+#: class is its canonical one, the others are aliases.
+MATERIALS = {"linear": LinearElastic, "svk": StVenantKirchhoff, "stvk": StVenantKirchhoff,
+             "st-venant-kirchhoff": StVenantKirchhoff,
+             "saint-venant-kirchhoff": StVenantKirchhoff, "neo-hookean": NeoHookean,
              "neohookean": NeoHookean}
 
 
 def make_material(model: str, *, E: float | None = None, nu: float | None = None,
                   lam: float | None = None, mu: float | None = None,
                   density: float = 1.0) -> Material:
-    """Material by name (``"linear"``, ``"stvk"``, ``"neo-hookean"``) from E/nu or lam/mu."""
+    """Material by name (any key of :data:`MATERIALS`, e.g. ``"linear"``, ``"svk"``,
+    ``"neo-hookean"``) from E/nu or lam/mu."""
     try:
         cls = MATERIALS[model.lower()]
     except KeyError:

@@ -23,16 +23,18 @@ import scipy.sparse as sp
 from ..errors import CutfemError, SingularSystemError, SolverError
 from .assembly import Discretization, ElasticAssembler
 from .dirichlet import DirichletCondition, combine, material_touching
-from .effects import Gravity, LoadTerm, PointLoad, Spring, SpringTerm, Traction, surface_load
-from .linsolve import solve_linear
+from .loads import Gravity, LoadTerm, PointLoad, Spring, SpringTerm, Traction, surface_load
 from .materials import Material
-from .newton import NewtonOptions, NewtonStats, Timings, newton
+from .newton import NewtonStats
 from .pieces import check_support, near_null_space, piece_labels
 from .quadrature import fragment_quadrature, shape_functions, stiffness_quadrature
 from .regions import mesh_bounds, select_triangles
+from .stepping import DofPartition, LoadSteps
+from .transfer import transfer_dofs
 
 #: Default floor of the integrated volume of a copy, as a fraction of its tetrahedron's volume.
 DEFAULT_MIN_FRACTION = 1e-3
+
 
 @dataclass
 class StaticResult:
@@ -72,6 +74,7 @@ class StaticResult:
     dropped_pieces: list = field(default_factory=list)
     energy: float = float("nan")
     reactions: np.ndarray | None = None
+
 
 class Problem:
     """Static elasticity on an :class:`~cutfem.EmbeddedMesh`.
@@ -132,8 +135,8 @@ class Problem:
         """Prescribe ``u = value + gradient @ x`` on the DOFs in ``region``.
 
         ``region``: a Region, ``"x-"``-style side, or dict (``{"box": ...}``, ``{"plane": ...}``,
-        ``{"side": ...}``). A region that selects no DOF raises SceneError (at solve time, or
-        now: it is checked immediately).
+        ``{"side": ...}``; see :mod:`cutfem.fem.regions`). A region that selects no DOF raises
+        :class:`~cutfem.errors.RegionError` immediately.
         """
         cond = DirichletCondition(region, value, gradient, components)
         cond.resolve(self.disc.doflocs, self.bounds)          # fail early on empty selections
@@ -157,9 +160,15 @@ class Problem:
         """Forces (n, 3) at rest points (n, 3)."""
         return self._add(PointLoad(points, forces))
 
-    def add_spring(self, a, b, stiffness: float | Sequence[float]) -> Spring:
-        """Zero-rest-length springs of ``stiffness`` between rest points ``a[j]`` and ``b[j]``."""
-        return self._add(Spring(a, b, stiffness))
+    def add_spring(self, a, b, stiffness: float | Sequence[float],
+                   rest_length: float | Sequence[float] = 0.0) -> Spring:
+        """Springs of ``stiffness`` between rest points ``a[j]`` and ``b[j]``.
+
+        Energy ``1/2 k (|x(a) - x(b)| - rest_length)^2``. A zero rest length (the default) is
+        quadratic in the displacement (a linear problem stays one linear solve); a positive one
+        is nonlinear (Newton). ``rest_length`` may be one value or one per spring.
+        """
+        return self._add(Spring(a, b, stiffness, rest_length))
 
     def _add(self, eff):
         self.effects.append(eff)
@@ -171,14 +180,8 @@ class Problem:
     def terms(self) -> list:
         """Compiled effect terms (in the order added)."""
         if self._terms is None:
-            terms = []
-            for eff in self.effects:
-                if isinstance(eff, Traction):
-                    terms.append(eff.compile(self.disc, self.emb, self.material, self.surface,
-                                             self.bounds))
-                else:
-                    terms.append(eff.compile(self.disc, self.emb, self.material))
-            self._terms = terms
+            self._terms = [eff.compile(self.disc, self.emb, self.material)
+                           for eff in self.effects]
         return self._terms
 
     def evaluate(self, u: np.ndarray, s: float = 1.0, tangent: bool = True):
@@ -268,7 +271,13 @@ class Problem:
         return self.emb.mesh.p.T + self.disc.node_displacements(u)
 
     # ---------------------------------------------------------------- solve
-    def _free_and_fixed(self, free_pieces: str):
+    def partition(self, free_pieces: str = "error") -> DofPartition:
+        """Constrained and free DOFs of a static solve, after the support check of the pieces.
+
+        ``free_pieces="error"`` raises :class:`~cutfem.errors.SingularSystemError` naming the
+        pieces whose rigid motions the constraints do not remove; ``"drop"`` fixes them at zero
+        and lists them in ``dropped_pieces``.
+        """
         fixed, values = self.constraints()
         report = self.support(fixed)
         dropped = []
@@ -292,16 +301,36 @@ class Problem:
             raise SolverError("every DOF is constrained")
         blocks = bool(np.all(is_free.reshape(-1, 3).all(axis=1) == is_free.reshape(-1, 3).any(
             axis=1)))
-        return fixed, values, free, blocks, dropped
+        return DofPartition(fixed, values, free, blocks, dropped)
 
     def null_space(self, free: np.ndarray) -> np.ndarray:
         """Rigid-body modes restricted to the free DOFs (AMG near-null space)."""
         return near_null_space(self.disc.doflocs)[free]
 
+    def load_steps(self, n: int = 1, solver: str = "auto", free_pieces: str = "error",
+                   rtol: float = 1e-8, max_iterations: int = 30, linear_rtol: float = 1e-8,
+                   u0: np.ndarray | None = None, reuse_amg: bool = True) -> LoadSteps:
+        """The load steps of a static solve, one :class:`~cutfem.fem.stepping.LoadStep` each.
+
+        The support is checked now; iterating solves step by step (see
+        :mod:`cutfem.fem.stepping`). The parameters are those of :meth:`solve` (``n`` is its
+        ``load_steps``); a linear problem yields a single step.
+
+        Raises
+        ------
+        SingularSystemError
+            At once, for pieces without support (``free_pieces="error"``).
+        ConvergenceError, SolverError
+            While iterating; a ConvergenceError names the load step.
+        """
+        return LoadSteps(self, n, solver=solver, free_pieces=free_pieces, rtol=rtol,
+                         max_iterations=max_iterations, linear_rtol=linear_rtol, u0=u0,
+                         reuse_amg=reuse_amg)
+
     def solve(self, load_steps: int = 1, solver: str = "auto", free_pieces: str = "error",
               rtol: float = 1e-8, max_iterations: int = 30, linear_rtol: float = 1e-8,
               u0: np.ndarray | None = None, reuse_amg: bool = True) -> StaticResult:
-        """Static equilibrium.
+        """Static equilibrium: every step of :meth:`load_steps`, then the reactions.
 
         Parameters
         ----------
@@ -331,90 +360,31 @@ class Problem:
         SingularSystemError, ConvergenceError, SolverError
         """
         t_start = time.perf_counter()
-        timings = Timings(setup=self.setup_time)
-        fixed, values, free, blocks, dropped = self._free_and_fixed(free_pieces)
-        u = np.zeros(self.n_dofs) if u0 is None else np.array(u0, dtype=float)
-        opts = NewtonOptions(rtol=rtol, max_iterations=max_iterations, linear_solver=solver,
-                             linear_rtol=linear_rtol, reuse_amg=reuse_amg)
-        steps: list[NewtonStats] = []
-        lin_its: list[int] = []
-        _ = self.terms
-        if self.is_linear:
-            u[fixed] = values
-            t0 = time.perf_counter()
-            E, g, K = self.evaluate(u, 1.0, tangent=True)
-            timings.assembly += time.perf_counter() - t0
-            Kff = K[free][:, free]
-            du, info = solve_linear(Kff, -g[free], solver, near_null=self.null_space(free),
-                                    rtol=linear_rtol, blocks=blocks)
-            timings.amg_setup += info.setup_time
-            timings.solve += info.solve_time
-            u[free] += du
-            lin_its.append(info.iterations)
-            t0 = time.perf_counter()
-            _, g2, _ = self.evaluate(u, 1.0, tangent=False)
-            timings.assembly += time.perf_counter() - t0
-            st = NewtonStats(residuals=[float(np.linalg.norm(g[free])),
-                                        float(np.linalg.norm(g2[free]))],
-                             steps=[1.0], linear_iterations=[info.iterations],
-                             reference=max(self.load_norm(1.0, free),
-                                           float(np.linalg.norm(g[free]))), converged=True)
-            steps.append(st)
-        else:
-            n = int(load_steps)
-            if n < 1:
-                raise CutfemError(f"load_steps must be >= 1, got {load_steps}")
-            s_prev = 0.0
-            for k in range(1, n + 1):
-                s = k / n
-                u = self._predict(u, fixed, values, free, s_prev, s, opts, timings, blocks)
-                u, st = newton(self, u, free, s, opts, timings, null_space=self.null_space,
-                               blocks=blocks)
-                steps.append(st)
-                lin_its.extend(st.linear_iterations)
-                s_prev = s
+        run = self.load_steps(load_steps, solver=solver, free_pieces=free_pieces, rtol=rtol,
+                              max_iterations=max_iterations, linear_rtol=linear_rtol, u0=u0,
+                              reuse_amg=reuse_amg)
+        steps: list[NewtonStats] = [step.stats for step in run]
+        u = run.u
         E, g, _ = self.evaluate(u, 1.0, tangent=False)
+        fixed = run.partition.fixed
         reactions = np.zeros(self.n_dofs)
         reactions[fixed] = g[fixed]
-        timings.total = time.perf_counter() - t_start + self.setup_time
-        residuals = [r for st in steps for r in st.residuals]
+        run.timings.total = time.perf_counter() - t_start + self.setup_time
         return StaticResult(u=u, displacement=self.disc.node_displacements(u).copy(),
-                            converged=all(st.converged for st in steps), residuals=residuals,
-                            steps=steps, iterations=sum(len(st.linear_iterations)
-                                                        for st in steps),
-                            linear_iterations=lin_its, timings=timings.as_dict(),
-                            dropped_pieces=dropped, energy=float(E), reactions=reactions)
+                            converged=all(st.converged for st in steps),
+                            residuals=[r for st in steps for r in st.residuals], steps=steps,
+                            iterations=sum(len(st.linear_iterations) for st in steps),
+                            linear_iterations=[i for st in steps for i in st.linear_iterations],
+                            timings=run.timings.as_dict(), dropped_pieces=run.dropped_pieces,
+                            energy=float(E), reactions=reactions)
 
-    def _predict(self, u, fixed, values, free, s_prev, s, opts, timings, blocks):
-        """Start of a load step: move the constrained DOFs, with a linearized predictor for the
-        free DOFs when prescribed values change (keeps J > 0 near moving boundaries)."""
-        du_c = (s - s_prev) * values
-        if not np.any(du_c):
-            u = u.copy()
-            u[fixed] = s * values
-            return u
-        t0 = time.perf_counter()
-        E, g, K = self.evaluate(u, s, tangent=True)
-        timings.assembly += time.perf_counter() - t0
-        rhs = -(g[free] + K[free][:, fixed] @ du_c)
-        dx, info = solve_linear(K[free][:, free], rhs, opts.linear_solver,
-                                near_null=self.null_space(free), rtol=opts.linear_rtol,
-                                blocks=blocks, accept=1e-3, cache=opts.amg_cache)
-        timings.amg_setup += info.setup_time
-        timings.solve += info.solve_time
-        trial = u.copy()
-        trial[fixed] = s * values
-        for _ in range(30):
-            cand = trial.copy()
-            cand[free] = u[free] + dx
-            if np.isfinite(self.energy(cand, s)):
-                return cand
-            dx = 0.5 * dx
-        plain = trial
-        if np.isfinite(self.energy(plain, s)):
-            return plain
-        raise SolverError("load step moves prescribed DOFs so far that elements invert; "
-                          "use more load steps")
+    def transfer(self, values: np.ndarray, target: Problem) -> np.ndarray:
+        """A DOF vector of this problem carried to ``target``, a problem on a mesh cut from
+        this one's (see :func:`cutfem.fem.transfer.transfer_dofs`)."""
+        if target.order != self.order:
+            raise CutfemError(f"transfer: the target problem has order {target.order}, this "
+                              f"one {self.order}")
+        return transfer_dofs(self.emb, target.emb, values, self.order)
 
     # ---------------------------------------------------------------- mass
     def lumped_mass(self, density: float | None = None) -> np.ndarray:

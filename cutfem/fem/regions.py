@@ -1,8 +1,16 @@
 """Geometric regions (data, never code): boxes, planes, sides of the bounding box.
 
-A region selects points; :func:`as_region` accepts a region object or its dictionary form as in
-the scene file: ``{"box": {"min": [...], "max": [...]}}``, ``{"plane": {"point": [...],
-"normal": [...], "tol": 1e-8}}``, ``{"side": "x-"}``, and ``{"all": true}``.
+This module is the one region grammar of cutfem. A region selects points; :func:`as_region`
+accepts a region object or its dictionary form, which is the scene file's ``region`` table:
+exactly one of :data:`REGION_KINDS` as key,
+
+* ``{"side": "x-"}`` (one of :data:`SIDES`),
+* ``{"box": {"min": [...], "max": [...]}}``,
+* ``{"plane": {"point": [...], "normal": [...]}}``,
+
+optionally with ``"tol"`` (distance tolerance relative to the largest extent of the mesh; the
+scene file's ``tolerance`` is converted to it), plus the Python-only forms ``{"all": True}``,
+``{"any": [region, ...]}``, a side name as a string and a list of regions (their union).
 """
 
 from __future__ import annotations
@@ -12,7 +20,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SceneError
+from ..errors import RegionError
+
+#: The sides of the bounding box a ``{"side": ...}`` region names.
+SIDES = ("x-", "x+", "y-", "y+", "z-", "z+")
+#: The region kinds of the dictionary form shared with the scene file.
+REGION_KINDS = ("side", "box", "plane")
+#: Region kinds available from Python only.
+PYTHON_REGION_KINDS = ("all", "any")
 
 
 class Region:
@@ -49,7 +64,7 @@ class Plane(Region):
         n = np.asarray(self.normal, float)
         nn = np.linalg.norm(n)
         if not nn > 0:
-            raise SceneError("plane region: normal must be non-zero")
+            raise RegionError("plane region: normal must be non-zero")
         scale = max(float(np.max(bounds[1] - bounds[0])), 1e-300)
         dist = (points - np.asarray(self.point, float)) @ (n / nn)
         return np.abs(dist) <= self.tol * scale
@@ -63,8 +78,8 @@ class Side(Region):
     tol: float = 1e-9
 
     def contains(self, points, bounds):
-        if len(self.side) != 2 or self.side[0] not in "xyz" or self.side[1] not in "+-":
-            raise SceneError(f"side must be one of x-, x+, y-, y+, z-, z+; got {self.side!r}")
+        if self.side not in SIDES:
+            raise RegionError(f"side must be one of {', '.join(SIDES)}; got {self.side!r}")
         axis = "xyz".index(self.side[0])
         value = bounds[1][axis] if self.side[1] == "+" else bounds[0][axis]
         scale = max(float(np.max(bounds[1] - bounds[0])), 1e-300)
@@ -93,33 +108,47 @@ class Union(Region):
 
 
 def as_region(spec) -> Region:
-    """A :class:`Region` from a region or its dictionary / string form (``"x-"`` is a side)."""
+    """A :class:`Region` from a region or its dictionary / string form (``"x-"`` is a side).
+
+    Raises
+    ------
+    RegionError
+        For a malformed region (unknown kind, several kinds, bad keys).
+    """
     if isinstance(spec, Region):
         return spec
     if isinstance(spec, str):
         return Side(spec)
     if isinstance(spec, Mapping):
-        if len(spec) != 1:
-            raise SceneError(f"a region has exactly one key (box, plane, side, all), got "
-                             f"{sorted(spec)}")
-        (kind, val), = spec.items()
-        try:
-            if kind == "box":
-                return Box(**val)
-            if kind == "plane":
-                return Plane(**val)
-            if kind == "side":
-                return Side(val) if isinstance(val, str) else Side(**val)
-            if kind == "all":
-                return Everywhere()
-            if kind == "any":
-                return Union(tuple(as_region(v) for v in val))
-        except TypeError as exc:
-            raise SceneError(f"region {kind}: {exc}") from None
-        raise SceneError(f"unknown region kind {kind!r} (box, plane, side, all, any)")
+        return _from_mapping(spec)
     if isinstance(spec, (list, tuple)):
         return Union(tuple(as_region(v) for v in spec))
-    raise SceneError(f"cannot make a region of {spec!r}")
+    raise RegionError(f"cannot make a region of {spec!r}")
+
+
+def _from_mapping(spec: Mapping) -> Region:
+    kinds = REGION_KINDS + PYTHON_REGION_KINDS
+    named = [k for k in spec if k != "tol"]
+    if len(named) != 1:
+        raise RegionError(f"a region has exactly one of the keys {', '.join(kinds)} (and "
+                          f"optionally tol), got {sorted(spec)}")
+    kind = named[0]
+    val = spec[kind]
+    tol = {"tol": float(spec["tol"])} if "tol" in spec else {}
+    try:
+        if kind == "box":
+            return Box(**{**val, **tol})
+        if kind == "plane":
+            return Plane(**{**val, **tol})
+        if kind == "side":
+            return Side(val, **tol) if isinstance(val, str) else Side(**{**val, **tol})
+        if kind == "all":
+            return Everywhere()
+        if kind == "any":
+            return Union(tuple(as_region(v) for v in val))
+    except TypeError as exc:
+        raise RegionError(f"region {kind}: {exc}") from None
+    raise RegionError(f"unknown region kind {kind!r} ({', '.join(kinds)})")
 
 
 def mesh_bounds(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -128,13 +157,13 @@ def mesh_bounds(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def select_points(region, points: np.ndarray, bounds=None, what: str = "points") -> np.ndarray:
-    """Indices of ``points`` in ``region``; raises SceneError if there are none."""
+    """Indices of ``points`` in ``region``; raises RegionError if there are none."""
     reg = as_region(region)
     points = np.asarray(points, dtype=float)
     bounds = mesh_bounds(points) if bounds is None else bounds
     idx = np.flatnonzero(reg.contains(points, bounds))
     if len(idx) == 0:
-        raise SceneError(f"region {reg} selects no {what}")
+        raise RegionError(f"region {reg} selects no {what}")
     return idx
 
 
@@ -143,7 +172,7 @@ def select_triangles(surface, region, normal: Sequence[float] | None = None,
     """Triangles of a material surface whose centroid lies in ``region``.
 
     If ``normal`` is given, keep only triangles whose outward unit normal ``n`` satisfies
-    ``n . normal / |normal| >= 1 - normal_tol``. Raises SceneError if none is selected.
+    ``n . normal / |normal| >= 1 - normal_tol``. Raises RegionError if none is selected.
     """
     pts = np.asarray(surface.points, float)
     tri = np.asarray(surface.triangles)
@@ -157,5 +186,5 @@ def select_triangles(surface, region, normal: Sequence[float] | None = None,
         mask &= nrm @ (d / np.linalg.norm(d)) >= 1 - normal_tol
     idx = np.flatnonzero(mask)
     if len(idx) == 0:
-        raise SceneError(f"region {region} selects no surface triangles")
+        raise RegionError(f"region {region} selects no surface triangles")
     return idx

@@ -1,8 +1,14 @@
-"""Scenes: the TOML scene format (:mod:`cutfem.scene.schema`), effects and the runner."""
+"""Scenes: the TOML scene format and its runner.
+
+:mod:`cutfem.scene.validator` is the generic, schema-driven validator of data files,
+:mod:`cutfem.scene.specs` the validated scene (frozen dataclasses), :mod:`cutfem.scene.schema`
+the scene file's schema and loading, :mod:`cutfem.scene.build` the translation of a scene into
+fem calls and :mod:`cutfem.scene.runner` the run (:class:`Scene`).
+"""
 
 from .runner import Scene, SceneResult
-from .schema import (
-    SCENE_SCHEMA,
+from .schema import SCENE_SCHEMA, load_scene, validate_scene_dict
+from .specs import (
     BoundarySpec,
     BoxMeshSpec,
     BoxRegionSpec,
@@ -15,7 +21,7 @@ from .schema import (
     OutputSpec,
     PlaneCutSpec,
     PlaneRegionSpec,
-    PointLoad,
+    PointLoadSpec,
     ProbeSpec,
     RegionSpec,
     SceneSpec,
@@ -24,15 +30,13 @@ from .schema import (
     TimeSpec,
     TractionLoad,
     TrianglesSpec,
-    load_scene,
     scene_to_dict,
-    validate_scene_dict,
 )
 
 __all__ = [
     "SCENE_SCHEMA", "BoundarySpec", "BoxMeshSpec", "BoxRegionSpec", "CutSpec",
     "DiscretizationSpec", "GravityLoad", "LoadSpec", "MaterialSpec", "MeshSpec", "OutputSpec",
-    "PlaneCutSpec", "PlaneRegionSpec", "PointLoad", "ProbeSpec", "RegionSpec", "SceneSpec",
+    "PlaneCutSpec", "PlaneRegionSpec", "PointLoadSpec", "ProbeSpec", "RegionSpec", "SceneSpec",
     "SolverSpec", "SpringLoad", "TimeSpec", "TractionLoad", "TrianglesSpec", "load_scene",
     "scene_to_dict", "validate_scene_dict", "Scene", "SceneResult",
 ]

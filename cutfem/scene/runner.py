@@ -6,7 +6,7 @@
     result = scene.run(out="results/fig4", progress="quiet")
     result.summary["counts"]["pieces"]          # 289
 
-A run does only what the scene names (see :mod:`cutfem.scene.effects`): no ``[time]`` is a
+A run does only what the scene names (see :mod:`cutfem.scene.build`): no ``[time]`` is a
 static solve without a mass matrix, a linear material with dead loads is one linear solve (no
 Newton loop), and so on; ``summary.json`` lists what was built. ``[[cut]]`` entries with a
 ``time`` are applied during a dynamic run in the current deformed configuration, and the
@@ -29,22 +29,15 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConvergenceError, CutfemError, SceneError
-from ..io import (
-    atomic_output_dir,
-    frame_name,
-    write_pvd,
-    write_summary,
-    write_surface,
-    write_volume,
-)
+from ..fem import transfer_dofs
+from ..io import atomic_output_dir, write_summary
 from ..progress import Progress, as_progress
-from .effects import BuildLog, build_mesh, build_problem, cut_surface, locate_points
-from .schema import SceneSpec, load_scene, scene_to_dict, validate_scene_dict
+from .build import BuildLog, build_mesh, build_problem, cut_surface, locate_points
+from .frames import FrameWriter
+from .schema import load_scene, validate_scene_dict
+from .specs import SceneSpec, scene_to_dict
 
 STAGES = ("mesh", "cut", "assemble", "solve", "output")
-VOLUME_CELL_FIELDS = ("piece", "parent", "material_fraction", "stress", "von_mises",
-                      "strain_energy_density")
-SURFACE_CELL_FIELDS = ("piece", "parent", "stress", "von_mises", "strain_energy_density")
 
 
 @dataclass
@@ -181,33 +174,31 @@ class _Run:
         self.path = path
         self.stages = _Stages()
         self.log = BuildLog()
-        self.entries: list[dict] = []
         self.newton: list[dict] = []
         self.cuts: list[dict] = []
         self.probe_history: dict[str, list] = {p.name: [] for p in spec.probe}
         self.dropped: list[int] = []
         self.solver_timings: dict[str, float] = {}
-        self.tmp: Path | None = None
+        self.frames: FrameWriter | None = None
         self._probe_op = None
-        self._surface_op = None
 
     # ------------------------------------------------------------------ driver
     def execute(self, out) -> SceneResult:
         t_start = time.perf_counter()
         ctx = atomic_output_dir(out) if out is not None else contextlib.nullcontext(None)
         with ctx as tmp:
-            self.tmp = None if tmp is None else Path(tmp)
+            self.frames = None if tmp is None else FrameWriter(self.spec.output, Path(tmp))
             self._prepare()
             if self.spec.dynamic:
                 self._dynamic()
             else:
                 self._static()
-            if self.tmp is not None:
+            if self.frames is not None:
                 with self.stages("output"):
-                    self._write_series()
+                    self.frames.write_series()
             summary = self._summary(time.perf_counter() - t_start)
-            if self.tmp is not None:
-                write_summary(self.tmp / "summary.json", summary)
+            if tmp is not None:
+                write_summary(Path(tmp) / "summary.json", summary)
         self.result.summary = summary
         self.result.out = None if out is None else Path(out)
         return self.result
@@ -266,58 +257,37 @@ class _Run:
 
     # ------------------------------------------------------------------ static
     def _static(self) -> None:
+        """The load steps of :meth:`Problem.load_steps`, one frame per step."""
         spec, prob = self.spec, self.problem
         sv = spec.solver
-        kw = dict(solver=sv.linear, free_pieces=sv.free_pieces, rtol=sv.newton_tol,
-                  max_iterations=sv.max_newton, linear_rtol=sv.rtol)
-        if prob.is_linear:
-            with self.stages("solve"):
-                res = prob.solve(**kw)
-            self.solver_timings = res.timings
-            self.dropped = list(res.dropped_pieces)
-            self._record_newton(1, 1.0, res.steps[0], linear=True)
-            u = res.u
-            self._frame(1.0, u, None, last=True, step=1)
-        else:
+        with self.stages("solve"):
+            steps = prob.load_steps(sv.load_steps, solver=sv.linear, free_pieces=sv.free_pieces,
+                                    rtol=sv.newton_tol, max_iterations=sv.max_newton,
+                                    linear_rtol=sv.rtol)
+        self.dropped = steps.dropped_pieces
+        if not steps.linear:
             self.log.add("newton")
-            u = self._load_steps(kw)
+        it = iter(steps)
+        with self.progress.bar(steps.count, "load steps", unit="step") as bar:
+            while True:
+                with self.stages("solve"):
+                    step = next(it, None)
+                if step is None:
+                    break
+                st = step.stats
+                self._record_newton(step.index, step.load_factor, st, linear=step.linear)
+                bar.update()
+                bar.set_postfix_str(f"newton {st.iterations}")
+                if not step.linear:
+                    self.progress.message(f"load step {step.index}/{step.count}: "
+                                          f"{st.iterations} Newton iterations, residual "
+                                          f"{st.residuals[-1]:.3e}")
+                self._frame(step.load_factor, step.u, None, last=step.last, step=step.index)
+        self.solver_timings = steps.timings.as_dict()
+        u = steps.u
         self.result = SceneResult(spec, self.emb, prob, u, None,
                                   prob.disc.node_displacements(u).copy(),
                                   self._fields(prob, u), {})
-
-    def _load_steps(self, kw: dict) -> np.ndarray:
-        """Newton with load stepping, one frame per load step."""
-        from ..fem.newton import NewtonOptions, Timings, newton
-
-        prob, n = self.problem, self.spec.solver.load_steps
-        with self.stages("solve"):
-            fixed, values, free, blocks, dropped = prob._free_and_fixed(kw["free_pieces"])
-        self.dropped = list(dropped)
-        opts = NewtonOptions(rtol=kw["rtol"], max_iterations=kw["max_iterations"],
-                             linear_solver=kw["solver"], linear_rtol=kw["linear_rtol"])
-        timings = Timings()
-        u = np.zeros(prob.n_dofs)
-        s_prev = 0.0
-        with self.progress.bar(n, "load steps", unit="step") as bar:
-            for k in range(1, n + 1):
-                s = k / n
-                with self.stages("solve"):
-                    u = prob._predict(u, fixed, values, free, s_prev, s, opts, timings, blocks)
-                    try:
-                        u, st = newton(prob, u, free, s, opts, timings,
-                                       null_space=prob.null_space, blocks=blocks)
-                    except ConvergenceError as exc:
-                        raise ConvergenceError(f"load step {k}/{n}: {exc}",
-                                               history=exc.history) from None
-                self._record_newton(k, s, st)
-                bar.update()
-                bar.set_postfix_str(f"newton {st.iterations}")
-                self.progress.message(f"load step {k}/{n}: {st.iterations} Newton iterations, "
-                                      f"residual {st.residuals[-1]:.3e}")
-                self._frame(s, u, None, last=k == n, step=k)
-                s_prev = s
-        self.solver_timings = timings.as_dict()
-        return u
 
     def _record_newton(self, step: int, t: float, st, linear: bool = False) -> None:
         self.newton.append({"step": step, "time": float(t), "iterations": int(st.iterations),
@@ -399,7 +369,7 @@ class _Run:
         for i in due:
             self.pending.remove(i)
             new = self._apply_cut(emb, i, positions, st.t)
-            fields = [_transfer_dofs(emb, new, order, f) for f in fields]
+            fields = [transfer_dofs(emb, new, f, order) for f in fields]
             if positions is not None:
                 positions = new.transfer(positions)
             emb = new
@@ -408,7 +378,6 @@ class _Run:
             self.problem = build_problem(self.spec, emb, BuildLog())
         self.dyn = self._make_dynamics(self.problem, fields[0], fields[1], fields[2], st.t)
         self._probe_op = None
-        self._surface_op = None
 
     # ------------------------------------------------------------------ output
     def _fields(self, prob, u) -> dict:
@@ -424,10 +393,10 @@ class _Run:
             d = (self._probes(prob) @ u).reshape(-1, 3)
             for p, di in zip(self.spec.probe, d, strict=True):
                 self.probe_history[p.name].append([float(t), *map(float, di)])
-        if not due or self.tmp is None:
+        if not due or self.frames is None:
             return
         with self.stages("output"):
-            self._write_frame(len(self.entries), t, prob, u, v)
+            self.frames.write(t, self.emb, prob, u, v, self._fields(prob, u))
 
     def _probes(self, prob):
         if self._probe_op is None:
@@ -440,62 +409,6 @@ class _Run:
             el, bary = locate_points(self.emb, [p.point for p in self.spec.probe])
             self._probe_op = prob.disc.point_operator(el, bary)
         return self._probe_op
-
-    def _surface(self, prob):
-        if self._surface_op is None:
-            s = prob.surface
-            op = prob.disc.point_operator(s.vertex_element, s.vertex_bary)
-            self._surface_op = (s, op)
-        return self._surface_op
-
-    def _write_frame(self, index: int, t: float, prob, u, v) -> None:
-        out = self.spec.output
-        want = set(out.fields)
-        emb, disc = self.emb, prob.disc
-        fields = self._fields(prob, u)
-        cell = {"piece": emb.pieces, "parent": emb.element_parent,
-                "material_fraction": emb.material_fraction, **fields}
-        cdata = {k: np.asarray(cell[k]) for k in VOLUME_CELL_FIELDS if k in want}
-        p2 = None
-        if out.p2_output:
-            p2 = (disc.doflocs, disc.element_dofs)
-            U = u.reshape(-1, 3)
-            V = None if v is None else v.reshape(-1, 3)
-        else:
-            U = disc.node_displacements(u)
-            V = None if v is None else disc.node_displacements(v)
-        pdata = {}
-        if "displacement" in want:
-            pdata["displacement"] = U
-        if "velocity" in want and V is not None:
-            pdata["velocity"] = V
-        vname = frame_name("volume", index, "vtu")
-        write_volume(self.tmp / vname, emb.mesh.p.T, emb.mesh.t.T, point_data=pdata,
-                     cell_data=cdata, p2=p2)
-        sname = None
-        if out.surface:
-            s, op = self._surface(prob)
-            su = (op @ u).reshape(-1, 3)
-            spd = {}
-            if "displacement" in want:
-                spd["displacement"] = su
-            if "velocity" in want and v is not None:
-                spd["velocity"] = (op @ v).reshape(-1, 3)
-            te = np.asarray(s.triangle_element)
-            scell = {"piece": np.asarray(s.triangle_piece), "parent": emb.element_parent[te],
-                     **{k: np.asarray(f)[te] for k, f in fields.items()}}
-            scd = {k: scell[k] for k in SURFACE_CELL_FIELDS if k in want}
-            sname = frame_name("surface", index, "vtp")
-            write_surface(self.tmp / sname, np.asarray(s.points) + su, s.triangles,
-                          point_data=spd, cell_data=scd)
-        self.entries.append({"index": index, "time": float(t), "volume": vname,
-                             "surface": sname})
-
-    def _write_series(self) -> None:
-        e = self.entries
-        write_pvd(self.tmp / "volume.pvd", [(f["time"], f["volume"]) for f in e])
-        if self.spec.output.surface:
-            write_pvd(self.tmp / "surface.pvd", [(f["time"], f["surface"]) for f in e])
 
     # ------------------------------------------------------------------ summary
     def _summary(self, total: float) -> dict:
@@ -532,26 +445,8 @@ class _Run:
             "newton": self.newton,
             "timings": timings,
             "probes": probes,
-            "frames": self.entries,
+            "frames": [] if self.frames is None else self.frames.entries,
         }
         if self.path is not None:
             summary["scene_file"] = str(self.path)
         return summary
-
-
-def _transfer_dofs(old, new, order: int, values: np.ndarray) -> np.ndarray:
-    """Carry a DOF vector (P1 or P2) of a problem on ``old`` to the mesh ``new`` cut from it."""
-    vals = np.asarray(values, float).reshape(-1, 3)
-    n_old = old.n_nodes
-    nodes = new.transfer(vals[:n_old])
-    if order == 1:
-        return nodes.ravel()
-    # P2: an edge DOF takes the value of the old edge that the new edge was split from
-    old_edges = np.sort(old.mesh.edges.T, axis=1)
-    key = {(int(a), int(b)): k for k, (a, b) in enumerate(old_edges)}
-    new_edges = np.sort(new.node_origin[new.mesh.edges.T], axis=1)
-    edge_vals = np.empty((len(new_edges), 3))
-    for k, (a, b) in enumerate(new_edges):
-        j = key.get((int(a), int(b)))
-        edge_vals[k] = vals[n_old + j] if j is not None else 0.5 * (vals[a] + vals[b])
-    return np.vstack([nodes, edge_vals]).ravel()

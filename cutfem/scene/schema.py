@@ -1,579 +1,96 @@
-"""The scene file: a TOML description of a simulation, validated against a schema given as data.
+"""The scene file's schema: every section and key, their cross checks, and loading a scene.
 
-A scene file is data only. It is parsed with :mod:`tomllib` and checked against
-:data:`SCENE_SCHEMA`, a tree of :class:`Key` and type objects that says, for every section and
-key, its type, whether it is required, its default, its allowed values and its range. Nothing in
-the file is evaluated or executed: strings are compared with allowed values or used as file
-names, never run. Validation errors are :class:`~cutfem.errors.SceneError` whose message names
+:data:`SCENE_SCHEMA` is a tree of :mod:`cutfem.scene.validator` types that says, for every
+section and key, its type, whether it is required, its default, its allowed values and its
+range; the values it produces are the dataclasses of :mod:`cutfem.scene.specs`. The vocabulary
+comes from the layers that use it, so there is one source of truth: material names and the
+conversions between E, nu and the Lame parameters from :mod:`cutfem.fem.materials`, the
+fragment floor from :data:`cutfem.fem.DEFAULT_MIN_FRACTION`, the region kinds and sides from
+:mod:`cutfem.fem.regions`, the closedness test of a carve surface from
+:func:`cutfem.cutting.soup.check_closed`. Errors are :class:`~cutfem.errors.SceneError` naming
 the file and the key path (array indices count from 0), for example::
 
     scene.toml: load[1].acceleration: expected 3 numbers, got 2
 
-Public API: :func:`load_scene`, :func:`validate_scene_dict`, :func:`scene_to_dict` and the frozen
-dataclasses of the validated tree (:class:`SceneSpec` and its parts). The format is documented
-key by key in ``docs/scene.md``.
+Public API: :func:`load_scene`, :func:`validate_scene_dict` (and :func:`scene_to_dict` and the
+spec classes, re-exported from :mod:`cutfem.scene.specs`). The format is documented key by key
+in ``docs/scene.md``.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import difflib
-import math
 import os
 import tomllib
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
-from pathlib import Path, PurePath
+from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
-from ..errors import SceneError
-
-# --------------------------------------------------------------------------- validated tree
-
-
-@dataclass(frozen=True)
-class BoxMeshSpec:
-    """``mesh.box``: a generated box mesh (:func:`cutfem.box_mesh`)."""
-
-    size: tuple[float, float, float]
-    cells: tuple[int, int, int]
-    pattern: str = "6tet"
-    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    perturb: float = 0.0
-    seed: int | None = None
-
-
-@dataclass(frozen=True)
-class MeshSpec:
-    """``[mesh]``: exactly one of ``box`` and ``file`` is set."""
-
-    box: BoxMeshSpec | None = None
-    file: Path | None = None
-
-
-@dataclass(frozen=True)
-class MaterialSpec:
-    """``[material]``. Both parameter pairs are filled, whichever one the file gave."""
-
-    model: str
-    E: float
-    nu: float
-    lam: float
-    mu: float
-    density: float | None = None
-    #: which pair the scene gave: ``"E-nu"`` or ``"lame"`` (the other pair is derived).
-    parameters: str = field(default="E-nu", metadata={"dump": False})
-
-
-@dataclass(frozen=True)
-class DiscretizationSpec:
-    """``[discretization]``."""
-
-    order: int = 1
-    integration: str = "element"
-    min_fraction: float | None = None
-
-
-@dataclass(frozen=True)
-class PlaneCutSpec:
-    """``cut.plane``: a square of half-size ``size`` centred at ``point``, normal ``normal``."""
-
-    point: tuple[float, float, float]
-    normal: tuple[float, float, float]
-    size: float | None = None
-
-
-@dataclass(frozen=True)
-class TrianglesSpec:
-    """``cut.triangles``: a triangle surface given inline."""
-
-    points: tuple[tuple[float, float, float], ...]
-    triangles: tuple[tuple[int, int, int], ...]
-
-
-@dataclass(frozen=True)
-class CutSpec:
-    """``[[cut]]``: exactly one of ``surface``, ``plane`` and ``triangles`` is set."""
-
-    surface: Path | None = None
-    plane: PlaneCutSpec | None = None
-    triangles: TrianglesSpec | None = None
-    time: float | None = None
-    carve: bool = False
-
-
-@dataclass(frozen=True)
-class BoxRegionSpec:
-    """``region.box``: the axis-aligned box ``[min, max]``."""
-
-    min: tuple[float, float, float]
-    max: tuple[float, float, float]
-
-
-@dataclass(frozen=True)
-class PlaneRegionSpec:
-    """``region.plane``: the points on a plane."""
-
-    point: tuple[float, float, float]
-    normal: tuple[float, float, float]
-
-
-@dataclass(frozen=True)
-class RegionSpec:
-    """A geometric region of the mesh boundary or volume: exactly one of side, box, plane."""
-
-    side: str | None = None
-    box: BoxRegionSpec | None = None
-    plane: PlaneRegionSpec | None = None
-    tolerance: float = 1e-6
-
-
-@dataclass(frozen=True)
-class BoundarySpec:
-    """``[[boundary]]``: prescribed displacement on a region."""
-
-    region: RegionSpec
-    displacement: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    components: tuple[str, ...] = ("x", "y", "z")
-
-
-@dataclass(frozen=True)
-class GravityLoad:
-    """``[[load]] kind = "gravity"``: body force ``density * acceleration``."""
-
-    acceleration: tuple[float, float, float]
-    kind: str = "gravity"
-
-
-@dataclass(frozen=True)
-class TractionLoad:
-    """``[[load]] kind = "traction"``: force per unit rest area on a boundary region."""
-
-    region: RegionSpec
-    traction: tuple[float, float, float]
-    kind: str = "traction"
-
-
-@dataclass(frozen=True)
-class PointLoad:
-    """``[[load]] kind = "point"``: a force at the material point ``point``."""
-
-    point: tuple[float, float, float]
-    force: tuple[float, float, float]
-    kind: str = "point"
-
-
-@dataclass(frozen=True)
-class SpringLoad:
-    """``[[load]] kind = "spring"``: a linear spring between material points ``a`` and ``b``."""
-
-    a: tuple[float, float, float]
-    b: tuple[float, float, float]
-    stiffness: float
-    rest_length: float | None = None
-    kind: str = "spring"
-
-
-LoadSpec = GravityLoad | TractionLoad | PointLoad | SpringLoad
-
-
-@dataclass(frozen=True)
-class SolverSpec:
-    """``[solver]``."""
-
-    linear: str = "amg"
-    rtol: float = 1e-8
-    newton_tol: float = 1e-8
-    max_newton: int = 25
-    load_steps: int = 1
-    free_pieces: str = "error"
-
-
-@dataclass(frozen=True)
-class TimeSpec:
-    """``[time]``: present only for dynamics."""
-
-    dt: float
-    t_end: float
-    scheme: str = "backward-euler"
-
-
-@dataclass(frozen=True)
-class ProbeSpec:
-    """``[[probe]]``: a material point whose displacement goes into ``summary.json``."""
-
-    name: str
-    point: tuple[float, float, float]
-
-
-@dataclass(frozen=True)
-class OutputSpec:
-    """``[output]``."""
-
-    every: int = 1
-    fields: tuple[str, ...] = ()
-    p2_output: bool = False
-    surface: bool = True
-
-
-@dataclass(frozen=True)
-class SceneSpec:
-    """A validated scene with every default filled in."""
-
-    mesh: MeshSpec
-    material: MaterialSpec
-    discretization: DiscretizationSpec = DiscretizationSpec()
-    cut: tuple[CutSpec, ...] = ()
-    boundary: tuple[BoundarySpec, ...] = ()
-    load: tuple[LoadSpec, ...] = ()
-    solver: SolverSpec = SolverSpec()
-    time: TimeSpec | None = None
-    probe: tuple[ProbeSpec, ...] = ()
-    output: OutputSpec = OutputSpec()
-    #: where the scene came from (file name or ``"<dict>"``); not part of the scene's value.
-    source: str = field(default="<dict>", compare=False, metadata={"dump": False})
-    #: directory against which relative file names were resolved.
-    base_dir: Path = field(default=Path("."), compare=False, metadata={"dump": False})
-
-    @property
-    def dynamic(self) -> bool:
-        """True when the scene has a ``[time]`` section."""
-        return self.time is not None
-
-
-# --------------------------------------------------------------------------- schema machinery
-
-
-class _Invalid:
-    def __repr__(self) -> str:
-        return "<invalid>"
-
-
-INVALID: Any = _Invalid()
-_FILL = object()
-
-
-class _Context:
-    """Collects the errors of one validation."""
-
-    def __init__(self, source: str, base_dir: Path):
-        self.source = source
-        self.base_dir = base_dir
-        self.errors: list[str] = []
-
-    def error(self, path: str, message: str) -> Any:
-        self.errors.append(f"{self.source}: {path or '<top>'}: {message}")
-        return INVALID
-
-
-def _join(path: str, key: str) -> str:
-    return f"{path}.{key}" if path else key
-
-
-def _describe(value: Any) -> str:
-    """How a value of the wrong type is named in messages (never its evaluation)."""
-    if isinstance(value, bool):
-        return f"a boolean ({str(value).lower()})"
-    if isinstance(value, str):
-        text = value if len(value) <= 40 else value[:37] + "..."
-        return f"a string ({text!r})"
-    if isinstance(value, int):
-        return f"an integer ({value})"
-    if isinstance(value, float):
-        return f"a number ({value})"
-    if isinstance(value, list | tuple):
-        return f"a list of {len(value)} items"
-    if isinstance(value, Mapping):
-        return "a table"
-    return f"a {type(value).__name__}"
-
-
-def _suggest(word: str, choices: Sequence[str]) -> str:
-    lowered = {str(c).lower(): c for c in choices}
-    close = difflib.get_close_matches(str(word).lower(), list(lowered), n=1, cutoff=0.6)
-    return f"; did you mean {lowered[close[0]]!r}?" if close else ""
-
-
-class Type:
-    """Base of the schema types: ``check`` converts a raw value or reports an error."""
-
-    #: short description for the docs and messages
-    name = "value"
-
-    def check(self, value: Any, path: str, ctx: _Context) -> Any:  # pragma: no cover
-        raise NotImplementedError
-
-
-@dataclass(frozen=True)
-class Key:
-    """One key of a table: its type, whether it is required, its default and its meaning.
-
-    ``default`` is the value used when the key is absent (already in its validated form);
-    ``fill=True`` on a table-valued key validates an empty table instead (all defaults).
-    """
-
-    type: Type
-    required: bool = False
-    default: Any = None
-    doc: str = ""
-    fill: bool = False
-
-
-@dataclass(frozen=True)
-class Number(Type):
-    """A finite number (TOML integer or float), optionally bounded."""
-
-    min: float | None = None
-    max: float | None = None
-    min_open: bool = False
-    max_open: bool = False
-
-    @property
-    def name(self) -> str:  # type: ignore[override]
-        return "number" + self._range()
-
-    def _range(self) -> str:
-        parts = []
-        if self.min is not None:
-            parts.append(f"{'>' if self.min_open else '>='} {self.min:g}")
-        if self.max is not None:
-            parts.append(f"{'<' if self.max_open else '<='} {self.max:g}")
-        return f" ({', '.join(parts)})" if parts else ""
-
-    def check(self, value, path, ctx):
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            return ctx.error(path, f"expected a number, got {_describe(value)}")
-        if isinstance(value, float) and not math.isfinite(value):
-            return ctx.error(path, f"expected a finite number, got {value}")
-        x = float(value)
-        if not math.isfinite(x):
-            return ctx.error(path, f"expected a finite number, got {value}")
-        low = self.min is not None and (x <= self.min if self.min_open else x < self.min)
-        high = self.max is not None and (x >= self.max if self.max_open else x > self.max)
-        if low or high:
-            return ctx.error(path, f"expected a number{self._range()}, got {value}")
-        return x
-
-
-@dataclass(frozen=True)
-class Integer(Type):
-    """An integer, optionally bounded or restricted to a set of values."""
-
-    min: int | None = None
-    max: int | None = None
-    choices: tuple[int, ...] = ()
-
-    @property
-    def name(self) -> str:  # type: ignore[override]
-        if self.choices:
-            return "integer, one of " + ", ".join(map(str, self.choices))
-        if self.min is not None and self.max is not None:
-            return f"integer in [{self.min}, {self.max}]"
-        return "integer" + (f" (>= {self.min})" if self.min is not None else "")
-
-    def check(self, value, path, ctx):
-        if isinstance(value, bool) or not isinstance(value, int):
-            return ctx.error(path, f"expected an integer, got {_describe(value)}")
-        if self.choices and value not in self.choices:
-            return ctx.error(path, f"expected one of {list(self.choices)}, got {value}")
-        if (self.min is not None and value < self.min) or (
-                self.max is not None and value > self.max):
-            return ctx.error(path, f"expected an {self.name}, got {value}")
-        return int(value)
-
-
-@dataclass(frozen=True)
-class Boolean(Type):
-    """``true`` or ``false``."""
-
-    name = "boolean"
-
-    def check(self, value, path, ctx):
-        if not isinstance(value, bool):
-            return ctx.error(path, f"expected true or false, got {_describe(value)}")
-        return value
-
-
-@dataclass(frozen=True)
-class String(Type):
-    """A string, optionally one of ``choices`` (``aliases`` map other spellings to them)."""
-
-    choices: tuple[str, ...] = ()
-    aliases: tuple[tuple[str, str], ...] = ()
-
-    @property
-    def name(self) -> str:  # type: ignore[override]
-        if not self.choices:
-            return "string"
-        return "string, one of " + ", ".join(f'"{c}"' for c in self.choices)
-
-    def check(self, value, path, ctx):
-        if not isinstance(value, str):
-            return ctx.error(path, f"expected a string, got {_describe(value)}")
-        value = dict(self.aliases).get(value, value)
-        if self.choices and value not in self.choices:
-            allowed = ", ".join(repr(c) for c in self.choices)
-            return ctx.error(path, f"expected one of {allowed}, got {value!r}"
-                             + _suggest(value, self.choices))
-        if not self.choices and not value.strip():
-            return ctx.error(path, "expected a non-empty string")
-        return value
-
-
-@dataclass(frozen=True)
-class List(Type):
-    """A list of items of one type; ``length`` fixes its length."""
-
-    item: Type
-    length: int | None = None
-    min_length: int = 0
-    unique: bool = False
-    nonzero: bool = False
-    noun: str = "items"
-
-    @property
-    def name(self) -> str:  # type: ignore[override]
-        count = str(self.length) if self.length is not None else "list of"
-        return f"{count} {self.noun}" if self.length is not None else f"list of {self.noun}"
-
-    def check(self, value, path, ctx):
-        what = f"{self.length} {self.noun}" if self.length is not None else f"a list of {self.noun}"
-        if not isinstance(value, list | tuple):
-            return ctx.error(path, f"expected {what}, got {_describe(value)}")
-        if self.length is not None and len(value) != self.length:
-            return ctx.error(path, f"expected {what}, got {len(value)}")
-        if len(value) < self.min_length:
-            return ctx.error(path, f"expected at least {self.min_length} {self.noun}, "
-                             f"got {len(value)}")
-        items = tuple(self.item.check(v, f"{path}[{i}]", ctx) for i, v in enumerate(value))
-        if any(v is INVALID for v in items):
-            return INVALID
-        if self.unique and len(set(items)) != len(items):
-            return ctx.error(path, f"expected distinct {self.noun}, got {list(items)}")
-        if self.nonzero and all(v == 0 for v in items):
-            return ctx.error(path, "expected a non-zero vector")
-        return items
-
-
-def vec3(nonzero: bool = False) -> List:
-    """Three finite numbers."""
-    return List(Number(), length=3, nonzero=nonzero, noun="numbers")
-
-
-@dataclass(frozen=True)
-class FilePath(Type):
-    """A file name, relative to the scene file's directory; the file must exist."""
-
-    name = "file name (relative to the scene file)"
-
-    def check(self, value, path, ctx):
-        if not isinstance(value, str | PurePath):
-            return ctx.error(path, f"expected a file name (string), got {_describe(value)}")
-        if not str(value).strip():
-            return ctx.error(path, "expected a file name, got an empty string")
-        resolved = (ctx.base_dir / Path(value)).resolve()
-        if not resolved.is_file():
-            return ctx.error(path, f"file {str(value)!r} not found (looked for {resolved})")
-        return resolved
-
-
-Finish = Callable[[dict, str, _Context], dict]
-
-
-@dataclass(frozen=True)
-class Table(Type):
-    """A table with known keys; unknown keys are errors.
-
-    ``one_of`` lists groups of keys of which exactly one must be present; ``cls`` is the
-    dataclass that is built from the validated values; ``finish`` cross-checks them.
-    """
-
-    keys: Mapping[str, Key]
-    cls: type | None = None
-    one_of: tuple[tuple[str, ...], ...] = ()
-    finish: Finish | None = None
-    doc: str = ""
-    name = "table"
-
-    def check(self, value, path, ctx):
-        if not isinstance(value, Mapping):
-            return ctx.error(path, f"expected a table, got {_describe(value)}")
-        n_errors = len(ctx.errors)
-        for key in value:
-            if key not in self.keys:
-                ctx.error(_join(path, str(key)), "unknown key" + _suggest(key, list(self.keys)))
-        for group in self.one_of:
-            present = [k for k in group if k in value]
-            if len(present) != 1:
-                got = "none" if not present else " and ".join(present)
-                ctx.error(path, f"expected exactly one of {', '.join(group)}; got {got}")
-        out = {name: self._value(name, key, value, path, ctx) for name, key in self.keys.items()}
-        if len(ctx.errors) > n_errors or any(v is INVALID for v in out.values()):
-            return INVALID
-        if self.finish is not None:
-            out = self.finish(out, path, ctx)
-            if out is INVALID or len(ctx.errors) > n_errors:
-                return INVALID
-        return self.cls(**out) if self.cls is not None else out
-
-    def _value(self, name: str, key: Key, table: Mapping, path: str, ctx: _Context) -> Any:
-        where = _join(path, name)
-        if name in table:
-            return key.type.check(table[name], where, ctx)
-        if key.required:
-            return ctx.error(where, f"missing required key ({key.type.name})")
-        if key.fill:
-            return key.type.check({}, where, ctx)
-        return key.default
-
-
-@dataclass(frozen=True)
-class Tables(Type):
-    """A TOML array of tables (``[[name]]``)."""
-
-    table: Type
-    name = "array of tables"
-
-    def check(self, value, path, ctx):
-        if isinstance(value, Mapping):
-            return ctx.error(path, f"expected an array of tables ([[{path}]]), got one table")
-        if not isinstance(value, list | tuple):
-            return ctx.error(path, f"expected an array of tables, got {_describe(value)}")
-        items = tuple(self.table.check(v, f"{path}[{i}]", ctx) for i, v in enumerate(value))
-        return INVALID if any(v is INVALID for v in items) else items
-
-
-@dataclass(frozen=True)
-class Tagged(Type):
-    """A table whose key ``tag`` selects which of ``variants`` describes the other keys."""
-
-    tag: str
-    variants: Mapping[str, Table]
-    name = "table"
-
-    def check(self, value, path, ctx):
-        if not isinstance(value, Mapping):
-            return ctx.error(path, f"expected a table, got {_describe(value)}")
-        kinds = tuple(self.variants)
-        if self.tag not in value:
-            return ctx.error(_join(path, self.tag), "missing required key (one of "
-                             + ", ".join(repr(k) for k in kinds) + ")")
-        kind = String(kinds).check(value[self.tag], _join(path, self.tag), ctx)
-        if kind is INVALID:
-            return INVALID
-        return self.variants[kind].check(value, path, ctx)
-
-
-# --------------------------------------------------------------------------- cross checks
-
-
-def _finish_box_mesh(v: dict, path: str, ctx: _Context) -> dict:
+import numpy as np
+
+from ..cutting.soup import check_closed
+from ..errors import SceneError, SurfaceError
+from ..fem.materials import MATERIALS, LinearElastic, lame_from_E_nu
+from ..fem.problem import DEFAULT_MIN_FRACTION
+from ..fem.regions import REGION_KINDS, SIDES
+from .specs import (
+    BoundarySpec,
+    BoxMeshSpec,
+    BoxRegionSpec,
+    CutSpec,
+    DiscretizationSpec,
+    GravityLoad,
+    LoadSpec,
+    MaterialSpec,
+    MeshSpec,
+    OutputSpec,
+    PlaneCutSpec,
+    PlaneRegionSpec,
+    PointLoadSpec,
+    ProbeSpec,
+    RegionSpec,
+    SceneSpec,
+    SolverSpec,
+    SpringLoad,
+    TimeSpec,
+    TractionLoad,
+    TrianglesSpec,
+    scene_to_dict,
+)
+from .validator import (
+    Boolean,
+    Context,
+    FilePath,
+    Integer,
+    Key,
+    List,
+    Number,
+    String,
+    Table,
+    Tables,
+    Tagged,
+    check_document,
+    join_path,
+    vec3,
+)
+
+__all__ = [
+    "MODELS", "MODEL_ALIASES", "OUTPUT_FIELDS", "SCENE_SCHEMA", "SIDES", "BoundarySpec",
+    "BoxMeshSpec", "BoxRegionSpec", "CutSpec", "DiscretizationSpec", "GravityLoad", "Key",
+    "LoadSpec", "MaterialSpec", "MeshSpec", "OutputSpec", "PlaneCutSpec", "PlaneRegionSpec",
+    "PointLoadSpec", "ProbeSpec", "RegionSpec", "SceneSpec", "SolverSpec", "SpringLoad", "Table",
+    "Tables", "Tagged", "TimeSpec", "TractionLoad", "TrianglesSpec", "load_scene",
+    "scene_to_dict", "validate_scene_dict",
+]
+
+
+def _finish_box_mesh(v: dict, path: str, ctx: Context) -> dict:
     if any(s <= 0 for s in v["size"]):
-        ctx.error(_join(path, "size"), f"expected 3 positive numbers, got {list(v['size'])}")
+        ctx.error(join_path(path, "size"), f"expected 3 positive numbers, got {list(v['size'])}")
     return v
 
 
-def _finish_material(v: dict, path: str, ctx: _Context) -> dict:
+def _finish_material(v: dict, path: str, ctx: Context) -> dict:
     young = v["E"] is not None or v["nu"] is not None
     lame = v["lam"] is not None or v["mu"] is not None
     if young and lame:
@@ -583,33 +100,31 @@ def _finish_material(v: dict, path: str, ctx: _Context) -> dict:
     pair = ("E", "nu") if young else ("lam", "mu")
     for a, b in (pair, pair[::-1]):
         if v[a] is None:
-            return ctx.error(_join(path, a), f"missing required key (given {b})")
+            return ctx.error(join_path(path, a), f"missing required key (given {b})")
     if young:
-        E, nu = v["E"], v["nu"]
-        v["lam"] = E * nu / ((1 + nu) * (1 - 2 * nu))
-        v["mu"] = E / (2 * (1 + nu))
+        v["lam"], v["mu"] = lame_from_E_nu(v["E"], v["nu"])
         v["parameters"] = "E-nu"
         return v
     lam, mu = v["lam"], v["mu"]
     if 3 * lam + 2 * mu <= 0:
-        return ctx.error(_join(path, "lam"), f"the bulk modulus lam + 2 mu / 3 must be "
+        return ctx.error(join_path(path, "lam"), f"the bulk modulus lam + 2 mu / 3 must be "
                          f"positive, got lam = {lam:g}, mu = {mu:g}")
-    v["E"] = mu * (3 * lam + 2 * mu) / (lam + mu)
-    v["nu"] = lam / (2 * (lam + mu))
+    lame = LinearElastic(lam=lam, mu=mu)              # fem's conversion (checked just above)
+    v["E"], v["nu"] = lame.E, lame.nu
     v["parameters"] = "lame"
     return v
 
 
-def _finish_discretization(v: dict, path: str, ctx: _Context) -> dict:
+def _finish_discretization(v: dict, path: str, ctx: Context) -> dict:
     if v["integration"] == "fragment" and v["min_fraction"] is None:
-        v["min_fraction"] = 1e-3
+        v["min_fraction"] = DEFAULT_MIN_FRACTION
     elif v["integration"] == "element" and v["min_fraction"] is not None:
-        ctx.error(_join(path, "min_fraction"),
+        ctx.error(join_path(path, "min_fraction"),
                   'only applies to integration = "fragment" (integration is "element")')
     return v
 
 
-def _finish_triangles(v: dict, path: str, ctx: _Context) -> dict:
+def _finish_triangles(v: dict, path: str, ctx: Context) -> dict:
     n = len(v["points"])
     for i, tri in enumerate(v["triangles"]):
         bad = [j for j in tri if j >= n]
@@ -621,43 +136,42 @@ def _finish_triangles(v: dict, path: str, ctx: _Context) -> dict:
     return v
 
 
-def _is_closed(triangles: Sequence[Sequence[int]]) -> bool:
-    count: dict[tuple[int, int], int] = {}
-    for tri in triangles:
-        for a, b in ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])):
-            edge = (min(a, b), max(a, b))
-            count[edge] = count.get(edge, 0) + 1
-    return all(c == 2 for c in count.values())
-
-
-def _finish_cut(v: dict, path: str, ctx: _Context) -> dict:
+def _finish_cut(v: dict, path: str, ctx: Context) -> dict:
     if v["carve"]:
         if v["plane"] is not None:
-            ctx.error(_join(path, "carve"), "a plane is not a closed surface; carve needs a "
+            ctx.error(join_path(path, "carve"), "a plane is not a closed surface; carve needs a "
                       "closed surface (surface or triangles)")
-        elif v["triangles"] is not None and not _is_closed(v["triangles"].triangles):
-            ctx.error(_join(path, "carve"), "the triangles are not a closed surface (every "
-                      "edge must be shared by exactly two triangles)")
+        elif v["triangles"] is not None:
+            _check_closed(v["triangles"], join_path(path, "carve"), ctx)
         if v["time"] is not None:
-            ctx.error(_join(path, "time"), "carving is a meshing step before the simulation; "
+            ctx.error(join_path(path, "time"), "carving is a meshing step before the simulation; "
                       "a carve cut cannot have a time")
     return v
 
 
-def _finish_box_region(v: dict, path: str, ctx: _Context) -> dict:
+def _check_closed(tri: TrianglesSpec, path: str, ctx: Context) -> None:
+    """The closedness test of the carve itself (:func:`cutfem.cutting.soup.check_closed`)."""
+    try:
+        check_closed(np.asarray(tri.points, float), np.asarray(tri.triangles, np.int64),
+                     where="the triangles")
+    except SurfaceError as exc:
+        ctx.error(path, str(exc))
+
+
+def _finish_box_region(v: dict, path: str, ctx: Context) -> dict:
     if any(a > b for a, b in zip(v["min"], v["max"], strict=True)):
         ctx.error(path, f"expected min <= max in every component, got min = {list(v['min'])}, "
                   f"max = {list(v['max'])}")
     return v
 
 
-def _finish_time(v: dict, path: str, ctx: _Context) -> dict:
+def _finish_time(v: dict, path: str, ctx: Context) -> dict:
     if v["dt"] > v["t_end"]:
-        ctx.error(_join(path, "dt"), f"dt = {v['dt']:g} is larger than t_end = {v['t_end']:g}")
+        ctx.error(join_path(path, "dt"), f"dt = {v['dt']:g} is larger than t_end = {v['t_end']:g}")
     return v
 
 
-def _finish_scene(v: dict, path: str, ctx: _Context) -> dict:
+def _finish_scene(v: dict, path: str, ctx: Context) -> dict:
     time, material = v["time"], v["material"]
     for i, cut in enumerate(v["cut"]):
         if cut.time is not None and time is None:
@@ -677,7 +191,7 @@ def _finish_scene(v: dict, path: str, ctx: _Context) -> dict:
     return v
 
 
-def _finish_output(out: OutputSpec, v: dict, ctx: _Context) -> OutputSpec:
+def _finish_output(out: OutputSpec, v: dict, ctx: Context) -> OutputSpec:
     dynamic = v["time"] is not None
     if out.p2_output and v["discretization"].order != 2:
         ctx.error("output.p2_output", "needs discretization.order = 2")
@@ -689,14 +203,22 @@ def _finish_output(out: OutputSpec, v: dict, ctx: _Context) -> OutputSpec:
     return out
 
 
-# --------------------------------------------------------------------------- the schema
 
-SIDES = ("x-", "x+", "y-", "y+", "z-", "z+")
 OUTPUT_FIELDS = ("displacement", "velocity", "piece", "parent", "material_fraction", "stress",
                  "von_mises", "strain_energy_density")
-MODELS = ("linear", "svk", "neo-hookean")
-MODEL_ALIASES = (("st-venant-kirchhoff", "svk"), ("saint-venant-kirchhoff", "svk"),
-                 ("neohookean", "neo-hookean"))
+
+
+def _model_names() -> tuple[tuple[str, ...], tuple[tuple[str, str], ...]]:
+    """Canonical model names (the first name of each class in fem's table) and the aliases."""
+    canonical: dict = {}
+    for name, cls in MATERIALS.items():
+        canonical.setdefault(cls, name)
+    aliases = tuple((name, canonical[cls]) for name, cls in MATERIALS.items()
+                    if canonical[cls] != name)
+    return tuple(canonical.values()), aliases
+
+
+MODELS, MODEL_ALIASES = _model_names()
 
 _POSITIVE = Number(min=0.0, min_open=True)
 
@@ -713,7 +235,7 @@ REGION = Table({
     }, cls=PlaneRegionSpec), doc="the nodes on a plane"),
     "tolerance": Key(Number(min=0.0), default=1e-6, doc="distance tolerance, as a fraction of "
                      "the mean edge length of the mesh"),
-}, cls=RegionSpec, one_of=(("side", "box", "plane"),), doc="a geometric region")
+}, cls=RegionSpec, one_of=(REGION_KINDS,), doc="a geometric region (cutfem.fem.regions)")
 
 MESH = Table({
     "box": Key(Table({
@@ -732,7 +254,7 @@ MESH = Table({
 
 MATERIAL = Table({
     "model": Key(String(MODELS, MODEL_ALIASES), default="linear",
-                 doc='the constitutive model ("st-venant-kirchhoff" is accepted for "svk")'),
+                 doc="the constitutive model (any name of cutfem.fem.materials.MATERIALS)"),
     "E": Key(_POSITIVE, doc="Young's modulus (with nu)"),
     "nu": Key(Number(min=-1.0, max=0.5, min_open=True, max_open=True),
               doc="Poisson's ratio (with E)"),
@@ -746,7 +268,8 @@ DISCRETIZATION = Table({
     "integration": Key(String(("element", "fragment")), default="element",
                        doc="integrate over whole tetrahedra or over the material fragments"),
     "min_fraction": Key(Number(min=0.0, max=1.0, min_open=True), doc="floor of the material "
-                        "fraction in fragment integration (default 1e-3 with fragment)"),
+                        f"fraction in fragment integration (default {DEFAULT_MIN_FRACTION:g} "
+                        "with fragment)"),
 }, cls=DiscretizationSpec, finish=_finish_discretization)
 
 CUT = Table({
@@ -790,7 +313,7 @@ LOAD = Tagged("kind", {
         "kind": Key(String(("point",)), required=True),
         "point": Key(vec3(), required=True, doc="the material point (rest position)"),
         "force": Key(vec3(), required=True, doc="the force"),
-    }, cls=PointLoad),
+    }, cls=PointLoadSpec),
     "spring": Table({
         "kind": Key(String(("spring",)), required=True),
         "a": Key(vec3(), required=True, doc="first material point (rest position)"),
@@ -846,20 +369,6 @@ SCENE_SCHEMA = Table({
 }, cls=None, finish=_finish_scene)
 
 
-# --------------------------------------------------------------------------- public API
-
-
-def _normalize(value: Any) -> Any:
-    """Turn numpy scalars and arrays (from Python-built scenes) into plain Python values."""
-    if hasattr(value, "tolist") and type(value).__module__ == "numpy":
-        return value.tolist()
-    if isinstance(value, Mapping):
-        return {k: _normalize(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_normalize(v) for v in value]
-    return value
-
-
 def validate_scene_dict(d: Mapping[str, Any], source: str = "<dict>",
                         base_dir: str | os.PathLike | None = None) -> SceneSpec:
     """Validate a scene given as nested dicts and lists (the parsed TOML) and fill defaults.
@@ -884,15 +393,7 @@ def validate_scene_dict(d: Mapping[str, Any], source: str = "<dict>",
         lists every problem found.
     """
     base = Path(base_dir) if base_dir is not None else Path.cwd()
-    ctx = _Context(source, base)
-    values = SCENE_SCHEMA.check(_normalize(d), "", ctx)
-    if ctx.errors or values is INVALID:
-        errors = ctx.errors or [f"{source}: invalid scene"]
-        n = len(errors) - 1
-        more = f" (and {n} more error{'s' if n > 1 else ''})" if n else ""
-        exc = SceneError(errors[0] + more)
-        exc.errors = errors
-        raise exc
+    values = check_document(SCENE_SCHEMA, d, source, base)
     return SceneSpec(**values, source=source, base_dir=base)
 
 
@@ -914,28 +415,3 @@ def load_scene(path: str | os.PathLike) -> SceneSpec:
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"{path}: invalid TOML: {exc}") from None
     return validate_scene_dict(data, source=str(path), base_dir=path.resolve().parent)
-
-
-def scene_to_dict(spec: Any) -> Any:
-    """Dump a :class:`SceneSpec` (or any part of it) to plain dicts, lists and numbers.
-
-    Absent optional values are left out, paths become absolute path strings and only the
-    elastic constants that the scene gave are written, so
-    ``validate_scene_dict(scene_to_dict(s)) == s``. The result is JSON-serialisable, for
-    echoing the inputs into ``summary.json``.
-    """
-    if dataclasses.is_dataclass(spec) and not isinstance(spec, type):
-        skip = set()
-        if isinstance(spec, MaterialSpec):
-            skip = {"lam", "mu"} if spec.parameters == "E-nu" else {"E", "nu"}
-        out = {}
-        for f in dataclasses.fields(spec):
-            value = getattr(spec, f.name)
-            if f.metadata.get("dump", True) and f.name not in skip and value is not None:
-                out[f.name] = scene_to_dict(value)
-        return out
-    if isinstance(spec, tuple | list):
-        return [scene_to_dict(v) for v in spec]
-    if isinstance(spec, PurePath):
-        return str(spec)
-    return spec

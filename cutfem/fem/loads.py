@@ -1,10 +1,14 @@
-"""External effects as separate energy terms: gravity, dead traction, point loads, springs.
+"""External loads and springs of a problem as energy terms: gravity, dead traction, point
+loads, springs.
 
-Every term is compiled against a :class:`~cutfem.fem.assembly.Discretization` into either a
-constant load vector ``f`` (energy ``-s f.u`` at load factor ``s``) or, for springs, a
-quadratic energy. Each term gives ``energy(u, s)``, ``gradient(u, s)`` and ``tangent(u)``
-(``None`` for loads, whose tangent is zero). All of them are linear in the sense of Newton: a
-linear material with only these effects needs a single linear solve.
+The effect classes (:class:`Gravity`, :class:`Traction`, :class:`PointLoad`, :class:`Spring`)
+are data; ``compile(disc, emb, material)`` turns each into a term against a
+:class:`~cutfem.fem.assembly.Discretization`: a constant load vector ``f`` (energy ``-s f.u`` at
+load factor ``s``), the quadratic energy of zero-rest-length springs, or the nonlinear energy of
+springs with a rest length. Each term gives ``energy(u, s)``, ``gradient(u, s)`` and
+``tangent(u)`` (``None`` for loads, whose tangent is zero). Loads and zero-rest-length springs
+are linear in the sense of Newton: a linear material with only these needs a single linear
+solve; a spring with a rest length makes the problem nonlinear.
 """
 
 from __future__ import annotations
@@ -17,11 +21,11 @@ import scipy.sparse as sp
 from skfem.quadrature import get_quadrature
 from skfem.refdom import RefTri
 
-from ..errors import SceneError
+from ..errors import InputError
 from .assembly import Discretization
 from .locate import locate
 from .quadrature import fragment_quadrature
-from .regions import select_triangles
+from .regions import mesh_bounds, select_triangles
 
 
 class Term:
@@ -48,7 +52,7 @@ class LoadTerm(Term):
         self.name = name
         self.f = np.asarray(f, dtype=float)
         if not np.all(np.isfinite(self.f)):
-            raise SceneError(f"{name}: load vector is not finite")
+            raise InputError(f"{name}: load vector is not finite")
 
     def energy(self, u, s=1.0):
         return -s * float(self.f @ u)
@@ -112,13 +116,14 @@ class Traction:
     triangles: np.ndarray | None = field(default=None, repr=False)
 
     def select(self, surface, bounds) -> np.ndarray:
+        """The selected triangles of ``surface`` (``triangles`` when already selected)."""
         if self.triangles is not None:
             return np.asarray(self.triangles)
         return select_triangles(surface, self.region, self.normal, bounds=bounds)
 
-    def compile(self, disc: Discretization, emb, material, surface=None, bounds=None) -> Term:
-        surface = emb.material_surface() if surface is None else surface
-        tri_ids = self.select(surface, bounds)
+    def compile(self, disc: Discretization, emb, material) -> Term:
+        surface = emb.material_surface()
+        tri_ids = self.select(surface, mesh_bounds(emb.mesh.p.T))
         t0 = np.asarray(self.traction, dtype=float).reshape(3)
         G = None if self.gradient is None else np.asarray(self.gradient, float).reshape(3, 3)
         return LoadTerm("traction", surface_load(disc, surface, tri_ids, t0, G))
@@ -162,17 +167,23 @@ class PointLoad:
 
 @dataclass
 class Spring:
-    """Zero-rest-length springs between pairs of rest points ``a[j]`` and ``b[j]``."""
+    """Springs between pairs of rest points ``a[j]`` and ``b[j]``.
+
+    Energy ``1/2 k_j (|x(a_j) - x(b_j)| - L_j)^2`` with ``x = X + u``. With ``rest_length = 0``
+    (the default) it is ``1/2 k_j |x(a_j) - x(b_j)|^2``, quadratic in ``u``; any positive rest
+    length makes the term nonlinear (solved by Newton).
+    """
 
     a: np.ndarray
     b: np.ndarray
     stiffness: float | Sequence[float]
+    rest_length: float | Sequence[float] = 0.0
 
     def located(self, emb):
         pa = np.atleast_2d(np.asarray(self.a, float))
         pb = np.atleast_2d(np.asarray(self.b, float))
         if pa.shape != pb.shape:
-            raise SceneError("spring: the two point sets differ in shape")
+            raise InputError("spring: the two point sets differ in shape")
         ea, ba = locate(emb, pa)
         eb, bb = locate(emb, pb)
         return pa, pb, ea, ba, eb, bb
@@ -181,8 +192,57 @@ class Spring:
         pa, pb, ea, ba, eb, bb = self.located(emb)
         k = np.broadcast_to(np.asarray(self.stiffness, float), (len(pa),)).copy()
         if np.any(~(k >= 0)):
-            raise SceneError("spring: stiffness must be >= 0")
+            raise InputError("spring: stiffness must be >= 0")
+        L = np.broadcast_to(np.asarray(self.rest_length, float), (len(pa),)).copy()
+        if np.any(~(L >= 0)) or not np.all(np.isfinite(L)):
+            raise InputError("spring: rest_length must be finite and >= 0")
         D = disc.point_operator(ea, ba) - disc.point_operator(eb, bb)
-        term = SpringTerm("spring", D, (pa - pb).ravel(), k)
-        term.ends = (ea, ba, eb, bb)
-        return term
+        d0 = (pa - pb).ravel()
+        if np.any(L > 0):
+            return RestLengthSpringTerm("spring", D, d0, k, L)
+        return SpringTerm("spring", D, d0, k)
+
+
+class RestLengthSpringTerm(Term):
+    """``1/2 sum_j k_j (|r_j| - L_j)^2`` with ``r = d0 + D u``; a positive semidefinite tangent.
+
+    Not a :class:`SpringTerm`: it is nonlinear in ``u``, so a problem with it is solved by
+    Newton's method (``Problem.is_linear`` is False).
+    """
+
+    is_load = False
+
+    def __init__(self, name: str, D: sp.csr_matrix, d0: np.ndarray, k: np.ndarray,
+                 L: np.ndarray):
+        self.name = name
+        self.D = D.tocsr()
+        self.d0 = np.asarray(d0, float)
+        self.k = np.asarray(k, float)
+        self.L = np.asarray(L, float)
+
+    def _r(self, u):
+        r = (self.d0 + self.D @ u).reshape(-1, 3)
+        n = np.linalg.norm(r, axis=1)
+        return r, n
+
+    def energy(self, u, s=1.0):
+        _, n = self._r(u)
+        return 0.5 * float(np.sum(self.k * (n - self.L) ** 2))
+
+    def gradient(self, u, s=1.0):
+        r, n = self._r(u)
+        safe = np.maximum(n, 1e-300)
+        f = (self.k * (n - self.L) / safe)[:, None] * r
+        f[n == 0] = 0.0
+        return self.D.T @ f.ravel()
+
+    def tangent(self, u):
+        r, n = self._r(u)
+        safe = np.maximum(n, 1e-300)
+        rh = r / safe[:, None]
+        a = self.k * np.maximum(1.0 - self.L / safe, 0.0)          # clamp: positive semidefinite
+        blocks = (a[:, None, None] * np.eye(3)
+                  + (self.k - a)[:, None, None] * rh[:, :, None] * rh[:, None, :])
+        if not len(blocks):
+            return None
+        return (self.D.T @ sp.block_diag(list(blocks), format="csr") @ self.D).tocsr()

@@ -1,6 +1,8 @@
-"""Builders: from the validated scene (:class:`~cutfem.scene.schema.SceneSpec`) to the objects
-that are simulated (mesh, cutting surfaces, regions, :class:`~cutfem.fem.Problem` with only the
-effects that the scene names).
+"""Translation of a validated scene (:class:`~cutfem.scene.specs.SceneSpec`) into the public
+calls a Python user makes: the mesh, the cutting surfaces, the regions and a
+:class:`~cutfem.fem.Problem` with only the effects that the scene names. Nothing here computes
+physics; errors of the library are re-raised as :class:`~cutfem.errors.SceneError` with the
+scene file and the key path that led to them.
 
 Every builder records what it built in a :class:`BuildLog`, which ``summary.json`` reports
 (``effects``), so that a reader sees what was and what was not simulated: a scene without
@@ -16,13 +18,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..errors import CutfemError, SceneError
-from ..fem import Box, Plane, Problem, Side, make_material
-from ..fem.effects import Spring, Term
+from ..fem import Problem, as_region, make_material
 from ..fem.locate import locate as _fem_locate
-from .schema import CutSpec, RegionSpec, SceneSpec, SpringLoad
+from .specs import CutSpec, RegionSpec, SceneSpec, SpringLoad, scene_to_dict
 
 #: Names of every effect a scene can build, in the order ``summary.json`` lists them.
 EFFECTS = ("elasticity", "dirichlet", "gravity", "traction", "point_load", "spring", "mass",
@@ -134,19 +134,15 @@ def mean_edge_length(mesh) -> float:
 
 
 def region_for(region: RegionSpec, mean_edge: float, bounds) -> object:
-    """A :mod:`cutfem.fem.regions` region for a scene region.
+    """The :mod:`cutfem.fem.regions` region of a scene region (the same dictionary form).
 
     The scene's ``tolerance`` is a fraction of the mean edge length; the fem regions take
     tolerances relative to the largest extent of the mesh, so it is converted here.
     """
     lo, hi = (np.asarray(b, float) for b in bounds)
     scale = max(float(np.max(hi - lo)), 1e-300)
-    tol = region.tolerance * mean_edge / scale
-    if region.side is not None:
-        return Side(region.side, tol=tol)
-    if region.box is not None:
-        return Box(region.box.min, region.box.max, tol=tol)
-    return Plane(region.plane.point, region.plane.normal, tol=tol)
+    form = {k: v for k, v in scene_to_dict(region).items() if k != "tolerance"}
+    return as_region({**form, "tol": region.tolerance * mean_edge / scale})
 
 
 def _region_text(region: RegionSpec) -> str:
@@ -155,72 +151,6 @@ def _region_text(region: RegionSpec) -> str:
     if region.box is not None:
         return f"box {list(region.box.min)} to {list(region.box.max)}"
     return f"plane through {list(region.plane.point)} with normal {list(region.plane.normal)}"
-
-
-# --------------------------------------------------------------------------- springs
-
-
-class RestLengthSpring(Spring):
-    """Springs with a rest length: energy ``1/2 k (|x(a) - x(b)| - L)^2`` (nonlinear).
-
-    A zero rest length is the linear :class:`~cutfem.fem.effects.Spring`.
-    """
-
-    def __init__(self, a, b, stiffness, rest_length):
-        super().__init__(a, b, stiffness)
-        self.rest_length = rest_length
-
-    def compile(self, disc, emb, material):
-        lin = super().compile(disc, emb, material)
-        L = np.broadcast_to(np.asarray(self.rest_length, float), (len(lin.k3) // 3,)).copy()
-        term = _RestLengthTerm("spring", lin.D, lin.d0, lin.k3[::3], L)
-        term.ends = lin.ends
-        return term
-
-
-class _RestLengthTerm(Term):
-    """``1/2 sum_j k_j (|r_j| - L_j)^2`` with ``r = d0 + D u``; a positive semidefinite tangent.
-
-    Not a :class:`~cutfem.fem.effects.SpringTerm`: it is nonlinear in ``u``, so a problem with
-    it is solved by Newton's method (``Problem.is_linear`` is False).
-    """
-
-    is_load = False
-
-    def __init__(self, name, D, d0, k, L):
-        self.name = name
-        self.D = D.tocsr()
-        self.d0 = np.asarray(d0, float)
-        self.k = np.asarray(k, float)
-        self.L = np.asarray(L, float)
-
-    def _r(self, u):
-        r = (self.d0 + self.D @ u).reshape(-1, 3)
-        n = np.linalg.norm(r, axis=1)
-        return r, n
-
-    def energy(self, u, s=1.0):
-        _, n = self._r(u)
-        return 0.5 * float(np.sum(self.k * (n - self.L) ** 2))
-
-    def gradient(self, u, s=1.0):
-        r, n = self._r(u)
-        safe = np.maximum(n, 1e-300)
-        f = (self.k * (n - self.L) / safe)[:, None] * r
-        f[n == 0] = 0.0
-        return self.D.T @ f.ravel()
-
-    def tangent(self, u):
-        r, n = self._r(u)
-        safe = np.maximum(n, 1e-300)
-        rh = r / safe[:, None]
-        a = self.k * np.maximum(1.0 - self.L / safe, 0.0)          # clamp: positive semidefinite
-        blocks = (a[:, None, None] * np.eye(3)
-                  + (self.k - a)[:, None, None] * rh[:, :, None] * rh[:, None, :])
-        B = sp.block_diag(list(blocks), format="csr") if len(blocks) else None
-        if B is None:
-            return None
-        return (self.D.T @ B @ self.D).tocsr()
 
 
 # --------------------------------------------------------------------------- the problem
@@ -277,8 +207,8 @@ def build_problem(spec: SceneSpec, emb, log: BuildLog) -> Problem:
             log.add("spring")
     try:
         _ = prob.terms                                        # compile (assemble) every term
-    except SceneError as exc:
-        raise SceneError(f"{src}: {exc}") from None
+    except CutfemError as exc:
+        raise SceneError(f"{src}: [[load]]: {exc}") from None
     return prob
 
 
@@ -290,10 +220,7 @@ def _add_spring(prob: Problem, emb, load: SpringLoad, key: str) -> None:
     L = load.rest_length
     if L is None:
         L = float(np.linalg.norm(a - b))
-    if L == 0.0:
-        prob.add_spring(a, b, load.stiffness)
-    else:
-        prob._add(RestLengthSpring(a, b, load.stiffness, L))
+    prob.add_spring(a, b, load.stiffness, rest_length=L)
 
 
 def _check_inside(emb, points: Sequence, key: str) -> None:

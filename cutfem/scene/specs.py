@@ -1,0 +1,249 @@
+"""The validated scene: frozen dataclasses, one per section of the scene file, and their dump.
+
+:func:`cutfem.scene.schema.validate_scene_dict` builds a :class:`SceneSpec` (every default
+filled in) from a parsed scene; :func:`scene_to_dict` turns one back into plain dicts and lists
+(the ``scene`` echo of ``summary.json``). The schema that checks the file and the meaning of every
+key are in :mod:`cutfem.scene.schema` and ``docs/scene.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path, PurePath
+from typing import Any
+
+
+@dataclass(frozen=True)
+class BoxMeshSpec:
+    """``mesh.box``: a generated box mesh (:func:`cutfem.box_mesh`)."""
+
+    size: tuple[float, float, float]
+    cells: tuple[int, int, int]
+    pattern: str = "6tet"
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    perturb: float = 0.0
+    seed: int | None = None
+
+
+@dataclass(frozen=True)
+class MeshSpec:
+    """``[mesh]``: exactly one of ``box`` and ``file`` is set."""
+
+    box: BoxMeshSpec | None = None
+    file: Path | None = None
+
+
+@dataclass(frozen=True)
+class MaterialSpec:
+    """``[material]``. Both parameter pairs are filled, whichever one the file gave."""
+
+    model: str
+    E: float
+    nu: float
+    lam: float
+    mu: float
+    density: float | None = None
+    #: which pair the scene gave: ``"E-nu"`` or ``"lame"`` (the other pair is derived).
+    parameters: str = field(default="E-nu", metadata={"dump": False})
+
+
+@dataclass(frozen=True)
+class DiscretizationSpec:
+    """``[discretization]``."""
+
+    order: int = 1
+    integration: str = "element"
+    min_fraction: float | None = None
+
+
+@dataclass(frozen=True)
+class PlaneCutSpec:
+    """``cut.plane``: a square of half-size ``size`` centred at ``point``, normal ``normal``."""
+
+    point: tuple[float, float, float]
+    normal: tuple[float, float, float]
+    size: float | None = None
+
+
+@dataclass(frozen=True)
+class TrianglesSpec:
+    """``cut.triangles``: a triangle surface given inline."""
+
+    points: tuple[tuple[float, float, float], ...]
+    triangles: tuple[tuple[int, int, int], ...]
+
+
+@dataclass(frozen=True)
+class CutSpec:
+    """``[[cut]]``: exactly one of ``surface``, ``plane`` and ``triangles`` is set."""
+
+    surface: Path | None = None
+    plane: PlaneCutSpec | None = None
+    triangles: TrianglesSpec | None = None
+    time: float | None = None
+    carve: bool = False
+
+
+@dataclass(frozen=True)
+class BoxRegionSpec:
+    """``region.box``: the axis-aligned box ``[min, max]``."""
+
+    min: tuple[float, float, float]
+    max: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class PlaneRegionSpec:
+    """``region.plane``: the points on a plane."""
+
+    point: tuple[float, float, float]
+    normal: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class RegionSpec:
+    """A geometric region of the mesh boundary or volume: exactly one of side, box, plane."""
+
+    side: str | None = None
+    box: BoxRegionSpec | None = None
+    plane: PlaneRegionSpec | None = None
+    tolerance: float = 1e-6
+
+
+@dataclass(frozen=True)
+class BoundarySpec:
+    """``[[boundary]]``: prescribed displacement on a region."""
+
+    region: RegionSpec
+    displacement: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    components: tuple[str, ...] = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class GravityLoad:
+    """``[[load]] kind = "gravity"``: body force ``density * acceleration``."""
+
+    acceleration: tuple[float, float, float]
+    kind: str = "gravity"
+
+
+@dataclass(frozen=True)
+class TractionLoad:
+    """``[[load]] kind = "traction"``: force per unit rest area on a boundary region."""
+
+    region: RegionSpec
+    traction: tuple[float, float, float]
+    kind: str = "traction"
+
+
+@dataclass(frozen=True)
+class PointLoadSpec:
+    """``[[load]] kind = "point"``: a force at the material point ``point``."""
+
+    point: tuple[float, float, float]
+    force: tuple[float, float, float]
+    kind: str = "point"
+
+
+@dataclass(frozen=True)
+class SpringLoad:
+    """``[[load]] kind = "spring"``: a linear spring between material points ``a`` and ``b``."""
+
+    a: tuple[float, float, float]
+    b: tuple[float, float, float]
+    stiffness: float
+    rest_length: float | None = None
+    kind: str = "spring"
+
+
+LoadSpec = GravityLoad | TractionLoad | PointLoadSpec | SpringLoad
+
+
+@dataclass(frozen=True)
+class SolverSpec:
+    """``[solver]``."""
+
+    linear: str = "amg"
+    rtol: float = 1e-8
+    newton_tol: float = 1e-8
+    max_newton: int = 25
+    load_steps: int = 1
+    free_pieces: str = "error"
+
+
+@dataclass(frozen=True)
+class TimeSpec:
+    """``[time]``: present only for dynamics."""
+
+    dt: float
+    t_end: float
+    scheme: str = "backward-euler"
+
+
+@dataclass(frozen=True)
+class ProbeSpec:
+    """``[[probe]]``: a material point whose displacement goes into ``summary.json``."""
+
+    name: str
+    point: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    """``[output]``."""
+
+    every: int = 1
+    fields: tuple[str, ...] = ()
+    p2_output: bool = False
+    surface: bool = True
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """A validated scene with every default filled in."""
+
+    mesh: MeshSpec
+    material: MaterialSpec
+    discretization: DiscretizationSpec = DiscretizationSpec()
+    cut: tuple[CutSpec, ...] = ()
+    boundary: tuple[BoundarySpec, ...] = ()
+    load: tuple[LoadSpec, ...] = ()
+    solver: SolverSpec = SolverSpec()
+    time: TimeSpec | None = None
+    probe: tuple[ProbeSpec, ...] = ()
+    output: OutputSpec = OutputSpec()
+    #: where the scene came from (file name or ``"<dict>"``); not part of the scene's value.
+    source: str = field(default="<dict>", compare=False, metadata={"dump": False})
+    #: directory against which relative file names were resolved.
+    base_dir: Path = field(default=Path("."), compare=False, metadata={"dump": False})
+
+    @property
+    def dynamic(self) -> bool:
+        """True when the scene has a ``[time]`` section."""
+        return self.time is not None
+
+
+def scene_to_dict(spec: Any) -> Any:
+    """Dump a :class:`SceneSpec` (or any part of it) to plain dicts, lists and numbers.
+
+    Absent optional values are left out, paths become absolute path strings and only the
+    elastic constants that the scene gave are written, so
+    ``validate_scene_dict(scene_to_dict(s)) == s``. The result is JSON-serialisable, for
+    echoing the inputs into ``summary.json``.
+    """
+    if dataclasses.is_dataclass(spec) and not isinstance(spec, type):
+        skip = set()
+        if isinstance(spec, MaterialSpec):
+            skip = {"lam", "mu"} if spec.parameters == "E-nu" else {"E", "nu"}
+        out = {}
+        for f in dataclasses.fields(spec):
+            value = getattr(spec, f.name)
+            if f.metadata.get("dump", True) and f.name not in skip and value is not None:
+                out[f.name] = scene_to_dict(value)
+        return out
+    if isinstance(spec, tuple | list):
+        return [scene_to_dict(v) for v in spec]
+    if isinstance(spec, PurePath):
+        return str(spec)
+    return spec
