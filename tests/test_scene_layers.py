@@ -153,14 +153,16 @@ def _p2_problem(emb):
     return Problem(emb, LinearElastic.from_E_nu(1.0, 0.3), order=2)
 
 
-def test_p2_transfer_after_a_cut_keeps_a_linear_field_exactly():
+def test_p2_transfer_after_a_cut_keeps_a_quadratic_field_exactly():
+    """Every edge of a copy joins nodes split from the ends of one old edge, so the P2
+    interpolant of a quadratic field is carried over exactly."""
     old = cutfem.EmbeddedMesh(cutfem.box_mesh((2.0, 1.0, 1.0), (2, 1, 1)))
     plane = (np.array([[1.3, -1, -1], [1.3, 3, -1], [1.3, -1, 3]], float), np.array([[0, 1, 2]]))
     new = old.cut(plane)
     p_old, p_new = _p2_problem(old), _p2_problem(new)
     A = np.array([[0.1, -0.2, 0.3], [0.05, 0.4, -0.1], [0.2, 0.0, 0.7]])
     c = np.array([0.01, -0.02, 0.03])
-    field = lambda x: x @ A.T + c                                          # noqa: E731
+    field = lambda x: x @ A.T + c + (x[:, :1] * x[:, 1:2]) * A[0]          # noqa: E731
     u_old = field(p_old.disc.doflocs).ravel()
     u_new = p_old.transfer(u_old, p_new)
     np.testing.assert_allclose(u_new, field(p_new.disc.doflocs).ravel(), atol=1e-14)
@@ -252,6 +254,7 @@ def test_one_region_grammar():
                                     "boundary": [{"region": {**form, "tolerance": 0.01}}]})
         reg = region_for(spec.boundary[0].region, h, bounds)
         twin = as_region({**form, "tol": 0.01 * h / 2.0})
+        assert reg == twin                         # the same region, tolerance converted
         x = mesh.p.T
         np.testing.assert_array_equal(reg.contains(x, bounds), twin.contains(x, bounds))
         assert reg.contains(x, bounds).any()
