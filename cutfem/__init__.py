@@ -12,7 +12,9 @@ from .errors import (
     ConvergenceError,
     CutError,
     CutfemError,
+    InputError,
     MeshError,
+    RegionError,
     SceneError,
     SingularSystemError,
     SolverError,
@@ -32,7 +34,8 @@ from .scene import Scene
 from .version import __version__
 
 __all__ = [
-    "ConvergenceError", "CutError", "CutfemError", "MeshError", "SceneError",
+    "ConvergenceError", "CutError", "CutfemError", "InputError", "MeshError", "RegionError",
+    "SceneError",
     "SingularSystemError", "EmbeddedMesh", "SolverError", "SurfaceError",
     "as_tet_mesh", "box_mesh", "merge_surfaces", "check_tet_mesh", "read_mesh", "read_surface",
     "Dynamics", "LinearElastic", "NeoHookean", "Problem", "StVenantKirchhoff", "locate",
