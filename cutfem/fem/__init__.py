@@ -3,7 +3,8 @@
 Public entry points: :class:`Problem` (static), :class:`Dynamics` / :func:`solve_dynamic`
 (implicit dynamics), the materials :class:`LinearElastic`, :class:`StVenantKirchhoff`,
 :class:`NeoHookean`, the regions :class:`Box`, :class:`Plane`, :class:`Side`, and
-:func:`locate`.
+:func:`locate`, and the scikit-fem plug-in bases :func:`cell_basis` and :func:`surface_basis`
+(``docs/plugin.md``).
 """
 
 from .assembly import CSRPattern, Discretization, ElasticAssembler
@@ -21,11 +22,13 @@ from .materials import (
 )
 from .newton import NewtonOptions, NewtonStats, Timings
 from .pieces import check_support, element_components, piece_labels, rigid_modes
+from .plugin import SurfaceBasis, cell_basis, surface_basis
 from .problem import DEFAULT_MIN_FRACTION, Problem, StaticResult
 from .quadrature import (
     QuadratureSet,
     element_quadrature,
     fragment_quadrature,
+    material_quadrature,
     stiffness_quadrature,
 )
 from .regions import Box, Everywhere, Plane, Side, Union, as_region, select_points
@@ -38,5 +41,6 @@ __all__ = [
     "Side", "Union", "as_region", "barycentric", "check_support", "element_components",
     "element_quadrature", "fragment_quadrature", "lame_from_E_nu", "locate", "make_material",
     "piece_labels", "rigid_modes", "select_points", "solve_dynamic", "solve_linear",
-    "stiffness_quadrature",
+    "stiffness_quadrature", "SurfaceBasis", "cell_basis", "material_quadrature",
+    "surface_basis",
 ]

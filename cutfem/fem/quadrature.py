@@ -180,29 +180,18 @@ def fragment_quadrature(emb, degree: int) -> QuadratureSet:
                          w.ravel()[keep], m)
 
 
-def stiffness_quadrature(emb, order: int, integration: str,
-                         min_fraction: float) -> QuadratureSet:
-    """The quadrature of the elastic energy.
+def material_quadrature(emb, degree: int, min_fraction: float = 0.0) -> QuadratureSet:
+    """Rule of ``degree`` on the material of every copy, with a floor on its integrated volume.
 
-    ``integration="element"``: each copy integrates its whole tetrahedron (degree ``2(order-1)``,
-    exact for the linear stiffness). ``"fragment"``: the material only (P1: one point with the
-    material volume as weight, exact because F is constant; P2: the fragment rule). In fragment
-    mode the weights of a copy are scaled up so that its integrated volume is at least
-    ``min_fraction`` times the volume of its tetrahedron.
+    The fragment rule of :func:`fragment_quadrature`; a copy whose material volume lies below
+    ``min_fraction`` times the volume of its tetrahedron has its weights scaled up to that
+    floor, and a copy without sub-tetrahedra (material volume below the float range) gets the
+    element rule at the floor. With ``min_fraction = 0`` this is the fragment rule itself.
     """
     mesh = emb.mesh
-    degree = 1 if order == 1 else 2
-    if integration == "element":
-        return element_quadrature(mesh, degree)
-    if integration != "fragment":
-        raise CutfemError(f"integration must be 'element' or 'fragment', got {integration!r}")
     _, _, vol = element_geometry(mesh)
     vol = np.abs(vol)
     floor = min_fraction * vol
-    if order == 1:
-        q = element_quadrature(mesh, 1)
-        q.w = np.maximum(np.asarray(emb.material_volume, dtype=float), floor)
-        return q
     q = fragment_quadrature(emb, degree)
     empty = np.setdiff1d(np.arange(len(vol)), q.element)
     if len(empty):  # copies without sub-tetrahedra: the element rule at the floor
@@ -215,3 +204,28 @@ def stiffness_quadrature(emb, order: int, integration: str,
     material = q.element_volume()
     factor = np.where(material < floor, floor / np.maximum(material, 1e-300), 1.0)
     return q.scaled(factor)
+
+
+def stiffness_quadrature(emb, order: int, integration: str,
+                         min_fraction: float) -> QuadratureSet:
+    """The quadrature of the elastic energy.
+
+    ``integration="element"``: each copy integrates its whole tetrahedron (degree ``2(order-1)``,
+    exact for the linear stiffness). ``"fragment"``: the material only (P1: one point with the
+    material volume as weight, exact because F is constant; P2: the fragment rule). In fragment
+    mode the weights of a copy are scaled up so that its integrated volume is at least
+    ``min_fraction`` times the volume of its tetrahedron (:func:`material_quadrature`).
+    """
+    mesh = emb.mesh
+    degree = 1 if order == 1 else 2
+    if integration == "element":
+        return element_quadrature(mesh, degree)
+    if integration != "fragment":
+        raise CutfemError(f"integration must be 'element' or 'fragment', got {integration!r}")
+    if order == 1:
+        _, _, vol = element_geometry(mesh)
+        q = element_quadrature(mesh, 1)
+        q.w = np.maximum(np.asarray(emb.material_volume, dtype=float),
+                         min_fraction * np.abs(vol))
+        return q
+    return material_quadrature(emb, degree, min_fraction)
