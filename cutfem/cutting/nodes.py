@@ -1,12 +1,12 @@
 """Node collapse: the simulation nodes of a virtual-node mesh, found incrementally.
 
-Every copy of a tetrahedron has four corner *slots*; two slots are one node when a chain of
-glued faces joins them (union-find over glued copy pairs). The slots at an original node are
-joined only through faces that contain the node, between tetrahedra around it. So when a cut
-changes some tetrahedra, only the slots at their nodes can group differently: those are grouped
-anew over the tetrahedra around those nodes, and every other node keeps its group and its rank,
-its number only moving by the nodes added before it. The work is proportional to the changed
-region, plus one pass over the node array.
+Every copy of an element (a tetrahedron, or a triangle in 2D) has a corner *slot* per vertex;
+two slots are one node when a chain of glued faces joins them (union-find over glued copy
+pairs). The slots at an original node are joined only through faces that contain the node,
+between elements around it. So when a cut changes some elements, only the slots at their nodes
+can group differently: those are grouped anew over the elements around those nodes, and every
+other node keeps its group and its rank, its number only moving by the nodes added before it.
+The work is proportional to the changed region, plus one pass over the node array.
 
 Nodes are numbered by original node, then by the first slot (in copy order) that uses them; an
 uncut mesh keeps its own numbering.
@@ -45,34 +45,35 @@ class NodeCollapse:
 
     Parameters
     ----------
-    T : ndarray (m, 4)
-        Original tetrahedra.
+    T : ndarray (m, k)
+        Original elements (k = 4 tetrahedra, k = 3 triangles).
     n_nodes : int
         Number of original nodes.
     pair_t1, pair_t2 : ndarray (F,)
         Tetrahedra on both sides of each interior face.
-    local1, local2 : ndarray (F, 3)
+    local1, local2 : ndarray (F, k - 1)
         Local indices of the face's vertices in each of the two tetrahedra (matching order).
-    tet_pair : ndarray (m, 4)
+    tet_pair : ndarray (m, k)
         Interior face of each (tetrahedron, local face), or -1 on the boundary.
     """
 
     def __init__(self, T, n_nodes, pair_t1, pair_t2, local1, local2, tet_pair):
         self.T, self.n_nodes = T, n_nodes
         self.pair_t1, self.pair_t2, self.local1, self.local2 = pair_t1, pair_t2, local1, local2
-        m = len(T)
-        rows = (4 * pair_t1[:, None] + local1).ravel()
-        cols = (4 * pair_t2[:, None] + local2).ravel()
-        labels = graph_components(4 * m, rows, cols)[1]
-        rank, parents, counts = _groups(labels, T.ravel(), np.arange(4 * m))
-        self.base_rank = rank.reshape(m, 4)
+        m, k = T.shape
+        self.k = k
+        rows = (k * pair_t1[:, None] + local1).ravel()
+        cols = (k * pair_t2[:, None] + local2).ravel()
+        labels = graph_components(k * m, rows, cols)[1]
+        rank, parents, counts = _groups(labels, T.ravel(), np.arange(k * m))
+        self.base_rank = rank.reshape(m, k)
         self._TT = np.ascontiguousarray(T.T)
         self._rank_T = np.ascontiguousarray(self.base_rank.T)
         self.base_count = np.zeros(n_nodes, dtype=np.int64)
         self.base_count[parents] = counts
         self._tet_pairs = tet_pair
         order = np.argsort(T.ravel(), kind="stable")
-        self._node_tets = order // 4                               # tets around each node ...
+        self._node_tets = order // k                               # tets around each node ...
         self._node_start = np.searchsorted(T.ravel()[order], np.arange(n_nodes + 1))  # ... CSR
 
     def tets_around(self, nodes: np.ndarray) -> np.ndarray:
@@ -81,7 +82,7 @@ class NodeCollapse:
         return np.unique(self._node_tets[ranges(s, self._node_start[nodes + 1] - s)])
 
     def uncut(self) -> tuple[np.ndarray, np.ndarray]:
-        """(4, m) nodes of the uncut mesh and the number of nodes at each original node."""
+        """(k, m) nodes of the uncut mesh and the number of nodes at each original node."""
         start = np.r_[0, np.cumsum(self.base_count)[:-1]]
         return start[self._TT] + self._rank_T, self.base_count.copy()
 
@@ -101,12 +102,12 @@ class NodeCollapse:
             Glued copy pairs across faces with a cut tetrahedron on either side (new copy
             numbers), with the local indices of the shared vertices.
         previous : (nodes, node_parent, node_count, offset)
-            The old mesh: (4, n_old) nodes of its copies, the original node of each node, the
+            The old mesh: (k, n_old) nodes of its copies, the original node of each node, the
             nodes at each original node, and the copy offsets.
 
         Returns
         -------
-        nodes : ndarray (4, n_copies)
+        nodes : ndarray (k, n_copies)
             Node of each corner of each copy (scikit-fem's layout; C-contiguous).
         node_count : ndarray (n_original_nodes,)
             Nodes at each original node.
@@ -135,8 +136,8 @@ class NodeCollapse:
         moved = np.take(shift[old_parent], old_nodes)
         moved += old_nodes
         nodes = splice(moved, old_offset, changed,
-                       [np.zeros((4, counts[t]), dtype=np.int64) for t in changed.tolist()])
-        nodes[slots[hit] % 4, slots[hit] // 4] = start[parent[hit]] + rank
+                       [np.zeros((self.k, counts[t]), dtype=np.int64) for t in changed.tolist()])
+        nodes[slots[hit] % self.k, slots[hit] // self.k] = start[parent[hit]] + rank
         return nodes, node_count, shift, region_copies
 
     def _region_components(self, region, is_cut, offset, cut_pairs, region_copies):
@@ -154,10 +155,11 @@ class NodeCollapse:
         both = in_a & in_b
         ra = np.concatenate([np.searchsorted(region_copies, offset[t1[keep]]), pos_a[both]])
         rb = np.concatenate([np.searchsorted(region_copies, offset[t2[keep]]), pos_b[both]])
-        la = np.concatenate([self.local1[keep], cla.reshape(-1, 3)[both]])
-        lb = np.concatenate([self.local2[keep], clb.reshape(-1, 3)[both]])
+        k = self.k
+        la = np.concatenate([self.local1[keep], cla.reshape(-1, k - 1)[both]])
+        lb = np.concatenate([self.local2[keep], clb.reshape(-1, k - 1)[both]])
         # the slots of the region, renumbered 0..n-1 in copy order
-        slots = (4 * region_copies[:, None] + np.arange(4)).ravel()
-        labels = graph_components(len(slots), (4 * ra[:, None] + la).ravel(),
-                                  (4 * rb[:, None] + lb).ravel())[1]
+        slots = (k * region_copies[:, None] + np.arange(k)).ravel()
+        labels = graph_components(len(slots), (k * ra[:, None] + la).ravel(),
+                                  (k * rb[:, None] + lb).ravel())[1]
         return labels, slots

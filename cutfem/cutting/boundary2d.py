@@ -1,0 +1,244 @@
+"""The material boundary in 2D: oriented segments around the material, with their embedding.
+
+Boundary segments are the covered edges of material pieces (both sides of a cut), edges on the
+mesh boundary, and the parts of interior edges where the neighbour holds no material (after
+carving). Every segment runs counter-clockwise around the material (material on its left). Each
+vertex is keyed by its exact rest position and the simulation nodes that carry it, so the two
+sides of a cut stay distinct and move apart. In 1D no conforming step is needed: a boundary
+vertex inside another boundary segment of the same piece changes no in- or out-degree.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry.polygon import direction, param, value
+from .topology2d import EDGE_CCW
+
+
+@dataclass
+class MaterialBoundary:
+    """The material boundary as segments, with its embedding in the simulation mesh.
+
+    Attributes
+    ----------
+    points : ndarray (n, 2)
+        Rest positions of the boundary vertices.
+    segments : ndarray (m, 2)
+        Vertex indices; the material lies on the left of each segment.
+    segment_element : ndarray (m,)
+        Copy (element of the simulation mesh) that holds each segment.
+    segment_bary : ndarray (m, 2, 3)
+        Barycentric coordinates of the segment's ends in ``segment_element``.
+    segment_piece : ndarray (m,)
+        Piece label of each segment.
+    segment_cut : ndarray (m,) of bool
+        Whether the segment lies on a cut (a covered edge) rather than on the mesh boundary or
+        against carved-away material.
+    vertex_element, vertex_bary : ndarray (n,), (n, 3)
+        One embedding of every vertex: ``x = sum_i bary[i] * x[mesh.t[i, element]]``.
+    element_nodes : ndarray (n_elements, 3)
+        Nodes of every element (``mesh.t.T``).
+    exact_points : list of (X, Y, W)
+        Exact homogeneous rest positions of the vertices.
+    """
+
+    points: np.ndarray
+    segments: np.ndarray
+    segment_element: np.ndarray
+    segment_bary: np.ndarray
+    segment_piece: np.ndarray
+    segment_cut: np.ndarray
+    vertex_element: np.ndarray
+    vertex_bary: np.ndarray
+    element_nodes: np.ndarray
+    exact_points: list | None = None
+
+    def positions(self, x: np.ndarray) -> np.ndarray:
+        """Vertex positions for simulation-node positions ``x`` of shape (n_nodes, d)."""
+        x = np.asarray(x, dtype=float)
+        nodes = self.element_nodes[self.vertex_element]
+        return np.einsum("nk,nkd->nd", self.vertex_bary, x[nodes])
+
+    def length(self) -> float:
+        """Total rest length."""
+        d = self.points[self.segments[:, 1]] - self.points[self.segments[:, 0]]
+        return float(np.linalg.norm(d, axis=1).sum())
+
+    def normals(self) -> np.ndarray:
+        """Outward unit normals (m, 2) of the segments at rest (the material is on the left)."""
+        d = self.points[self.segments[:, 1]] - self.points[self.segments[:, 0]]
+        n = np.column_stack([d[:, 1], -d[:, 0]])
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+class _Keys:
+    """Vertex registry: (rest point, carrying nodes) -> index, with barycentric weights."""
+
+    def __init__(self, emb):
+        self.emb = emb
+        self.top = emb.topology
+        self.index: dict = {}
+        self.points: list = []
+        self.elem: list = []
+        self.bary: list = []
+        self._lines: dict = {}
+
+    def _edge_lines(self, copy: int):
+        t = int(self.emb.element_parent[copy])
+        got = self._lines.get(t)
+        if got is None:
+            verts = [self.top.hvert(int(v)) for v in self.top.T[t]]
+            lines = self.top.edge_lines(t)
+            got = self._lines[t] = (verts, lines)
+        return got
+
+    def weights(self, copy: int, h) -> list[float]:
+        """Barycentric weights of ``h`` in the copy's triangle, each correctly rounded."""
+        verts, lines = self._edge_lines(copy)
+        return [value(lines[i], h) * verts[i][2] / (value(lines[i], verts[i]) * h[2])
+                for i in range(3)]
+
+    def key(self, copy: int, h):
+        """(h, nodes carrying h): the nodes whose weight at h is not zero (exact signs)."""
+        _, lines = self._edge_lines(copy)
+        nodes = self.emb.copy_nodes[copy]
+        return (h, tuple(sorted(int(nodes[i]) for i in range(3) if value(lines[i], h))))
+
+    def get(self, copy: int, h) -> int:
+        k = self.key(copy, h)
+        idx = self.index.get(k)
+        if idx is None:
+            idx = self.index[k] = len(self.points)
+            self.points.append(h)
+            self.elem.append(copy)
+            self.bary.append(self.weights(copy, h))
+        return idx
+
+
+def _void_parts(p, q, key, nst) -> list[tuple]:
+    """The parts of segment ``p -> q`` on line ``key`` that face non-material pieces of the
+    neighbour's state ``nst``, each directed like ``p -> q``."""
+    d = direction(key)
+    tp, tq = param(d, p), param(d, q)
+    forward = tp < tq
+    lo, hi = (tp, tq) if forward else (tq, tp)
+    ends = {tp: p, tq: q}
+    parts = []
+    for pc, cell in zip(nst.pieces, nst.piece_cell, strict=True):
+        if nst.cell_material[cell] or key not in pc.lines:
+            continue
+        r, s = pc.edge(key)
+        tr, ts = param(d, r), param(d, s)
+        ends.setdefault(tr, r)
+        ends.setdefault(ts, s)
+        a, b = max(lo, min(tr, ts)), min(hi, max(tr, ts))
+        if a < b:
+            parts.append((ends[a], ends[b]) if forward else (ends[b], ends[a]))
+    return parts
+
+
+def _exact_segments(emb, reg) -> list[tuple[int, int, int, bool]]:
+    """(copy, i, j, on a cut) for the boundary segments of cut triangles and of uncut triangles
+    that face carved-away material."""
+    top = emb.topology
+    states = emb.states
+    out = []
+    todo = [(t, st) for t, st in states.items()]
+    for t in _uncut_next_to_void(emb):
+        todo.append((t, None))
+    for t, st in todo:
+        keys = [top.face_key(t, i) for i in range(3)]
+        if st is None:
+            items = [(top.tri_piece(t), 0, True)]
+        else:
+            items = [(pc, c, st.cell_material[c]) for pc, c in zip(st.pieces, st.piece_cell,
+                                                                   strict=True)]
+        for pc, cell, material in items:
+            if not material:
+                continue
+            copy = emb.copy_of(t, cell)
+            n = len(pc.verts)
+            for k, key in enumerate(pc.lines):
+                facet = pc.sides[k]
+                p, q = pc.verts[k], pc.verts[(k + 1) % n]
+                parts = []
+                if facet.covered:
+                    parts = [(p, q, True)]
+                elif key in keys:
+                    nb = int(top.neighbor[t, keys.index(key)])
+                    if nb < 0:
+                        if st is not None:               # uncut boundary edges come vectorised
+                            parts = [(p, q, False)]
+                    elif nb in states:
+                        parts = [(a, b, False) for a, b in _void_parts(p, q, key, states[nb])]
+                for a, b, on_cut in parts:
+                    out.append((copy, reg.get(copy, a), reg.get(copy, b), on_cut))
+    return out
+
+
+def _uncut_next_to_void(emb) -> list[int]:
+    """Uncut triangles with a neighbour that holds carved-away material."""
+    top = emb.topology
+    states = emb.states
+    void = [t for t, st in states.items() if not all(st.cell_material)]
+    if not void:
+        return []
+    nbs = top.neighbor[np.array(void)].ravel()
+    nbs = np.unique(nbs[nbs >= 0])
+    return [int(t) for t in nbs if int(t) not in states]
+
+
+def _uncut_boundary_edges(emb, reg) -> tuple[np.ndarray, np.ndarray]:
+    """Segments (vertex ids) and copies of the mesh-boundary edges of uncut triangles."""
+    top = emb.topology
+    bt, bi = np.nonzero(top.boundary_face)
+    keep = ~emb.cut_mask()[bt]
+    bt, bi = bt[keep], bi[keep]
+    local = EDGE_CCW[bi]                                                # (m, 2)
+    copies = emb.copy_offset[bt].astype(np.int64)
+    nodes = emb.copy_nodes[copies[:, None], local]
+    uniq, first, inv = np.unique(nodes, return_index=True, return_inverse=True)
+    index = np.empty(len(uniq), dtype=np.int64)
+    flat_copy = np.repeat(copies, 2)
+    flat_local = local.ravel()
+    for u, (node, f) in enumerate(zip(uniq.tolist(), first.tolist(), strict=True)):
+        h = top.hvert(int(emb.node_parent[node]))
+        key = (h, (int(node),))
+        idx = reg.index.get(key)
+        if idx is None:
+            idx = reg.index[key] = len(reg.points)
+            reg.points.append(h)
+            reg.elem.append(int(flat_copy[f]))
+            w = [0.0] * 3
+            w[int(flat_local[f])] = 1.0
+            reg.bary.append(w)
+        index[u] = idx
+    return index[inv.reshape(nodes.shape)], copies
+
+
+def extract_boundary(emb) -> MaterialBoundary:
+    """Build the :class:`MaterialBoundary` of a 2D embedded mesh."""
+    reg = _Keys(emb)
+    exact = _exact_segments(emb, reg)
+    plain, plain_copies = _uncut_boundary_edges(emb, reg)
+    segs = np.array([(i, j) for _, i, j, _ in exact], dtype=np.int64).reshape(-1, 2)
+    elem = np.array([c for c, _, _, _ in exact], dtype=np.int64)
+    cut = np.array([on for _, _, _, on in exact], dtype=bool)
+    segs = np.vstack([segs, plain])
+    elem = np.concatenate([elem, plain_copies])
+    cut = np.concatenate([cut, np.zeros(len(plain_copies), dtype=bool)])
+    bary = np.empty((len(segs), 2, 3))
+    for j, (seg, copy) in enumerate(zip(segs.tolist(), elem.tolist(), strict=True)):
+        for k, v in enumerate(seg):
+            bary[j, k] = reg.bary[v] if reg.elem[v] == copy else reg.weights(copy,
+                                                                              reg.points[v])
+    pts = np.array([(h[0] / h[2], h[1] / h[2]) for h in reg.points]).reshape(-1, 2)
+    return MaterialBoundary(
+        points=pts, segments=segs, segment_element=elem, segment_bary=bary,
+        segment_piece=emb.pieces[elem] if len(elem) else np.zeros(0, dtype=np.int64),
+        segment_cut=cut, vertex_element=np.array(reg.elem, dtype=np.int64),
+        vertex_bary=np.array(reg.bary).reshape(-1, 3), element_nodes=emb.copy_nodes,
+        exact_points=list(reg.points))
