@@ -1,4 +1,5 @@
-"""Generators of tetrahedral box meshes: 5 and 6 tetrahedra per cube, and a BCC lattice."""
+"""Generators of box meshes: tetrahedra (5 and 6 per cube, a BCC lattice) and, for a rectangle,
+triangles (2 per square along one or alternating diagonals, 4 around a centre node)."""
 
 from __future__ import annotations
 
@@ -9,9 +10,11 @@ import numpy as np
 import skfem
 
 from .errors import MeshError
-from .mesh_input import make_tet_mesh
+from .mesh_input import make_tet_mesh, make_tri_mesh
 
 PATTERNS = ("5tet", "6tet", "bcc")
+#: Patterns of the 2D (triangle) box meshes.
+PATTERNS_2D = ("2tri", "2tri-alt", "4tri")
 
 
 def _grid(size, cells, origin):
@@ -110,29 +113,77 @@ def _bcc(size, cells, origin):
     return np.vstack([pts, np.array(extra)]), np.array(tets)
 
 
+def _grid2(size, cells, origin):
+    xs = np.linspace(origin[0], origin[0] + size[0], cells[0] + 1)
+    ys = np.linspace(origin[1], origin[1] + size[1], cells[1] + 1)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    return np.column_stack([X.ravel(), Y.ravel()])
+
+
+def _square_triangles(cells, pattern, n_grid):
+    nx, ny = cells
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    a = i * (ny + 1) + j                   # corner (i, j)
+    b = a + (ny + 1)                       # (i + 1, j)
+    c = b + 1                              # (i + 1, j + 1)
+    d = a + 1                              # (i, j + 1)
+    if pattern == "4tri":
+        m = n_grid + np.arange(nx * ny)    # centre of each square
+        return np.vstack([np.column_stack(x) for x in ((a, b, m), (b, c, m), (c, d, m),
+                                                       (d, a, m))])
+    up = np.column_stack([a, b, c, a, c, d]).reshape(-1, 3)             # diagonal a-c
+    if pattern == "2tri":
+        return up
+    down = np.column_stack([a, b, d, b, c, d]).reshape(-1, 3)           # diagonal b-d
+    flip = np.repeat((i + j) % 2 == 1, 2)
+    return np.where(flip[:, None], down, up)
+
+
+def _perturbed(pts, size, cells, origin, perturb: float, seed) -> np.ndarray:
+    """Interior nodes moved randomly by up to ``perturb`` of the smallest cell edge; every
+    coordinate on the box's boundary stays put."""
+    rng = np.random.default_rng(seed)
+    h = min(s / n for s, n in zip(size, cells, strict=True))
+    lo, hi = np.asarray(origin, float), np.asarray(origin, float) + size
+    on_boundary = np.isclose(pts, lo) | np.isclose(pts, hi)
+    shift = rng.uniform(-perturb * h, perturb * h, size=pts.shape)
+    shift[on_boundary] = 0.0
+    return pts + shift
+
+
 def box_mesh(size: Sequence[float] = (1.0, 1.0, 1.0), cells: Sequence[int] = (1, 1, 1),
-             pattern: str = "6tet", origin: Sequence[float] = (0.0, 0.0, 0.0),
-             perturb: float = 0.0, seed: int | None = None) -> skfem.MeshTet:
-    """Tetrahedral mesh of the box ``origin + [0, size]``.
+             pattern: str | None = None, origin: Sequence[float] | None = None,
+             perturb: float = 0.0, seed: int | None = None) -> skfem.MeshTet | skfem.MeshTri:
+    """Tetrahedral mesh of the box ``origin + [0, size]``, or triangle mesh of a rectangle.
 
     Parameters
     ----------
     size, cells, origin
-        Box extent, number of cubes along each axis, lower corner.
+        Box extent, number of cubes (squares) along each axis, lower corner (default the
+        origin). Two sizes and two cell counts give a 2D triangle mesh.
     pattern
-        ``"5tet"`` (five tetrahedra per cube, alternating), ``"6tet"`` (Kuhn split, six per
-        cube) or ``"bcc"`` (body-centred cubic lattice, as in the paper).
+        3D: ``"5tet"`` (five tetrahedra per cube, alternating), ``"6tet"`` (Kuhn split, six
+        per cube, the default) or ``"bcc"`` (body-centred cubic lattice, as in the paper).
+        2D: ``"2tri"`` (every square split along the same diagonal, the default), ``"2tri-alt"``
+        (diagonals alternating, the "union jack" pattern) or ``"4tri"`` (four triangles around
+        a node at each square's centre).
     perturb
-        Move interior nodes randomly by up to this fraction of the smallest cube edge (the
+        Move interior nodes randomly by up to this fraction of the smallest cell edge (the
         elements stay positively oriented for ``perturb < 0.2``); boundary nodes stay on the box.
     seed
         Seed of the perturbation.
 
     Returns
     -------
-    skfem.MeshTet
+    skfem.MeshTet or skfem.MeshTri
         With positively oriented elements.
     """
+    if len(tuple(size)) == 2:
+        return _box_mesh_2d(size, cells, pattern or "2tri",
+                            (0.0, 0.0) if origin is None else origin, perturb, seed)
+    pattern = pattern or "6tet"
+    origin = (0.0, 0.0, 0.0) if origin is None else origin
     if pattern not in PATTERNS:
         raise MeshError(f"unknown box_mesh pattern {pattern!r}; choose one of {PATTERNS}")
     cells = tuple(int(n) for n in cells)
@@ -144,11 +195,27 @@ def box_mesh(size: Sequence[float] = (1.0, 1.0, 1.0), cells: Sequence[int] = (1,
     builder = {"5tet": _five_tet, "6tet": _six_tet, "bcc": _bcc}[pattern]
     pts, tets = builder(size, cells, tuple(float(o) for o in origin))
     if perturb:
-        rng = np.random.default_rng(seed)
-        h = min(s / n for s, n in zip(size, cells, strict=True))
-        lo, hi = np.asarray(origin, float), np.asarray(origin, float) + size
-        on_boundary = np.isclose(pts, lo) | np.isclose(pts, hi)
-        shift = rng.uniform(-perturb * h, perturb * h, size=pts.shape)
-        shift[on_boundary] = 0.0
-        pts = pts + shift
+        pts = _perturbed(pts, size, cells, origin, perturb, seed)
     return make_tet_mesh(pts, tets, orient=True)
+
+
+def _box_mesh_2d(size, cells, pattern: str, origin, perturb: float, seed) -> skfem.MeshTri:
+    if pattern not in PATTERNS_2D:
+        raise MeshError(f"unknown 2D box_mesh pattern {pattern!r}; choose one of {PATTERNS_2D}")
+    cells = tuple(int(n) for n in cells)
+    if len(cells) != 2 or min(cells) < 1:
+        raise MeshError(f"box_mesh cells must be two positive integers in 2D, got {cells}")
+    size = tuple(float(s) for s in size)
+    if not all(np.isfinite(size)) or min(size) <= 0:
+        raise MeshError(f"box_mesh size must be two positive finite numbers, got {size}")
+    origin = tuple(float(o) for o in origin)
+    pts = _grid2(size, cells, origin)
+    tris = _square_triangles(cells, pattern, len(pts))
+    if pattern == "4tri":
+        h = np.asarray(size) / np.asarray(cells)
+        i, j = np.meshgrid(np.arange(cells[0]), np.arange(cells[1]), indexing="ij")
+        centres = np.asarray(origin) + h * (np.column_stack([i.ravel(), j.ravel()]) + 0.5)
+        pts = np.vstack([pts, centres])
+    if perturb:
+        pts = _perturbed(pts, size, cells, origin, perturb, seed)
+    return make_tri_mesh(pts, tris, orient=True)

@@ -1,5 +1,9 @@
-"""Input tetrahedral meshes: the accepted types (``skfem.MeshTet``, ``meshio.Mesh``, a
-``(points, tets)`` pair), their validation, and reading them from files."""
+"""Input meshes: the accepted types (``skfem.MeshTet`` or ``skfem.MeshTri``, ``meshio.Mesh``, a
+``(points, cells)`` pair), their validation, and reading them from files.
+
+A 2D mesh has points of shape (n, 2) and counter-clockwise (positively oriented) triangles; a
+mesh file whose points have a third coordinate is read as 2D when it holds triangles and no
+volume cells and that coordinate is zero everywhere (a planar mesh written by a 3D tool)."""
 
 from __future__ import annotations
 
@@ -11,6 +15,7 @@ import skfem
 
 from .errors import MeshError
 from .geometry.exact import orient3d
+from .geometry.polygon import orient2d
 
 #: meshio cell types of dimension lower than 3; they are ignored when reading a volume mesh.
 LOWER_DIMENSIONAL = {"vertex", "line", "line3", "triangle", "triangle6", "quad", "quad8", "quad9"}
@@ -125,6 +130,139 @@ def _from_meshio(m, where: str, orient: bool) -> skfem.MeshTet:
     return make_tet_mesh(p, t, orient=orient, where=where)
 
 
+def check_tri_mesh(points, tris, where: str = "mesh", orient: bool = False):
+    """Validate a triangle mesh and return ``(points (n, 2) float, triangles (m, 3) int)``.
+
+    Checks, in order, each raising :class:`~cutfem.errors.MeshError` that names the first
+    offending node or element: array shapes and types, finite coordinates, indices in range,
+    repeated vertices, unreferenced nodes, and the exact sign of every triangle's area (flat
+    triangles are errors; clockwise ones are errors unless ``orient`` is true, in which case two
+    vertices are swapped).
+    """
+    try:
+        p = np.asarray(points, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise MeshError(f"{where}: points are not numeric ({exc})") from None
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise MeshError(f"{where}: points must have shape (n, 2), got {p.shape}")
+    t = np.asarray(tris)
+    if t.ndim != 2 or t.shape[1] != 3:
+        raise MeshError(f"{where}: triangles must have shape (m, 3), got {t.shape}")
+    if t.size and not np.issubdtype(t.dtype, np.integer):
+        if not np.all(np.equal(np.mod(t, 1), 0)):
+            raise MeshError(f"{where}: triangle indices must be integers, got dtype {t.dtype}")
+    t = t.astype(np.int64)
+    if len(t) == 0:
+        raise MeshError(f"{where}: the mesh has no triangles")
+    bad = np.flatnonzero(~np.all(np.isfinite(p), axis=1))
+    if len(bad):
+        raise MeshError(f"{where}: node {bad[0]} has a non-finite coordinate {p[bad[0]].tolist()}")
+    out = np.flatnonzero(np.any((t < 0) | (t >= len(p)), axis=1))
+    if len(out):
+        raise MeshError(f"{where}: triangle {out[0]} has node index out of range "
+                        f"{t[out[0]].tolist()} (there are {len(p)} nodes)")
+    srt = np.sort(t, axis=1)
+    rep = np.flatnonzero(np.any(srt[:, 1:] == srt[:, :-1], axis=1))
+    if len(rep):
+        raise MeshError(f"{where}: triangle {rep[0]} repeats a node {t[rep[0]].tolist()}")
+    used = np.zeros(len(p), dtype=bool)
+    used[t.ravel()] = True
+    if not used.all():
+        raise MeshError(f"{where}: node {np.flatnonzero(~used)[0]} is not used by any triangle")
+    sign = orient2d(p[t[:, 0]], p[t[:, 1]], p[t[:, 2]])
+    flat = np.flatnonzero(sign == 0)
+    if len(flat):
+        raise MeshError(f"{where}: triangle {flat[0]} is flat (zero area), nodes "
+                        f"{t[flat[0]].tolist()}")
+    inv = np.flatnonzero(sign < 0)
+    if len(inv):
+        if not orient:
+            raise MeshError(f"{where}: triangle {inv[0]} is clockwise (negative area), nodes "
+                            f"{t[inv[0]].tolist()}; reorder its nodes or pass orient=True")
+        t = t.copy()
+        t[inv, 1], t[inv, 2] = t[inv, 2].copy(), t[inv, 1].copy()
+    return p, t
+
+
+def make_tri_mesh(points, tris, orient: bool = False, where: str = "mesh") -> skfem.MeshTri:
+    """A validated ``skfem.MeshTri`` from node coordinates (n, 2) and triangles (m, 3)."""
+    p, t = check_tri_mesh(points, tris, where=where, orient=orient)
+    return skfem.MeshTri(np.array(p.T, order="C"), np.array(t.T, order="C"),
+                         sort_t=False, validate=False)
+
+
+def as_tri_mesh(mesh, orient: bool = False) -> skfem.MeshTri:
+    """Accept a ``skfem.MeshTri``, a ``meshio.Mesh`` or a ``(points, triangles)`` pair."""
+    if isinstance(mesh, skfem.MeshTri):
+        return make_tri_mesh(mesh.p.T, mesh.t.T, orient=orient)
+    if hasattr(mesh, "points") and hasattr(mesh, "cells"):
+        return tri_mesh_from_meshio(mesh, "meshio.Mesh", orient)
+    if isinstance(mesh, (tuple, list)) and len(mesh) == 2:
+        return make_tri_mesh(mesh[0], mesh[1], orient=orient)
+    raise MeshError(f"cannot use {type(mesh).__name__} as a triangle mesh; give a "
+                    "skfem.MeshTri, a meshio.Mesh or a (points, triangles) pair")
+
+
+def planar_points(p: np.ndarray, where: str) -> np.ndarray:
+    """The (n, 2) coordinates of a point array with two, or three with z = 0, columns."""
+    p = np.asarray(p, dtype=float)
+    if p.ndim == 2 and p.shape[1] == 3:
+        off = np.flatnonzero(p[:, 2] != 0)
+        if len(off):
+            raise MeshError(f"{where}: a 2D mesh needs points in the plane z = 0; node {off[0]} "
+                            f"has z = {p[off[0], 2]}")
+        return p[:, :2]
+    return p
+
+
+def is_triangle_mesh(m) -> bool:
+    """Is a meshio mesh a 2D mesh: triangles, no volume cells, points in the plane z = 0?"""
+    types = {block.type for block in m.cells}
+    if "triangle" not in types or types & {"tetra", "hexahedron", "wedge", "pyramid", "tetra10"}:
+        return False
+    p = np.asarray(m.points)
+    return p.ndim == 2 and (p.shape[1] == 2 or (p.shape[1] == 3 and not np.any(p[:, 2])))
+
+
+def tri_mesh_from_meshio(m, where: str, orient: bool = False) -> skfem.MeshTri:
+    """The triangles of a meshio mesh (line and vertex cells are ignored)."""
+    tris = [np.asarray(b.data) for b in m.cells if b.type == "triangle"]
+    other = [b.type for b in m.cells if b.type not in ("triangle", "line", "vertex")]
+    if other:
+        raise MeshError(f"{where}: cell block of type {other[0]!r} is not a linear triangle "
+                        "(a 2D mesh takes 'triangle' cells, lines and vertices are ignored)")
+    if not tris:
+        raise MeshError(f"{where}: contains no triangles")
+    t = np.vstack(tris).astype(np.int64)
+    p = planar_points(m.points, where)
+    used = np.unique(t)
+    if len(used) < len(p):                   # nodes of ignored lines and vertices are dropped
+        remap = -np.ones(len(p), dtype=np.int64)
+        remap[used] = np.arange(len(used))
+        p, t = p[used], remap[t]
+    return make_tri_mesh(p, t, orient=orient, where=where)
+
+
+def mesh_dimension(mesh) -> int:
+    """2 for a triangle mesh (``skfem.MeshTri``, a meshio mesh of planar triangles and no
+    volume cells, a pair of (n, 2) points and (m, 3) cells), else 3 (the tetrahedral checks then
+    report what is wrong)."""
+    if isinstance(mesh, skfem.MeshTri):
+        return 2
+    if isinstance(mesh, skfem.MeshTet):
+        return 3
+    if hasattr(mesh, "points") and hasattr(mesh, "cells"):
+        return 2 if is_triangle_mesh(mesh) else 3
+    if isinstance(mesh, (tuple, list)) and len(mesh) == 2:
+        try:
+            points, cells = np.asarray(mesh[0]), np.asarray(mesh[1])
+        except (TypeError, ValueError):
+            return 3
+        return 2 if cells.ndim == 2 and cells.shape[1] == 3 and points.ndim == 2 and (
+            points.shape[1] == 2) else 3
+    return 3
+
+
 def read_meshio(path: str | os.PathLike, what: str = "mesh"):
     """``meshio.read`` with meshio's own printing silenced and every failure as a MeshError.
 
@@ -149,11 +287,14 @@ def read_meshio(path: str | os.PathLike, what: str = "mesh"):
         raise MeshError(f"{path}: cannot be read as a {what} ({detail})") from None
 
 
-def read_mesh(path: str | os.PathLike, orient: bool = False) -> skfem.MeshTet:
-    """Read a tetrahedral mesh from any file format meshio reads.
+def read_mesh(path: str | os.PathLike, orient: bool = False) -> skfem.MeshTet | skfem.MeshTri:
+    """Read a tetrahedral or triangle mesh from any file format meshio reads.
 
-    Lower-dimensional cells (boundary triangles, lines, vertices) are ignored; any other volume
-    cell type is an error. The mesh is validated by :func:`check_tet_mesh`.
+    A file with tetrahedra gives a ``skfem.MeshTet``: lower-dimensional cells (boundary
+    triangles, lines, vertices) are ignored, any other volume cell type is an error, and the
+    mesh is validated by :func:`check_tet_mesh`. A file with triangles and no volume cells, in
+    the plane z = 0, gives a ``skfem.MeshTri`` (lines and vertices ignored), validated by
+    :func:`check_tri_mesh`.
 
     Raises
     ------
@@ -162,4 +303,7 @@ def read_mesh(path: str | os.PathLike, orient: bool = False) -> skfem.MeshTet:
         file and the first offending entity.
     """
     path = Path(path)
-    return _from_meshio(read_meshio(path, "mesh"), str(path), orient)
+    m = read_meshio(path, "mesh")
+    if is_triangle_mesh(m):
+        return tri_mesh_from_meshio(m, str(path), orient)
+    return _from_meshio(m, str(path), orient)

@@ -15,6 +15,7 @@ from fractions import Fraction
 
 from ..geometry.planar import area2d, clip_convex
 from ..geometry.polyhedron import signed_tet_volume
+from .checks2d import check_invariants as check_invariants_2d
 from .glue import face_facets
 
 
@@ -88,7 +89,12 @@ def surface_defects(emb) -> dict:
 
 
 def check_invariants(emb) -> list[str]:
-    """All exact invariants; returns a list of violations (empty when the mesh is sound)."""
+    """All exact invariants; returns a list of violations (empty when the mesh is sound).
+
+    A 2D mesh is checked by :func:`cutfem.cutting.checks2d.check_invariants` (the same
+    invariants one dimension down)."""
+    if emb.dim == 2:
+        return check_invariants_2d(emb)
     problems = [f"tetrahedron {t}: pieces miss its volume by {d}" for t, d in volume_defects(emb)]
     problems += [f"face pair {f}: the two tetrahedra see different polygons"
                  for f in face_mismatches(emb)]

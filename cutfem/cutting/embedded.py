@@ -35,14 +35,14 @@ import skfem
 
 from ..errors import CutError, SurfaceError
 from ..geometry.planar import centroid
-from ..geometry.polyhedron import signed_tet_volume
 from ..geometry.winding import winding_number
 from ..io.vtk import write_embedded
-from ..mesh_input import as_tet_mesh
+from ..mesh_input import as_tet_mesh, mesh_dimension
 from . import state_io
 from .cells import TetCells, initial_cells
 from .copies import splice
 from .distribution import soup_insertions
+from .fragments import fragments
 from .glue import contiguous_cells, copy_pieces, uncovered_cells
 from .locate import locate
 from .material_surface import MaterialSurface, extract_surface
@@ -80,8 +80,30 @@ class EmbeddedMesh:
         an uncut mesh); see :meth:`transfer`.
     """
 
+    #: Spatial dimension of the meshes this class takes.
+    dim = 3
+    #: The class for each other dimension (filled in by the subclasses' modules, see
+    #: :meth:`register_dimension`).
+    _by_dimension: dict = {}
+
+    def __new__(cls, mesh=None):
+        # EmbeddedMesh(a triangle mesh) is the 2D embedded mesh, so user code need not ask
+        if cls is EmbeddedMesh and mesh is not None:
+            cls = EmbeddedMesh._by_dimension.get(mesh_dimension(mesh), cls)
+        return super().__new__(cls)
+
     def __init__(self, mesh):
         self._set_uncut(RestTopology(as_tet_mesh(mesh)))
+
+    @classmethod
+    def register_dimension(cls, subclass: type) -> None:
+        """Make ``EmbeddedMesh(mesh)`` build a ``subclass`` for meshes of its ``dim``."""
+        EmbeddedMesh._by_dimension[subclass.dim] = subclass
+
+    @classmethod
+    def for_dimension(cls, dim: int) -> type:
+        """The embedded-mesh class of meshes of dimension ``dim``."""
+        return EmbeddedMesh._by_dimension[dim]
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -116,8 +138,7 @@ class EmbeddedMesh:
     def _set_nodes(self, element_nodes: np.ndarray, node_parent: np.ndarray) -> None:
         self.node_parent = node_parent
         self.copy_nodes = element_nodes.T
-        self.mesh = skfem.MeshTet(np.ascontiguousarray(self._topology.X[node_parent].T),
-                                  element_nodes, validate=False)
+        self.mesh = self._topology.simulation_mesh(node_parent, element_nodes)
 
     def _derived(self, changed: dict) -> EmbeddedMesh:
         """This mesh with the states of some tetrahedra replaced.
@@ -128,7 +149,7 @@ class EmbeddedMesh:
         arrays. ``copy_origin`` and ``node_origin`` of the result point into this mesh.
         """
         changed = {t: st for t, st in changed.items() if self._states.get(t) is not st}
-        out = EmbeddedMesh.__new__(EmbeddedMesh)
+        out = type(self).__new__(type(self))
         top = out._topology = self._topology
         out._states = {**self._states, **changed}
         tets = np.array(sorted(changed), dtype=np.int64)
@@ -351,33 +372,45 @@ class EmbeddedMesh:
         return field[self.node_origin]
 
     def carve(self, closed_surface) -> EmbeddedMesh:
-        """Keep only the material inside a closed, consistently oriented surface (at rest).
+        """Keep only the material inside a closed, consistently oriented surface (at rest; a
+        closed polyline for a 2D mesh).
 
         The surface cuts the mesh; every resulting piece is then kept or removed according to
         the exact winding number of the surface around a point inside it.
         """
-        pts, tris = as_triangle_soup(closed_surface, where="carve surface")
-        check_closed(pts, tris, where="carve surface")
-        cut = self._cut(pts, tris, None)
+        pts, cells, winding, where = self._carve_input(closed_surface)
+        cut = self._cut(pts, cells, None)
         pieces = cut.pieces
         first = np.unique(pieces, return_index=True)[1]            # first copy of each piece
-        keep = np.array([winding_number(centroid(list(cut.state(int(cut.element_parent[k]))
-                                                      .cell_pieces(int(cut.copy_cell[k]))[0]
-                                                      .verts)), pts, tris) != 0
+        keep = np.array([winding(centroid(list(cut.state(int(cut.element_parent[k]))
+                                               .cell_pieces(int(cut.copy_cell[k]))[0]
+                                               .verts))) != 0
                          for k in first], dtype=bool)
         if not keep.any():
-            raise SurfaceError("carve surface: no material of the mesh lies inside the surface")
-        dropped = np.flatnonzero(~keep[pieces])
+            raise SurfaceError(f"{where}: no material of the mesh lies inside it")
+        return cut._keep_pieces(keep)
+
+    def _carve_input(self, closed_surface):
+        """The validated closed surface ``(points, triangles)``, the exact winding number of it
+        around a homogeneous point, and its name for messages."""
+        pts, tris = as_triangle_soup(closed_surface, where="carve surface")
+        check_closed(pts, tris, where="carve surface")
+        return pts, tris, lambda q: winding_number(q, pts, tris), "carve surface"
+
+    def _keep_pieces(self, keep: np.ndarray) -> EmbeddedMesh:
+        """This mesh with the material of every piece where ``keep`` is False removed (its
+        cells re-flagged, exact volumes kept); origins point into this mesh's origins."""
+        dropped = np.flatnonzero(~keep[self.pieces])
         states = {}
-        for t, k in zip(cut.element_parent[dropped].tolist(), dropped.tolist(), strict=True):
+        for t, k in zip(self.element_parent[dropped].tolist(), dropped.tolist(), strict=True):
             if t not in states:
-                st = cut.state(t)
+                st = self.state(t)
                 states[t] = (st, list(st.cell_material))
-            states[t][1][int(cut.copy_cell[k])] = False
+            states[t][1][int(self.copy_cell[k])] = False
         states = {t: st.with_material(mat) for t, (st, mat) in states.items()}
-        out = cut._derived(states)
-        out.copy_origin = cut.copy_origin[out.copy_origin]
-        out.node_origin = cut.node_origin[out.node_origin]
+        out = self._derived(states)
+        out.copy_origin = self.copy_origin[out.copy_origin]
+        out.node_origin = self.node_origin[out.node_origin]
         return out
 
     def save_state(self, path: str | os.PathLike) -> None:
@@ -400,23 +433,7 @@ class EmbeddedMesh:
         vertices : ndarray (k, 4, 3)
             Rest-space vertices of the sub-tetrahedra, positively oriented.
         """
-        top = self._topology
-        cut = np.zeros(self.n_elements, dtype=bool)
-        elems, verts = [], []
-        for t, st in self._states.items():
-            for c, local in self._cell_local[t].items():
-                k = int(self._offset[t]) + local
-                cut[k] = True
-                for pc in st.cell_pieces(c):
-                    for tet in _piece_tets(pc):
-                        elems.append(k)
-                        verts.append(tet)
-        plain = np.flatnonzero(~cut)
-        e = np.concatenate([plain, np.array(elems, dtype=np.int64)])
-        v = top.X[top.T[self.element_parent[plain]]]
-        if verts:
-            v = np.concatenate([v, np.array(verts)])
-        return e, v
+        return fragments(self)
 
     def material_surface(self) -> MaterialSurface:
         """The triangulated boundary of the material with its embedding (cached)."""
@@ -461,18 +478,4 @@ class EmbeddedMesh:
                 f"{self.n_elements} elements, {self.n_nodes} nodes, {self.n_pieces} pieces)")
 
 
-def _piece_tets(pc) -> list[np.ndarray]:
-    apex = pc.verts[0]
-    out = []
-    fa = np.array([apex[0] / apex[3], apex[1] / apex[3], apex[2] / apex[3]])
-    for key in pc.facets:
-        if key in pc.vplanes[0]:
-            continue
-        ring = [pc.verts[i] for i in pc.facet_polygon(key)]
-        rf = [np.array([v[0] / v[3], v[1] / v[3], v[2] / v[3]]) for v in ring]
-        for k in range(1, len(ring) - 1):
-            tet = np.array([fa, rf[0], rf[k], rf[k + 1]])
-            if signed_tet_volume(apex, ring[0], ring[k], ring[k + 1]) < 0:
-                tet = tet[[0, 2, 1, 3]]
-            out.append(tet)
-    return out
+EmbeddedMesh.register_dimension(EmbeddedMesh)

@@ -13,7 +13,8 @@ material cell. A point in no material (outside the mesh, or in carved-away space
 
 Every inside/outside decision is exact: the float k-d tree and bounding boxes only narrow the
 candidates (a superset), the closed-tetrahedron test uses the exact :func:`orient3d`, and a cut
-tetrahedron's pieces are tested against their exact facet planes.
+tetrahedron's pieces are tested against their exact facet planes. A 2D mesh is located the same
+way with triangles, :func:`~cutfem.geometry.polygon.orient2d` and the pieces' edge lines.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import numpy as np
 
 from ..errors import CutError
 from ..geometry.exact import homogeneous_from_floats, orient3d
-from ..geometry.polyhedron import evaluate
+from ..geometry.polygon import orient2d
 
 
 def locate(emb, points) -> tuple[np.ndarray, np.ndarray]:
@@ -32,24 +33,25 @@ def locate(emb, points) -> tuple[np.ndarray, np.ndarray]:
     ----------
     emb : EmbeddedMesh
     points : array_like (n, 3) or (3,)
-        Rest-space points.
+        Rest-space points ((n, 2) for a 2D mesh).
 
     Returns
     -------
     elements : ndarray (n,)
         The lowest copy whose closed material cell contains each point (see the module notes).
     bary : ndarray (n, 4)
-        ``x = sum_i bary[i] * x[mesh.t[i, element]]``.
+        ``x = sum_i bary[i] * x[mesh.t[i, element]]`` ((n, 3) for a 2D mesh).
 
     Raises
     ------
     CutError
         For points that are not finite or lie in no material.
     """
-    pts = np.atleast_2d(np.asarray(points, dtype=float))
-    if pts.ndim != 2 or pts.shape[1] != 3 or not np.all(np.isfinite(pts)):
-        raise CutError(f"locate: points must be finite with shape (n, 3), got {pts.shape}")
     top = emb.topology
+    dim = top.X.shape[1]
+    pts = np.atleast_2d(np.asarray(points, dtype=float))
+    if pts.ndim != 2 or pts.shape[1] != dim or not np.all(np.isfinite(pts)):
+        raise CutError(f"locate: points must be finite with shape (n, {dim}), got {pts.shape}")
     point, tet = _tets_holding(top, pts)
     elements = np.full(len(pts), -1, dtype=np.int64)
     tets = np.full(len(pts), -1, dtype=np.int64)
@@ -71,8 +73,8 @@ def locate(emb, points) -> tuple[np.ndarray, np.ndarray]:
     if len(missing):
         n = int(missing[0])
         raise CutError(f"locate: point {n} {pts[n].tolist()} lies in no material")
-    X = top.XT[tets]                                          # (n, 4, 3)
-    A = np.concatenate([np.swapaxes(X, 1, 2), np.ones((len(pts), 1, 4))], axis=1)
+    X = top.XT[tets]                                          # (n, dim + 1, dim)
+    A = np.concatenate([np.swapaxes(X, 1, 2), np.ones((len(pts), 1, dim + 1))], axis=1)
     b = np.concatenate([pts, np.ones((len(pts), 1))], axis=1)
     return elements, np.linalg.solve(A, b[:, :, None])[:, :, 0]
 
@@ -84,11 +86,13 @@ def _tets_holding(top, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     p = pts[point]
     box = np.all(top.lo[tet] <= p, axis=1) & np.all(top.hi[tet] >= p, axis=1)
     point, tet, p = point[box], tet[box], p[box]
-    V = top.XT[tet]                                            # (k, 4, 3), positively oriented
+    V = top.XT[tet]                                     # (k, dim + 1, dim), positively oriented
+    k = V.shape[1]
+    orient = orient3d if k == 4 else orient2d
     inside = np.ones(len(tet), dtype=bool)
-    for i in range(4):
-        corners = [p if j == i else V[:, j] for j in range(4)]
-        inside &= orient3d(*corners) >= 0
+    for i in range(k):
+        corners = [p if j == i else V[:, j] for j in range(k)]
+        inside &= orient(*corners) >= 0
     return point[inside], tet[inside]
 
 
@@ -98,6 +102,8 @@ def _lowest_cell_holding(state, h: tuple) -> int | None:
     for pc, cell in zip(state.pieces, state.piece_cell, strict=True):
         if not state.cell_material[cell] or (best is not None and cell >= best):
             continue
-        if all(f.side * evaluate(k, h) >= 0 for k, f in pc.facets.items()):
+        # the piece's closed half-spaces (or half-planes): each facet's integer form at h
+        if all(f.side * sum(a * b for a, b in zip(k, h, strict=True)) >= 0
+               for k, f in pc.facets.items()):
             best = cell
     return best

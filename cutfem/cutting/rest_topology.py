@@ -86,6 +86,15 @@ class RestTopology:
         self.lo = self.XT.min(axis=1)
         self.hi = self.XT.max(axis=1)
 
+    #: Spatial dimension.
+    dim = 3
+
+    def simulation_mesh(self, node_parent: np.ndarray, element_nodes: np.ndarray) -> skfem.MeshTet:
+        """The skfem mesh of a virtual-node layout: node ``n`` at the rest position of
+        original node ``node_parent[n]``, element nodes ``element_nodes`` (4, m)."""
+        return skfem.MeshTet(np.ascontiguousarray(self.X[node_parent].T), element_nodes,
+                             validate=False)
+
     @property
     def n_tets(self) -> int:
         """Number of original tetrahedra."""

@@ -3,7 +3,10 @@
 The file holds the original mesh and, for every cut tetrahedron, its exact convex pieces
 (integer homogeneous vertices, planes, facet sides and coverage) and cells, so a long sequence of
 cuts can be resumed: loading and cutting again gives the same result as never having saved.
-JSON integers are unbounded, so nothing is rounded. Nothing in the file is executed.
+JSON integers are unbounded, so nothing is rounded. Nothing in the file is executed. A 2D mesh
+(``"dim": 2``; files without the key are 3D) holds triangles, and per cut triangle its convex
+polygons: vertices ``(X, Y, W)`` in counter-clockwise order, the line of every edge, and every
+edge's side and coverage.
 """
 
 from __future__ import annotations
@@ -15,17 +18,20 @@ import os
 import numpy as np
 
 from ..errors import CutfemError
+from ..geometry.polygon import ConvexPolygon
 from ..geometry.polyhedron import ConvexPiece, Facet
 from ..io.atomic import write_bytes
-from ..mesh_input import make_tet_mesh
+from ..mesh_input import make_tet_mesh, make_tri_mesh
 from .cells import TetCells
+from .cells2d import TriCells
 from .rest_topology import RestTopology
+from .topology2d import RestTopology2D
 
 FORMAT = "cutfem-state"
 VERSION = 1
 
 
-def _encode_state(st: TetCells) -> dict:
+def _encode_state(st: TetCells | TriCells) -> dict:
     planes, index = [], {}
 
     def pid(key):
@@ -36,12 +42,28 @@ def _encode_state(st: TetCells) -> dict:
 
     pieces = []
     for pc in st.pieces:
+        if isinstance(pc, ConvexPolygon):
+            pieces.append({"verts": [list(v) for v in pc.verts],
+                           "lines": [pid(k) for k in pc.lines],
+                           "sides": [[f.side, int(f.covered)] for f in pc.sides]})
+            continue
         pieces.append({"verts": [list(v) for v in pc.verts],
                        "vplanes": [sorted(pid(k) for k in ps) for ps in pc.vplanes],
                        "facets": [[pid(k), f.side, int(f.covered)] for k, f in pc.facets.items()]})
     return {"planes": planes, "pieces": pieces, "piece_cell": list(st.piece_cell),
             "cell_material": [bool(m) for m in st.cell_material],
             "cell_origin": list(st.cell_origin)}
+
+
+def _decode_polygons(d: dict) -> TriCells:
+    lines = [tuple(int(v) for v in p) for p in d["planes"]]
+    pieces = tuple(ConvexPolygon(tuple(tuple(int(x) for x in v) for v in pd["verts"]),
+                                 tuple(lines[i] for i in pd["lines"]),
+                                 tuple(Facet(int(side), bool(cov)) for side, cov in pd["sides"]))
+                   for pd in d["pieces"])
+    return TriCells(pieces, tuple(int(c) for c in d["piece_cell"]),
+                    tuple(bool(m) for m in d["cell_material"]),
+                    tuple(int(c) for c in d["cell_origin"]))
 
 
 def _decode_state(d: dict) -> TetCells:
@@ -62,6 +84,7 @@ def save_state(emb, path: str | os.PathLike) -> None:
     top = emb.topology
     doc = {"format": FORMAT, "version": VERSION,
            "points": top.X.tolist(), "tets": top.T.tolist(),
+           **({"dim": 2} if top.dim == 2 else {}),
            "states": {str(t): _encode_state(st) for t, st in emb.states.items()},
            "copy_origin": emb.copy_origin.tolist(), "node_origin": emb.node_origin.tolist()}
     write_bytes(path, gzip.compress(json.dumps(doc).encode()))
@@ -71,7 +94,8 @@ def load_state(path: str | os.PathLike, mesh_type):
     """Read a state written by :func:`save_state` and rebuild the mesh.
 
     ``mesh_type`` is the embedded-mesh class (:class:`~cutfem.EmbeddedMesh`, whose
-    ``load_state`` calls this); the mesh is built by its ``from_states``.
+    ``load_state`` calls this); the mesh is built by the ``from_states`` of its class for the
+    file's dimension.
     """
     try:
         with open(path, "rb") as fh:
@@ -85,10 +109,15 @@ def load_state(path: str | os.PathLike, mesh_type):
     if doc.get("version") != VERSION:
         raise CutfemError(f"{path}: state format version {doc.get('version')} is not supported")
     try:
-        top = RestTopology(make_tet_mesh(np.array(doc["points"], float), np.array(doc["tets"]),
-                                         where=str(path)))
-        states = {int(t): _decode_state(d) for t, d in doc["states"].items()}
-        emb = mesh_type.from_states(top, states)
+        points, cells = np.array(doc["points"], float), np.array(doc["tets"])
+        if doc.get("dim", 3) == 2:
+            top = RestTopology2D(make_tri_mesh(points, cells, where=str(path)))
+            decode = _decode_polygons
+        else:
+            top = RestTopology(make_tet_mesh(points, cells, where=str(path)))
+            decode = _decode_state
+        states = {int(t): decode(d) for t, d in doc["states"].items()}
+        emb = mesh_type.for_dimension(top.dim).from_states(top, states)
         emb.copy_origin = np.array(doc["copy_origin"], dtype=np.int64)
         emb.node_origin = np.array(doc["node_origin"], dtype=np.int64)
     except (KeyError, TypeError, IndexError, ValueError) as exc:

@@ -57,9 +57,13 @@ class RestTopology2D:
         self.T = np.ascontiguousarray(mesh.t.T)
         m = len(self.T)
         edges = np.sort(self.T[:, EDGE_VERTICES], axis=2).reshape(-1, 2)
-        _, inv, counts = np.unique(edges, axis=0, return_inverse=True, return_counts=True)
-        inv = inv.reshape(-1)
-        order = np.argsort(inv, kind="stable")
+        # one int64 key per edge: a 1D unique is many times faster than np.unique(axis=0)
+        keys = edges[:, 0] * np.int64(len(self.X)) + edges[:, 1]
+        order = np.argsort(keys, kind="stable")
+        first = np.r_[True, keys[order][1:] != keys[order][:-1]]
+        inv = np.empty(len(keys), dtype=np.int64)
+        inv[order] = np.cumsum(first) - 1
+        counts = np.bincount(inv)
         self.tet_face = inv.reshape(m, 3)
         self.boundary_face = counts[inv].reshape(m, 3) == 1
         interior = order[counts[inv[order]] == 2].reshape(-1, 2)
@@ -87,6 +91,12 @@ class RestTopology2D:
         self.glue_cache: dict[int, tuple] = {}
         self._index = None
         self._nodes = None
+
+    def simulation_mesh(self, node_parent: np.ndarray, element_nodes: np.ndarray) -> skfem.MeshTri:
+        """The skfem mesh of a virtual-node layout (scikit-fem would sort each triangle's
+        nodes by default, which flips half of them)."""
+        return skfem.MeshTri(np.ascontiguousarray(self.X[node_parent].T), element_nodes,
+                             sort_t=False, validate=False)
 
     @property
     def n_tets(self) -> int:

@@ -94,16 +94,17 @@ def _name_tensor_components(vtu: Path, names: set[str]) -> None:
 def write_volume(path: str | os.PathLike, points, tets, point_data: Mapping | None = None,
                  cell_data: Mapping | None = None,
                  p2: tuple[np.ndarray, np.ndarray] | None = None) -> Path:
-    """Write a tetrahedral mesh with data to a VTK unstructured-grid file (.vtu), atomically.
+    """Write a tetrahedral or triangle mesh with data to a VTK unstructured-grid file (.vtu),
+    atomically.
 
     Parameters
     ----------
     path
         Output file; should end in ``.vtu``.
     points : (n, 3) array
-        Node positions (rest or deformed: the caller decides).
-    tets : (m, 4) int array
-        Tetrahedra.
+        Node positions (rest or deformed: the caller decides; a 2D mesh has z = 0).
+    tets : (m, 4) or (m, 3) int array
+        Tetrahedra, or triangles.
     point_data : dict of name -> (n,) or (n, k) array
         Nodal fields. With ``p2`` they are given on the P2 points (``points10``).
     cell_data : dict of name -> (m,) or (m, k) array
@@ -111,8 +112,9 @@ def write_volume(path: str | os.PathLike, points, tets, point_data: Mapping | No
     p2 : (points10, tets10), optional
         Write quadratic ``tetra10`` cells instead: ``points10`` (N, 3) and ``tets10`` (m, 10)
         in VTK node order (the four vertices, then the mid-edge nodes of the edges
-        01, 12, 02, 03, 13, 23). ``points`` and ``tets`` are then only used to check that the
-        vertices agree.
+        01, 12, 02, 03, 13, 23); for triangles quadratic ``triangle6`` cells (m, 6), the mid-edge
+        nodes of the edges 01, 12, 20. ``points`` and ``tets`` are then only used to check that
+        the vertices agree.
 
     Returns
     -------
@@ -121,16 +123,17 @@ def write_volume(path: str | os.PathLike, points, tets, point_data: Mapping | No
     """
     where = str(path)
     pts = _points(points, where)
-    cells = _cells(tets, len(pts), 4, where)
-    cell_type = "tetra"
+    nv = 3 if np.ndim(tets) == 2 and np.shape(tets)[1] == 3 else 4
+    cells = _cells(tets, len(pts), nv, where)
+    cell_type, quadratic, n2 = ("tetra", "tetra10", 10) if nv == 4 else ("triangle", "triangle6", 6)
     if p2 is not None:
         pts10 = _points(p2[0], f"{where} (p2)")
-        cells10 = _cells(p2[1], len(pts10), 10, f"{where} (p2)")
+        cells10 = _cells(p2[1], len(pts10), n2, f"{where} (p2)")
         if len(cells10) != len(cells):
             raise OutputError(f"{where}: p2 has {len(cells10)} cells, the mesh {len(cells)}")
-        if not np.allclose(pts10[cells10[:, :4]], pts[cells], rtol=1e-12, atol=1e-12):
+        if not np.allclose(pts10[cells10[:, :nv]], pts[cells], rtol=1e-12, atol=1e-12):
             raise OutputError(f"{where}: the vertices of the p2 cells differ from the mesh")
-        pts, cells, cell_type = pts10, cells10, "tetra10"
+        pts, cells, cell_type = pts10, cells10, quadratic
     pdata = _arrays(point_data, len(pts), "point", where)
     cdata = _arrays(cell_data, len(cells), "cell", where)
     mesh = meshio.Mesh(pts, [(cell_type, cells)], point_data=pdata,
@@ -178,20 +181,53 @@ def write_surface(path: str | os.PathLike, points, triangles,
     return write_with(path, lambda tmp: poly.save(tmp, binary=True), suffix=".vtp")
 
 
+def write_lines(path: str | os.PathLike, points, segments,
+                point_data: Mapping | None = None, cell_data: Mapping | None = None) -> Path:
+    """Write line segments with data to a VTK polydata file (.vtp), atomically.
+
+    Parameters
+    ----------
+    path
+        Output file; should end in ``.vtp``.
+    points : (n, 3) array
+        Vertex positions.
+    segments : (m, 2) int array
+        Segments (VTK line cells).
+    point_data, cell_data : dict of name -> array
+        As in :func:`write_volume`.
+    """
+    import pyvista as pv
+
+    where = str(path)
+    pts = _points(points, where)
+    segs = _cells(segments, len(pts), 2, where)
+    pdata = _arrays(point_data, len(pts), "point", where)
+    cdata = _arrays(cell_data, len(segs), "cell", where)
+    lines = np.hstack([np.full((len(segs), 1), 2, dtype=np.int64), segs]).ravel()
+    poly = pv.PolyData(pts, lines=lines) if len(segs) else pv.PolyData(pts)
+    for data, arrays in ((poly.point_data, pdata), (poly.cell_data, cdata)):
+        for name, values in arrays.items():
+            data[name] = values
+    return write_with(path, lambda tmp: poly.save(tmp, binary=True), suffix=".vtp")
+
+
 def write_embedded(path: str | os.PathLike, emb, positions: np.ndarray | None = None,
                    point_data: Mapping | None = None) -> tuple[str, str]:
-    """Write an embedded mesh (``.vtu``) and its material surface (``_surface.vtp``).
+    """Write an embedded mesh (``.vtu``) and its material surface (``_surface.vtp``), or for a
+    2D mesh its material boundary as lines (``_boundary.vtp``).
 
     Parameters
     ----------
     path : str or path
         The volume file; ``.vtu`` is appended when missing, the surface file is
-        ``<stem>_surface.vtp``.
+        ``<stem>_surface.vtp`` (``<stem>_boundary.vtp`` in 2D).
     emb : EmbeddedMesh
-        Read through its public attributes (``mesh``, ``copy_nodes``, ``pieces``,
+        Read through its public attributes (``dim``, ``mesh``, ``copy_nodes``, ``pieces``,
         ``element_parent``, ``material_fraction``, ``material_surface()``).
     positions : ndarray (n_nodes, 3), optional
         Checked current node positions (default: rest); they add point data ``displacement``.
+        A 2D mesh takes (n_nodes, 2), or (n_nodes, 3) for a sheet moving in space; 2D points
+        are written with z = 0.
     point_data : mapping, optional
         Point arrays of the simulation nodes; the surface gets them interpolated.
 
@@ -201,11 +237,13 @@ def write_embedded(path: str | os.PathLike, emb, positions: np.ndarray | None = 
     """
     path = os.fspath(path)
     stem = path[:-4] if path.endswith(".vtu") else path
-    vol_path, surf_path = stem + ".vtu", stem + "_surface.vtp"
-    x = emb.mesh.p.T if positions is None else positions
+    two = getattr(emb, "dim", 3) == 2
+    vol_path, surf_path = stem + ".vtu", stem + ("_boundary.vtp" if two else "_surface.vtp")
+    rest = _xyz(emb.mesh.p.T)
+    x = rest if positions is None else _xyz(positions)
     pdata = dict(point_data or {})
     if positions is not None:
-        pdata.setdefault("displacement", x - emb.mesh.p.T)
+        pdata.setdefault("displacement", x - rest)
     write_volume(vol_path, x, emb.copy_nodes, point_data=pdata,
                  cell_data={"piece": emb.pieces, "parent": emb.element_parent,
                             "material_fraction": emb.material_fraction})
@@ -213,10 +251,21 @@ def write_embedded(path: str | os.PathLike, emb, positions: np.ndarray | None = 
     sdata = {k: np.einsum("nk,nk...->n...", s.vertex_bary,
                           np.asarray(v)[s.element_nodes[s.vertex_element]])
              for k, v in pdata.items()}
-    write_surface(surf_path, s.positions(x), s.triangles, point_data=sdata,
-                  cell_data={"piece": s.triangle_piece,
-                             "parent": emb.element_parent[s.triangle_element]})
+    if two:
+        write_lines(surf_path, s.positions(x), s.segments, point_data=sdata,
+                    cell_data={"piece": s.segment_piece, "cut": s.segment_cut,
+                               "parent": emb.element_parent[s.segment_element]})
+    else:
+        write_surface(surf_path, s.positions(x), s.triangles, point_data=sdata,
+                      cell_data={"piece": s.triangle_piece,
+                                 "parent": emb.element_parent[s.triangle_element]})
     return vol_path, surf_path
+
+
+def _xyz(points) -> np.ndarray:
+    """Points as (n, 3): 2D points get z = 0."""
+    p = np.asarray(points, dtype=float)
+    return np.column_stack([p, np.zeros(len(p))]) if p.ndim == 2 and p.shape[1] == 2 else p
 
 
 def write_pvd(path: str | os.PathLike, entries: Sequence[tuple[float, str]]) -> Path:
