@@ -156,7 +156,7 @@ def surface_basis(emb, element: skfem.Element | int | None = None, *, region=Non
 
     Raises
     ------
-    SceneError
+    RegionError
         When the region selects no surface triangle.
     """
     mesh = _check_tet_mesh(emb)
