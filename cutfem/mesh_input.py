@@ -3,9 +3,12 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 from pathlib import Path
 
+import meshio
 import numpy as np
 import skfem
 
@@ -131,11 +134,6 @@ def read_meshio(path: str | os.PathLike, what: str = "mesh"):
     meshio prints diagnostics and may even call ``sys.exit`` on unreadable files; here they
     become one :class:`~cutfem.errors.MeshError` whose message carries meshio's text.
     """
-    import contextlib
-    import io
-
-    import meshio
-
     path = Path(path)
     if not path.is_file():
         raise MeshError(f"{path}: no such {what} file")

@@ -1,7 +1,6 @@
 """The AMG V-cycle, its reuse across Newton iterations, our CG, and the fast element kernels."""
 
 import numpy as np
-import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -27,11 +26,10 @@ def _system(cells=(24, 3, 3)):
     return K[free][:, free].tocsr(), -g[free], prob.null_space(free)
 
 
-@pytest.mark.parametrize("smoother", ["point", "block"])
-def test_vcycle_is_symmetric_positive_definite(smoother):
+def test_vcycle_is_symmetric_positive_definite():
     """CG needs an SPD preconditioner: <y, M x> = <x, M y> and <x, M x> > 0."""
     A, _, B = _system()
-    M = AMGPreconditioner(A, B, smoother=smoother)
+    M = AMGPreconditioner(A, B)
     assert len(M.ml.levels) >= 2
     rng = np.random.default_rng(1)
     x, y = rng.standard_normal((2, A.shape[0]))
@@ -225,38 +223,6 @@ def test_assembled_tangent_equals_generic_kernel_assembly():
     gref = np.zeros(prob.n_dofs)
     np.add.at(gref, dofs.ravel(), fq.ravel())
     np.testing.assert_allclose(g, gref, rtol=0, atol=1e-12 * np.abs(gref).max())
-
-
-def test_single_precision_vcycle_cg_matches_direct_solve():
-    """CG with the float32 V-cycle (``linsolve.AMG_DTYPE = np.float32``) converges to the
-    direct solution; the cycle is the float64 one to single-precision rounding."""
-    from cutfem.fem import linsolve
-
-    A, b, B = _system()
-    ref = spla.spsolve(A.tocsc(), b)
-    saved = linsolve.AMG_DTYPE
-    try:
-        linsolve.AMG_DTYPE = np.float32
-        x, info = solve_linear(A, b, "amg", near_null=B, rtol=1e-10)
-    finally:
-        linsolve.AMG_DTYPE = saved
-    assert info.residual <= 1e-9
-    assert np.abs(x - ref).max() <= 1e-8 * np.abs(ref).max()
-    M64 = AMGPreconditioner(A, B, dtype=np.float64)
-    M32 = AMGPreconditioner(A, B, dtype=np.float32)
-    assert M32._single is not None and M64._single is None
-    r = np.random.default_rng(8).standard_normal(A.shape[0])
-    z64, z32 = M64(r), M32(r)
-    assert z32.dtype == np.float64
-    # single-precision rounding of the level residuals, amplified on the smooth modes
-    # (1.3e-3 measured here, 1e-4 at 95k DOFs): a perturbed, still symmetric preconditioner
-    assert np.linalg.norm(z32 - z64) <= 1e-2 * np.linalg.norm(z64)
-    y = np.random.default_rng(9).standard_normal(A.shape[0])
-    assert abs(r @ M32(y) - y @ M32(r)) <= 1e-5 * np.sqrt(abs(r @ M32(r)) * abs(y @ M32(y)))
-    x32, its32, ok32 = pcg(A, b, M32, rtol=1e-10, maxiter=500)
-    x64, its64, ok64 = pcg(A, b, M64, rtol=1e-10, maxiter=500)
-    assert ok32 and ok64 and abs(its32 - its64) <= 1
-    assert np.abs(x32 - ref).max() <= 1e-8 * np.abs(ref).max()
 
 
 def test_strict_upper_equals_triu():

@@ -44,7 +44,6 @@ LAYER_NAMES = {0: "errors/io", 1: "geometry/mesh", 2: "cutting", 3: "fem", 4: "s
 LONG_FILES = {
     "cutfem/scene/schema.py": "issue 18 item 4 splits it",
     "cutfem/scene/runner.py": "issue 18 item 3 moves the load-step loop and P2 transfer to fem",
-    "cutfem/fem/linsolve.py": "issue 18 item 6 removes its dead code",
 }
 MAX_LINES = 500
 

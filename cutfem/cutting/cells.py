@@ -19,6 +19,7 @@ import numpy as np
 
 from ..geometry.planar import centroid, inside_closed, projection, to2d
 from ..geometry.polyhedron import ConvexPiece, Facet, evaluate
+from .components import material_cells
 from .triangle import CutTriangle, float_plane
 
 
@@ -332,8 +333,6 @@ def refine_cells(state: TetCells, insertions: list[tuple[CutTriangle, int]]) -> 
 
     Returns None when no piece was touched (the state is unchanged).
     """
-    from .components import material_cells
-
     pieces = list(state.pieces)
     cells = list(state.piece_cell)
     lo = np.array([p.lo for p in pieces])

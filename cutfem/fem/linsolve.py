@@ -25,29 +25,15 @@ SOLVERS = ("auto", "amg", "direct", "cg", "gmres", "minres")
 AUTO_DIRECT_LIMIT = 10_000
 
 #: Options of ``pyamg.smoothed_aggregation_solver``. The candidates (rigid-body modes) are not
-#: relaxed further (``improve_candidates=None``): that took 2/3 of the setup (95k DOFs) for
-#: about one CG iteration less. The smoothers named here serve ``smoother="block"`` only (one
-#: forward sweep of block Gauss-Seidel before, one backward after: a symmetric cycle at half
-#: the cost of pyamg's default symmetric sweeps); the default V-cycle smooths pointwise.
+#: relaxed further (``improve_candidates=None``): that costs most of the setup for about one CG
+#: iteration less (figures in docs/performance.md). The smoothing is the V-cycle's own.
 AMG_OPTIONS = {
     "max_coarse": 300,
     "strength": "symmetric",
     "smooth": "jacobi",
     "coarse_solver": "splu",
-    "presmoother": ("block_gauss_seidel", {"sweep": "forward"}),
-    "postsmoother": ("block_gauss_seidel", {"sweep": "backward"}),
     "improve_candidates": None,
 }
-
-
-#: Precision of the V-cycle inside CG (``solve_linear``'s AMG). ``np.float32`` copies the
-#: hierarchy (operators, prolongators, smoother) to single precision (:class:`_SingleCycle`);
-#: CG, its products with ``A`` and the true-residual check stay float64, so the converged
-#: solution meets the same tolerance. In isolation the float32 cycle took 0.28 instead of
-#: 0.38 us per DOF at 266k DOFs, with the same CG iteration counts, but in whole Newton runs
-#: on the shared machine CG time did not measurably drop while the setup (the copies) grew
-#: and the peak memory rose by 10 %: off until measured on an idle machine.
-AMG_DTYPE = np.float64
 
 
 @dataclass
@@ -71,13 +57,12 @@ class AMGPreconditioner:
     The hierarchy (aggregation, prolongators, coarse operators) is pyamg's, built on 3x3
     blocks; the cycle is written out over its levels instead of ``ml.aspreconditioner()``,
     whose ``solve`` also computes two fine-level residuals and three norms per application.
-    With ``smoother="point"`` (default) every level is smoothed by one forward sweep of
-    pointwise Gauss-Seidel on a CSR copy before the coarse correction and one backward sweep
-    after: at 95k DOFs a sweep costs 0.8 products with ``A`` against 1.9 for block
-    Gauss-Seidel on BSR, for one CG iteration more (22 against 21), and the V-cycle stays
-    symmetric (so CG applies). The residual handed down after the forward sweep is ``-U x``
-    (``U`` the strict upper triangle of the level matrix, kept per level): the sweep from zero
-    solves ``(D + L) x = b``, so this is ``b - A x`` at half the cost.
+    Every level is smoothed by one forward sweep of pointwise Gauss-Seidel on a CSR copy before
+    the coarse correction and one backward sweep after, so the V-cycle is symmetric (CG needs
+    it) at less than half the cost of block Gauss-Seidel on BSR (docs/performance.md). The
+    residual handed down after the forward sweep is ``-U x`` (``U`` the strict upper triangle
+    of the level matrix, kept per level): the sweep from zero solves ``(D + L) x = b``, so this
+    is ``b - A x`` at half the cost.
 
     Parameters
     ----------
@@ -88,12 +73,6 @@ class AMGPreconditioner:
         Build the hierarchy on 3x3 blocks (BSR); requires ``n % 3 == 0``.
     options : dict, optional
         Options of ``pyamg.smoothed_aggregation_solver`` (default :data:`AMG_OPTIONS`).
-    smoother : ``"point"`` or ``"block"``
-        Pointwise Gauss-Seidel on CSR, or pyamg's smoothers from ``options`` (block
-        Gauss-Seidel on BSR).
-    dtype : ``numpy.float64`` or ``numpy.float32``
-        Precision of the cycle (``"point"`` smoother only; see :class:`_SingleCycle`). The
-        input and output of ``M(r)`` and the fine-level matrix ``A`` are float64 either way.
 
     Attributes
     ----------
@@ -105,16 +84,10 @@ class AMGPreconditioner:
     """
 
     def __init__(self, A, near_null: np.ndarray | None = None, blocks: bool = True,
-                 options: dict | None = None, smoother: str = "point",
-                 dtype: type = np.float64):
+                 options: dict | None = None):
         import pyamg
         from pyamg.relaxation.relaxation import gauss_seidel
 
-        if smoother not in ("point", "block"):
-            raise SolverError(f"AMG smoother must be 'point' or 'block', got {smoother!r}")
-        dtype = np.dtype(dtype)
-        if dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
-            raise SolverError(f"AMG dtype must be float64 or float32, got {dtype}")
         t0 = time.perf_counter()
         Ab = A.tobsr(blocksize=(3, 3)) if blocks else A.tocsr()
         B = None if near_null is None else np.ascontiguousarray(near_null, dtype=float)
@@ -122,32 +95,21 @@ class AMGPreconditioner:
         self.n = A.shape[0]
         self.shape = A.shape
         self.blocks = blocks
-        self.smoother = smoother
-        self.dtype = dtype
         self._gs = gauss_seidel
         self._csr = []
         for lvl in self.ml.levels:
             M = sp.csr_matrix(lvl.A)
             M.sort_indices()
             self._csr.append(M)
-        if smoother == "point":                  # pyamg's BSR copies are no longer needed
-            for lvl, M in zip(self.ml.levels[:-1], self._csr[:-1], strict=True):
-                lvl.A = M
+        for lvl, M in zip(self.ml.levels[:-1], self._csr[:-1], strict=True):
+            lvl.A = M                            # pyamg's BSR copies are no longer needed
         self.A = self._csr[0]
-        self._single = None
-        self._upper = []
-        if dtype == np.float32 and smoother == "point" and len(self.ml.levels) > 1:
-            self._single = _SingleCycle(self.ml, self._csr)
-        elif smoother == "point":
-            self._upper = [_strict_upper(M, -1.0) for M in self._csr[:-1]]
+        self._upper = [_strict_upper(M, -1.0) for M in self._csr[:-1]]
         self.setup_time = time.perf_counter() - t0
 
     def __call__(self, r: np.ndarray) -> np.ndarray:
         """Apply one V-cycle to ``r`` (zero initial guess)."""
-        r = np.ravel(np.asarray(r, dtype=float))
-        if self._single is not None:
-            return self._single(r)
-        return self._cycle(0, r)
+        return self._cycle(0, np.ravel(np.asarray(r, dtype=float)))
 
     def _cycle(self, lvl: int, b: np.ndarray) -> np.ndarray:
         levels = self.ml.levels
@@ -156,94 +118,16 @@ class AMGPreconditioner:
             return np.asarray(self.ml.coarse_solver(L.A, b)).ravel()
         x = np.zeros_like(b)
         A = self._csr[lvl]
-        if self.smoother == "point":
-            self._gs(A, x, b, sweep="forward")
-            # the sweep from x = 0 solves (D + L) x = b, so b - A x = -U x: half a product
-            residual = self._upper[lvl] @ x
-        else:
-            L.presmoother(L.A, x, b)
-            residual = b - A @ x
-        coarse = L.R @ residual
+        self._gs(A, x, b, sweep="forward")
+        # the sweep from x = 0 solves (D + L) x = b, so b - A x = -U x: half a product
+        coarse = L.R @ (self._upper[lvl] @ x)
         x += L.P @ self._cycle(lvl + 1, coarse)
-        if self.smoother == "point":
-            self._gs(A, x, b, sweep="backward")
-        else:
-            L.postsmoother(L.A, x, b)
+        self._gs(A, x, b, sweep="backward")
         return x
-
-    def operator(self) -> spla.LinearOperator:
-        """The V-cycle as a scipy LinearOperator."""
-        return spla.LinearOperator(self.shape, matvec=self, dtype=float)
 
     def operator_complexity(self) -> float:
         """Sum of the nonzeros of all levels over those of the fine level."""
         return float(self.ml.operator_complexity())
-
-
-class _SingleCycle:
-    """The point Gauss-Seidel V-cycle of an :class:`AMGPreconditioner` in single precision.
-
-    The hierarchy (operators, prolongators, restrictions) is copied to float32 and the cycle
-    runs on float32 vectors with preallocated buffers; only the coarsest solve (SuperLU,
-    float64) and the caller's CG stay in double precision. The V-cycle is memory-bound, and
-    float32 values cut the bytes per nonzero from 12 to 8 (a 4-byte column index stays). The
-    residual after the forward sweep from ``x = 0`` is ``-U x`` (``U`` the strict upper
-    triangle), since the sweep solves ``(D + L) x = b``: half a product with the operator.
-    In exact arithmetic this is the same linear operator as the float64 cycle; in float32 it
-    is symmetric to rounding (about 1e-7 relative), which CG to 1e-8 tolerates.
-
-    Parameters
-    ----------
-    ml : pyamg.MultilevelSolver
-    csr : list of scipy.sparse.csr_matrix
-        The level operators (CSR, sorted indices, float64).
-    """
-
-    def __init__(self, ml, csr: list):
-        from pyamg import amg_core
-
-        self._gs = amg_core.gauss_seidel
-        f4 = np.float32
-        self.levels = []
-        for lvl, M in zip(ml.levels[:-1], csr[:-1], strict=True):
-            A4 = sp.csr_matrix((M.data.astype(f4), M.indices, M.indptr), shape=M.shape)
-            A4.has_sorted_indices = True
-            n = M.shape[0]
-            U = _strict_upper(A4, -1.0)
-            self.levels.append({"A": A4, "U": U, "P": _single(lvl.P), "R": _single(lvl.R),
-                                "x": np.zeros(n, dtype=f4), "n": n})
-        self.coarse_A = ml.levels[-1].A
-        self.coarse_solver = ml.coarse_solver
-
-    def __call__(self, r: np.ndarray) -> np.ndarray:
-        """One V-cycle on ``r`` (float64 in, float64 out)."""
-        return self._cycle(0, r.astype(np.float32)).astype(np.float64)
-
-    def _cycle(self, i: int, b: np.ndarray) -> np.ndarray:
-        if i == len(self.levels):
-            z = self.coarse_solver(self.coarse_A, b.astype(np.float64))
-            return np.asarray(z, dtype=np.float32).ravel()
-        L = self.levels[i]
-        A, x, n = L["A"], L["x"], L["n"]
-        x.fill(0.0)
-        self._gs(A.indptr, A.indices, A.data, x, b, 0, n, 1)
-        coarse = L["R"] @ (L["U"] @ x)
-        x += L["P"] @ self._cycle(i + 1, coarse)
-        self._gs(A.indptr, A.indices, A.data, x, b, n - 1, -1, -1)
-        return x
-
-
-def _single(M):
-    """A float32 copy of a BSR or CSR matrix sharing its index arrays (``M.astype`` on BSR
-    also re-checks duplicates: most of the copy's time)."""
-    if M.format == "bsr":
-        S = sp.bsr_matrix((M.data.astype(np.float32), M.indices, M.indptr), shape=M.shape,
-                          blocksize=M.blocksize, copy=False)
-    else:
-        S = sp.csr_matrix((M.data.astype(np.float32), M.indices, M.indptr), shape=M.shape,
-                          copy=False)
-    S.has_sorted_indices = M.has_sorted_indices
-    return S
 
 
 def _strict_upper(A: sp.csr_matrix, scale: float = 1.0) -> sp.csr_matrix:
@@ -324,8 +208,8 @@ class AMGCache:
 
 def _direct(A, b, nb):
     """SuperLU without pivoting first (the tangent is usually symmetric positive definite, and
-    threshold pivoting wrecks the fill-reducing ordering: a cut P2 beam took 23 s instead of
-    0.6 s), then with the default threshold pivoting if that fails (indefinite tangents)."""
+    threshold pivoting wrecks the fill-reducing ordering; figures in docs/performance.md), then
+    with the default threshold pivoting if that fails (indefinite tangents)."""
     A = A.tocsc()
     x, res = None, np.inf
     for opts in ({"diag_pivot_thresh": 0.0, "options": {"SymmetricMode": True}}, {}):
@@ -405,9 +289,9 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
 def _blas_single_thread():
     """BLAS limited to one thread, when threadpoolctl is installed (otherwise no change).
 
-    The AMG setup and the Krylov loop make many small level-1/2 BLAS calls: threads gain
-    nothing on them, and on a busy machine OpenBLAS's spinning worker threads made the setup
-    up to 4 times slower (measured with ``OPENBLAS_NUM_THREADS=1`` on the shared 2-core box).
+    The AMG setup and the Krylov loop make many small level-1/2 BLAS calls that threads do not
+    speed up, and spinning OpenBLAS threads slow them down on a busy machine
+    (docs/performance.md).
     """
     try:
         from threadpoolctl import threadpool_limits
@@ -439,7 +323,7 @@ def _iterative(A, b, nb, method, near_null, rtol, maxiter, blocks, accept, x0, c
             # the kept hierarchy; CG runs on the current matrix (in the hierarchy's format)
             P = cache.M
             t0 = time.perf_counter()
-            Amv = _same_format(A, P.A)
+            Amv = A.tocsr()                # the format of the hierarchy's fine matrix
             budget = min(maxiter, cache.budget())
             x, it, ok = _krylov(krylov, A, Amv, b, P, rtol, budget, x0, info.history)
             t_solve += time.perf_counter() - t0
@@ -449,7 +333,7 @@ def _iterative(A, b, nb, method, near_null, rtol, maxiter, blocks, accept, x0, c
             if ok and 2 * it > cache.fresh_iterations + cache.budget():
                 cache.stale = True            # drifting towards the budget: rebuild next time
         if not ok:
-            P = AMGPreconditioner(A, near_null, blocks, dtype=AMG_DTYPE)
+            P = AMGPreconditioner(A, near_null, blocks)
             info.setup_time = P.setup_time
             t0 = time.perf_counter()
             Amv = P.A
@@ -485,18 +369,6 @@ def _iterative(A, b, nb, method, near_null, rtol, maxiter, blocks, accept, x0, c
         raise SolverError(f"{method}: true relative residual {info.residual:.3g} after "
                           f"{info.iterations} iterations (fallback {info.fallback})")
     return x, info
-
-
-def amg_preconditioner(A: sp.csr_matrix, near_null: np.ndarray | None, blocks: bool = True):
-    """Smoothed-aggregation V-cycle as a LinearOperator (see :class:`AMGPreconditioner`)."""
-    return AMGPreconditioner(A, near_null, blocks).operator()
-
-
-def _same_format(A, like):
-    """``A`` in the sparse format (and block size) of ``like``, for fast products."""
-    if like.format == "bsr":
-        return A.tobsr(blocksize=like.blocksize)
-    return A.tocsr()
 
 
 def pcg(A, b: np.ndarray, M, rtol: float = 1e-8, maxiter: int = 1000,

@@ -12,7 +12,7 @@ from __future__ import annotations
 from fractions import Fraction
 from math import inf, lcm, nextafter
 
-from .exact import canonical
+from .exact import canonical, plane_key
 from .planar import lower_yx, projection, sort_ccw, to2d
 
 
@@ -279,8 +279,6 @@ def tetrahedron(verts, planes, fverts: tuple | None = None) -> ConvexPiece:
     """A piece for a tetrahedron with vertices ``verts`` and face planes (plane ``i`` opposite
     vertex ``i``, oriented positive inside); ``fverts``, the vertices rounded to float, when
     known."""
-    from .exact import plane_key
-
     keys = [plane_key(p) for p in planes]
     vplanes = tuple(frozenset(keys[f] for f in range(4) if f != i) for i in range(4))
     facets = {keys[f]: Facet(1 if planes[f] == keys[f] else -1) for f in range(4)}
