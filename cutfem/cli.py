@@ -86,11 +86,8 @@ def _cmd_render(args) -> int:
 
 
 def _cmd_report(args) -> int:
-    try:
-        from validation.report import build_report
-    except ImportError as exc:
-        raise CutfemError("report: the validation package is not installed (install cutfem "
-                          f"from its source tree: pip install -e .) ({exc})") from None
+    from .validation.report import build_report
+
     path = build_report(args.out, quick=args.quick, progress=not args.quiet)
     if not args.quiet:
         print(f"cutfem: wrote {path}")

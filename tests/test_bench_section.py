@@ -1,4 +1,5 @@
-"""The Benchmarks section of the report and the bench result writer (validation.bench._results).
+"""The Benchmarks section of the report and the bench result writer
+(cutfem.validation.bench._results).
 
 Synthetic result files in a temporary folder: the section shows every table and target with its
 met status, the fitted exponent equals an independent ``np.polyfit`` on the logs, the plots are
@@ -15,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from validation.bench import _results
-from validation.bench_section import bench_section, fmt, load
+from cutfem.validation.bench import _results
+from cutfem.validation.bench_section import bench_section, fmt, load
 
 PNG = b"\x89PNG\r\n\x1a\n"
 N = np.array([1000, 8000, 27000, 64000, 125000])

@@ -29,7 +29,7 @@ from conftest import merge, octahedron, square
 
 import cutfem
 from cutfem.fem import LinearElastic, NeoHookean, Problem
-from validation.remeshing import (
+from cutfem.validation.remeshing import (
     cg_lanczos_extremes,
     extreme_eigenvalues,
     floored_lumped_mass,
@@ -246,7 +246,7 @@ def test_tiny_free_fragment_fragment_integration_no_garbage(coarse):
 
 def test_conforming_reference_mesh_is_split_along_the_cut():
     # the TetGen comparison mesh (validation/remeshing.py) separates exactly like the cut
-    from validation.remeshing import conforming_mesh, geometries, min_dihedral
+    from cutfem.validation.remeshing import conforming_mesh, geometries, min_dihedral
 
     plane, tcut, _ = geometries(2, "6tet")
     for geom, pieces in ((plane, 2), (tcut, 1)):

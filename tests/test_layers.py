@@ -12,7 +12,8 @@ The test walks the AST of every module of ``cutfem`` (and of ``validation/``, in
   ``obj._x`` where ``obj`` is not ``self``/``cls`` and ``_x`` is not defined in the reading
   module (as a function, class, class attribute or an attribute it assigns); dunder names and
   the namedtuple API (``_replace``, ``_asdict``...) are public;
-* a module without a docstring, or a file over 500 lines (the scene schema is being split).
+* an import of the top-level name ``validation`` (it is installed as ``cutfem.validation``);
+* a module without a docstring, or a file of ``cutfem/`` over 500 lines.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = {"cutfem": ROOT / "cutfem"}
+PACKAGES = {"cutfem": ROOT / "cutfem", "cutfem.validation": ROOT / "validation"}
 
 #: Layer of each module, by longest matching name prefix (a new top-level module must be added).
 LAYERS = {
@@ -97,8 +98,6 @@ def _resolve(module: str, node: ast.ImportFrom) -> str | None:
         for _ in range(node.level - 1):
             pkg = pkg.rpartition(".")[0]
         base = f"{pkg}.{node.module}" if node.module else pkg
-    if base.startswith("validation"):
-        base = "cutfem." + base
     return base if base in MODULES else None
 
 
@@ -108,8 +107,6 @@ def _imports(module: str):
         if isinstance(node, ast.Import):
             for alias in node.names:
                 name = alias.name
-                if name.startswith("validation"):
-                    name = "cutfem." + name
                 while name and name not in MODULES:
                     name = name.rpartition(".")[0]
                 if name:
@@ -131,6 +128,20 @@ def _imports(module: str):
 
 def _graph() -> dict[str, set[str]]:
     return {m: {t for t, _, _ in _imports(m) if t != m} for m in MODULES}
+
+
+def test_nothing_imports_the_top_level_name_validation():
+    bad = []
+    for module, tree in TREES.items():
+        for node in ast.walk(tree):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            bad += [f"{MODULES[module].relative_to(ROOT)}:{node.lineno}: {n}" for n in names
+                    if n == "validation" or n.startswith("validation.")]
+    assert bad == [], "\n".join(bad)
 
 
 def test_every_module_has_a_layer():
@@ -272,5 +283,5 @@ def test_module_says_what_it_is_for_and_is_short(name):
     if not (path.name == "__init__.py" and not path.read_text().strip()):
         assert doc and len(doc.split()) >= 4, f"{rel}: no module docstring"
     lines = len(path.read_text(encoding="utf-8").splitlines())
-    if rel not in LONG_FILES:
+    if rel.startswith("cutfem/") and rel not in LONG_FILES:
         assert lines <= MAX_LINES, f"{rel}: {lines} lines (the limit is {MAX_LINES})"

@@ -1,12 +1,12 @@
 """Every validation case in quick mode: the measured values are within the case's tolerance.
 
-One test per case (``validation.runner.CASES``); the full refinement study is
-``python -m validation.report --out DIR``.
+One test per case (``cutfem.validation.runner.CASES``); the full refinement study is
+``python -m cutfem.validation.report --out DIR``.
 """
 
 import pytest
 
-from validation.runner import CASES, run_case
+from cutfem.validation.runner import CASES, run_case
 
 
 @pytest.mark.parametrize("name", CASES)

@@ -1,12 +1,13 @@
 """The ``Benchmarks`` section of the validation report: the latest figures of the bench scripts.
 
 The report does not run the benchmarks (they take minutes); it reads every
-``validation/bench/*.json`` that the scripts wrote through :mod:`validation.bench._results` and
-shows, per benchmark, its table (the ``columns`` in order, with their labels), its targets
-(met in green, not met in red), the machine, the date and the command that reruns it, and one
-log-log plot per ``scaling`` entry: the measured points, the least-squares line of log y over
-log x and its exponent. A file in another shape, or one that cannot be read, is listed as
-"not in the benchmark format" with the command to rerun; it never stops the report.
+``validation/bench/*.json`` that the scripts wrote through
+:mod:`cutfem.validation.bench._results` and shows, per benchmark, its table (the ``columns`` in
+order, with their labels), its targets (met in green, not met in red), the machine, the date and
+the command that reruns it, and one log-log plot per ``scaling`` entry: the measured points, the
+least-squares line of log y over log x and its exponent. A file in another shape, or one that
+cannot be read, is listed as "not in the benchmark format" with the command to rerun; it never
+stops the report.
 
 :func:`bench_section` returns ``(html, markdown)``; :func:`load` reads the folder.
 """
@@ -22,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .report import _b64, _finish, _plt, html_table, md_table
+from .report_format import finish_plot, html_table, md_table, png_base64, pyplot
 
 #: Folder of the bench scripts and their JSON files.
 DEFAULT_DIR = Path(__file__).resolve().parent / "bench"
@@ -35,7 +36,7 @@ KNOWN_KEYS = {"bench", "title", "command", "date", "machine", "columns", "rows",
 
 @dataclass
 class Bench:
-    """One benchmark result file in the :mod:`validation.bench._results` format."""
+    """One benchmark result file in the :mod:`cutfem.validation.bench._results` format."""
 
     path: Path
     doc: dict
@@ -193,7 +194,7 @@ def scaling_plot(b: Bench, entry: dict, path: Path) -> tuple[Path | None, float 
         return None, None, 0
     labels = dict(b.columns)
     res = fit(xs, ys)
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.6, 4.0))
     ax.loglog([p[0] for p in pts], [p[1] for p in pts], "o", color="#1f77b4", label="measured")
     label = str(entry.get("label") or f"{yk} over {xk}")
@@ -206,8 +207,8 @@ def scaling_plot(b: Bench, entry: dict, path: Path) -> tuple[Path | None, float 
     else:
         title = f"{b.title}\n{label}: too few points for an exponent"
     path.parent.mkdir(parents=True, exist_ok=True)
-    _finish(plt, fig, ax, path, str(labels.get(xk, xk)), title,
-            ylabel=str(labels.get(yk, yk)))
+    finish_plot(plt, fig, ax, path, str(labels.get(xk, xk)), title,
+                ylabel=str(labels.get(yk, yk)))
     return path, None if res is None else res[0], len(pts)
 
 
@@ -254,7 +255,7 @@ def _one(b: Bench, out: Path) -> tuple[list[str], list[str]]:
                       str(n), "-" if p is None else f"{p:.3f}",
                       "-" if stored is None else f"{stored:.3f}"])
         if png is not None:
-            imgs.append(f"<img src='data:image/png;base64,{_b64(png)}' "
+            imgs.append(f"<img src='data:image/png;base64,{png_base64(png)}' "
                         f"alt='{html.escape(stem)}'>")
             links.append(f"![{stem}](bench/{png.name})")
     if srows:

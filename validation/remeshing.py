@@ -25,7 +25,7 @@ fragments make its ``M^-1 K`` arbitrarily stiff.
 
 Usage::
 
-    from validation.remeshing import remeshing_table, format_table
+    from cutfem.validation.remeshing import remeshing_table, format_table
     print(format_table(remeshing_table(quick=True)))
 """
 
@@ -224,8 +224,8 @@ def tetgen_mesh(points, triangles, switches: str) -> tuple[np.ndarray, np.ndarra
     try:
         import tetgen
     except ImportError as err:
-        raise ImportError("the conforming remeshing needs TetGen: "
-                          "python -m pip install -e '.[compare]'") from err
+        raise ImportError("the conforming remeshing needs TetGen (a dependency of cutfem): "
+                          "python -m pip install tetgen") from err
 
     tg = tetgen.TetGen(np.asarray(points, float), np.asarray(triangles, np.int32))
     with _quiet_fd():                      # TetGen prints "parsing switches" from C

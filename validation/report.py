@@ -1,18 +1,17 @@
 """The validation report: one self-contained HTML page plus the same tables as Markdown.
 
-``python -m validation.report --out DIR [--quick]`` (or :func:`build_report`) runs every case of
-:data:`validation.runner.CASES` over P1 / P2 and element / fragment integration, writes
-``DIR/index.html`` (images embedded as base64 PNG), ``DIR/report.md``, per case the PNG plots and
-``DIR/<case>/<variant>.vtu`` + ``_surface.vtp`` (open in ParaView). The last section,
+``python -m cutfem.validation.report --out DIR [--quick]`` (or :func:`build_report`) runs every
+case of :data:`cutfem.validation.runner.CASES` over P1 / P2 and element / fragment integration,
+writes ``DIR/index.html`` (images embedded as base64 PNG), ``DIR/report.md``, per case the PNG
+plots and ``DIR/<case>/<variant>.vtu`` + ``_surface.vtp`` (open in ParaView). The last section,
 "Benchmarks", shows the latest figures of ``validation/bench/*.json``
-(:mod:`validation.bench_section`; the report does not run the benchmarks), plots in
+(:mod:`cutfem.validation.bench_section`; the report does not run the benchmarks), plots in
 ``DIR/bench/``.
 """
 
 from __future__ import annotations
 
 import argparse
-import base64
 import html
 import math
 import os
@@ -22,6 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .report_format import finish_plot as _finish
+from .report_format import fmt as _fmt
+from .report_format import html_table, md_table
+from .report_format import png_base64 as _b64
+from .report_format import pyplot as _plt
 from .runner import CASES, VARIANTS, CaseReport, pairwise_rates, pareto_front, run_case
 
 COLORS = {"P1-element": "#1f77b4", "P1-fragment": "#17becf", "P2-element": "#d62728",
@@ -30,12 +34,6 @@ MARKERS = {"element": "s", "fragment": "o"}
 
 
 # ---------------------------------------------------------------------------- formatting
-def _fmt(x, spec=".3e") -> str:
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "-"
-    return format(x, spec)
-
-
 def _status(v) -> str:
     if v.negative:
         return "pass (neg. control)" if v.within_tol else "FAIL (neg. control)"
@@ -100,38 +98,7 @@ def variant_rows(r: CaseReport) -> list[list[str]]:
              _rate_text(v), _status(v)] for v in r.variants]
 
 
-def md_table(head, rows) -> str:
-    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    out += ["| " + " | ".join(c.replace("|", "/") for c in row) + " |" for row in rows]
-    return "\n".join(out)
-
-
-def html_table(head, rows, status_col: int | None = None,
-               row_classes: list[str] | None = None) -> str:
-    """HTML table of string cells; a row is red (class ``fail``) when a cell says FAIL / OUT /
-    beyond, or carries the class given in ``row_classes`` (one per row, "" for none)."""
-    out = ["<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in head) + "</tr>"]
-    for i, row in enumerate(rows):
-        if row_classes is not None:
-            cls = f' class="{row_classes[i]}"' if row_classes[i] else ""
-        else:
-            bad = any(("FAIL" in c or " OUT" in c or "beyond" in c) for c in row)
-            cls = ' class="fail"' if bad else ""
-        out.append(f"<tr{cls}>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>")
-    out.append("</table>")
-    return "\n".join(out)
-
-
 # ---------------------------------------------------------------------------- plots
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def convergence_plot(r: CaseReport, path: Path) -> Path:
     """Relative error against element size, per variant, with the expected slopes."""
     plt = _plt()
@@ -152,20 +119,6 @@ def convergence_plot(r: CaseReport, path: Path) -> Path:
                 ax.loglog(h, e, ls=":", color=COLORS[v.label], lw=1,
                           label=f"slope {v.expected_rate:g}")
     return _finish(plt, fig, ax, path, "element size h [model units]", r.name)
-
-
-def _finish(plt, fig, ax, path: Path, xlabel: str, title: str,
-            ylabel: str = "relative error") -> Path:
-    """Labels, grid and legend of a log-log plot, then save and close it."""
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title, fontsize=10)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
 
 
 def accuracy_time_plot(r: CaseReport, path: Path) -> Path:
@@ -224,21 +177,18 @@ def picture(emb, disp: np.ndarray, path: Path, title: str = "") -> Path | None:
     return path
 
 
-def _b64(path: Path | None) -> str:
-    if path is None or not Path(path).exists():
-        return ""
-    return base64.b64encode(Path(path).read_bytes()).decode()
-
-
 # ---------------------------------------------------------------------------- remeshing
 def remeshing_section(quick: bool) -> tuple[str, str] | None:
-    """(html, markdown) of the conditioning comparison, if :mod:`validation.remeshing` exists."""
+    """(html, markdown) of the conditioning comparison (:mod:`cutfem.validation.remeshing`)."""
     try:
         from . import remeshing
     except ImportError:
         return None
     try:
         rows = remeshing.remeshing_table(quick)
+    except ImportError as exc:                                   # a missing dependency: say so
+        msg = f"Not run: {exc}."
+        return f"<p>{html.escape(msg)}</p>", msg
     except Exception as exc:                                     # report, do not hide
         msg = f"remeshing_table failed: {type(exc).__name__}: {exc}"
         return f'<p class="failtext">{html.escape(msg)}</p>', f"**{msg}**"
@@ -350,7 +300,7 @@ def _write(out: Path, reports: list[CaseReport], quick: bool, wall: float,
         H += ["<h2>Conditioning: cut mesh vs conforming remeshing</h2>", rem[0]]
         M += ["## Conditioning: cut mesh vs conforming remeshing", "", rem[1], ""]
     for r in reports:
-        mod_doc = __import__(f"validation.cases.{r.name}", fromlist=["x"]).__doc__ or ""
+        mod_doc = __import__(f"{__package__}.cases.{r.name}", fromlist=["x"]).__doc__ or ""
         verdict = "PASS" if r.passed else "FAIL"
         H += [f"<h2 id='{r.name}'>{html.escape(r.title)} "
               f"<small>(REFERENCES {r.section}, {verdict})</small></h2>",
@@ -389,8 +339,8 @@ def _write(out: Path, reports: list[CaseReport], quick: bool, wall: float,
 
 
 def main(argv=None) -> int:
-    """Command line: ``python -m validation.report --out DIR [--quick]``."""
-    ap = argparse.ArgumentParser(prog="python -m validation.report", description=__doc__)
+    """Command line: ``python -m cutfem.validation.report --out DIR [--quick]``."""
+    ap = argparse.ArgumentParser(prog="python -m cutfem.validation.report", description=__doc__)
     ap.add_argument("--out", required=True, help="output directory")
     ap.add_argument("--quick", action="store_true", help="small refinement sequences (CI)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")

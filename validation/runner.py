@@ -1,6 +1,6 @@
 """Refinement sequences, error / rate / time bookkeeping for the validation cases.
 
-A case module (``validation.cases.<name>``) exposes
+A case module (``cutfem.validation.cases.<name>``) exposes
 
 * ``NAME``, ``TITLE``, ``SECTION`` (of ``REFERENCES.md``), ``QUANTITY`` (what is measured),
   ``REFERENCE`` (the value), ``REFERENCE_LABEL`` (formula / source), ``TOL`` (relative tolerance at
@@ -254,8 +254,8 @@ def pareto_front(points: Iterable[tuple[float, float]]) -> list[tuple[float, flo
 
 # ---------------------------------------------------------------------------- cases
 def load_case(name: str):
-    """Import ``validation.cases.<name>``."""
-    return importlib.import_module(f"validation.cases.{name}")
+    """Import ``cutfem.validation.cases.<name>``."""
+    return importlib.import_module(f"{__package__}.cases.{name}")
 
 
 def tol_of(mod, r, quick: bool = False) -> float:
@@ -329,7 +329,7 @@ def run_case(name: str, quick: bool = False, out_dir: str | Path | None = None,
     Parameters
     ----------
     name : str
-        Module name in :mod:`validation.cases`.
+        Module name in :mod:`cutfem.validation.cases`.
     quick : bool
         Use the case's quick (CI) refinement sequence.
     out_dir : path, optional

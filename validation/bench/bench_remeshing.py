@@ -1,7 +1,7 @@
 """Virtual nodes against conforming (TetGen) remeshing: conditioning and stable time step.
 
-Prints the table of :func:`validation.remeshing.remeshing_table` (Markdown) and writes the rows
-to ``bench_remeshing.json`` beside this file (``--json PATH``: also to another file).
+Prints the table of :func:`cutfem.validation.remeshing.remeshing_table` (Markdown) and writes the
+rows to ``bench_remeshing.json`` beside this file (``--json PATH``: also to another file).
 
     python validation/bench/bench_remeshing.py --quick          # about a minute
     python validation/bench/bench_remeshing.py --json out.json  # full: several minutes
@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from _results import write  # noqa: E402
 
-from validation.remeshing import format_table, remeshing_table  # noqa: E402
+from cutfem.validation.remeshing import format_table, remeshing_table  # noqa: E402
 
 
 def main(argv=None) -> int:

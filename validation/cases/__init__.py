@@ -1,1 +1,1 @@
-"""Validation cases: one module per case (see :mod:`validation.runner` for the protocol)."""
+"""Validation cases: one module per case (see :mod:`cutfem.validation.runner` for the protocol)."""

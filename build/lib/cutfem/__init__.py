@@ -1,0 +1,40 @@
+"""cutfem: arbitrary cutting of deformable tetrahedral meshes and elasticity on the result.
+
+The cutting algorithm is that of Sifakis, Der and Fedkiw, "Arbitrary cutting of deformable
+tetrahedralized objects" (SCA 2007), with every topological decision made in exact arithmetic.
+"""
+
+from .box_meshes import box_mesh
+from .cutting.embedded import EmbeddedMesh
+from .cutting.locate import locate
+from .cutting.soup import merge_surfaces, read_surface
+from .errors import (
+    ConvergenceError,
+    CutError,
+    CutfemError,
+    MeshError,
+    SceneError,
+    SingularSystemError,
+    SolverError,
+    SurfaceError,
+)
+from .fem import (
+    Dynamics,
+    LinearElastic,
+    NeoHookean,
+    Problem,
+    StVenantKirchhoff,
+    make_material,
+    solve_dynamic,
+)
+from .mesh_input import as_tet_mesh, check_tet_mesh, read_mesh
+from .scene import Scene
+from .version import __version__
+
+__all__ = [
+    "ConvergenceError", "CutError", "CutfemError", "MeshError", "SceneError",
+    "SingularSystemError", "EmbeddedMesh", "SolverError", "SurfaceError",
+    "as_tet_mesh", "box_mesh", "merge_surfaces", "check_tet_mesh", "read_mesh", "read_surface",
+    "Dynamics", "LinearElastic", "NeoHookean", "Problem", "StVenantKirchhoff", "locate",
+    "Scene", "make_material", "solve_dynamic", "__version__",
+]

@@ -1,0 +1,154 @@
+"""Generators of tetrahedral box meshes: 5 and 6 tetrahedra per cube, and a BCC lattice."""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+
+import numpy as np
+import skfem
+
+from .errors import MeshError
+from .mesh_input import make_tet_mesh
+
+PATTERNS = ("5tet", "6tet", "bcc")
+
+
+def _grid(size, cells, origin):
+    axes = [np.linspace(o, o + s, n + 1) for o, s, n in zip(origin, size, cells, strict=True)]
+    X, Y, Z = np.meshgrid(*axes, indexing="ij")
+    pts = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
+    nx, ny, nz = cells
+
+    def vid(i, j, k):
+        return (i * (ny + 1) + j) * (nz + 1) + k
+
+    return pts, vid
+
+
+def _cube_corners(vid, i, j, k):
+    """Corner ids of cube (i, j, k) indexed by local bits (dx, dy, dz) -> 4*dx + 2*dy + dz."""
+    return [vid(i + dx, j + dy, k + dz) for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)]
+
+
+# Local corner index: 4*dx + 2*dy + dz.
+_FIVE = [(0, 4, 2, 1), (6, 4, 2, 7), (5, 4, 1, 7), (3, 2, 1, 7), (4, 2, 1, 7)]
+_FIVE_MIRROR = [(4, 0, 6, 5), (2, 0, 6, 3), (1, 0, 5, 3), (7, 6, 5, 3), (0, 6, 5, 3)]
+
+
+def _five_tet(size, cells, origin):
+    pts, vid = _grid(size, cells, origin)
+    tets = []
+    for i, j, k in itertools.product(*(range(n) for n in cells)):
+        c = _cube_corners(vid, i, j, k)
+        pattern = _FIVE if (i + j + k) % 2 == 0 else _FIVE_MIRROR
+        tets.extend([c[a], c[b], c[d], c[e]] for a, b, d, e in pattern)
+    return pts, np.array(tets)
+
+
+def _six_tet(size, cells, origin):
+    pts, vid = _grid(size, cells, origin)
+    tets = []
+    for i, j, k in itertools.product(*(range(n) for n in cells)):
+        c = _cube_corners(vid, i, j, k)
+        for perm in itertools.permutations(range(3)):
+            bits = [0, 0, 0]
+            chain = [c[0]]
+            for axis in perm:
+                bits[axis] = 1
+                chain.append(c[4 * bits[0] + 2 * bits[1] + bits[2]])
+            tets.append(chain)
+    return pts, np.array(tets)
+
+
+def _bcc(size, cells, origin):
+    """Body-centred cubic lattice: two cube centres and a face edge per tetrahedron.
+
+    Across a boundary face the missing neighbour centre is replaced by the face centre, so the
+    mesh fills the box exactly.
+    """
+    pts, vid = _grid(size, cells, origin)
+    nx, ny, nz = cells
+    h = np.asarray(size, float) / np.asarray(cells)
+    o = np.asarray(origin, float)
+    extra = []
+
+    def add(p):
+        extra.append(p)
+        return len(pts) + len(extra) - 1
+
+    centre = {}
+    for i, j, k in itertools.product(range(nx), range(ny), range(nz)):
+        centre[i, j, k] = add(o + h * (np.array([i, j, k]) + 0.5))
+    tets = []
+    for i, j, k in itertools.product(range(nx), range(ny), range(nz)):
+        for axis in range(3):
+            for side in (0, 1):
+                nb = [i, j, k]
+                nb[axis] += 1 if side else -1
+                inside = 0 <= nb[axis] < cells[axis]
+                if inside and side == 0:
+                    continue  # interior faces are visited once, from the lower cube
+                if inside:
+                    other = centre[tuple(nb)]
+                else:
+                    fc = o + h * (np.array([i, j, k]) + 0.5)
+                    fc[axis] = o[axis] + h[axis] * ([i, j, k][axis] + side)
+                    other = add(fc)
+                # the four corners of the face, in cyclic order
+                a1, a2 = [a for a in range(3) if a != axis]
+                ring = [(0, 0), (1, 0), (1, 1), (0, 1)]
+                corners = []
+                for u, v in ring:
+                    idx = [i, j, k]
+                    idx[axis] += side
+                    idx[a1] += u
+                    idx[a2] += v
+                    corners.append(vid(*idx))
+                for m in range(4):
+                    tets.append([centre[i, j, k], other, corners[m], corners[(m + 1) % 4]])
+    return np.vstack([pts, np.array(extra)]), np.array(tets)
+
+
+def box_mesh(size: Sequence[float] = (1.0, 1.0, 1.0), cells: Sequence[int] = (1, 1, 1),
+             pattern: str = "6tet", origin: Sequence[float] = (0.0, 0.0, 0.0),
+             perturb: float = 0.0, seed: int | None = None) -> skfem.MeshTet:
+    """Tetrahedral mesh of the box ``origin + [0, size]``.
+
+    Parameters
+    ----------
+    size, cells, origin
+        Box extent, number of cubes along each axis, lower corner.
+    pattern
+        ``"5tet"`` (five tetrahedra per cube, alternating), ``"6tet"`` (Kuhn split, six per
+        cube) or ``"bcc"`` (body-centred cubic lattice, as in the paper).
+    perturb
+        Move interior nodes randomly by up to this fraction of the smallest cube edge (the
+        elements stay positively oriented for ``perturb < 0.2``); boundary nodes stay on the box.
+    seed
+        Seed of the perturbation.
+
+    Returns
+    -------
+    skfem.MeshTet
+        With positively oriented elements.
+    """
+    if pattern not in PATTERNS:
+        raise MeshError(f"unknown box_mesh pattern {pattern!r}; choose one of {PATTERNS}")
+    cells = tuple(int(n) for n in cells)
+    if len(cells) != 3 or min(cells) < 1:
+        raise MeshError(f"box_mesh cells must be three positive integers, got {cells}")
+    size = tuple(float(s) for s in size)
+    if len(size) != 3 or not all(np.isfinite(size)) or min(size) <= 0:
+        raise MeshError(f"box_mesh size must be three positive finite numbers, got {size}")
+    builder = {"5tet": _five_tet, "6tet": _six_tet, "bcc": _bcc}[pattern]
+    pts, tets = builder(size, cells, tuple(float(o) for o in origin))
+    if perturb:
+        rng = np.random.default_rng(seed)
+        h = min(s / n for s, n in zip(size, cells, strict=True))
+        lo, hi = np.asarray(origin, float), np.asarray(origin, float) + size
+        on_boundary = np.isclose(pts, lo) | np.isclose(pts, hi)
+        shift = rng.uniform(-perturb * h, perturb * h, size=pts.shape)
+        shift[on_boundary] = 0.0
+        pts = pts + shift
+    return make_tet_mesh(pts, tets, orient=True)

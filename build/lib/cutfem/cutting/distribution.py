@@ -1,0 +1,119 @@
+"""Distribution of a cutting triangle soup to the tetrahedra it may cross.
+
+A cut at rest merges coplanar triangles into polygons (:mod:`cutfem.cutting.coplanar`) and hands
+each polygon to every material cell of every tetrahedron the broad phase keeps. A cut placed
+against deformed positions hands every triangle to each copy it may cross, mapped into that copy's
+rest space through the copy's own exact affine map (current tetrahedron to rest tetrahedron), so
+each copy is cut where the deformed material was. The result is, per original tetrahedron, the
+list of ``(cut triangle, cell)`` insertions that :func:`cutfem.cutting.parallel.refine_many`
+applies.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import numpy as np
+
+from ..errors import CutError
+from ..geometry.exact import float_to_fraction, homogeneous_from_floats, homogeneous_from_fractions
+from .broadphase import candidates
+from .coplanar import merge_coplanar
+from .soup import edge_partners
+from .triangle import make_cut_polygon, make_cut_triangle
+
+Matrix3 = list[list[Fraction]]
+
+
+def soup_insertions(emb, pts: np.ndarray, tris: np.ndarray,
+                    positions: np.ndarray | None = None) -> dict[int, list]:
+    """Per original tetrahedron, the ``(cut triangle, cell)`` pairs a soup inserts.
+
+    Parameters
+    ----------
+    emb : EmbeddedMesh
+        The mesh being cut (read through its interface for the cutting modules).
+    pts, tris : ndarray (k, 3), (s, 3)
+        A validated triangle soup (:func:`cutfem.cutting.soup.as_triangle_soup`).
+    positions : ndarray (n_nodes, 3), optional
+        Checked current positions of the simulation nodes; at rest when omitted.
+    """
+    hp = [homogeneous_from_floats(p) for p in pts]
+    partners = edge_partners(hp, tris)
+    if positions is None:
+        return _rest_insertions(emb, pts, tris, hp, partners)
+    return _deformed_insertions(emb, pts, tris, partners, positions)
+
+
+def _rest_insertions(emb, pts, tris, hp, partners) -> dict[int, list]:
+    """Coplanar triangles merged into polygons, each given to every cell it may cross."""
+    top = emb.topology
+    insertions: dict[int, list] = {}
+    for ring, specs, s in merge_coplanar(hp, tris, partners):
+        how = [w if w is None or isinstance(w, str) else hp[w] for w in specs]
+        tri = make_cut_polygon([hp[v] for v in ring], s, how)
+        for t in candidates(top.lo, top.hi, top.XT, pts[ring], top.index):
+            st = emb.states.get(int(t))
+            cells = st.material_cells() if st is not None else [0]
+            insertions.setdefault(int(t), []).extend((tri, c) for c in cells)
+    return insertions
+
+
+def _deformed_insertions(emb, pts, tris, partners, x) -> dict[int, list]:
+    """Every triangle mapped into the rest space of each copy it may cross at ``x``."""
+    cur = x[emb.copy_nodes]                                       # (n_el, 4, 3)
+    lo, hi = cur.min(axis=1), cur.max(axis=1)
+    maps = {}
+    insertions: dict[int, list] = {}
+    for s, (a, b, c) in enumerate(tris):
+        for k in candidates(lo, hi, cur, pts[[a, b, c]]):
+            if k not in maps:
+                maps[k] = world_to_rest(emb, int(k), cur[k])
+            how = [w if w is None or isinstance(w, str) else maps[k](pts[w])
+                   for w in partners[s]]
+            tri = make_cut_triangle([maps[k](pts[v]) for v in (a, b, c)], s, how)
+            if tri is None:
+                continue
+            t = int(emb.element_parent[k])
+            insertions.setdefault(t, []).append((tri, int(emb.copy_cell[k])))
+    return insertions
+
+
+def world_to_rest(emb, copy: int, current: np.ndarray):
+    """Exact affine map from the copy's current tetrahedron to its rest tetrahedron.
+
+    Returns a function of a float point giving the exact homogeneous rest point. Raises
+    :class:`CutError` when the current tetrahedron is flat (no such map exists).
+    """
+    top = emb.topology
+    tet = top.T[emb.element_parent[copy]]
+    rest = [[float_to_fraction(v) for v in top.X[i]] for i in tet]
+    cur = [[float_to_fraction(v) for v in p] for p in current]
+    D = [[cur[j + 1][i] - cur[0][i] for j in range(3)] for i in range(3)]
+    R = [[rest[j + 1][i] - rest[0][i] for j in range(3)] for i in range(3)]
+    inv = inverse3(D)
+    if inv is None:
+        raise CutError(f"element {copy} (tetrahedron {emb.element_parent[copy]}) is flat in "
+                       "the given positions; cannot place a cut in it")
+    M = [[sum(R[i][k] * inv[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+
+    def apply(p):
+        q = [float_to_fraction(v) - cur[0][i] for i, v in enumerate(p)]
+        return homogeneous_from_fractions(
+            [rest[0][i] + sum(M[i][j] * q[j] for j in range(3)) for i in range(3)])
+
+    return apply
+
+
+def inverse3(D: Matrix3) -> Matrix3 | None:
+    """Exact inverse of a 3x3 rational matrix (cofactors over the determinant); None if
+    singular."""
+    det = (D[0][0] * (D[1][1] * D[2][2] - D[1][2] * D[2][1])
+           - D[0][1] * (D[1][0] * D[2][2] - D[1][2] * D[2][0])
+           + D[0][2] * (D[1][0] * D[2][1] - D[1][1] * D[2][0]))
+    if det == 0:
+        return None
+    cof = [[(D[(j + 1) % 3][(i + 1) % 3] * D[(j + 2) % 3][(i + 2) % 3]
+             - D[(j + 1) % 3][(i + 2) % 3] * D[(j + 2) % 3][(i + 1) % 3]) for j in range(3)]
+           for i in range(3)]
+    return [[cof[i][j] / det for j in range(3)] for i in range(3)]

@@ -1,0 +1,478 @@
+"""EmbeddedMesh: the virtual-node simulation mesh that results from cutting.
+
+The original tetrahedra keep an exact partition into convex pieces (:mod:`cutfem.cutting.cells`);
+each connected material cell of a tetrahedron becomes one copy of it (an element of the
+simulation mesh); copies of neighbouring tetrahedra that share an uncovered material polygon on
+their common face are glued, and the nodes of glued copies are collapsed. All geometry is held in
+exact rest-space coordinates: a cut made against deformed positions is mapped into each copy's
+rest space through that copy's own affine map, exactly (the paper keeps the same copy in
+barycentric coordinates; the two are related by the rest tetrahedron's exact affine map).
+
+This module keeps the bookkeeping of a cut (which tetrahedra changed, their copies, glue and
+nodes); the stages live beside it: :mod:`~cutfem.cutting.distribution` (the soup to the
+tetrahedra), :mod:`~cutfem.cutting.parallel` and :mod:`~cutfem.cutting.cells` (subdivision),
+:mod:`~cutfem.cutting.material_surface`, :mod:`~cutfem.cutting.locate`,
+:mod:`~cutfem.cutting.state_io` and :func:`cutfem.io.vtk.write_embedded`.
+
+Interface for the cutting modules
+---------------------------------
+Those modules read a mesh only through these read-only members (besides the public API):
+``topology`` (the :class:`~cutfem.cutting.rest_topology.RestTopology` shared by all cut versions),
+``states`` (original tetrahedron -> :class:`~cutfem.cutting.cells.TetCells`, cut ones only),
+``copy_offset`` (the copies of tetrahedron ``t`` are ``copy_offset[t]:copy_offset[t + 1]``),
+``copy_of``/``local_copy`` (cell of a tetrahedron -> its copy), ``cut_mask``, ``glue_pairs``,
+``face_pairs``, ``check_positions`` and the constructor ``from_states``.
+"""
+
+from __future__ import annotations
+
+import os
+from fractions import Fraction
+from types import MappingProxyType
+
+import numpy as np
+import skfem
+
+from ..errors import CutError, SurfaceError
+from ..geometry.planar import centroid
+from ..geometry.polyhedron import signed_tet_volume
+from ..geometry.winding import winding_number
+from ..io.vtk import write_embedded
+from ..mesh_input import as_tet_mesh
+from . import state_io
+from .cells import TetCells, initial_cells
+from .copies import splice
+from .distribution import soup_insertions
+from .glue import contiguous_cells, copy_pieces, uncovered_cells
+from .locate import locate
+from .material_surface import MaterialSurface, extract_surface
+from .parallel import refine_many
+from .rest_topology import RestTopology
+from .soup import as_triangle_soup, check_closed
+
+_TINY = float(np.nextafter(0.0, 1.0))
+
+
+class EmbeddedMesh:
+    """A tetrahedral mesh with cuts embedded in it (virtual-node mesh).
+
+    Parameters
+    ----------
+    mesh : skfem.MeshTet | meshio.Mesh | (points, tets)
+        The original mesh at rest; validated by :func:`cutfem.check_tet_mesh`.
+
+    Attributes
+    ----------
+    mesh : skfem.MeshTet
+        Simulation mesh at rest; nodes are duplicated across cuts.
+    element_parent : ndarray (n_elements,)
+        Original tetrahedron of each copy.
+    node_parent : ndarray (n_nodes,)
+        Original node of each simulation node.
+    material_volume : ndarray (n_elements,)
+        Rest volume of material in each copy (the exact value, correctly rounded; a positive
+        volume below the float range becomes the smallest positive float, never zero).
+    pieces : ndarray (n_elements,)
+        Label of the connected piece of each copy; ``n_pieces`` pieces in all (computed on
+        first use).
+    copy_origin, node_origin : ndarray
+        Copy and node of the mesh this one was cut from, for every copy and node (identity for
+        an uncut mesh); see :meth:`transfer`.
+    """
+
+    def __init__(self, mesh):
+        self._set_uncut(RestTopology(as_tet_mesh(mesh)))
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_states(cls, top: RestTopology, states: dict) -> EmbeddedMesh:
+        """The mesh of ``top`` with cut ``states`` (tetrahedron -> :class:`TetCells`), derived
+        from the uncut mesh (origins are relative to the uncut mesh). Part of the interface for
+        the cutting modules (used by :mod:`cutfem.cutting.state_io`)."""
+        uncut = cls.__new__(cls)
+        uncut._set_uncut(top)
+        return uncut._derived(states)
+
+    def _set_uncut(self, top: RestTopology) -> None:
+        m = len(top.T)
+        self._topology = top
+        self._states = {}
+        self._counts = np.ones(m, dtype=np.int64)
+        self._offset = np.arange(m + 1, dtype=np.int64)
+        self._cell_local = {}
+        empty = np.zeros(0, dtype=np.int64)
+        self._glue = (empty, empty, empty)
+        self.element_parent = np.arange(m, dtype=np.int64)
+        self.copy_cell = np.zeros(m, dtype=np.int64)
+        element_nodes, self._node_count = top.nodes.uncut()
+        self._set_nodes(element_nodes, np.repeat(np.arange(len(top.X)), self._node_count))
+        self.parent_volume = top.volume
+        self.material_volume = top.volume.copy()
+        self.copy_origin = np.arange(m, dtype=np.int64)
+        self.node_origin = np.arange(self.n_nodes, dtype=np.int64)
+        self._pieces = None
+        self._surface = None
+
+    def _set_nodes(self, element_nodes: np.ndarray, node_parent: np.ndarray) -> None:
+        self.node_parent = node_parent
+        self.copy_nodes = element_nodes.T
+        self.mesh = skfem.MeshTet(np.ascontiguousarray(self._topology.X[node_parent].T),
+                                  element_nodes, validate=False)
+
+    def _derived(self, changed: dict) -> EmbeddedMesh:
+        """This mesh with the states of some tetrahedra replaced.
+
+        Only the changed tetrahedra, the faces around them and the nodes at their corners are
+        worked on; every per-copy array is spliced from this mesh's (see
+        :mod:`cutfem.cutting.copies`), so the cost is the changed region plus a copy of the
+        arrays. ``copy_origin`` and ``node_origin`` of the result point into this mesh.
+        """
+        changed = {t: st for t, st in changed.items() if self._states.get(t) is not st}
+        out = EmbeddedMesh.__new__(EmbeddedMesh)
+        top = out._topology = self._topology
+        out._states = {**self._states, **changed}
+        tets = np.array(sorted(changed), dtype=np.int64)
+        states = [changed[t] for t in tets.tolist()]
+        mats = [st.material_cells() for st in states]
+        out._counts = self._counts.copy()
+        out._counts[tets] = [len(mc) for mc in mats]
+        out._offset = np.r_[0, np.cumsum(out._counts)]
+        out._cell_local = {**self._cell_local, **{
+            t: {c: k for k, c in enumerate(mc)} for t, mc in zip(tets.tolist(), mats,
+                                                                 strict=True)}}
+        old = self._offset
+        out.element_parent = splice(self.element_parent, old, tets,
+                                    [np.full(len(mc), t) for t, mc in zip(tets, mats,
+                                                                          strict=True)])
+        out.copy_cell = splice(self.copy_cell, old, tets, mats)
+        # a positive exact volume never rounds to zero (it would vanish from the mass)
+        out.material_volume = splice(self.material_volume, old, tets, [
+            [max(float(st.cell_volumes[c]), _TINY) for c in mc]
+            for st, mc in zip(states, mats, strict=True)])
+        out.parent_volume = top.volume
+        out.copy_origin = splice(np.arange(self.n_elements), old, tets, [
+            [self.copy_of(t, st.cell_origin[c]) for c in mc]
+            for t, st, mc in zip(tets.tolist(), states, mats, strict=True)])
+        out._glue = self._glue_update(out, tets)
+        is_cut = out.cut_mask()
+        nodes, out._node_count, shift, region = top.nodes.update(
+            tets, is_cut, out._counts, out._offset, out._cut_pairs(),
+            (self.copy_nodes.T, self.node_parent, self._node_count, old))
+        out._set_nodes(nodes, np.repeat(np.arange(len(top.X)), out._node_count))
+        node_origin = np.arange(out.n_nodes) - shift[out.node_parent]
+        node_origin[nodes[:, region]] = self.copy_nodes[out.copy_origin[region]].T
+        out.node_origin = node_origin
+        out._pieces = None
+        out._surface = None
+        return out
+
+    def _glue_update(self, out: EmbeddedMesh, tets: np.ndarray) -> tuple:
+        """Glued copy pairs of ``out`` across faces with a cut tetrahedron on either side, as
+        ``(face, local copy on side 1, local copy on side 2)``: those of this mesh, with the
+        faces of the changed tetrahedra ``tets`` worked out anew."""
+        top = self._topology
+        faces = top.tet_pair[tets].ravel()
+        faces = np.unique(faces[faces >= 0])
+        face, ka, kb = self._glue
+        keep = ~np.isin(face, faces)
+        nf, na, nb = [], [], []
+        cache = top.glue_cache
+        for f in faces.tolist():
+            a, b = int(top.pair_t1[f]), int(top.pair_t2[f])
+            sa, sb = out._states.get(a), out._states.get(b)
+            hit = cache.get(f)
+            if hit is not None and hit[0] is sa and hit[1] is sb:
+                pairs = hit[2]
+            else:
+                pairs = out.face_pairs(f, a, b)
+                cache[f] = (sa, sb, pairs)     # states are immutable: reuse while unchanged
+            for ca, cb in pairs:
+                nf.append(f)
+                na.append(out.local_copy(a, ca))
+                nb.append(out.local_copy(b, cb))
+        return (np.concatenate([face[keep], np.array(nf, dtype=np.int64)]),
+                np.concatenate([ka[keep], np.array(na, dtype=np.int64)]),
+                np.concatenate([kb[keep], np.array(nb, dtype=np.int64)]))
+
+    def glue_pairs(self):
+        """Faces between uncut tetrahedra (a mask) and the glued copy pairs across the others.
+
+        The pairs come as ``(pa, pb, la, lb)``: the two copies and the local indices of the
+        shared vertices in each.
+        """
+        top = self._topology
+        is_cut = self.cut_mask()
+        return ~is_cut[top.pair_t1] & ~is_cut[top.pair_t2], self._cut_pairs()
+
+    def cut_mask(self) -> np.ndarray:
+        """Which original tetrahedra hold cuts (have a state)."""
+        is_cut = np.zeros(len(self._topology.T), dtype=bool)
+        is_cut[list(self._states)] = True
+        return is_cut
+
+    def _cut_pairs(self):
+        """The glued copy pairs across faces with a cut tetrahedron on either side."""
+        top = self._topology
+        face, ka, kb = self._glue
+        return (self._offset[top.pair_t1[face]] + ka, self._offset[top.pair_t2[face]] + kb,
+                top.local1[face], top.local2[face])
+
+    def face_pairs(self, f: int, a: int, b: int) -> set:
+        """Cell pairs glued across interior face ``f`` between tetrahedra ``a`` and ``b``."""
+        top = self._topology
+        sa, sb = self._states.get(a), self._states.get(b)
+        if any(st is not None and not any(st.cell_material) for st in (sa, sb)):
+            return set()                    # one side holds no material (carved away)
+        if sa is not None and sb is not None:
+            return contiguous_cells(sa, sb, top.face_key(a, int(top.pair_i1[f])))
+        if sa is not None:
+            return {(c, 0) for c in uncovered_cells(sa, top.face_key(a, int(top.pair_i1[f])))}
+        return {(0, c) for c in uncovered_cells(sb, top.face_key(b, int(top.pair_i2[f])))}
+
+    def state(self, t: int) -> TetCells:
+        """The cells of tetrahedron ``t`` (an uncut tetrahedron has one)."""
+        st = self._states.get(t)
+        return st if st is not None else initial_cells(self._topology.tet_piece(t)[0])
+
+    def local_copy(self, t: int, cell: int) -> int:
+        """Index of the copy of ``cell`` among the copies of tetrahedron ``t``."""
+        local = self._cell_local.get(t)
+        return 0 if local is None else local[cell]
+
+    def copy_of(self, t: int, cell: int) -> int:
+        """The copy (element) that holds ``cell`` of tetrahedron ``t``."""
+        return int(self._offset[t]) + self.local_copy(t, cell)
+
+    # ------------------------------------------------------------------ interface for cutting
+    @property
+    def topology(self) -> RestTopology:
+        """The rest topology of the original mesh (shared by every cut version of it)."""
+        return self._topology
+
+    @property
+    def states(self) -> MappingProxyType:
+        """Read-only mapping: cut original tetrahedron -> its :class:`TetCells`."""
+        return MappingProxyType(self._states)
+
+    @property
+    def copy_offset(self) -> np.ndarray:
+        """(n_tets + 1,) first copy of every original tetrahedron (read-only view)."""
+        view = self._offset.view()
+        view.flags.writeable = False
+        return view
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def base_mesh(self) -> skfem.MeshTet:
+        """The original, uncut mesh."""
+        return self._topology.mesh
+
+    @property
+    def pieces(self) -> np.ndarray:
+        """Label of the connected piece of each copy (computed on first use: it is a pass
+        over the whole mesh, which a cut step does not need)."""
+        if self._pieces is None:
+            top = self._topology
+            plain, (cpa, cpb, _, _) = self.glue_pairs()
+            pa = np.concatenate([self._offset[top.pair_t1[plain]], cpa])
+            pb = np.concatenate([self._offset[top.pair_t2[plain]], cpb])
+            self._pieces = copy_pieces(self.n_elements, pa, pb)
+        return self._pieces[1]
+
+    @property
+    def n_pieces(self) -> int:
+        """Number of connected pieces."""
+        _ = self.pieces
+        return int(self._pieces[0])
+
+    @property
+    def n_elements(self) -> int:
+        return len(self.element_parent)
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.node_parent)
+
+    @property
+    def material_fraction(self) -> np.ndarray:
+        """Material volume of each copy over the volume of its tetrahedron."""
+        return self.material_volume / self.parent_volume[self.element_parent]
+
+    def material_volume_exact(self, copy: int) -> Fraction:
+        """Exact rest volume of material in one copy."""
+        t = int(self.element_parent[copy])
+        st = self._states.get(t)
+        if st is None:
+            return self._topology.exact_volume(t)
+        return st.cell_volumes[int(self.copy_cell[copy])]
+
+    def cut_tetrahedra(self) -> list[int]:
+        """Original tetrahedra that hold cuts."""
+        return sorted(self._states)
+
+    # ------------------------------------------------------------------ cutting
+    def cut(self, surface, positions: np.ndarray | None = None) -> EmbeddedMesh:
+        """Cut with a triangle soup and return the new mesh (this one stays valid).
+
+        Parameters
+        ----------
+        surface : (points, triangles) | meshio.Mesh | pyvista.PolyData
+            Cutting triangles in world space: open or closed, self-intersecting, partly or
+            wholly outside the mesh.
+        positions : ndarray (n_nodes, 3), optional
+            Current positions of the simulation nodes; the cut is placed against them and each
+            touched copy receives the triangles through its own affine map. Default: rest.
+        """
+        pts, tris = as_triangle_soup(surface)
+        return self._cut(pts, tris, positions)
+
+    def _cut(self, pts, tris, positions) -> EmbeddedMesh:
+        x = None if positions is None else self.check_positions(positions)
+        insertions = soup_insertions(self, pts, tris, x)
+        return self._derived(refine_many(list(insertions), self.state, insertions))
+
+    def check_positions(self, positions) -> np.ndarray:
+        """``positions`` as a float array, checked to be finite node positions of this mesh."""
+        x = np.asarray(positions, dtype=float)
+        if x.shape != (self.n_nodes, 3):
+            raise CutError(f"positions must have shape ({self.n_nodes}, 3), got {x.shape}")
+        bad = np.flatnonzero(~np.all(np.isfinite(x), axis=1))
+        if len(bad):
+            raise CutError(f"positions: node {bad[0]} has a non-finite coordinate")
+        return x
+
+    def transfer(self, field: np.ndarray) -> np.ndarray:
+        """Carry a point field (n_nodes_old, ...) of the mesh this one was cut from onto this one.
+
+        Every new node takes the value of the node it was split from, so displacement and
+        velocity fields stay continuous where material stays connected.
+        """
+        field = np.asarray(field)
+        return field[self.node_origin]
+
+    def carve(self, closed_surface) -> EmbeddedMesh:
+        """Keep only the material inside a closed, consistently oriented surface (at rest).
+
+        The surface cuts the mesh; every resulting piece is then kept or removed according to
+        the exact winding number of the surface around a point inside it.
+        """
+        pts, tris = as_triangle_soup(closed_surface, where="carve surface")
+        check_closed(pts, tris, where="carve surface")
+        cut = self._cut(pts, tris, None)
+        pieces = cut.pieces
+        first = np.unique(pieces, return_index=True)[1]            # first copy of each piece
+        keep = np.array([winding_number(centroid(list(cut.state(int(cut.element_parent[k]))
+                                                      .cell_pieces(int(cut.copy_cell[k]))[0]
+                                                      .verts)), pts, tris) != 0
+                         for k in first], dtype=bool)
+        if not keep.any():
+            raise SurfaceError("carve surface: no material of the mesh lies inside the surface")
+        dropped = np.flatnonzero(~keep[pieces])
+        states = {}
+        for t, k in zip(cut.element_parent[dropped].tolist(), dropped.tolist(), strict=True):
+            if t not in states:
+                st = cut.state(t)
+                states[t] = (st, list(st.cell_material))
+            states[t][1][int(cut.copy_cell[k])] = False
+        states = {t: st.with_material(mat) for t, (st, mat) in states.items()}
+        out = cut._derived(states)
+        out.copy_origin = cut.copy_origin[out.copy_origin]
+        out.node_origin = cut.node_origin[out.node_origin]
+        return out
+
+    def save_state(self, path: str | os.PathLike) -> None:
+        """Save the exact cutting state (see :func:`cutfem.cutting.state_io.save_state`)."""
+        state_io.save_state(self, path)
+
+    @classmethod
+    def load_state(cls, path: str | os.PathLike) -> EmbeddedMesh:
+        """Load a state written by :meth:`save_state`."""
+        return state_io.load_state(path, cls)
+
+    # ------------------------------------------------------------------ geometry out
+    def fragment_tets(self) -> tuple[np.ndarray, np.ndarray]:
+        """Sub-tetrahedra tiling the material of every copy.
+
+        Returns
+        -------
+        elements : ndarray (k,)
+            Copy (element of ``mesh``) that each sub-tetrahedron belongs to.
+        vertices : ndarray (k, 4, 3)
+            Rest-space vertices of the sub-tetrahedra, positively oriented.
+        """
+        top = self._topology
+        cut = np.zeros(self.n_elements, dtype=bool)
+        elems, verts = [], []
+        for t, st in self._states.items():
+            for c, local in self._cell_local[t].items():
+                k = int(self._offset[t]) + local
+                cut[k] = True
+                for pc in st.cell_pieces(c):
+                    for tet in _piece_tets(pc):
+                        elems.append(k)
+                        verts.append(tet)
+        plain = np.flatnonzero(~cut)
+        e = np.concatenate([plain, np.array(elems, dtype=np.int64)])
+        v = top.X[top.T[self.element_parent[plain]]]
+        if verts:
+            v = np.concatenate([v, np.array(verts)])
+        return e, v
+
+    def material_surface(self) -> MaterialSurface:
+        """The triangulated boundary of the material with its embedding (cached)."""
+        if self._surface is None:
+            self._surface = extract_surface(self)
+        return self._surface
+
+    def locate(self, points) -> tuple[np.ndarray, np.ndarray]:
+        """The copy whose material holds each rest-space point, and the point's barycentrics.
+
+        Decided exactly; a point on a boundary between copies, tetrahedra or cells belongs to
+        the lowest-numbered copy whose closed material cell holds it (the rule of
+        :mod:`cutfem.cutting.locate`). Raises :class:`CutError` for a point in no material.
+
+        Returns
+        -------
+        elements : ndarray (n,)
+        bary : ndarray (n, 4)
+            ``x = sum_i bary[i] * x[mesh.t[i, element]]``.
+        """
+        return locate(self, points)
+
+    def surface(self, positions: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(points, triangles)`` of the material boundary, at rest or at ``positions``."""
+        s = self.material_surface()
+        pts = s.points if positions is None else s.positions(self.check_positions(positions))
+        return pts, s.triangles
+
+    def save(self, path: str | os.PathLike, positions: np.ndarray | None = None,
+             point_data: dict | None = None) -> tuple[str, str]:
+        """Write the simulation mesh (``.vtu``) and the material surface (``_surface.vtp``).
+
+        The volume file has cell data ``piece``, ``parent`` and ``material_fraction``; both
+        files have point data ``displacement`` when ``positions`` are given. Files are written
+        atomically. Returns the two paths.
+        """
+        x = None if positions is None else self.check_positions(positions)
+        return write_embedded(path, self, x, point_data)
+
+    def __repr__(self) -> str:
+        return (f"EmbeddedMesh({len(self._topology.T)} tetrahedra, {len(self._states)} cut; "
+                f"{self.n_elements} elements, {self.n_nodes} nodes, {self.n_pieces} pieces)")
+
+
+def _piece_tets(pc) -> list[np.ndarray]:
+    apex = pc.verts[0]
+    out = []
+    fa = np.array([apex[0] / apex[3], apex[1] / apex[3], apex[2] / apex[3]])
+    for key in pc.facets:
+        if key in pc.vplanes[0]:
+            continue
+        ring = [pc.verts[i] for i in pc.facet_polygon(key)]
+        rf = [np.array([v[0] / v[3], v[1] / v[3], v[2] / v[3]]) for v in ring]
+        for k in range(1, len(ring) - 1):
+            tet = np.array([fa, rf[0], rf[k], rf[k + 1]])
+            if signed_tet_volume(apex, ring[0], ring[k], ring[k + 1]) < 0:
+                tet = tet[[0, 2, 1, 3]]
+            out.append(tet)
+    return out

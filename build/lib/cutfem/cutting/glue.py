@@ -1,0 +1,88 @@
+"""Material contiguity across tetrahedron faces (paper section 3.4) and connected pieces."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+from ..geometry.planar import convex_overlap
+
+
+def face_facets(state, key) -> list[tuple[int, list, tuple, bool]]:
+    """Material facets of a state on a face plane: (cell, polygon2d, bbox, covered)."""
+    out = []
+    for pc, cell in zip(state.pieces, state.piece_cell, strict=True):
+        facet = pc.facets.get(key)
+        if facet is None or not state.cell_material[cell]:
+            continue
+        out.append((cell, pc.facet2d(key), pc.bbox(), facet.covered))
+    return out
+
+
+def _face_pieces(state, key):
+    return [(c, pc) for pc, c in zip(state.pieces, state.piece_cell, strict=True)
+            if key in pc.facets and state.cell_material[c] and not pc.facets[key].covered]
+
+
+def _single_cell(state, key) -> int | None:
+    """The one material cell covering a whole face, if the face holds no cut and no void."""
+    cell = None
+    for pc, c in zip(state.pieces, state.piece_cell, strict=True):
+        facet = pc.facets.get(key)
+        if facet is None:
+            continue
+        if facet.covered or not state.cell_material[c] or (cell is not None and c != cell):
+            return None
+        cell = c
+    return cell
+
+
+def uncovered_cells(state, key) -> set[int]:
+    """Material cells with an uncovered facet on a face (glued to an uncut neighbour, whose
+    single piece covers the whole face)."""
+    return {c for c, _ in _face_pieces(state, key)}
+
+
+def contiguous_cells(state1, state2, key) -> set[tuple[int, int]]:
+    """Pairs (cell of 1, cell of 2) of material cells sharing an uncovered polygon on a face."""
+    c1, c2 = _single_cell(state1, key), _single_cell(state2, key)
+    if c1 is not None and c2 is not None:
+        return {(c1, c2)}   # the pieces of each side tile the face: they overlap
+    pairs = set()
+    side2 = [(c2, p2, frozenset(p2.verts[k] for k in p2.facet_vertices(key)))
+             for c2, p2 in _face_pieces(state2, key)]
+    by_vertices = {}
+    for c2, _, v2 in side2:
+        by_vertices.setdefault(v2, set()).add(c2)
+    for c1, p1 in _face_pieces(state1, key):
+        v1 = frozenset(p1.verts[k] for k in p1.facet_vertices(key))
+        same = by_vertices.get(v1)
+        if same is not None:
+            # an identical facet (the usual case: both sides split by the same planes) overlaps,
+            # and no other: the facets of one side have disjoint interiors
+            pairs.update((c1, c2) for c2 in same)
+            continue
+        for c2, p2, _ in side2:
+            if (c1, c2) in pairs or p1.box_apart(p2):
+                continue
+            if convex_overlap(p1.facet2d(key), p2.facet2d(key)):
+                pairs.add((c1, c2))
+    return pairs
+
+
+def graph_components(n: int, a: np.ndarray, b: np.ndarray) -> tuple[int, np.ndarray]:
+    """Connected components of the undirected graph on ``n`` vertices with edges ``a[k] - b[k]``.
+
+    One direction per edge in CSR form: weak connectivity is the undirected one, and this skips
+    scipy's duplicate summing of a COO graph.
+    """
+    order = np.argsort(a, kind="stable")
+    indptr = np.searchsorted(a[order], np.arange(n + 1))
+    g = sp.csr_matrix((np.ones(len(order), dtype=np.int8), b[order], indptr), shape=(n, n))
+    return connected_components(g, directed=True, connection="weak")
+
+
+def copy_pieces(n_copies: int, pair_a: np.ndarray, pair_b: np.ndarray) -> tuple[int, np.ndarray]:
+    """Connected pieces of the simulation mesh from the glued copy pairs."""
+    return graph_components(n_copies, pair_a, pair_b)

@@ -1,0 +1,163 @@
+"""Node collapse: the simulation nodes of a virtual-node mesh, found incrementally.
+
+Every copy of a tetrahedron has four corner *slots*; two slots are one node when a chain of
+glued faces joins them (union-find over glued copy pairs). The slots at an original node are
+joined only through faces that contain the node, between tetrahedra around it. So when a cut
+changes some tetrahedra, only the slots at their nodes can group differently: those are grouped
+anew over the tetrahedra around those nodes, and every other node keeps its group and its rank,
+its number only moving by the nodes added before it. The work is proportional to the changed
+region, plus one pass over the node array.
+
+Nodes are numbered by original node, then by the first slot (in copy order) that uses them; an
+uncut mesh keeps its own numbering.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .copies import member, ranges, splice
+from .glue import graph_components
+
+
+def _rank_within_parent(parent: np.ndarray, first: np.ndarray):
+    """Rank of each group among the groups of its parent node (by first slot); the parents
+    that have groups, and how many each."""
+    order = np.lexsort((first, parent))
+    sorted_parent = parent[order]
+    starts = np.flatnonzero(np.r_[True, sorted_parent[1:] != sorted_parent[:-1]])
+    group_start = np.repeat(starts, np.diff(np.r_[starts, len(order)]))
+    rank = np.empty(len(order), dtype=np.int64)
+    rank[order] = np.arange(len(order)) - group_start
+    return rank, sorted_parent[starts], np.diff(np.r_[starts, len(order)])
+
+
+def _groups(labels: np.ndarray, slot_parent: np.ndarray, slot_index: np.ndarray):
+    """Per slot: rank of its group within its parent node; per parent: number of groups."""
+    _, first_pos, inverse = np.unique(labels, return_index=True, return_inverse=True)
+    first = slot_index[first_pos]              # slot_index is increasing: first use in order
+    rank, parents, counts = _rank_within_parent(slot_parent[first_pos], first)
+    return rank[inverse.reshape(-1)], parents, counts
+
+
+class NodeCollapse:
+    """Slot grouping of the uncut mesh, computed once, and the collapse of any cut version.
+
+    Parameters
+    ----------
+    T : ndarray (m, 4)
+        Original tetrahedra.
+    n_nodes : int
+        Number of original nodes.
+    pair_t1, pair_t2 : ndarray (F,)
+        Tetrahedra on both sides of each interior face.
+    local1, local2 : ndarray (F, 3)
+        Local indices of the face's vertices in each of the two tetrahedra (matching order).
+    tet_pair : ndarray (m, 4)
+        Interior face of each (tetrahedron, local face), or -1 on the boundary.
+    """
+
+    def __init__(self, T, n_nodes, pair_t1, pair_t2, local1, local2, tet_pair):
+        self.T, self.n_nodes = T, n_nodes
+        self.pair_t1, self.pair_t2, self.local1, self.local2 = pair_t1, pair_t2, local1, local2
+        m = len(T)
+        rows = (4 * pair_t1[:, None] + local1).ravel()
+        cols = (4 * pair_t2[:, None] + local2).ravel()
+        labels = graph_components(4 * m, rows, cols)[1]
+        rank, parents, counts = _groups(labels, T.ravel(), np.arange(4 * m))
+        self.base_rank = rank.reshape(m, 4)
+        self._TT = np.ascontiguousarray(T.T)
+        self._rank_T = np.ascontiguousarray(self.base_rank.T)
+        self.base_count = np.zeros(n_nodes, dtype=np.int64)
+        self.base_count[parents] = counts
+        self._tet_pairs = tet_pair
+        order = np.argsort(T.ravel(), kind="stable")
+        self._node_tets = order // 4                               # tets around each node ...
+        self._node_start = np.searchsorted(T.ravel()[order], np.arange(n_nodes + 1))  # ... CSR
+
+    def tets_around(self, nodes: np.ndarray) -> np.ndarray:
+        """Tetrahedra that have a vertex among ``nodes`` (sorted, unique)."""
+        s = self._node_start[nodes]
+        return np.unique(self._node_tets[ranges(s, self._node_start[nodes + 1] - s)])
+
+    def uncut(self) -> tuple[np.ndarray, np.ndarray]:
+        """(4, m) nodes of the uncut mesh and the number of nodes at each original node."""
+        start = np.r_[0, np.cumsum(self.base_count)[:-1]]
+        return start[self._TT] + self._rank_T, self.base_count.copy()
+
+    def update(self, changed: np.ndarray, is_cut: np.ndarray, counts: np.ndarray,
+               offset: np.ndarray, cut_pairs: tuple, previous: tuple) -> tuple:
+        """Nodes of every copy slot after the copies of ``changed`` tetrahedra changed.
+
+        Parameters
+        ----------
+        changed : ndarray
+            Tetrahedra whose copies changed (increasing).
+        is_cut : ndarray (m,) of bool
+            Tetrahedra that hold cuts in the new mesh.
+        counts, offset : ndarray
+            Copies per tetrahedron and the index of each tetrahedron's first copy (new mesh).
+        cut_pairs : (pa, pb, la, lb)
+            Glued copy pairs across faces with a cut tetrahedron on either side (new copy
+            numbers), with the local indices of the shared vertices.
+        previous : (nodes, node_parent, node_count, offset)
+            The old mesh: (4, n_old) nodes of its copies, the original node of each node, the
+            nodes at each original node, and the copy offsets.
+
+        Returns
+        -------
+        nodes : ndarray (4, n_copies)
+            Node of each corner of each copy (scikit-fem's layout; C-contiguous).
+        node_count : ndarray (n_original_nodes,)
+            Nodes at each original node.
+        shift : ndarray (n_original_nodes,)
+            How far the numbers of the nodes at each original node moved.
+        region_copies : ndarray
+            Copies whose slots were regrouped (all slots at nodes of changed tetrahedra).
+        """
+        old_nodes, old_parent, old_count, old_offset = previous
+        if len(changed) == 0:
+            return (old_nodes.copy(), old_count.copy(), np.zeros(self.n_nodes, dtype=np.int64),
+                    np.zeros(0, dtype=np.int64))
+        affected = np.unique(self.T[changed].ravel())
+        region = self.tets_around(affected)
+        region_copies = ranges(offset[region], counts[region])
+        labels, slots = self._region_components(region, is_cut, offset, cut_pairs,
+                                                region_copies)
+        parent = self.T[np.repeat(region, counts[region])].ravel()
+        hit = np.isin(parent, affected)
+        rank, parents, counts_at = _groups(labels[hit], parent[hit], slots[hit])
+        node_count = old_count.copy()
+        node_count[affected] = 0
+        node_count[parents] = counts_at
+        start = np.r_[0, np.cumsum(node_count)[:-1]]
+        shift = start - np.r_[0, np.cumsum(old_count)[:-1]]
+        moved = np.take(shift[old_parent], old_nodes)
+        moved += old_nodes
+        nodes = splice(moved, old_offset, changed,
+                       [np.zeros((4, counts[t]), dtype=np.int64) for t in changed.tolist()])
+        nodes[slots[hit] % 4, slots[hit] // 4] = start[parent[hit]] + rank
+        return nodes, node_count, shift, region_copies
+
+    def _region_components(self, region, is_cut, offset, cut_pairs, region_copies):
+        """Slot groups of the region's copies, over the faces glued inside the region."""
+        t1, t2 = self.pair_t1, self.pair_t2
+        faces = np.unique(self._tet_pairs[region].ravel())
+        faces = faces[faces >= 0]
+        in_region = np.zeros(len(self.T), dtype=bool)
+        in_region[region] = True
+        keep = faces[in_region[t1[faces]] & in_region[t2[faces]]
+                     & ~is_cut[t1[faces]] & ~is_cut[t2[faces]]]
+        cpa, cpb, cla, clb = cut_pairs
+        pos_a, in_a = member(region_copies, cpa)
+        pos_b, in_b = member(region_copies, cpb)
+        both = in_a & in_b
+        ra = np.concatenate([np.searchsorted(region_copies, offset[t1[keep]]), pos_a[both]])
+        rb = np.concatenate([np.searchsorted(region_copies, offset[t2[keep]]), pos_b[both]])
+        la = np.concatenate([self.local1[keep], cla.reshape(-1, 3)[both]])
+        lb = np.concatenate([self.local2[keep], clb.reshape(-1, 3)[both]])
+        # the slots of the region, renumbered 0..n-1 in copy order
+        slots = (4 * region_copies[:, None] + np.arange(4)).ravel()
+        labels = graph_components(len(slots), (4 * ra[:, None] + la).ravel(),
+                                  (4 * rb[:, None] + lb).ravel())[1]
+        return labels, slots

@@ -1,0 +1,98 @@
+"""Refining many tetrahedra at once, over worker processes when the batch is large.
+
+Each tetrahedron's subdivision depends only on its own state and the triangles inserted into it,
+so a large cut splits into independent tasks. Workers are forked after the tasks exist (they
+inherit them; only the results travel back), and each takes a contiguous chunk. The result is
+the same, tetrahedron for tetrahedron, as refining in this process; small batches never start
+workers (forking costs more than it saves).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable
+
+from ..errors import CutfemError
+from .cells import TetCells, refine_cells
+
+#: Batches with fewer triangle insertions than this are refined in this process.
+PARALLEL_MIN_INSERTIONS = 4_000
+#: ... and so are batches with fewer insertions per tetrahedron: their work per tetrahedron is
+#: too small to repay sending the result back (a plane through a large mesh, for example).
+PARALLEL_MIN_PER_TET = 4
+
+_TASKS: list = []
+
+
+def default_workers() -> int:
+    """Worker processes for large batches: ``CUTFEM_WORKERS`` if set, else the usable cores."""
+    env = os.environ.get("CUTFEM_WORKERS")
+    if env is not None:
+        try:
+            value = int(env)
+        except ValueError:
+            value = 0
+        if value < 1:
+            raise CutfemError(f"CUTFEM_WORKERS must be a positive integer, got {env!r}")
+        return value
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:                                   # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _refine_chunk(bounds: tuple[int, int]) -> list:
+    out = [refine_cells(state, ins) for state, ins in _TASKS[bounds[0]:bounds[1]]]
+    for new in out:
+        if new is not None:
+            _ = new.cell_volumes        # exact volumes in the worker too: they travel back cached
+    return out
+
+
+def refine_many(tets: list[int], state_of: Callable[[int], TetCells], insertions: dict,
+                workers: int | None = None) -> dict[int, TetCells]:
+    """New states of the tetrahedra whose subdivision the insertions change.
+
+    Parameters
+    ----------
+    tets : list of int
+        Tetrahedra to refine, in order.
+    state_of : callable
+        Current state of a tetrahedron.
+    insertions : dict
+        Tetrahedron -> list of ``(CutTriangle, cell)``.
+    workers : int, optional
+        Processes to use for a large batch (default :func:`default_workers`).
+    """
+    global _TASKS
+    workers = default_workers() if workers is None else workers
+    tasks = [(state_of(t), insertions[t]) for t in tets]
+    size = sum(len(ins) for _, ins in tasks)
+    if workers < 2 or size < PARALLEL_MIN_INSERTIONS or size < PARALLEL_MIN_PER_TET * len(
+            tasks) or "fork" not in multiprocessing.get_all_start_methods():
+        results = [refine_cells(state, ins) for state, ins in tasks]
+    else:
+        _TASKS = tasks
+        try:
+            chunks = _chunks(tasks, 8 * workers)
+            with multiprocessing.get_context("fork").Pool(workers) as pool:
+                results = [r for part in pool.map(_refine_chunk, chunks) for r in part]
+        finally:
+            _TASKS = []
+    return {t: new for t, new in zip(tets, results, strict=True) if new is not None}
+
+
+def _chunks(tasks: list, n: int) -> list[tuple[int, int]]:
+    """About ``n`` contiguous ranges of similar work (insertions x pieces)."""
+    work = [len(ins) * len(state.pieces) for state, ins in tasks]
+    total = sum(work) or 1
+    out, start, acc = [], 0, 0
+    for i, w in enumerate(work):
+        acc += w
+        if acc >= total * (len(out) + 1) / n:
+            out.append((start, i + 1))
+            start = i + 1
+    if start < len(tasks):
+        out.append((start, len(tasks)))
+    return out

@@ -1,0 +1,151 @@
+"""A cutting triangle (or a convex polygon of coplanar triangles) prepared for insertion into
+one tetrahedron (exact, rest space)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from ..geometry.exact import canonical, plane_key, plane_through
+from ..geometry.planar import centroid, orient2d, projection, to2d
+from ..geometry.polyhedron import evaluate
+
+
+@dataclass(frozen=True)
+class CutTriangle:
+    """A non-degenerate triangle, or convex polygon, with everything its insertion needs.
+
+    Attributes
+    ----------
+    verts : tuple
+        Canonical homogeneous vertices, three or more (rest space of the tetrahedron it is
+        copied into).
+    plane, key : tuple
+        Its oriented integer plane and the plane's orientation-free key.
+    tri2d : list
+        The vertices in the 2D projection of ``key``, counter-clockwise.
+    edge_planes : tuple
+        For each edge, a plane through the edge transversal to the triangle, oriented with the
+        triangle on its positive side; None where the edge need not bound coverage (an edge
+        shared with a coplanar triangle of the same batch on its other side).
+    source : int
+        Index of the input triangle (the paper's parent index of the copy).
+    lo, hi : ndarray
+        Float bounding box, widened outward.
+    normal, offset : ndarray, float
+        Float coefficients of the plane (for filters only).
+    prism : tuple
+        The integer planes through the edges along the projection axis, oriented with the
+        polygon on their positive side: the prism over the polygon, whose traces on the
+        polygon's plane are the edge lines of ``tri2d``.
+    fedges : tuple
+        Float coefficients of the ``prism`` planes (for filters only).
+    fsplits : tuple
+        Float coefficients of the edge planes that split (the non-None ``edge_planes``).
+    fverts : tuple
+        The vertices rounded to float (for filters only).
+    fbounds : tuple
+        ``fedges`` and ``fsplits`` without repeats: every plane a covered facet is inside.
+    """
+
+    verts: tuple
+    plane: tuple
+    key: tuple
+    tri2d: tuple
+    edge_planes: tuple
+    source: int
+    lo: np.ndarray
+    hi: np.ndarray
+    normal: np.ndarray
+    offset: float
+    prism: tuple
+    fedges: tuple
+    fsplits: tuple
+    fverts: tuple
+    fbounds: tuple
+
+
+def _edge_plane(p, q, inside, axis):
+    d = [q[k] * p[3] - p[k] * q[3] for k in range(3)]
+    e = [0, 0, 0]
+    e[axis] = 1
+    m = (d[1] * e[2] - d[2] * e[1], d[2] * e[0] - d[0] * e[2], d[0] * e[1] - d[1] * e[0])
+    plane = canonical((m[0] * p[3], m[1] * p[3], m[2] * p[3],
+                       -(m[0] * p[0] + m[1] * p[1] + m[2] * p[2])))
+    if evaluate(plane, inside) < 0:
+        plane = tuple(-v for v in plane)
+    return plane
+
+
+def make_cut_triangle(verts, source: int, edges=(None, None, None)) -> CutTriangle | None:
+    """Prepare a triangle; None when its vertices are collinear (it cannot cut anything).
+
+    ``edges[k]`` says how edge ``k`` (vertex k to k + 1) bounds the coverage: ``"skip"`` (a
+    coplanar neighbour covers the other side), a homogeneous point ``w`` (use the plane through
+    the edge and ``w``: a neighbour's own plane) or None (a plane through the edge along the
+    axis the triangle's normal is largest on).
+    """
+    return make_cut_polygon(verts, source, edges)
+
+
+def make_cut_polygon(verts, source: int, edges) -> CutTriangle | None:
+    """Prepare a planar convex polygon (a triangle, or coplanar triangles merged).
+
+    ``verts`` run around the polygon in either direction; ``edges[k]`` is the specification of
+    edge ``k`` (vertex k to k + 1), as for :func:`make_cut_triangle`. None when the vertices are
+    collinear.
+    """
+    n = len(verts)
+    plane, k0 = None, 1
+    for k0 in range(1, n - 1):
+        plane = plane_through(verts[0], verts[k0], verts[k0 + 1])
+        if plane is not None:
+            break
+    if plane is None:
+        return None
+    key = plane_key(plane)
+    proj = projection(key)
+    poly = [to2d(v, proj) for v in verts]
+    ccw = orient2d(poly[0], poly[k0], poly[k0 + 1]) > 0
+    order = list(range(n)) if ccw else [0, *range(n - 1, 0, -1)]
+    axis = 3 - proj[0] - proj[1]
+    centre = None if n == 3 else centroid(list(verts))
+    edge_planes, prism = [], []
+    for k in range(n):
+        a, b = verts[k], verts[(k + 1) % n]
+        inside = verts[(k + 2) % 3] if n == 3 else centre
+        prism.append(_edge_plane(a, b, inside, axis))
+        how = edges[k]
+        if isinstance(how, str):
+            edge_planes.append(None)
+            continue
+        e = plane_through(a, b, how) if how is not None else None
+        if e is None:
+            e = _edge_plane(a, b, inside, axis)
+        elif evaluate(e, inside) < 0:
+            e = tuple(-v for v in e)
+        edge_planes.append((e, plane_key(e)))
+    f = np.array([[v[0] / v[3], v[1] / v[3], v[2] / v[3]] for v in verts])
+    lo = np.nextafter(np.nextafter(f.min(axis=0), -np.inf), -np.inf)
+    hi = np.nextafter(np.nextafter(f.max(axis=0), np.inf), np.inf)
+    scaled = _float_plane(plane)
+    fedges = tuple(float_plane(e) for e in prism)
+    fsplits = tuple(float_plane(e[0]) for e in edge_planes if e is not None)
+    return CutTriangle(tuple(verts), plane, key, tuple(poly[i] for i in order),
+                       tuple(edge_planes), source, lo, hi, scaled[:3], float(scaled[3]),
+                       tuple(prism), fedges, fsplits, tuple(map(tuple, f.tolist())),
+                       tuple(dict.fromkeys(fedges + fsplits)))
+
+
+@lru_cache(maxsize=1 << 16)
+def float_plane(plane: tuple) -> tuple[float, float, float, float]:
+    """:func:`_float_plane` as a tuple, cached (pieces share their facet planes)."""
+    return tuple(_float_plane(plane).tolist())
+
+
+def _float_plane(plane) -> np.ndarray:
+    """Float coefficients of an integer plane, scaled to avoid overflow (for filters only)."""
+    shift = max(0, max(abs(v).bit_length() for v in plane) - 60)
+    return np.array([v >> shift if v >= 0 else -((-v) >> shift) for v in plane], float)

@@ -1,0 +1,54 @@
+"""Exceptions raised by cutfem.
+
+Every error that a user can cause (a bad file, a bad array, a bad scene) is a subclass of
+:class:`CutfemError`, so ``except cutfem.CutfemError`` catches all of them and nothing else.
+The messages say what is wrong and where (file, entity index, key path).
+"""
+
+from __future__ import annotations
+
+
+class CutfemError(Exception):
+    """Base class of all errors raised by cutfem for bad input or failed computations."""
+
+
+class MeshError(CutfemError, ValueError):
+    """A tetrahedral mesh is malformed (bad shape, NaN coordinates, inverted elements...)."""
+
+
+class SurfaceError(CutfemError, ValueError):
+    """A cutting or carving surface is malformed (NaN, degenerate triangles, not closed...)."""
+
+
+class CutError(CutfemError):
+    """A cut cannot be applied (for example positions that flatten an element)."""
+
+
+class SceneError(CutfemError, ValueError):
+    """A scene file or scene description is invalid; the message names the key path."""
+
+
+class SolverError(CutfemError, RuntimeError):
+    """A linear or nonlinear solve failed."""
+
+
+class SingularSystemError(SolverError):
+    """A static problem has no unique solution, e.g. a piece with no Dirichlet support.
+
+    Attributes
+    ----------
+    pieces : list[int]
+        Labels of the pieces that float freely.
+    """
+
+    def __init__(self, message: str, pieces: list[int] | None = None):
+        super().__init__(message)
+        self.pieces = list(pieces or [])
+
+
+class ConvergenceError(SolverError):
+    """Newton did not converge; ``history`` holds the residual norms of every iteration."""
+
+    def __init__(self, message: str, history: list[float] | None = None):
+        super().__init__(message)
+        self.history = list(history or [])

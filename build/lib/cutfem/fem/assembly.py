@@ -1,0 +1,333 @@
+"""Vectorized assembly of hyperelastic energy, internal force and tangent on the embedded mesh.
+
+The degrees of freedom are scikit-fem's for ``ElementVector(ElementTetP1/P2)``: scalar DOFs are
+the mesh nodes (then, for P2, the edges, ``n_nodes + mesh.t2e``), and vector DOF ``3 s + c`` is
+component ``c`` of scalar DOF ``s``; local vector DOF ``3 a + c`` of an element is component
+``c`` of its local scalar function ``a``.
+
+Element kernels run on batches of quadrature points in chunks of elements; element matrices are
+scattered into a CSR pattern built once from the connectivity (:class:`CSRPattern`), so the
+pattern never changes between Newton iterations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import skfem
+
+from ..errors import SolverError
+from .materials import Material, det3
+from .quadrature import QuadratureSet, element_geometry, shape_functions
+
+_I3 = np.eye(3)
+
+
+class Discretization:
+    """DOF numbering of vector P1 or P2 on a (possibly duplicated-node) tetrahedral mesh.
+
+    Parameters
+    ----------
+    mesh : skfem.MeshTet
+    order : 1 or 2
+
+    Attributes
+    ----------
+    element_dofs : ndarray (n_el, nloc)
+        Scalar DOFs of every element (scikit-fem's numbering).
+    vector_dofs : ndarray (n_el, 3 nloc)
+        Vector DOFs of every element.
+    doflocs : ndarray (n_scalar, 3)
+        Rest location of every scalar DOF.
+    n_dofs : int
+        ``3 * n_scalar``.
+    """
+
+    def __init__(self, mesh: skfem.MeshTet, order: int = 1):
+        if order not in (1, 2):
+            raise SolverError(f"order must be 1 or 2, got {order}")
+        self.mesh = mesh
+        self.order = order
+        self.n_nodes = mesh.p.shape[1]
+        t = mesh.t.T.astype(np.int64)
+        p = mesh.p.T
+        if order == 1:
+            self.element_dofs = t
+            self.doflocs = p.copy()
+        else:
+            edges = mesh.edges.T
+            self.element_dofs = np.hstack([t, self.n_nodes + mesh.t2e.T.astype(np.int64)])
+            self.doflocs = np.vstack([p, 0.5 * (p[edges[:, 0]] + p[edges[:, 1]])])
+        self.n_elements = t.shape[0]
+        self.nloc = self.element_dofs.shape[1]
+        self.n_scalar = self.doflocs.shape[0]
+        self.n_dofs = 3 * self.n_scalar
+        self.vector_dofs = (3 * self.element_dofs[:, :, None] + np.arange(3)).reshape(
+            self.n_elements, -1)
+        self.x0, self.J, vol = element_geometry(mesh)
+        self.volume = np.abs(vol)
+        self.Jinv = np.linalg.inv(self.J)
+        self._pattern = None
+
+    @property
+    def pattern(self) -> CSRPattern:
+        """The CSR pattern of the stiffness matrix (built on first use, then cached)."""
+        if self._pattern is None:
+            self._pattern = CSRPattern(self.element_dofs, self.n_scalar)
+        return self._pattern
+
+    def node_displacements(self, u: np.ndarray) -> np.ndarray:
+        """Displacements of the mesh nodes, shape (n_nodes, 3)."""
+        return np.asarray(u).reshape(-1, 3)[: self.n_nodes]
+
+    def evaluate(self, elements: np.ndarray, bary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Shape functions at points given by (element, barycentric coordinates (n, 4)).
+
+        Returns
+        -------
+        phi : ndarray (n, nloc)
+        dofs : ndarray (n, nloc)
+            Scalar DOFs the values refer to.
+        """
+        elements = np.asarray(elements, dtype=np.int64)
+        bary = np.asarray(bary, dtype=float).reshape(-1, 4)
+        phi, _ = shape_functions(self.order, bary[:, 1:])
+        return phi, self.element_dofs[elements]
+
+    def point_operator(self, elements: np.ndarray, bary: np.ndarray) -> sp.csr_matrix:
+        """Sparse (3 n, n_dofs) matrix giving the displacement at n embedded points."""
+        phi, dofs = self.evaluate(elements, bary)
+        n = len(phi)
+        rows = (3 * np.arange(n)[:, None, None] + np.arange(3)[None, None, :]).repeat(
+            self.nloc, axis=1)
+        cols = 3 * dofs[:, :, None] + np.arange(3)[None, None, :]
+        vals = np.repeat(phi[:, :, None], 3, axis=2)
+        return sp.csr_matrix((vals.ravel(), (rows.ravel(), cols.ravel())),
+                             shape=(3 * n, self.n_dofs))
+
+    def physical_gradients(self, quad: QuadratureSet) -> np.ndarray:
+        """Gradients of the scalar shape functions at the points of ``quad``: (nq, nloc, 3)."""
+        _, dref = shape_functions(self.order, quad.X)              # (nq, nloc, 3)
+        return np.einsum("qar,qrj->qaj", dref, self.Jinv[quad.element])
+
+    def load_vector(self, quad: QuadratureSet, density: np.ndarray) -> np.ndarray:
+        """``f[3 s + c] = sum_q w_q density_c(q) phi_s(X_q)`` for a force density (nq, 3)."""
+        phi, _ = shape_functions(self.order, quad.X)                # (nq, nloc)
+        dofs = self.element_dofs[quad.element]                      # (nq, nloc)
+        f = np.zeros((self.n_scalar, 3))
+        wphi = (quad.w[:, None] * phi).ravel()
+        for c in range(3):
+            dens = np.repeat(np.broadcast_to(density, (len(quad.w), 3))[:, c], self.nloc)
+            f[:, c] = np.bincount(dofs.ravel(), weights=wphi * dens, minlength=self.n_scalar)
+        return f.ravel()
+
+
+class CSRPattern:
+    """The sparsity pattern of element matrices and a map from element entries into it.
+
+    Built once from the element DOFs (so explicit zeros are kept and the pattern never
+    changes). ``assemble(values)`` turns element matrices (n_el, k, k) into a CSR matrix.
+    """
+
+    def __init__(self, element_dofs: np.ndarray, n_scalar: int):
+        # scalar (node-level) pattern first, then expanded to 3x3 blocks: 9x fewer keys to sort
+        ne, m = element_dofs.shape
+        k = 3 * m
+        n = 3 * n_scalar
+        self.n, self.k, self.ne = n, k, ne
+        srow = np.repeat(element_dofs, m, axis=1).ravel().astype(np.int64)
+        scol = np.tile(element_dofs, (1, m)).ravel().astype(np.int64)
+        uniq, spos = np.unique(srow * n_scalar + scol, return_inverse=True)
+        r, c = uniq // n_scalar, uniq % n_scalar
+        sptr = np.searchsorted(r, np.arange(n_scalar + 1))
+        deg = np.diff(sptr)
+        self.nnz = 9 * len(uniq)
+        # vector CSR: row 3s+i holds columns 3t+k (t in row s, sorted), k = 0..2
+        indptr = np.empty(n + 1, dtype=np.int64)
+        indptr[:-1] = (9 * sptr[:-1, None] + 3 * deg[:, None] * np.arange(3)).ravel()
+        indptr[-1] = self.nnz
+        rank = np.arange(len(uniq)) - sptr[r]                      # position of t in row s
+        # indices: for each scalar entry (s, t) and i, k: at indptr[3s+i] + 3 rank + k
+        ii = np.arange(3)
+        loc = (indptr[:-1].reshape(-1, 3)[r][:, :, None] + 3 * rank[:, None, None]
+               + ii[None, None, :])                                # (nnz_s, i, k)
+        indices = np.empty(self.nnz, dtype=np.int64)
+        indices[loc.ravel()] = (3 * c[:, None, None] + ii[None, None, :]).repeat(3, axis=1
+                                                                            ).ravel()
+        dtype = np.int32 if self.nnz < 2**31 - 1 else np.int64
+        # element entry (a, i, b, k) -> loc[spos(a, b), i, k]
+        #   = 9 sptr[s] + 3 rank + 3 deg[s] i + k, s = element_dofs[a] (written in place)
+        base = (9 * sptr[r] + 3 * rank).astype(dtype)
+        pos = np.empty((ne, m, 3, m, 3), dtype=dtype)
+        pos[...] = base[spos.reshape(ne, m, m)][:, :, None, :, None]
+        stride = (3 * deg).astype(dtype)[element_dofs]              # (ne, a)
+        for i in (1, 2):
+            pos[:, :, i] += (i * stride)[:, :, None, None]
+        pos += ii.astype(dtype)
+        self.pos = pos.reshape(ne, k * k)
+        self.indices = indices.astype(np.int32)
+        self.indptr = indptr.astype(np.int32) if self.nnz < 2**31 else indptr
+
+    def matrix(self, data: np.ndarray) -> sp.csr_matrix:
+        """CSR matrix with this pattern and ``data`` (nnz,)."""
+        A = sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+        A.has_sorted_indices = True
+        return A
+
+    def accumulator(self) -> _Accumulator:
+        """A buffer that collects element matrices chunk by chunk."""
+        return _Accumulator(self)
+
+
+class _Accumulator:
+    """Sums element matrices into the data array of a :class:`CSRPattern`."""
+
+    def __init__(self, pattern: CSRPattern):
+        self.p = pattern
+        self.data = np.zeros(pattern.nnz)
+
+    def add(self, elements, Ke: np.ndarray):
+        """Add element matrices ``Ke (len(elements), k, k)``; ``elements`` an index array or
+        a slice (contiguous chunks: no copy of the positions)."""
+        np.add.at(self.data, self.p.pos[elements].ravel(), Ke.reshape(-1))
+
+    def matrix(self) -> sp.csr_matrix:
+        return self.p.matrix(self.data)
+
+
+class ElasticAssembler:
+    """Energy, internal force and tangent of a hyperelastic material.
+
+    Parameters
+    ----------
+    disc : Discretization
+    material : Material
+    quad : QuadratureSet
+        Quadrature of the elastic energy (whole elements or fragments, see quadrature.py).
+    chunk : int
+        Elements per batch of the element kernels.
+    """
+
+    def __init__(self, disc: Discretization, material: Material, quad: QuadratureSet,
+                 chunk: int | None = None):
+        self.disc = disc
+        self.material = material
+        self.quad = quad
+        self.dN = disc.physical_gradients(quad)                     # (nq, nloc, 3)
+        self.starts = quad.starts
+        nq_per = max(1, len(quad.w) // max(1, disc.n_elements))
+        self.chunk = chunk or max(64, 2000 // (nq_per * (disc.nloc // 4)))
+        self._K_linear = None
+        self.min_J = np.inf
+
+    def deformation_gradient(self, u: np.ndarray) -> np.ndarray:
+        """F at every quadrature point, (nq, 3, 3)."""
+        d = self.disc
+        U = np.asarray(u).reshape(-1, 3)[d.element_dofs[self.quad.element]]   # (nq, nloc, 3)
+        return _I3 + np.matmul(U.transpose(0, 2, 1), self.dN)
+
+    def _chunks(self):
+        ne = self.disc.n_elements
+        for e0 in range(0, ne, self.chunk):
+            e1 = min(ne, e0 + self.chunk)
+            q0, q1 = self.starts[e0], self.starts[e1]
+            if q1 > q0:
+                yield e0, e1, q0, q1
+
+    def energy(self, u: np.ndarray) -> float:
+        """Elastic energy (``inf`` if det F <= 0 for a material that needs J > 0)."""
+        total = 0.0
+        minJ = np.inf
+        for _e0, _e1, q0, q1, F in self._gradients(u):
+            if self.material.needs_positive_J:
+                minJ = min(minJ, float(det3(F).min()))
+            total += float(np.dot(self.quad.w[q0:q1], self.material.energy(F)))
+        self.min_J = minJ
+        return total
+
+    def assemble(self, u: np.ndarray, tangent: bool = True
+                 ) -> tuple[float, np.ndarray, sp.csr_matrix | None]:
+        """Energy, gradient (n_dofs,) and (optionally) the tangent matrix at ``u``.
+
+        Raises
+        ------
+        SolverError
+            If det F <= 0 somewhere (Neo-Hookean) or a result is not finite.
+        """
+        d = self.disc
+        mat = self.material
+        grad = np.zeros(d.n_dofs)
+        acc = self._tangent_accumulator() if tangent else None
+        energy = 0.0
+        for e0, e1, q0, q1, F in self._gradients(u):
+            w = self.quad.w[q0:q1]
+            energy += float(np.dot(w, mat.energy(F)))
+            P = mat.stress(F)
+            fq = w[:, None, None] * np.matmul(self.dN[q0:q1], P.transpose(0, 2, 1))
+            red = self._reduce(fq, e0, e1, q0)                              # (ne, nloc, 3)
+            # scatter-add into grad (a bincount of minlength n_dofs per chunk would cost
+            # O(n_dofs) per chunk: quadratic in the mesh size)
+            np.add.at(grad, d.vector_dofs[e0:e1].ravel(), red.ravel())
+            if acc is not None:
+                self._add_tangent(acc, F, e0, e1, q0, q1)
+        if not np.isfinite(energy) or not np.all(np.isfinite(grad)):
+            raise SolverError("elastic energy or internal force is not finite "
+                              "(inverted elements?)")
+        return energy, grad, (self._tangent_matrix(acc) if tangent else None)
+
+    def tangent(self, u: np.ndarray) -> sp.csr_matrix:
+        """The tangent matrix at ``u`` alone (no energy, no gradient).
+
+        Newton evaluates the gradient first and asks for this only when the iterate has not
+        converged, so the converged iterate costs no tangent.
+        """
+        acc = self._tangent_accumulator()
+        if acc is not None:
+            for e0, e1, q0, q1, F in self._gradients(u):
+                self._add_tangent(acc, F, e0, e1, q0, q1)
+        return self._tangent_matrix(acc)
+
+    def _gradients(self, u: np.ndarray):
+        """Per chunk of elements: ``(e0, e1, q0, q1, F)`` with F at the chunk's points."""
+        U = np.asarray(u).reshape(-1, 3)
+        for e0, e1, q0, q1 in self._chunks():
+            Uq = U[self.disc.element_dofs[self.quad.element[q0:q1]]]
+            # batched matmul, not einsum: 4-5 times faster on these 3x3 / 4x3 batches
+            yield e0, e1, q0, q1, _I3 + np.matmul(Uq.transpose(0, 2, 1), self.dN[q0:q1])
+
+    def _tangent_accumulator(self):
+        """A fresh accumulator, or None when a linear material's matrix is kept."""
+        if self.material.linear and self._K_linear is not None:
+            return None
+        return self.disc.pattern.accumulator()
+
+    def _add_tangent(self, acc, F: np.ndarray, e0: int, e1: int, q0: int, q1: int) -> None:
+        mat, nloc = self.material, self.disc.nloc
+        dN, w = self.dN[q0:q1], self.quad.w[q0:q1]
+        # a material with its own point-last kernel (the generic one only moves the axis)
+        if type(mat).tangent_matrices_last is not Material.tangent_matrices_last:
+            Kq = mat.tangent_matrices_last(F, dN, w).reshape(-1, len(w)).T
+        else:
+            Kq = mat.tangent_matrices(F, dN, w)                    # (nq, nloc, 3, nloc, 3)
+        Ke = self._reduce(Kq.reshape(len(w), 3 * nloc, 3 * nloc), e0, e1, q0)
+        acc.add(slice(e0, e1), Ke)
+
+    def _tangent_matrix(self, acc) -> sp.csr_matrix:
+        if acc is None:
+            return self._K_linear
+        K = acc.matrix()
+        if not np.all(np.isfinite(K.data)):
+            raise SolverError("tangent matrix is not finite")
+        if self.material.linear:
+            self._K_linear = K
+        return K
+
+    def _reduce(self, vals: np.ndarray, e0: int, e1: int, q0: int) -> np.ndarray:
+        """Sum per-point values over the points of each element in [e0, e1)."""
+        s = self.starts[e0:e1 + 1] - q0
+        if len(vals) == e1 - e0:
+            return vals
+        out = np.zeros((e1 - e0,) + vals.shape[1:])
+        has = s[1:] > s[:-1]
+        out[has] = np.add.reduceat(vals, s[:-1][has], axis=0)
+        return out

@@ -1,0 +1,99 @@
+"""Dirichlet conditions on DOF sets selected geometrically.
+
+A condition prescribes ``u(x) = value + gradient @ x`` (an affine field, the constant case being
+the usual one) on the selected components of every DOF whose rest location lies in a region.
+For P2 the edge DOFs are nodal values at edge midpoints, so an affine field is interpolated
+exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import SceneError
+from .regions import as_region, select_points
+
+
+@dataclass
+class DirichletCondition:
+    """A prescribed displacement on a region.
+
+    Parameters
+    ----------
+    region
+        Region or its dictionary form (see :mod:`cutfem.fem.regions`).
+    value : (3,)
+        Constant part of the displacement.
+    gradient : (3, 3), optional
+        Linear part: ``u(x) = value + gradient @ x``.
+    components : sequence of int, optional
+        Components constrained (default all three).
+    """
+
+    region: object
+    value: Sequence[float] = (0.0, 0.0, 0.0)
+    gradient: Sequence[Sequence[float]] | None = None
+    components: Sequence[int] | None = None
+
+    def resolve(self, doflocs: np.ndarray, bounds,
+                touching=None) -> tuple[np.ndarray, np.ndarray]:
+        """Vector DOFs and their prescribed values.
+
+        ``touching(region) -> bool mask over doflocs`` restricts the selection to DOFs of copies
+        whose material reaches the region (so a piece cut off a clamped element is not held by
+        the virtual nodes it shares the element's position with).
+        """
+        comps = (0, 1, 2) if self.components is None else tuple(int(c) for c in self.components)
+        if not comps or any(c not in (0, 1, 2) for c in comps) or len(set(comps)) != len(comps):
+            raise SceneError(f"dirichlet components must be distinct values in 0..2, got {comps}")
+        value = np.asarray(self.value, dtype=float).reshape(3)
+        if not np.all(np.isfinite(value)):
+            raise SceneError("dirichlet value is not finite")
+        nodes = select_points(as_region(self.region), doflocs, bounds, what="DOFs (dirichlet)")
+        if touching is not None:
+            nodes = nodes[touching(as_region(self.region))[nodes]]
+        u = np.tile(value, (len(nodes), 1))
+        if self.gradient is not None:
+            G = np.asarray(self.gradient, dtype=float).reshape(3, 3)
+            u = u + doflocs[nodes] @ G.T
+        c = np.asarray(comps)
+        dofs = (3 * nodes[:, None] + c[None, :]).ravel()
+        return dofs, u[:, c].ravel()
+
+
+def material_touching(emb, disc, bounds):
+    """``region -> mask over DOF locations``: DOFs of copies whose material meets the region.
+
+    A copy meets a region when a vertex of its material (its fragment sub-tetrahedra) lies in
+    it. An uncut mesh has no virtual nodes, so every DOF qualifies.
+    """
+    if not emb.cut_tetrahedra():
+        return None
+    elems, verts = emb.fragment_tets()
+    flat = verts.reshape(-1, 3)
+    owner = np.repeat(elems, 4)
+
+    def touching(region) -> np.ndarray:
+        inside = region.contains(flat, bounds)
+        copies = np.zeros(disc.n_elements, dtype=bool)
+        copies[owner[inside]] = True
+        mask = np.zeros(disc.n_scalar, dtype=bool)
+        mask[disc.element_dofs[copies].ravel()] = True
+        return mask
+
+    return touching
+
+
+def combine(conditions, doflocs: np.ndarray, bounds,
+            touching=None) -> tuple[np.ndarray, np.ndarray]:
+    """All constrained DOFs (sorted, unique) and their values; later conditions win."""
+    n = 3 * len(doflocs)
+    values = np.full(n, np.nan)
+    for cond in conditions:
+        d, v = cond.resolve(doflocs, bounds, touching)
+        values[d] = v
+    dofs = np.flatnonzero(~np.isnan(values))
+    return dofs, values[dofs]

@@ -1,0 +1,201 @@
+"""Implicit dynamics with lumped mass: Newmark (average acceleration) or backward Euler.
+
+Each step minimizes the incremental potential
+
+    Pi(u) + 1 / (2 beta dt^2) (u - u_pred)^T M (u - u_pred)
+
+with Newton (Newmark: ``u_pred = u + dt v + dt^2 (1/2 - beta) a``, beta = 1/4, gamma = 1/2;
+backward Euler: ``u_pred = u + dt v`` with beta = 1 in the formula). The mass keeps every piece
+well posed, so no support check is made. With ``lumped_gravity`` (the default) gravity is
+``M g``, so a free piece falls rigidly (exactly, for Newmark) also with P2's HRZ mass.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import CutfemError
+from .effects import Gravity, LoadTerm
+from .newton import NewtonOptions, Timings, newton
+from .problem import Problem
+
+
+@dataclass
+class DynamicState:
+    """Time, displacement, velocity and acceleration DOFs."""
+
+    t: float
+    u: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+
+
+@dataclass
+class DynamicsLog:
+    """Per-step record: times, Newton iterations, residual histories, timings."""
+
+    times: list = field(default_factory=list)
+    iterations: list = field(default_factory=list)
+    residuals: list = field(default_factory=list)
+    timings: Timings = field(default_factory=Timings)
+
+
+class _StepSystem:
+    def __init__(self, dyn: Dynamics, u_pred: np.ndarray, c: float):
+        self.dyn, self.u_pred, self.c = dyn, u_pred, c
+        self.Md = None
+
+    def evaluate(self, u, s, tangent=True):
+        E, g, K = self.dyn.problem.evaluate(u, 1.0, tangent=tangent)
+        E += self.dyn._extra_energy(u)
+        g = g + self.dyn._extra_gradient()
+        d = u - self.u_pred
+        m = self.dyn.mass
+        E += 0.5 * self.c * float(np.dot(m * d, d))
+        g = g + self.c * m * d
+        if tangent:
+            K = K + self.dyn._mass_matrix(self.c)
+        return E, g, K
+
+    def tangent(self, u, s):
+        return self.dyn.problem.tangent(u, 1.0) + self.dyn._mass_matrix(self.c)
+
+    def energy(self, u, s):
+        E = self.dyn.problem.energy(u, 1.0)
+        d = u - self.u_pred
+        return E + self.dyn._extra_energy(u) + 0.5 * self.c * float(np.dot(self.dyn.mass * d, d))
+
+    def load_norm(self, s, free):
+        return float(np.linalg.norm((self.dyn.problem.load_vector(1.0)
+                                     - self.dyn._extra_gradient())[free]))
+
+
+class Dynamics:
+    """Implicit time integration of a :class:`Problem`.
+
+    Parameters
+    ----------
+    problem : Problem
+        Material, effects and Dirichlet conditions (prescribed values are held constant).
+    scheme : ``"newmark"`` or ``"backward-euler"``
+    u0, v0 : ndarray (n_dofs,), optional
+        Initial displacement and velocity (default zero).
+    lumped_gravity : bool
+        Replace the consistent gravity load by ``M g``.
+    solver : linear solver name (see :func:`cutfem.fem.linsolve.solve_linear`)
+    """
+
+    def __init__(self, problem: Problem, scheme: str = "newmark", u0=None, v0=None,
+                 lumped_gravity: bool = True, solver: str = "auto", rtol: float = 1e-8,
+                 max_iterations: int = 30):
+        if scheme not in ("newmark", "backward-euler"):
+            raise CutfemError(f"scheme must be 'newmark' or 'backward-euler', got {scheme!r}")
+        self.problem = problem
+        self.scheme = scheme
+        self.opts = NewtonOptions(rtol=rtol, linear_solver=solver,
+                                  max_iterations=max_iterations)
+        n = problem.n_dofs
+        self.mass = problem.lumped_mass()
+        fixed, values = problem.constraints()
+        self.fixed, self.values = fixed, values
+        is_free = np.ones(n, dtype=bool)
+        is_free[fixed] = False
+        self.free = np.flatnonzero(is_free)
+        self.blocks = bool(np.all(is_free.reshape(-1, 3).all(1) == is_free.reshape(-1, 3).any(1)))
+        # gravity: consistent (in problem.terms) or lumped (M g, replacing it)
+        self._gravity_correction = np.zeros(n)
+        if lumped_gravity:
+            for eff, term in zip(problem.effects, problem.terms, strict=True):
+                if isinstance(eff, Gravity) and isinstance(term, LoadTerm):
+                    g = np.asarray(eff.acceleration, float)
+                    rho = problem.material.density if eff.density is None else eff.density
+                    lumped = self.mass * np.tile(g, n // 3) * (rho / problem.material.density
+                                                               if problem.material.density
+                                                               else 1.0)
+                    self._gravity_correction += lumped - term.f
+        u = np.zeros(n) if u0 is None else np.array(u0, float)
+        u[fixed] = values
+        v = np.zeros(n) if v0 is None else np.array(v0, float)
+        v[fixed] = 0.0
+        self.state = DynamicState(0.0, u, v, np.zeros(n))
+        self.log = DynamicsLog()
+        if scheme == "newmark":
+            _, g, _ = problem.evaluate(u, 1.0, tangent=False)
+            g = g + self._extra_gradient()
+            a = np.zeros(n)
+            pos = self.mass > 0
+            a[pos] = -g[pos] / self.mass[pos]
+            a[fixed] = 0.0
+            self.state.a = a
+
+    def _extra_energy(self, u):
+        return -float(self._gravity_correction @ u)
+
+    def _extra_gradient(self):
+        return -self._gravity_correction
+
+    def _mass_matrix(self, c):
+        import scipy.sparse as sp
+
+        return sp.diags(c * self.mass, format="csr")
+
+    def step(self, dt: float) -> DynamicState:
+        """Advance by ``dt``; returns the new state."""
+        if not dt > 0:
+            raise CutfemError(f"dt must be > 0, got {dt}")
+        st = self.state
+        if self.scheme == "newmark":
+            beta, gamma = 0.25, 0.5
+            u_pred = st.u + dt * st.v + dt * dt * (0.5 - beta) * st.a
+        else:
+            beta = 1.0
+            u_pred = st.u + dt * st.v
+        c = 1.0 / (beta * dt * dt)
+        u0 = u_pred.copy()
+        u0[self.fixed] = self.values
+        system = _StepSystem(self, u_pred, c)
+        p = self.problem
+        u, stats = newton(system, u0, self.free, 1.0, self.opts, self.log.timings,
+                          null_space=p.null_space, blocks=self.blocks)
+        if self.scheme == "newmark":
+            a = c * (u - u_pred)
+            v = st.v + dt * ((1 - gamma) * st.a + gamma * a)
+        else:
+            v = (u - st.u) / dt
+            a = (v - st.v) / dt
+        a[self.fixed] = 0.0
+        v[self.fixed] = 0.0
+        self.state = DynamicState(st.t + dt, u, v, a)
+        self.log.times.append(self.state.t)
+        self.log.iterations.append(stats.iterations)
+        self.log.residuals.append(stats.residuals)
+        return self.state
+
+    def run(self, t_end: float, dt: float,
+            callback: Callable[[DynamicState], None] | None = None) -> DynamicState:
+        """Step until ``t_end`` (the last step is shortened to land on it)."""
+        t0 = time.perf_counter()
+        while self.state.t < t_end - 1e-12 * max(1.0, abs(t_end)):
+            h = min(dt, t_end - self.state.t)
+            self.step(h)
+            if callback is not None:
+                callback(self.state)
+        self.log.timings.total += time.perf_counter() - t0
+        return self.state
+
+    def kinetic_energy(self) -> float:
+        v = self.state.v
+        return 0.5 * float(np.dot(self.mass * v, v))
+
+
+def solve_dynamic(problem: Problem, t_end: float, dt: float, scheme: str = "newmark",
+                  callback: Callable[[DynamicState], None] | None = None,
+                  **kwargs) -> Dynamics:
+    """Run a :class:`Dynamics` of ``problem`` to ``t_end``; returns the integrator."""
+    dyn = Dynamics(problem, scheme=scheme, **kwargs)
+    dyn.run(t_end, dt, callback)
+    return dyn

@@ -1,0 +1,443 @@
+"""The static elasticity problem on an embedded mesh: material, effects, constraints, solve.
+
+Example
+-------
+>>> import cutfem
+>>> from cutfem.fem import Problem, NeoHookean
+>>> emb = cutfem.EmbeddedMesh(cutfem.box_mesh((10, 1, 1), (20, 2, 2)))
+>>> prob = Problem(emb, NeoHookean.from_E_nu(1e3, 0.3), order=2)
+>>> prob.add_dirichlet("x-")
+>>> prob.add_traction({"side": "x+"}, traction=(0, -1.0, 0))
+>>> res = prob.solve(load_steps=2)                                    # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import CutfemError, SingularSystemError, SolverError
+from .assembly import Discretization, ElasticAssembler
+from .dirichlet import DirichletCondition, combine, material_touching
+from .effects import Gravity, LoadTerm, PointLoad, Spring, SpringTerm, Traction, surface_load
+from .linsolve import solve_linear
+from .materials import Material
+from .newton import NewtonOptions, NewtonStats, Timings, newton
+from .pieces import check_support, near_null_space, piece_labels
+from .quadrature import fragment_quadrature, shape_functions, stiffness_quadrature
+from .regions import mesh_bounds, select_triangles
+
+#: Default floor of the integrated volume of a copy, as a fraction of its tetrahedron's volume.
+DEFAULT_MIN_FRACTION = 1e-3
+
+@dataclass
+class StaticResult:
+    """Outcome of :meth:`Problem.solve`.
+
+    Attributes
+    ----------
+    u : ndarray (n_dofs,)
+        Displacement DOFs (interleaved x, y, z per scalar DOF).
+    displacement : ndarray (n_nodes, 3)
+        Displacement of the mesh nodes.
+    converged : bool
+    residuals : list[float]
+        Residual norm (free DOFs) at every Newton iterate of every load step.
+    steps : list[NewtonStats]
+        Per load step: residuals, line-search step lengths, linear iterations, reference norm.
+    iterations : int
+        Total Newton iterations (linear solves, for a linear problem: 1).
+    linear_iterations : list[int]
+        Krylov iterations of every linear solve.
+    timings : dict
+        Seconds per stage: setup, assembly, amg_setup, solve, line_search, total.
+    dropped_pieces : list[int]
+        Pieces without support that were fixed at zero (``free_pieces="drop"``).
+    energy : float
+        Total potential energy at the solution.
+    """
+
+    u: np.ndarray
+    displacement: np.ndarray
+    converged: bool
+    residuals: list
+    steps: list
+    iterations: int
+    linear_iterations: list
+    timings: dict
+    dropped_pieces: list = field(default_factory=list)
+    energy: float = float("nan")
+    reactions: np.ndarray | None = None
+
+class Problem:
+    """Static elasticity on an :class:`~cutfem.EmbeddedMesh`.
+
+    Parameters
+    ----------
+    emb : EmbeddedMesh
+    material : Material
+        :class:`LinearElastic`, :class:`StVenantKirchhoff` or :class:`NeoHookean`.
+    order : 1 or 2
+        Vector P1 or P2 elements.
+    integration : ``"element"`` or ``"fragment"``
+        Every copy integrates its whole tetrahedron, or only its material.
+    min_fraction : float
+        Fragment integration: the integrated volume of a copy is at least this fraction of its
+        tetrahedron's volume (default 1e-3; see docs/solver.md).
+    chunk : int, optional
+        Elements per batch of the element kernels.
+    """
+
+    def __init__(self, emb, material: Material, order: int = 1, integration: str = "element",
+                 min_fraction: float = DEFAULT_MIN_FRACTION, chunk: int | None = None):
+        t0 = time.perf_counter()
+        if not isinstance(material, Material):
+            raise CutfemError(f"material must be a cutfem.fem Material, got {type(material)}")
+        if not (0.0 <= min_fraction <= 1.0):
+            raise CutfemError(f"min_fraction must lie in [0, 1], got {min_fraction}")
+        self.emb = emb
+        self.material = material
+        self.order = int(order)
+        self.integration = integration
+        self.min_fraction = float(min_fraction)
+        self.disc = Discretization(emb.mesh, self.order)
+        self.quad = stiffness_quadrature(emb, self.order, integration, self.min_fraction)
+        self.elastic = ElasticAssembler(self.disc, material, self.quad, chunk=chunk)
+        self.bounds = mesh_bounds(emb.mesh.p.T)
+        self.dirichlet: list[DirichletCondition] = []
+        self.effects: list = []
+        self._terms = None
+        self._surface = None
+        self.setup_time = time.perf_counter() - t0
+
+    # ---------------------------------------------------------------- specification
+    @property
+    def n_dofs(self) -> int:
+        return self.disc.n_dofs
+
+    @property
+    def surface(self):
+        """The material surface of the embedded mesh (cached)."""
+        if self._surface is None:
+            self._surface = self.emb.material_surface()
+        return self._surface
+
+    def add_dirichlet(self, region, value: Sequence[float] = (0.0, 0.0, 0.0),
+                      gradient: Sequence[Sequence[float]] | None = None,
+                      components: Sequence[int] | None = None) -> DirichletCondition:
+        """Prescribe ``u = value + gradient @ x`` on the DOFs in ``region``.
+
+        ``region``: a Region, ``"x-"``-style side, or dict (``{"box": ...}``, ``{"plane": ...}``,
+        ``{"side": ...}``). A region that selects no DOF raises SceneError (at solve time, or
+        now: it is checked immediately).
+        """
+        cond = DirichletCondition(region, value, gradient, components)
+        cond.resolve(self.disc.doflocs, self.bounds)          # fail early on empty selections
+        self.dirichlet.append(cond)
+        return cond
+
+    def add_gravity(self, acceleration: Sequence[float], density: float | None = None) -> Gravity:
+        """Body force ``density * acceleration`` over the material (default material density)."""
+        return self._add(Gravity(acceleration, density))
+
+    def add_traction(self, region, traction: Sequence[float],
+                     gradient: Sequence[Sequence[float]] | None = None,
+                     normal: Sequence[float] | None = None) -> Traction:
+        """Dead traction ``traction + gradient @ x`` (force per rest area) on the surface
+        triangles whose centroid is in ``region`` (and outward normal ``normal`` if given)."""
+        tr = Traction(region, traction, gradient, normal)
+        tr.triangles = tr.select(self.surface, self.bounds)
+        return self._add(tr)
+
+    def add_point_load(self, points, forces) -> PointLoad:
+        """Forces (n, 3) at rest points (n, 3)."""
+        return self._add(PointLoad(points, forces))
+
+    def add_spring(self, a, b, stiffness: float | Sequence[float]) -> Spring:
+        """Zero-rest-length springs of ``stiffness`` between rest points ``a[j]`` and ``b[j]``."""
+        return self._add(Spring(a, b, stiffness))
+
+    def _add(self, eff):
+        self.effects.append(eff)
+        self._terms = None
+        return eff
+
+    # ---------------------------------------------------------------- compiled terms
+    @property
+    def terms(self) -> list:
+        """Compiled effect terms (in the order added)."""
+        if self._terms is None:
+            terms = []
+            for eff in self.effects:
+                if isinstance(eff, Traction):
+                    terms.append(eff.compile(self.disc, self.emb, self.material, self.surface,
+                                             self.bounds))
+                else:
+                    terms.append(eff.compile(self.disc, self.emb, self.material))
+            self._terms = terms
+        return self._terms
+
+    def evaluate(self, u: np.ndarray, s: float = 1.0, tangent: bool = True):
+        """Total energy, gradient and (optionally) tangent at ``u``, load factor ``s``."""
+        E, g, K = self.elastic.assemble(u, tangent=tangent)
+        for term in self.terms:
+            E += term.energy(u, s)
+            g = g + term.gradient(u, s)
+            if tangent:
+                Kt = term.tangent(u)
+                if Kt is not None:
+                    K = K + Kt
+        if tangent and K is not None and not K.has_sorted_indices:
+            K.sort_indices()
+        return E, g, K
+
+    def tangent(self, u: np.ndarray, s: float = 1.0) -> sp.csr_matrix:
+        """The tangent matrix at ``u`` alone (what ``evaluate`` gives as K, without E and g)."""
+        K = self.elastic.tangent(u)
+        for term in self.terms:
+            Kt = term.tangent(u)
+            if Kt is not None:
+                K = K + Kt
+        if not K.has_sorted_indices:
+            K.sort_indices()
+        return K
+
+    def energy(self, u: np.ndarray, s: float = 1.0) -> float:
+        """Total potential energy (``inf`` if det F <= 0 for Neo-Hookean)."""
+        E = self.elastic.energy(u)
+        if not np.isfinite(E):
+            return np.inf
+        return E + sum(t.energy(u, s) for t in self.terms)
+
+    def load_vector(self, s: float = 1.0) -> np.ndarray:
+        """Sum of the dead load vectors at load factor ``s``."""
+        f = np.zeros(self.n_dofs)
+        for t in self.terms:
+            if isinstance(t, LoadTerm):
+                f += s * t.f
+        return f
+
+    def load_norm(self, s: float, free: np.ndarray) -> float:
+        return float(np.linalg.norm(self.load_vector(s)[free]))
+
+    @property
+    def is_linear(self) -> bool:
+        """Linear material and only linear / quadratic effects: one linear solve."""
+        return self.material.linear and all(
+            isinstance(t, (LoadTerm, SpringTerm)) for t in self.terms)
+
+    def constraints(self) -> tuple[np.ndarray, np.ndarray]:
+        """Constrained vector DOFs and their values (at load factor 1)."""
+        if not self.dirichlet:
+            return np.zeros(0, dtype=np.int64), np.zeros(0)
+        touching = material_touching(self.emb, self.disc, self.bounds)
+        return combine(self.dirichlet, self.disc.doflocs, self.bounds, touching)
+
+    def support(self, fixed: np.ndarray | None = None):
+        """The support check of the pieces (see :func:`cutfem.fem.pieces.check_support`)."""
+        if fixed is None:
+            fixed, _ = self.constraints()
+        labels = piece_labels(self.emb)
+        springs = []
+        for eff in self.effects:
+            if isinstance(eff, Spring):
+                pa, pb, ea, _, eb, _ = eff.located(self.emb)
+                k = np.broadcast_to(np.asarray(eff.stiffness, float), (len(pa),))
+                springs.append((pa, labels[ea], pb, labels[eb], k))
+        return check_support(labels, self.disc.element_dofs, self.disc.doflocs, fixed, springs)
+
+    # ---------------------------------------------------------------- measurements
+    def surface_average(self, u: np.ndarray, region, component: int = 1,
+                        normal: Sequence[float] | None = None) -> float:
+        """Area-weighted mean of displacement ``component`` over surface triangles in a region.
+
+        This is the quantity work-conjugate to a uniform traction on those triangles.
+        """
+        tri = select_triangles(self.surface, region, normal, bounds=self.bounds)
+        t0 = np.zeros(3)
+        t0[component] = 1.0
+        f = surface_load(self.disc, self.surface, tri, t0)
+        return float(f @ u) / float(f.sum())
+
+    def node_positions(self, u: np.ndarray) -> np.ndarray:
+        """Deformed positions of the mesh nodes, (n_nodes, 3)."""
+        return self.emb.mesh.p.T + self.disc.node_displacements(u)
+
+    # ---------------------------------------------------------------- solve
+    def _free_and_fixed(self, free_pieces: str):
+        fixed, values = self.constraints()
+        report = self.support(fixed)
+        dropped = []
+        if report.unsupported:
+            if free_pieces == "error":
+                raise SingularSystemError(report.message(), pieces=report.unsupported)
+            if free_pieces != "drop":
+                raise CutfemError(f"free_pieces must be 'error' or 'drop', got {free_pieces!r}")
+            dropped = list(report.unsupported)
+            nodes = np.flatnonzero(np.isin(report.dof_piece, dropped))
+            extra = (3 * nodes[:, None] + np.arange(3)).ravel()
+            allv = np.full(self.n_dofs, np.nan)
+            allv[fixed] = values
+            allv[extra] = 0.0
+            fixed = np.flatnonzero(~np.isnan(allv))
+            values = allv[fixed]
+        is_free = np.ones(self.n_dofs, dtype=bool)
+        is_free[fixed] = False
+        free = np.flatnonzero(is_free)
+        if len(free) == 0:
+            raise SolverError("every DOF is constrained")
+        blocks = bool(np.all(is_free.reshape(-1, 3).all(axis=1) == is_free.reshape(-1, 3).any(
+            axis=1)))
+        return fixed, values, free, blocks, dropped
+
+    def null_space(self, free: np.ndarray) -> np.ndarray:
+        """Rigid-body modes restricted to the free DOFs (AMG near-null space)."""
+        return near_null_space(self.disc.doflocs)[free]
+
+    def solve(self, load_steps: int = 1, solver: str = "auto", free_pieces: str = "error",
+              rtol: float = 1e-8, max_iterations: int = 30, linear_rtol: float = 1e-8,
+              u0: np.ndarray | None = None, reuse_amg: bool = True) -> StaticResult:
+        """Static equilibrium.
+
+        Parameters
+        ----------
+        load_steps : int
+            Loads and prescribed displacements are applied in this many equal increments
+            (ignored for a linear problem, which takes one linear solve).
+        solver : ``"auto"`` | ``"amg"`` | ``"direct"`` | ``"gmres"`` | ``"minres"`` | ``"cg"``
+            ``"auto"``: SuperLU below 10k free DOFs, AMG-preconditioned CG above.
+        free_pieces : ``"error"`` | ``"drop"``
+            A piece whose rigid motions are not removed by the constraints raises
+            SingularSystemError naming it, or is fixed at zero and reported.
+        rtol : float
+            Newton tolerance on the free residual relative to the load.
+        max_iterations : int
+            Newton iterations per load step.
+        linear_rtol : float
+            Relative tolerance of the Krylov solver.
+        u0 : ndarray (n_dofs,), optional
+            Initial displacement.
+        reuse_amg : bool
+            Keep the AMG hierarchy across Newton iterations and load steps, rebuilding it only
+            when CG needs clearly more iterations than with a fresh one (see
+            :class:`~cutfem.fem.linsolve.AMGCache`); False builds one for every solve.
+
+        Raises
+        ------
+        SingularSystemError, ConvergenceError, SolverError
+        """
+        t_start = time.perf_counter()
+        timings = Timings(setup=self.setup_time)
+        fixed, values, free, blocks, dropped = self._free_and_fixed(free_pieces)
+        u = np.zeros(self.n_dofs) if u0 is None else np.array(u0, dtype=float)
+        opts = NewtonOptions(rtol=rtol, max_iterations=max_iterations, linear_solver=solver,
+                             linear_rtol=linear_rtol, reuse_amg=reuse_amg)
+        steps: list[NewtonStats] = []
+        lin_its: list[int] = []
+        _ = self.terms
+        if self.is_linear:
+            u[fixed] = values
+            t0 = time.perf_counter()
+            E, g, K = self.evaluate(u, 1.0, tangent=True)
+            timings.assembly += time.perf_counter() - t0
+            Kff = K[free][:, free]
+            du, info = solve_linear(Kff, -g[free], solver, near_null=self.null_space(free),
+                                    rtol=linear_rtol, blocks=blocks)
+            timings.amg_setup += info.setup_time
+            timings.solve += info.solve_time
+            u[free] += du
+            lin_its.append(info.iterations)
+            t0 = time.perf_counter()
+            _, g2, _ = self.evaluate(u, 1.0, tangent=False)
+            timings.assembly += time.perf_counter() - t0
+            st = NewtonStats(residuals=[float(np.linalg.norm(g[free])),
+                                        float(np.linalg.norm(g2[free]))],
+                             steps=[1.0], linear_iterations=[info.iterations],
+                             reference=max(self.load_norm(1.0, free),
+                                           float(np.linalg.norm(g[free]))), converged=True)
+            steps.append(st)
+        else:
+            n = int(load_steps)
+            if n < 1:
+                raise CutfemError(f"load_steps must be >= 1, got {load_steps}")
+            s_prev = 0.0
+            for k in range(1, n + 1):
+                s = k / n
+                u = self._predict(u, fixed, values, free, s_prev, s, opts, timings, blocks)
+                u, st = newton(self, u, free, s, opts, timings, null_space=self.null_space,
+                               blocks=blocks)
+                steps.append(st)
+                lin_its.extend(st.linear_iterations)
+                s_prev = s
+        E, g, _ = self.evaluate(u, 1.0, tangent=False)
+        reactions = np.zeros(self.n_dofs)
+        reactions[fixed] = g[fixed]
+        timings.total = time.perf_counter() - t_start + self.setup_time
+        residuals = [r for st in steps for r in st.residuals]
+        return StaticResult(u=u, displacement=self.disc.node_displacements(u).copy(),
+                            converged=all(st.converged for st in steps), residuals=residuals,
+                            steps=steps, iterations=sum(len(st.linear_iterations)
+                                                        for st in steps),
+                            linear_iterations=lin_its, timings=timings.as_dict(),
+                            dropped_pieces=dropped, energy=float(E), reactions=reactions)
+
+    def _predict(self, u, fixed, values, free, s_prev, s, opts, timings, blocks):
+        """Start of a load step: move the constrained DOFs, with a linearized predictor for the
+        free DOFs when prescribed values change (keeps J > 0 near moving boundaries)."""
+        du_c = (s - s_prev) * values
+        if not np.any(du_c):
+            u = u.copy()
+            u[fixed] = s * values
+            return u
+        t0 = time.perf_counter()
+        E, g, K = self.evaluate(u, s, tangent=True)
+        timings.assembly += time.perf_counter() - t0
+        rhs = -(g[free] + K[free][:, fixed] @ du_c)
+        dx, info = solve_linear(K[free][:, free], rhs, opts.linear_solver,
+                                near_null=self.null_space(free), rtol=opts.linear_rtol,
+                                blocks=blocks, accept=1e-3, cache=opts.amg_cache)
+        timings.amg_setup += info.setup_time
+        timings.solve += info.solve_time
+        trial = u.copy()
+        trial[fixed] = s * values
+        for _ in range(30):
+            cand = trial.copy()
+            cand[free] = u[free] + dx
+            if np.isfinite(self.energy(cand, s)):
+                return cand
+            dx = 0.5 * dx
+        plain = trial
+        if np.isfinite(self.energy(plain, s)):
+            return plain
+        raise SolverError("load step moves prescribed DOFs so far that elements invert; "
+                          "use more load steps")
+
+    # ---------------------------------------------------------------- mass
+    def lumped_mass(self, density: float | None = None) -> np.ndarray:
+        """Lumped mass per vector DOF from the material volume.
+
+        P1: row sums of the consistent mass over the material (``density * V / 4`` per node of
+        an uncut element). P2: HRZ lumping (the consistent diagonal scaled to the fragment mass),
+        positive by construction.
+        """
+        rho = self.material.density if density is None else float(density)
+        d = self.disc
+        if self.order == 1:
+            q = fragment_quadrature(self.emb, 1)
+            m = d.load_vector(q, np.full((len(q.w), 3), rho))
+            return m
+        q = fragment_quadrature(self.emb, 5)
+
+        phi, _ = shape_functions(2, q.X)
+        diag = np.zeros((d.n_elements, d.nloc))
+        np.add.at(diag, q.element, q.w[:, None] * phi**2)
+        vol = np.bincount(q.element, weights=q.w, minlength=d.n_elements)
+        tot = diag.sum(axis=1)
+        scale = np.where(tot > 0, rho * vol / np.maximum(tot, 1e-300), 0.0)
+        me = diag * scale[:, None]
+        m = np.bincount(d.element_dofs.ravel(), weights=me.ravel(), minlength=d.n_scalar)
+        return np.repeat(m, 3)

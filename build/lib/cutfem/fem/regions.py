@@ -1,0 +1,161 @@
+"""Geometric regions (data, never code): boxes, planes, sides of the bounding box.
+
+A region selects points; :func:`as_region` accepts a region object or its dictionary form as in
+the scene file: ``{"box": {"min": [...], "max": [...]}}``, ``{"plane": {"point": [...],
+"normal": [...], "tol": 1e-8}}``, ``{"side": "x-"}``, and ``{"all": true}``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import SceneError
+
+
+class Region:
+    """Base class: ``contains(points (n, 3), bounds) -> bool (n,)``."""
+
+    def contains(self, points: np.ndarray, bounds: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        raise NotImplementedError  # pragma: no cover
+
+
+@dataclass(frozen=True)
+class Box(Region):
+    """Axis-aligned box ``[min - tol, max + tol]`` (closed)."""
+
+    min: Sequence[float]
+    max: Sequence[float]
+    tol: float = 1e-9
+
+    def contains(self, points, bounds):
+        lo, hi = np.asarray(self.min, float), np.asarray(self.max, float)
+        scale = max(float(np.max(bounds[1] - bounds[0])), 1e-300)
+        t = self.tol * scale
+        return np.all((points >= lo - t) & (points <= hi + t), axis=1)
+
+
+@dataclass(frozen=True)
+class Plane(Region):
+    """Points within ``tol`` (relative to the model size) of a plane."""
+
+    point: Sequence[float]
+    normal: Sequence[float]
+    tol: float = 1e-9
+
+    def contains(self, points, bounds):
+        n = np.asarray(self.normal, float)
+        nn = np.linalg.norm(n)
+        if not nn > 0:
+            raise SceneError("plane region: normal must be non-zero")
+        scale = max(float(np.max(bounds[1] - bounds[0])), 1e-300)
+        dist = (points - np.asarray(self.point, float)) @ (n / nn)
+        return np.abs(dist) <= self.tol * scale
+
+
+@dataclass(frozen=True)
+class Side(Region):
+    """A side of the bounding box of the rest mesh: ``"x-"``, ``"x+"``, ``"y-"``, ... ."""
+
+    side: str
+    tol: float = 1e-9
+
+    def contains(self, points, bounds):
+        if len(self.side) != 2 or self.side[0] not in "xyz" or self.side[1] not in "+-":
+            raise SceneError(f"side must be one of x-, x+, y-, y+, z-, z+; got {self.side!r}")
+        axis = "xyz".index(self.side[0])
+        value = bounds[1][axis] if self.side[1] == "+" else bounds[0][axis]
+        scale = max(float(np.max(bounds[1] - bounds[0])), 1e-300)
+        return np.abs(points[:, axis] - value) <= self.tol * scale
+
+
+@dataclass(frozen=True)
+class Everywhere(Region):
+    """All points."""
+
+    def contains(self, points, bounds):
+        return np.ones(len(points), dtype=bool)
+
+
+@dataclass(frozen=True)
+class Union(Region):
+    """Points in any of the regions."""
+
+    regions: tuple
+
+    def contains(self, points, bounds):
+        out = np.zeros(len(points), dtype=bool)
+        for r in self.regions:
+            out |= as_region(r).contains(points, bounds)
+        return out
+
+
+def as_region(spec) -> Region:
+    """A :class:`Region` from a region or its dictionary / string form (``"x-"`` is a side)."""
+    if isinstance(spec, Region):
+        return spec
+    if isinstance(spec, str):
+        return Side(spec)
+    if isinstance(spec, Mapping):
+        if len(spec) != 1:
+            raise SceneError(f"a region has exactly one key (box, plane, side, all), got "
+                             f"{sorted(spec)}")
+        (kind, val), = spec.items()
+        try:
+            if kind == "box":
+                return Box(**val)
+            if kind == "plane":
+                return Plane(**val)
+            if kind == "side":
+                return Side(val) if isinstance(val, str) else Side(**val)
+            if kind == "all":
+                return Everywhere()
+            if kind == "any":
+                return Union(tuple(as_region(v) for v in val))
+        except TypeError as exc:
+            raise SceneError(f"region {kind}: {exc}") from None
+        raise SceneError(f"unknown region kind {kind!r} (box, plane, side, all, any)")
+    if isinstance(spec, (list, tuple)):
+        return Union(tuple(as_region(v) for v in spec))
+    raise SceneError(f"cannot make a region of {spec!r}")
+
+
+def mesh_bounds(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bounding box ``(lo, hi)`` of points (n, 3)."""
+    return points.min(axis=0), points.max(axis=0)
+
+
+def select_points(region, points: np.ndarray, bounds=None, what: str = "points") -> np.ndarray:
+    """Indices of ``points`` in ``region``; raises SceneError if there are none."""
+    reg = as_region(region)
+    points = np.asarray(points, dtype=float)
+    bounds = mesh_bounds(points) if bounds is None else bounds
+    idx = np.flatnonzero(reg.contains(points, bounds))
+    if len(idx) == 0:
+        raise SceneError(f"region {reg} selects no {what}")
+    return idx
+
+
+def select_triangles(surface, region, normal: Sequence[float] | None = None,
+                     normal_tol: float = 1e-6, bounds=None) -> np.ndarray:
+    """Triangles of a material surface whose centroid lies in ``region``.
+
+    If ``normal`` is given, keep only triangles whose outward unit normal ``n`` satisfies
+    ``n . normal / |normal| >= 1 - normal_tol``. Raises SceneError if none is selected.
+    """
+    pts = np.asarray(surface.points, float)
+    tri = np.asarray(surface.triangles)
+    cent = pts[tri].mean(axis=1)
+    b = mesh_bounds(pts) if bounds is None else bounds
+    mask = as_region(region).contains(cent, b)
+    if normal is not None:
+        nrm = np.cross(pts[tri[:, 1]] - pts[tri[:, 0]], pts[tri[:, 2]] - pts[tri[:, 0]])
+        nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
+        d = np.asarray(normal, float)
+        mask &= nrm @ (d / np.linalg.norm(d)) >= 1 - normal_tol
+    idx = np.flatnonzero(mask)
+    if len(idx) == 0:
+        raise SceneError(f"region {region} selects no surface triangles")
+    return idx

@@ -1,0 +1,1 @@
+"""Exact geometry: rational conversion, predicates, convex polyhedra. Knows nothing of FE."""

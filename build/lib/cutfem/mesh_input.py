@@ -1,0 +1,163 @@
+"""Input tetrahedral meshes: the accepted types (``skfem.MeshTet``, ``meshio.Mesh``, a
+``(points, tets)`` pair), their validation, and reading them from files."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+from pathlib import Path
+
+import meshio
+import numpy as np
+import skfem
+
+from .errors import MeshError
+from .geometry.exact import orient3d
+
+#: meshio cell types of dimension lower than 3; they are ignored when reading a volume mesh.
+LOWER_DIMENSIONAL = {"vertex", "line", "line3", "triangle", "triangle6", "quad", "quad8", "quad9"}
+
+
+def _as_points_tets(points, tets, where: str):
+    try:
+        p = np.asarray(points, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise MeshError(f"{where}: points are not numeric ({exc})") from None
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise MeshError(f"{where}: points must have shape (n, 3), got {p.shape}")
+    t = np.asarray(tets)
+    if t.ndim != 2 or t.shape[1] != 4:
+        raise MeshError(f"{where}: tetrahedra must have shape (m, 4), got {t.shape}")
+    if t.size and not np.issubdtype(t.dtype, np.integer):
+        if not np.all(np.equal(np.mod(t, 1), 0)):
+            raise MeshError(f"{where}: tetrahedron indices must be integers, got dtype {t.dtype}")
+    t = t.astype(np.int64)
+    if len(t) == 0:
+        raise MeshError(f"{where}: the mesh has no tetrahedra")
+    return p, t
+
+
+def check_tet_mesh(points, tets, where: str = "mesh", orient: bool = False):
+    """Validate a tetrahedral mesh and return ``(points (n, 3) float, tets (m, 4) int)``.
+
+    Checks, in order, each raising :class:`~cutfem.errors.MeshError` that names the first
+    offending node or element: array shapes and types, finite coordinates, indices in range,
+    repeated vertices in an element, unreferenced nodes, and the exact sign of every element's
+    volume (flat elements are errors; inverted ones are errors unless ``orient`` is true, in which
+    case two vertices are swapped).
+    """
+    p, t = _as_points_tets(points, tets, where)
+    bad = np.flatnonzero(~np.all(np.isfinite(p), axis=1))
+    if len(bad):
+        raise MeshError(f"{where}: node {bad[0]} has a non-finite coordinate {p[bad[0]].tolist()}")
+    out = np.flatnonzero(np.any((t < 0) | (t >= len(p)), axis=1))
+    if len(out):
+        raise MeshError(f"{where}: tetrahedron {out[0]} has node index out of range "
+                        f"{t[out[0]].tolist()} (there are {len(p)} nodes)")
+    srt = np.sort(t, axis=1)
+    rep = np.flatnonzero(np.any(srt[:, 1:] == srt[:, :-1], axis=1))
+    if len(rep):
+        raise MeshError(f"{where}: tetrahedron {rep[0]} repeats a node {t[rep[0]].tolist()}")
+    used = np.zeros(len(p), dtype=bool)
+    used[t.ravel()] = True
+    if not used.all():
+        raise MeshError(f"{where}: node {np.flatnonzero(~used)[0]} is not used by any tetrahedron")
+    sign = orient3d(p[t[:, 0]], p[t[:, 1]], p[t[:, 2]], p[t[:, 3]])
+    flat = np.flatnonzero(sign == 0)
+    if len(flat):
+        raise MeshError(f"{where}: tetrahedron {flat[0]} is flat (zero volume), nodes "
+                        f"{t[flat[0]].tolist()}")
+    inv = np.flatnonzero(sign < 0)
+    if len(inv):
+        if not orient:
+            raise MeshError(f"{where}: tetrahedron {inv[0]} is inverted (negative volume), nodes "
+                            f"{t[inv[0]].tolist()}; reorder its nodes or pass orient=True")
+        t = t.copy()
+        t[inv, 2], t[inv, 3] = t[inv, 3].copy(), t[inv, 2].copy()
+    return p, t
+
+
+def make_tet_mesh(points, tets, orient: bool = False, where: str = "mesh") -> skfem.MeshTet:
+    """A validated ``skfem.MeshTet`` from node coordinates (n, 3) and tetrahedra (m, 4)."""
+    p, t = check_tet_mesh(points, tets, where=where, orient=orient)
+    # copies: the mesh never shares memory with the caller's arrays
+    return skfem.MeshTet(np.array(p.T, order="C"), np.array(t.T, order="C"), validate=False)
+
+
+def as_tet_mesh(mesh, orient: bool = False) -> skfem.MeshTet:
+    """Accept a ``skfem.MeshTet``, a ``meshio.Mesh`` or a ``(points, tets)`` pair."""
+    if isinstance(mesh, skfem.MeshTet):
+        return make_tet_mesh(mesh.p.T, mesh.t.T, orient=orient)
+    if hasattr(mesh, "points") and hasattr(mesh, "cells"):
+        return _from_meshio(mesh, "meshio.Mesh", orient)
+    if isinstance(mesh, (tuple, list)) and len(mesh) == 2:
+        return make_tet_mesh(mesh[0], mesh[1], orient=orient)
+    raise MeshError(f"cannot use {type(mesh).__name__} as a tetrahedral mesh; give a "
+                    "skfem.MeshTet, a meshio.Mesh or a (points, tets) pair")
+
+
+def _from_meshio(m, where: str, orient: bool) -> skfem.MeshTet:
+    tets = []
+    p = np.asarray(m.points, dtype=float)
+    referenced = np.zeros(len(p), dtype=bool)
+    for block in m.cells:
+        referenced[np.asarray(block.data, dtype=np.int64).ravel()] = True
+    if not referenced.all():
+        raise MeshError(f"{where}: node {np.flatnonzero(~referenced)[0]} is not used by any cell")
+    for block in m.cells:
+        if block.type == "tetra":
+            tets.append(np.asarray(block.data))
+        elif block.type not in LOWER_DIMENSIONAL:
+            raise MeshError(f"{where}: cell block of type {block.type!r} is not a linear "
+                            "tetrahedron (only 'tetra' volume cells are supported)")
+    if not tets:
+        raise MeshError(f"{where}: contains no tetrahedra")
+    t = np.vstack(tets)
+    if p.ndim == 2 and p.shape[1] == 2:
+        raise MeshError(f"{where}: points are 2D; a tetrahedral mesh needs 3D points")
+    # Nodes used only by ignored lower-dimensional cells are dropped, not reported.
+    used = np.unique(t)
+    if len(used) < len(p):
+        remap = -np.ones(len(p), dtype=np.int64)
+        remap[used] = np.arange(len(used))
+        bad = np.flatnonzero(~np.all(np.isfinite(p[used]), axis=1))
+        if len(bad):
+            raise MeshError(f"{where}: node {used[bad[0]]} has a non-finite coordinate")
+        p, t = p[used], remap[t]
+    return make_tet_mesh(p, t, orient=orient, where=where)
+
+
+def read_meshio(path: str | os.PathLike, what: str = "mesh"):
+    """``meshio.read`` with meshio's own printing silenced and every failure as a MeshError.
+
+    meshio prints diagnostics and may even call ``sys.exit`` on unreadable files; here they
+    become one :class:`~cutfem.errors.MeshError` whose message carries meshio's text.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise MeshError(f"{path}: no such {what} file")
+    out, err = io.StringIO(), io.StringIO()
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            return meshio.read(path)
+    except (Exception, SystemExit) as exc:  # meshio raises many types, even SystemExit
+        said = " ".join((err.getvalue() + " " + out.getvalue()).split())
+        detail = said if said else f"{type(exc).__name__}: {exc}"
+        raise MeshError(f"{path}: cannot be read as a {what} ({detail})") from None
+
+
+def read_mesh(path: str | os.PathLike, orient: bool = False) -> skfem.MeshTet:
+    """Read a tetrahedral mesh from any file format meshio reads.
+
+    Lower-dimensional cells (boundary triangles, lines, vertices) are ignored; any other volume
+    cell type is an error. The mesh is validated by :func:`check_tet_mesh`.
+
+    Raises
+    ------
+    MeshError
+        If the file is missing, unreadable, not a mesh or fails a check; the message names the
+        file and the first offending entity.
+    """
+    path = Path(path)
+    return _from_meshio(read_meshio(path, "mesh"), str(path), orient)

@@ -1,0 +1,167 @@
+"""Off-screen pictures of results: the deformed material surface of a ``cutfem run`` output.
+
+``cutfem render DIR --out picture.png [--color piece|displacement]`` calls :func:`render`. The
+picture is drawn with pyvista off screen (no display needed) from the surface frame
+(``surface_NNNN.vtp``, already in the deformed state); when a run wrote no surface
+(``output.surface = false``) the boundary of the warped volume frame is drawn instead.
+
+Example
+-------
+>>> from cutfem.render import render
+>>> render("results/fig4", "fig4.png", color="piece")             # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .errors import CutfemError
+
+COLORS = ("piece", "displacement")
+
+
+def _pvd_files(pvd: Path) -> list[str]:
+    try:
+        root = ET.parse(pvd).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise CutfemError(f"{pvd}: cannot be read as a .pvd collection ({exc})") from None
+    return [ds.get("file") for ds in root.iter("DataSet")]
+
+
+def frame_files(directory: str | os.PathLike) -> list[tuple[str | None, str]]:
+    """(surface file or None, volume file) of every frame of an output directory, in order."""
+    d = Path(directory)
+    if not d.is_dir():
+        raise CutfemError(f"{d}: no such output directory")
+    summary = d / "summary.json"
+    if summary.is_file():
+        try:
+            frames = json.loads(summary.read_text())["frames"]
+            return [(f.get("surface"), f["volume"]) for f in frames]
+        except (ValueError, KeyError, TypeError):
+            pass
+    if (d / "volume.pvd").is_file():
+        vols = _pvd_files(d / "volume.pvd")
+        surfs = _pvd_files(d / "surface.pvd") if (d / "surface.pvd").is_file() else []
+        if len(surfs) != len(vols):
+            surfs = [None] * len(vols)
+        return list(zip(surfs, vols, strict=True))
+    raise CutfemError(f"{d}: not a cutfem output directory (no summary.json or volume.pvd)")
+
+
+def load_frame(directory: str | os.PathLike, frame: int = -1):
+    """The deformed material surface of one frame as a ``pyvista.PolyData``.
+
+    Parameters
+    ----------
+    directory
+        An output directory of ``cutfem run``.
+    frame
+        Frame number; negative numbers count from the end (default: the last frame).
+    """
+    import pyvista as pv
+
+    d = Path(directory)
+    files = frame_files(d)
+    if not files:
+        raise CutfemError(f"{d}: the output has no frames")
+    try:
+        surf, vol = files[frame]
+    except IndexError:
+        raise CutfemError(f"{d}: frame {frame} does not exist (there are {len(files)})") \
+            from None
+    if surf is not None and (d / surf).is_file():
+        return pv.read(d / surf)
+    grid = pv.read(d / vol)
+    if "displacement" in grid.point_data:
+        grid = grid.warp_by_vector("displacement", factor=1.0)
+    return grid.extract_surface()
+
+
+def quiet_vtk() -> None:
+    """Keep VTK's warnings (e.g. "bad X server connection" when headless) off stderr."""
+    try:
+        from vtkmodules.vtkCommonCore import vtkLogger, vtkObject
+
+        vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)
+        vtkObject.GlobalWarningDisplayOff()
+    except (ImportError, AttributeError):  # pragma: no cover - other VTK builds
+        pass
+
+
+def render(directory: str | os.PathLike, out: str | os.PathLike, color: str = "piece",
+           frame: int = -1, size: Sequence[int] = (1024, 768),
+           view: Sequence[float] | None = None) -> Path:
+    """Draw the deformed material surface of a run's frame into a picture file.
+
+    Parameters
+    ----------
+    directory
+        Output directory of ``cutfem run``.
+    out
+        Picture file (``.png``; the parent directory is created).
+    color : ``"piece"`` or ``"displacement"``
+        Colour by piece label (a qualitative colour per piece, cycling through 20 colours) or
+        by the magnitude of the displacement (with a colour bar).
+    frame
+        Frame number; negative counts from the end (default: the last).
+    size
+        Picture width and height in pixels.
+    view
+        Direction from which the camera looks at the object (default: an isometric view).
+
+    Returns
+    -------
+    pathlib.Path
+        ``out``.
+    """
+    import pyvista as pv
+
+    if color not in COLORS:
+        raise CutfemError(f"render: color must be one of {COLORS}, got {color!r}")
+    mesh = load_frame(directory, frame)
+    if mesh.n_cells == 0:
+        raise CutfemError(f"{directory}: the material surface of the frame is empty")
+    pv.OFF_SCREEN = True
+    quiet_vtk()
+    plotter = pv.Plotter(off_screen=True, window_size=[int(size[0]), int(size[1])])
+    plotter.set_background("white")
+    if color == "piece":
+        if "piece" not in mesh.cell_data:
+            raise CutfemError(f"{directory}: the frame has no 'piece' array (output.fields)")
+        piece = np.asarray(mesh.cell_data["piece"], dtype=np.int64)
+        # scramble labels so neighbouring pieces (consecutive labels) get unlike colours
+        mesh.cell_data["piece colour"] = (piece * 7) % 20
+        plotter.add_mesh(mesh, scalars="piece colour", cmap="tab20", clim=[0, 19],
+                         show_scalar_bar=False, smooth_shading=False)
+        n = len(np.unique(piece))
+        title = f"{n} piece{'s' if n != 1 else ''}"
+    else:
+        if "displacement" not in mesh.point_data:
+            raise CutfemError(f"{directory}: the frame has no 'displacement' array")
+        mesh.point_data["|displacement|"] = np.linalg.norm(mesh.point_data["displacement"],
+                                                           axis=1)
+        plotter.add_mesh(mesh, scalars="|displacement|", cmap="viridis",
+                         scalar_bar_args={"title": "|displacement|", "color": "black"})
+        title = "displacement magnitude"
+    plotter.add_text(f"{Path(directory).name}: {title}", font_size=10, color="black")
+    if view is None:
+        plotter.view_isometric()
+    else:
+        c = np.asarray(mesh.center)
+        dist = 2.5 * max(mesh.length, 1e-300)
+        v = np.asarray(view, float)
+        plotter.camera_position = [tuple(c + dist * v / np.linalg.norm(v)), tuple(c),
+                                   (0.0, 0.0, 1.0)]
+    plotter.reset_camera()
+    out = Path(out)
+    out.absolute().parent.mkdir(parents=True, exist_ok=True)
+    plotter.screenshot(str(out))
+    plotter.close()
+    return out

@@ -1,0 +1,557 @@
+"""Running a scene: mesh, cuts, the problem with the scene's effects, solve, outputs.
+
+:class:`Scene` is the Python entry point (``cutfem run`` uses it)::
+
+    scene = Scene.from_toml("docs/examples/fig4_sticks.toml")
+    result = scene.run(out="results/fig4", progress="quiet")
+    result.summary["counts"]["pieces"]          # 289
+
+A run does only what the scene names (see :mod:`cutfem.scene.effects`): no ``[time]`` is a
+static solve without a mass matrix, a linear material with dead loads is one linear solve (no
+Newton loop), and so on; ``summary.json`` lists what was built. ``[[cut]]`` entries with a
+``time`` are applied during a dynamic run in the current deformed configuration, and the
+displacement, velocity and acceleration are carried to the new mesh (paper, Figs. 3 and 8).
+Everything is written into ``out`` atomically (``cutfem.io.atomic_output_dir``): a run that fails
+leaves no half-written directory.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import time
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConvergenceError, CutfemError, SceneError
+from ..io import (
+    atomic_output_dir,
+    frame_name,
+    write_pvd,
+    write_summary,
+    write_surface,
+    write_volume,
+)
+from ..progress import Progress, as_progress
+from .effects import BuildLog, build_mesh, build_problem, cut_surface
+from .schema import SceneSpec, load_scene, scene_to_dict, validate_scene_dict
+
+STAGES = ("mesh", "cut", "assemble", "solve", "output")
+VOLUME_CELL_FIELDS = ("piece", "parent", "material_fraction", "stress", "von_mises",
+                      "strain_energy_density")
+SURFACE_CELL_FIELDS = ("piece", "parent", "stress", "von_mises", "strain_energy_density")
+
+
+@dataclass
+class SceneResult:
+    """The outcome of :meth:`Scene.run`.
+
+    Attributes
+    ----------
+    spec : SceneSpec
+        The scene that was run.
+    emb : EmbeddedMesh
+        The final simulation mesh (after every cut, including progressive ones).
+    problem : cutfem.fem.Problem
+        The final problem (on ``emb``).
+    u : ndarray (n_dofs,)
+        Final displacement DOFs.
+    v : ndarray (n_dofs,) or None
+        Final velocity DOFs (dynamics only).
+    displacement : ndarray (n_nodes, 3)
+        Final displacement of the simulation nodes.
+    fields : dict
+        Final element fields (``stress``, ``von_mises``, ``strain_energy_density``).
+    summary : dict
+        The contents of ``summary.json``.
+    out : Path or None
+        The output directory (None when the run wrote no files).
+    """
+
+    spec: SceneSpec
+    emb: Any
+    problem: Any
+    u: np.ndarray
+    v: np.ndarray | None
+    displacement: np.ndarray
+    fields: dict
+    summary: dict
+    out: Path | None = None
+
+    @property
+    def effects(self) -> list[str]:
+        """Names of the effects that were built."""
+        return list(self.summary["effects"]["built"])
+
+
+class Scene:
+    """A simulation described by a scene (``docs/scene.md``).
+
+    Parameters
+    ----------
+    spec : SceneSpec or mapping
+        A validated scene, or the scene as nested dicts (validated here).
+    base_dir : path, optional
+        Directory against which relative file names of a dict scene are resolved (default:
+        the current directory).
+
+    Examples
+    --------
+    >>> from cutfem import Scene
+    >>> scene = Scene({"mesh": {"box": {"size": [1, 1, 1], "cells": [1, 1, 1]}},
+    ...                "material": {"E": 1.0, "nu": 0.3},
+    ...                "boundary": [{"region": {"side": "x-"}}],
+    ...                "load": [{"kind": "traction", "region": {"side": "x+"},
+    ...                          "traction": [0.01, 0, 0]}]})
+    >>> result = scene.run(progress="quiet")
+    >>> result.effects
+    ['elasticity', 'dirichlet', 'traction']
+    """
+
+    def __init__(self, spec: SceneSpec | Mapping[str, Any],
+                 base_dir: str | os.PathLike | None = None):
+        if isinstance(spec, SceneSpec):
+            self.spec = spec
+        elif isinstance(spec, Mapping):
+            self.spec = validate_scene_dict(spec, base_dir=base_dir)
+        else:
+            raise SceneError(f"a Scene needs a SceneSpec or a dict, got {type(spec).__name__}")
+        self.path: Path | None = None
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike) -> Scene:
+        """Load and validate a TOML scene file."""
+        scene = cls(load_scene(path))
+        scene.path = Path(path).resolve()
+        return scene
+
+    def run(self, out: str | os.PathLike | None = None,
+            progress: Progress | str | bool | None = None) -> SceneResult:
+        """Run the scene.
+
+        Parameters
+        ----------
+        out : path, optional
+            Output directory (``docs/outputs.md``), written atomically; its parent must exist.
+            None: write no files (the summary is still returned).
+        progress : Progress, ``"quiet"``, ``"normal"``, ``"verbose"`` or bool
+            Progress bars (on a terminal only) and stage messages.
+
+        Returns
+        -------
+        SceneResult
+
+        Raises
+        ------
+        SceneError
+            A region selects nothing, a surface file is malformed, a point is outside the mesh.
+        CutfemError
+            Any other failure (singular static system, Newton divergence...).
+        """
+        return _Run(self.spec, as_progress(progress), self.path).execute(out)
+
+
+# --------------------------------------------------------------------------- the run
+
+
+class _Stages:
+    """Wall-clock seconds per stage."""
+
+    def __init__(self):
+        self.seconds = dict.fromkeys(STAGES, 0.0)
+
+    @contextlib.contextmanager
+    def __call__(self, stage: str) -> Iterator[None]:
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[stage] += time.perf_counter() - t0
+
+
+class _Run:
+    def __init__(self, spec: SceneSpec, progress: Progress, path: Path | None):
+        self.spec = spec
+        self.progress = progress
+        self.path = path
+        self.stages = _Stages()
+        self.log = BuildLog()
+        self.entries: list[dict] = []
+        self.newton: list[dict] = []
+        self.cuts: list[dict] = []
+        self.probe_history: dict[str, list] = {p.name: [] for p in spec.probe}
+        self.dropped: list[int] = []
+        self.solver_timings: dict[str, float] = {}
+        self.tmp: Path | None = None
+        self._probe_op = None
+        self._surface_op = None
+
+    # ------------------------------------------------------------------ driver
+    def execute(self, out) -> SceneResult:
+        t_start = time.perf_counter()
+        ctx = atomic_output_dir(out) if out is not None else contextlib.nullcontext(None)
+        with ctx as tmp:
+            self.tmp = None if tmp is None else Path(tmp)
+            self._prepare()
+            if self.spec.dynamic:
+                self._dynamic()
+            else:
+                self._static()
+            if self.tmp is not None:
+                with self.stages("output"):
+                    self._write_series()
+            summary = self._summary(time.perf_counter() - t_start)
+            if self.tmp is not None:
+                write_summary(self.tmp / "summary.json", summary)
+        self.result.summary = summary
+        self.result.out = None if out is None else Path(out)
+        return self.result
+
+    def _prepare(self) -> None:
+        spec = self.spec
+        msg = self.progress.message
+        with self.stages("mesh"):
+            from ..cutting.embedded import EmbeddedMesh
+
+            mesh = build_mesh(spec)
+            self.base_mesh = mesh
+            emb = EmbeddedMesh(mesh)
+        msg(f"mesh: {emb.n_elements} tetrahedra, {emb.n_nodes} nodes")
+        self.bounds = (mesh.p.min(axis=1), mesh.p.max(axis=1))
+        initial = [i for i, c in enumerate(spec.cut) if c.time is None]
+        self.pending = sorted((i for i, c in enumerate(spec.cut) if c.time is not None),
+                              key=lambda i: spec.cut[i].time)
+        if initial:
+            with self.progress.bar(len(initial), "cutting", unit="cut") as bar:
+                for i in initial:
+                    emb = self._apply_cut(emb, i, None, 0.0)
+                    bar.update()
+        self.emb = emb
+        with self.stages("assemble"):
+            self.problem = build_problem(spec, emb, self.log)
+        if spec.probe:
+            self.log.add("probe", len(spec.probe))
+        msg(f"problem: {self.problem.n_dofs} DOFs, effects {self.log.built}")
+
+    def _apply_cut(self, emb, i: int, positions, t: float):
+        spec = self.spec
+        c = spec.cut[i]
+        with self.stages("cut"):
+            t0 = time.perf_counter()
+            pts, tris = cut_surface(spec, i, self.bounds)
+            try:
+                if c.carve:
+                    new = emb.carve((pts, tris))
+                else:
+                    new = emb.cut((pts, tris), positions=positions)
+            except SceneError:
+                raise
+            except CutfemError as exc:
+                raise SceneError(f"{spec.source}: cut[{i}]: {exc}") from None
+            elapsed = time.perf_counter() - t0
+        kind = "carve" if c.carve else ("progressive_cut" if c.time is not None else "cut")
+        self.log.add(kind)
+        self.cuts.append({"index": i, "kind": kind, "time": c.time, "applied_at": float(t),
+                          "deformed": positions is not None, "triangles": int(len(tris)),
+                          "seconds": elapsed, "elements": int(new.n_elements),
+                          "nodes": int(new.n_nodes), "pieces": int(new.n_pieces)})
+        self.progress.message(f"cut[{i}] ({kind}, {len(tris)} triangles): {new.n_elements} "
+                              f"elements, {new.n_pieces} pieces, {elapsed:.2f} s")
+        return new
+
+    # ------------------------------------------------------------------ static
+    def _static(self) -> None:
+        spec, prob = self.spec, self.problem
+        sv = spec.solver
+        kw = dict(solver=sv.linear, free_pieces=sv.free_pieces, rtol=sv.newton_tol,
+                  max_iterations=sv.max_newton, linear_rtol=sv.rtol)
+        if prob.is_linear:
+            with self.stages("solve"):
+                res = prob.solve(**kw)
+            self.solver_timings = res.timings
+            self.dropped = list(res.dropped_pieces)
+            self._record_newton(1, 1.0, res.steps[0], linear=True)
+            u = res.u
+            self._frame(1.0, u, None, last=True, step=1)
+        else:
+            self.log.add("newton")
+            u = self._load_steps(kw)
+        self.result = SceneResult(spec, self.emb, prob, u, None,
+                                  prob.disc.node_displacements(u).copy(),
+                                  self._fields(prob, u), {})
+
+    def _load_steps(self, kw: dict) -> np.ndarray:
+        """Newton with load stepping, one frame per load step."""
+        from ..fem.newton import NewtonOptions, Timings, newton
+
+        prob, n = self.problem, self.spec.solver.load_steps
+        with self.stages("solve"):
+            fixed, values, free, blocks, dropped = prob._free_and_fixed(kw["free_pieces"])
+        self.dropped = list(dropped)
+        opts = NewtonOptions(rtol=kw["rtol"], max_iterations=kw["max_iterations"],
+                             linear_solver=kw["solver"], linear_rtol=kw["linear_rtol"])
+        timings = Timings()
+        u = np.zeros(prob.n_dofs)
+        s_prev = 0.0
+        with self.progress.bar(n, "load steps", unit="step") as bar:
+            for k in range(1, n + 1):
+                s = k / n
+                with self.stages("solve"):
+                    u = prob._predict(u, fixed, values, free, s_prev, s, opts, timings, blocks)
+                    try:
+                        u, st = newton(prob, u, free, s, opts, timings,
+                                       null_space=prob.null_space, blocks=blocks)
+                    except ConvergenceError as exc:
+                        raise ConvergenceError(f"load step {k}/{n}: {exc}",
+                                               history=exc.history) from None
+                self._record_newton(k, s, st)
+                bar.update()
+                bar.set_postfix_str(f"newton {st.iterations}")
+                self.progress.message(f"load step {k}/{n}: {st.iterations} Newton iterations, "
+                                      f"residual {st.residuals[-1]:.3e}")
+                self._frame(s, u, None, last=k == n, step=k)
+                s_prev = s
+        self.solver_timings = timings.as_dict()
+        return u
+
+    def _record_newton(self, step: int, t: float, st, linear: bool = False) -> None:
+        self.newton.append({"step": step, "time": float(t), "iterations": int(st.iterations),
+                            "residuals": [float(r) for r in st.residuals],
+                            "converged": bool(st.converged), "linear": linear})
+
+    # ------------------------------------------------------------------ dynamics
+    def _dynamic(self) -> None:
+        spec = self.spec
+        ts = spec.time
+        n_est = max(1, math.ceil(ts.t_end / ts.dt - 1e-9))
+        self.dyn = self._make_dynamics(self.problem, None, None, None, 0.0)
+        eps = 1e-9 * ts.dt
+        k = 0
+        with self.progress.bar(n_est, "time steps", unit="step") as bar:
+            while self.dyn.state.t < ts.t_end - eps:
+                self._progressive_cuts(self.dyn.state.t + eps)
+                t = self.dyn.state.t
+                # steps on the grid k dt, landing also on t_end and on the cut times
+                grid = (math.floor((t + eps) / ts.dt) + 1) * ts.dt        # the k dt grid
+                targets = [ts.t_end, grid] + [spec.cut[i].time for i in self.pending
+                                              if spec.cut[i].time > t + eps]
+                dt = min(targets) - t
+                if ts.t_end - (t + dt) <= eps:
+                    dt = ts.t_end - t
+                k += 1
+                with self.stages("solve"):
+                    try:
+                        st = self.dyn.step(dt)
+                    except ConvergenceError as exc:
+                        raise ConvergenceError(f"time step {k} (t = {t + dt:g}): {exc}",
+                                               history=exc.history) from None
+                res = self.dyn.log.residuals[-1]
+                its = self.dyn.log.iterations[-1]
+                self.newton.append({"step": k, "time": float(st.t), "iterations": int(its),
+                                    "residuals": [float(r) for r in res], "converged": True,
+                                    "linear": False})
+                bar.update()
+                bar.set_postfix_str(f"t={st.t:.4g} newton {its}")
+                self.progress.message(f"time step {k}: t = {st.t:.6g}, dt = {dt:.4g}, {its} "
+                                      "Newton iterations")
+                last = st.t >= ts.t_end - eps
+                if last:
+                    self._progressive_cuts(ts.t_end + eps)        # cuts at t_end
+                self._frame(self.dyn.state.t, self.dyn.state.u, self.dyn.state.v,
+                            last=last, step=k)
+        st = self.dyn.state
+        self.solver_timings = self.dyn.log.timings.as_dict()
+        self.result = SceneResult(spec, self.emb, self.problem, st.u, st.v,
+                                  self.problem.disc.node_displacements(st.u).copy(),
+                                  self._fields(self.problem, st.u), {})
+
+    def _make_dynamics(self, prob, u0, v0, a0, t: float):
+        from ..fem import Dynamics
+
+        sv = self.spec.solver
+        with self.stages("assemble"):
+            dyn = Dynamics(prob, scheme=self.spec.time.scheme, u0=u0, v0=v0,
+                           solver=sv.linear, rtol=sv.newton_tol, max_iterations=sv.max_newton)
+        dyn.opts.linear_rtol = sv.rtol
+        self.log.add("mass")
+        self.log.counts["newton"] = 1
+        if a0 is not None:
+            a = np.array(a0, float)
+            a[dyn.fixed] = 0.0
+            dyn.state.a = a
+        dyn.state.t = float(t)
+        return dyn
+
+    def _progressive_cuts(self, t_now: float) -> None:
+        due = [i for i in self.pending if self.spec.cut[i].time <= t_now]
+        if not due:
+            return
+        st = self.dyn.state
+        emb, order = self.emb, self.problem.disc.order
+        disp = self.problem.disc.node_displacements(st.u)
+        positions = emb.mesh.p.T + disp if np.any(disp) else None
+        fields = [st.u, st.v, st.a]
+        for i in due:
+            self.pending.remove(i)
+            new = self._apply_cut(emb, i, positions, st.t)
+            fields = [_transfer_dofs(emb, new, order, f) for f in fields]
+            if positions is not None:
+                positions = new.transfer(positions)
+            emb = new
+        self.emb = emb
+        with self.stages("assemble"):
+            self.problem = build_problem(self.spec, emb, BuildLog())
+        self.dyn = self._make_dynamics(self.problem, fields[0], fields[1], fields[2], st.t)
+        self._probe_op = None
+        self._surface_op = None
+
+    # ------------------------------------------------------------------ output
+    def _fields(self, prob, u) -> dict:
+        from ..fem.postprocess import element_fields
+
+        return element_fields(prob, u)
+
+    def _frame(self, t: float, u, v, last: bool, step: int) -> None:
+        """Record probes and (if due) write one frame."""
+        prob = self.problem
+        due = last or step % self.spec.output.every == 0
+        if self.spec.probe:
+            d = (self._probes(prob) @ u).reshape(-1, 3)
+            for p, di in zip(self.spec.probe, d, strict=True):
+                self.probe_history[p.name].append([float(t), *map(float, di)])
+        if not due or self.tmp is None:
+            return
+        with self.stages("output"):
+            self._write_frame(len(self.entries), t, prob, u, v)
+
+    def _probes(self, prob):
+        if self._probe_op is None:
+            for i, p in enumerate(self.spec.probe):
+                try:
+                    self.emb.locate([p.point])
+                except CutfemError:
+                    raise SceneError(f"{self.spec.source}: probe[{i}].point: {list(p.point)} "
+                                     "lies outside the mesh") from None
+            el, bary = self.emb.locate([p.point for p in self.spec.probe])
+            self._probe_op = prob.disc.point_operator(el, bary)
+        return self._probe_op
+
+    def _surface(self, prob):
+        if self._surface_op is None:
+            s = prob.surface
+            op = prob.disc.point_operator(s.vertex_element, s.vertex_bary)
+            self._surface_op = (s, op)
+        return self._surface_op
+
+    def _write_frame(self, index: int, t: float, prob, u, v) -> None:
+        out = self.spec.output
+        want = set(out.fields)
+        emb, disc = self.emb, prob.disc
+        fields = self._fields(prob, u)
+        cell = {"piece": emb.pieces, "parent": emb.element_parent,
+                "material_fraction": emb.material_fraction, **fields}
+        cdata = {k: np.asarray(cell[k]) for k in VOLUME_CELL_FIELDS if k in want}
+        p2 = None
+        if out.p2_output:
+            p2 = (disc.doflocs, disc.element_dofs)
+            U = u.reshape(-1, 3)
+            V = None if v is None else v.reshape(-1, 3)
+        else:
+            U = disc.node_displacements(u)
+            V = None if v is None else disc.node_displacements(v)
+        pdata = {}
+        if "displacement" in want:
+            pdata["displacement"] = U
+        if "velocity" in want and V is not None:
+            pdata["velocity"] = V
+        vname = frame_name("volume", index, "vtu")
+        write_volume(self.tmp / vname, emb.mesh.p.T, emb.mesh.t.T, point_data=pdata,
+                     cell_data=cdata, p2=p2)
+        sname = None
+        if out.surface:
+            s, op = self._surface(prob)
+            su = (op @ u).reshape(-1, 3)
+            spd = {}
+            if "displacement" in want:
+                spd["displacement"] = su
+            if "velocity" in want and v is not None:
+                spd["velocity"] = (op @ v).reshape(-1, 3)
+            te = np.asarray(s.triangle_element)
+            scell = {"piece": np.asarray(s.triangle_piece), "parent": emb.element_parent[te],
+                     **{k: np.asarray(f)[te] for k, f in fields.items()}}
+            scd = {k: scell[k] for k in SURFACE_CELL_FIELDS if k in want}
+            sname = frame_name("surface", index, "vtp")
+            write_surface(self.tmp / sname, np.asarray(s.points) + su, s.triangles,
+                          point_data=spd, cell_data=scd)
+        self.entries.append({"index": index, "time": float(t), "volume": vname,
+                             "surface": sname})
+
+    def _write_series(self) -> None:
+        e = self.entries
+        write_pvd(self.tmp / "volume.pvd", [(f["time"], f["volume"]) for f in e])
+        if self.spec.output.surface:
+            write_pvd(self.tmp / "surface.pvd", [(f["time"], f["surface"]) for f in e])
+
+    # ------------------------------------------------------------------ summary
+    def _summary(self, total: float) -> dict:
+        from ..version import __version__
+
+        spec, emb, prob = self.spec, self.emb, self.problem
+        probes = {}
+        for p in spec.probe:
+            h = self.probe_history[p.name]
+            probes[p.name] = {"point": list(p.point), "displacement": h[-1][1:] if h else None,
+                              "history": h}
+        kind = "dynamic" if spec.dynamic else ("linear" if prob.is_linear else "newton")
+        timings = {k: float(v) for k, v in self.stages.seconds.items()}
+        timings["total"] = float(total)
+        summary = {
+            "cutfem_version": __version__,
+            "scene": scene_to_dict(spec),
+            "counts": {"elements": int(emb.n_elements), "nodes": int(emb.n_nodes),
+                       "pieces": int(emb.n_pieces),
+                       "original_elements": int(self.base_mesh.t.shape[1]),
+                       "original_nodes": int(self.base_mesh.p.shape[1]),
+                       "cut_elements": len(emb.cut_tetrahedra()), "dofs": int(prob.n_dofs),
+                       "dropped_pieces": [int(d) for d in self.dropped]},
+            "volume": {"material": float(np.sum(emb.material_volume)),
+                       "pieces": np.bincount(emb.pieces, weights=emb.material_volume,
+                                             minlength=emb.n_pieces).tolist()},
+            "effects": self.log.as_dict(),
+            "solve": {"kind": kind, "mass_matrix": bool(self.log.counts.get("mass")),
+                      "newton_loop": bool(self.log.counts.get("newton")),
+                      "steps": len(self.newton),
+                      "converged": all(n["converged"] for n in self.newton),
+                      "solver_timings": {k: float(v) for k, v in self.solver_timings.items()}},
+            "cuts": self.cuts,
+            "newton": self.newton,
+            "timings": timings,
+            "probes": probes,
+            "frames": self.entries,
+        }
+        if self.path is not None:
+            summary["scene_file"] = str(self.path)
+        return summary
+
+
+def _transfer_dofs(old, new, order: int, values: np.ndarray) -> np.ndarray:
+    """Carry a DOF vector (P1 or P2) of a problem on ``old`` to the mesh ``new`` cut from it."""
+    vals = np.asarray(values, float).reshape(-1, 3)
+    n_old = old.n_nodes
+    nodes = new.transfer(vals[:n_old])
+    if order == 1:
+        return nodes.ravel()
+    # P2: an edge DOF takes the value of the old edge that the new edge was split from
+    old_edges = np.sort(old.mesh.edges.T, axis=1)
+    key = {(int(a), int(b)): k for k, (a, b) in enumerate(old_edges)}
+    new_edges = np.sort(new.node_origin[new.mesh.edges.T], axis=1)
+    edge_vals = np.empty((len(new_edges), 3))
+    for k, (a, b) in enumerate(new_edges):
+        j = key.get((int(a), int(b)))
+        edge_vals[k] = vals[n_old + j] if j is not None else 0.5 * (vals[a] + vals[b])
+    return np.vstack([nodes, edge_vals]).ravel()

@@ -1,0 +1,104 @@
+"""Carving: a fine closed surface embedded in a coarser BCC mesh (the paper's Fig. 10 setting).
+
+For each size, a closed sphere of about ``tris`` triangles is carved into a BCC box mesh of about
+``tets`` tetrahedra (two triangles per element, as in the issue's 100k-into-200k target). Prints
+the triangles, elements, elements actually cut, convex pieces, copies, wall and CPU time (all
+processes), time per piece, peak memory, and the fitted exponent of time against the number of
+triangles; writes ``bench_carve.json``.
+
+    python validation/bench/bench_carve.py                         # 2k and 10k triangles
+    python validation/bench/bench_carve.py --sizes 100000:200000   # the issue's target size
+    python validation/bench/bench_carve.py --sizes 250000:850000   # the paper's Fig. 10 size
+
+The carve uses ``CUTFEM_WORKERS`` worker processes (default: every core) for large batches.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import resource
+import time
+
+import numpy as np
+import pyvista as pv
+from _results import scaling, write
+
+import cutfem
+from cutfem.cutting.parallel import default_workers
+
+
+def sphere(n_tris: int):
+    """A closed, outward sphere of about ``n_tris`` triangles, off-centre in the unit box."""
+    res = max(4, int(round(np.sqrt(n_tris / 2))))
+    s = pv.Sphere(radius=0.37, center=(0.5013, 0.4987, 0.5021), theta_resolution=res,
+                  phi_resolution=res).triangulate().clean()
+    return np.asarray(s.points, float), s.faces.reshape(-1, 4)[:, 1:].astype(np.int64)
+
+
+def bcc(n_tets: int):
+    """The smallest BCC box mesh of the unit cube with at least ``n_tets`` elements."""
+    n = 2
+    while True:
+        mesh = cutfem.box_mesh((1, 1, 1), (n, n, n), "bcc")
+        if mesh.t.shape[1] >= n_tets:
+            return mesh
+        n += 1
+
+
+def cpu_all() -> float:
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(
+        resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def run(n_tris: int, n_tets: int) -> dict:
+    pts, tris = sphere(n_tris)
+    emb = cutfem.EmbeddedMesh(bcc(n_tets))
+    c0, w0 = cpu_all(), time.perf_counter()
+    out = emb.carve((pts, tris))
+    wall, cpu = time.perf_counter() - w0, cpu_all() - c0
+    cut = [t for t, st in out.states.items() if len(st.pieces) > 1]
+    pieces = sum(len(out.states[t].pieces) for t in cut)
+    return {"triangles": int(len(tris)), "tets": int(emb.n_elements), "cut_tets": len(cut),
+            "pieces": int(pieces), "copies": int(out.n_elements), "wall_s": wall, "cpu_s": cpu,
+            "ms_per_piece": 1e3 * wall / max(pieces, 1),
+            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+
+
+def main(argv=None) -> list[dict]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", nargs="+", default=["2000:4000", "10000:20000"],
+                        help="triangles:elements pairs")
+    args = parser.parse_args(argv)
+    print(f"machine: {platform.machine()}, python {platform.python_version()}, "
+          f"{default_workers()} worker processes")
+    print(f"{'tris':>7s} {'tets':>7s} {'cut':>6s} {'pieces':>8s} {'copies':>7s} {'wall s':>8s} "
+          f"{'cpu s':>8s} {'ms/piece':>8s} {'RSS MB':>7s}")
+    rows = []
+    for size in args.sizes:
+        n_tris, n_tets = (int(v) for v in size.split(":"))
+        r = run(n_tris, n_tets)
+        rows.append(r)
+        print(f"{r['triangles']:7d} {r['tets']:7d} {r['cut_tets']:6d} {r['pieces']:8d} "
+              f"{r['copies']:7d} {r['wall_s']:8.1f} {r['cpu_s']:8.1f} {r['ms_per_piece']:8.2f} "
+              f"{r['peak_rss_mb']:7.0f}", flush=True)
+    fit = scaling(rows, "triangles", "wall_s", "carve: wall s against triangles (2 per element)")
+    if fit["exponent"] is not None:
+        print(f"fitted exponent of time against triangles: {fit['exponent']:.2f}")
+    big = max(rows, key=lambda r: r["triangles"])
+    targets = [{"what": f"carve {big['triangles']} triangles into {big['tets']} BCC elements",
+                "target": "< 120 s for 100k triangles into 200k elements",
+                "measured": f"{big['wall_s']:.0f} s wall",
+                "met": big["triangles"] >= 95_000 and big["wall_s"] < 120}]
+    write(__file__, title="Carving a fine closed surface into a BCC mesh", rows=rows,
+          targets=targets, scalings=[fit],
+          columns=[("triangles", "triangles"), ("tets", "elements"), ("cut_tets", "cut elements"),
+                   ("pieces", "convex pieces"), ("copies", "copies"), ("wall_s", "wall s"),
+                   ("cpu_s", "CPU s (all processes)"), ("ms_per_piece", "ms / piece"),
+                   ("peak_rss_mb", "peak RSS MB")])
+    return rows
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Validation cases: one module per case (see :mod:`cutfem.validation.runner` for the protocol)."""
