@@ -12,6 +12,7 @@ report with no failed section.
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -30,7 +31,10 @@ def _run(cmd, cwd, timeout=1800, env=None):
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("wheel")
-    r = _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", out, ROOT], cwd=out)
+    src = out / "src"                  # a copy: the build writes build/ and *.egg-info into it
+    shutil.copytree(ROOT, src, symlinks=True, ignore=shutil.ignore_patterns(
+        ".git", "build", "*.egg-info", "__pycache__", ".pytest_cache", ".hypothesis", "out"))
+    r = _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", out, src], cwd=out)
     if r.returncode != 0 and "satisfies the requirement" in r.stderr:
         pytest.skip(f"cannot fetch the build requirements: {r.stderr.strip()[-300:]}")
     assert r.returncode == 0, r.stderr[-3000:]

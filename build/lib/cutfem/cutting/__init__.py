@@ -1,1 +1,0 @@
-"""The cutting algorithm of Sifakis, Der and Fedkiw (2007) on top of :mod:`cutfem.geometry`."""

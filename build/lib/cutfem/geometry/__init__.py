@@ -1,1 +1,0 @@
-"""Exact geometry: rational conversion, predicates, convex polyhedra. Knows nothing of FE."""

@@ -1,1 +1,0 @@
-"""Validation cases: one module per case (see :mod:`cutfem.validation.runner` for the protocol)."""
