@@ -8,7 +8,7 @@ mm-MPa-t; the whole battery (P2, six strains, every cut and unit) runs with ``py
 
 import pytest
 
-from validation.solver_battery import Case, cases, check, run
+from cutfem.validation.solver_battery import Case, cases, check, run
 
 CORNERS = {("uncut", 1e-9, "m-Pa-kg"), ("through", 1e-5, "mm-MPa-t"),
            ("faces", 0.3, "m-Pa-kg"), ("through", 0.3, "mm-MPa-t")}
@@ -33,7 +33,7 @@ def test_battery_full(case):
 
 
 def test_the_rules_catch_a_linear_material_taking_two_iterations():
-    from validation.solver_battery import Outcome
+    from cutfem.validation.solver_battery import Outcome
 
     case = Case("linear", "static", 1, "uncut", 1e-5, "m-Pa-kg")
     assert check(Outcome(case, [2], 1e-12, float("nan"), False, 0.0))
