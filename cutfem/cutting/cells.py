@@ -21,6 +21,7 @@ import numpy as np
 from ..errors import CutfemError
 from ..geometry.planar import centroid, inside_closed, projection, to2d
 from ..geometry.polyhedron import ConvexPiece, Facet, evaluate
+from .components import material_cells
 from .triangle import CutTriangle, float_plane
 
 
@@ -424,8 +425,6 @@ def _piece_difference(a: ConvexPiece, b: ConvexPiece) -> str:
 def _cells_of(state: TetCells, pieces: list, cells: list, insertions) -> TetCells:
     """The state made of refined pieces (each with its old cell): coverage by the union of
     the batch, then the material components."""
-    from .components import material_cells
-
     pieces = _mark_covered(pieces, cells, insertions)
     labels, origin = material_cells(pieces, cells)
     material = tuple(state.cell_material[o] for o in origin)
