@@ -97,16 +97,23 @@ def merge(before: dict | None, after: dict, keys=("wall_s",)) -> dict:
     return row
 
 
+# The baseline tree (9e05139) had these only under private names; the workers must run there
+# too, so they are looked up by name for it.
+_OLD = {"states": "_states", "topology": "_base", "from_states": "_from_states"}
+
+
+def _public(obj, name: str):
+    return getattr(obj, name) if hasattr(obj, name) else getattr(obj, _OLD[name])
+
+
 def states(emb) -> dict:
-    """The cut states of a mesh (``states`` now, ``_states`` in the baseline tree)."""
-    return emb.states if hasattr(emb, "states") else emb._states
+    """The cut states of a mesh (``states`` now, its private name in the baseline tree)."""
+    return _public(emb, "states")
 
 
 def from_states(emb):
     """The mesh rebuilt from its states (the public name now, the private one before)."""
-    if hasattr(type(emb), "from_states"):
-        return type(emb).from_states(emb.topology, emb.states)
-    return type(emb)._from_states(emb._base, emb._states)
+    return _public(type(emb), "from_states")(_public(emb, "topology"), states(emb))
 
 
 def n_tets(emb) -> int:
