@@ -236,3 +236,24 @@ def test_strict_upper_equals_triu():
     U.check_format(full_check=True)
     assert U.has_sorted_indices
     assert abs(U - (-2.0) * sp.triu(A, 1)).max() == 0.0
+
+
+def test_amg_result_does_not_depend_on_the_global_random_state():
+    """pyamg seeds its spectral-radius estimates from ``np.random``: the hierarchy is built
+    under a fixed seed, so the same solve gives the same bits whatever ran before it (a study
+    on Dask workers reproduces the serial run)."""
+    import cutfem
+    from cutfem.fem import LinearElastic, Problem
+
+    def solve():
+        emb = cutfem.EmbeddedMesh(cutfem.box_mesh((10, 1, 1), (30, 3, 3)))
+        p = Problem(emb, LinearElastic.from_E_nu(1e3, 0.3))
+        p.add_dirichlet("x-")
+        p.add_traction("x+", traction=(0, -1, 0))
+        return p.solve(solver="amg").u
+
+    first = solve()
+    np.random.seed(12345)  # noqa: NPY002  (the global state pyamg would draw from)
+    np.random.rand(1000)  # noqa: NPY002
+    assert np.array_equal(first, solve())
+    assert np.random.rand() == np.random.RandomState(12345).rand(1001)[-1]  # noqa: NPY002

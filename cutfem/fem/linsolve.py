@@ -91,7 +91,8 @@ class AMGPreconditioner:
         t0 = time.perf_counter()
         Ab = A.tobsr(blocksize=(3, 3)) if blocks else A.tocsr()
         B = None if near_null is None else np.ascontiguousarray(near_null, dtype=float)
-        self.ml = pyamg.smoothed_aggregation_solver(Ab, B=B, **(options or AMG_OPTIONS))
+        with _fixed_global_random_state():
+            self.ml = pyamg.smoothed_aggregation_solver(Ab, B=B, **(options or AMG_OPTIONS))
         self.n = A.shape[0]
         self.shape = A.shape
         self.blocks = blocks
@@ -284,6 +285,24 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
     with _blas_single_thread():
         return _iterative(A, b, nb, method, near_null, rtol, maxiter, blocks, accept, x0,
                           cache, info)
+
+
+@contextlib.contextmanager
+def _fixed_global_random_state(seed: int = 0):
+    """numpy's global random state seeded for the duration, then restored.
+
+    pyamg estimates spectral radii (the Jacobi weight of the smoothed prolongation) from
+    ``np.random.rand`` start vectors, so without this the hierarchy, and every AMG-solved
+    result to its rounding, would depend on whatever had drawn from the global state before:
+    a study run on Dask workers would not reproduce the serial run.
+    """
+    # pyamg draws from the legacy global state, so that is the state to fix
+    state = np.random.get_state()  # noqa: NPY002
+    np.random.seed(seed)  # noqa: NPY002
+    try:
+        yield
+    finally:
+        np.random.set_state(state)  # noqa: NPY002
 
 
 def _blas_single_thread():
