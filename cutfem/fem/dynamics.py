@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 
 from ..errors import CutfemError
 from .assembly import Evaluation
@@ -157,8 +158,6 @@ class Dynamics:
         return -self._gravity_correction
 
     def _mass_matrix(self, c):
-        import scipy.sparse as sp
-
         return sp.diags(c * self.mass, format="csr")
 
     def step(self, dt: float) -> DynamicState:

@@ -175,8 +175,7 @@ NOISE = 64.0
 #: Round-off floor of a residual norm: this many ulps of the bound on its terms' magnitudes,
 FLOOR = 64.0
 #: ... plus this many ulps of its sensitivity to the rounding of u, ``|| K diag(u) ||_F``
-#: (Newton iterates on the solver battery stall at 0.18-0.23 of it, whatever the material,
-#: element, cut, strain or units: python validation/solver_battery.py).
+#: (iterates stall at about a fifth of it: docs/solver.md, "Round-off levels").
 ROUNDING = 1.0
 #: A line search that finds no better iterate within this many floors has converged there.
 STALL = 4.0
