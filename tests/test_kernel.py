@@ -113,6 +113,30 @@ def test_a_broken_filter_bound_is_caught(monkeypatch):
             plane_square([0.5, 0.5, 0.5], [1.0, 1.0, 0.0], 2.0))
 
 
+def test_without_the_extension_the_reference_path_cuts_with_one_warning(monkeypatch):
+    import sys
+    import warnings
+
+    import cutfem.geometry
+    from cutfem.cutting.cells import kernel_name
+
+    monkeypatch.setattr(compiled, "_MODULE", {})
+    monkeypatch.setitem(sys.modules, "cutfem.geometry.ckernel", None)   # import fails
+    monkeypatch.delattr(cutfem.geometry, "ckernel", raising=False)
+    monkeypatch.setenv("CUTFEM_KERNEL", "auto")
+    mesh = cutfem.box_mesh((1, 1, 1), (2, 2, 2), "6tet")
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        emb = cutfem.EmbeddedMesh(mesh).cut(plane_square([0.5, 0.5, 0.5], [1.0, 1.0, 0.2], 2.0))
+        emb = emb.cut(plane_square([0.5, 0.3, 0.5], [0.0, 1.0, 0.1], 2.0))
+    assert kernel_name() == "reference"
+    assert [str(w.message).count("not built") for w in rec] == [1]      # once, on one line
+    assert "\n" not in str(rec[0].message) and emb.n_pieces == 4
+    monkeypatch.setenv("CUTFEM_KERNEL", "compiled")
+    with pytest.raises(cutfem.CutfemError, match="not built"):
+        kernel_name()
+
+
 def _random_rows(rng, n, degenerate):
     rows = []
     for _ in range(n):
@@ -131,26 +155,38 @@ def _random_rows(rng, n, degenerate):
 
 @pytest.mark.parametrize("degenerate", [False, True])
 def test_filtered_predicates_equal_exact_signs(degenerate):
-    from cutfem.geometry import kernel as K
-
+    ck = compiled.ckernel()
     rng = random.Random(7)
     rows = _random_rows(rng, 40, degenerate)
+    pts = [r[:3] + (abs(r[3]) + 1,) for r in _random_rows(rng, 20, degenerate)]
     P, F = filters.float_rows(rows)
+    Q, G = filters.float_rows(pts)
+    F, G = F.view(np.uint8), G.view(np.uint8)
     bnd = np.array([filters.REL_BOUND, filters.ABS_BOUND])
+    asked = []
+
+    def exact(kind, a, b, c, d):
+        asked.append((kind, a, b, c, d))
+        return filters.exact_sign(kind, (a, b, c, d), rows, pts)
+
+    decided = {True: 0, False: 0}
     for _ in range(400):
         p, q, r, s = (rng.randrange(len(rows)) for _ in range(4))
-        KN, QY = np.zeros((1, 6), np.int64), np.zeros(8, np.int64)
-        got = K.det4_sign(P, F, bnd, KN, QY, p, q, r, s)
-        exact = filters.sign(det4([rows[p], rows[q], rows[r], rows[s]]))
-        if QY[K.FLAG] == K.NEED_SIGN:         # undecided in float: the exact sign is asked for
-            assert QY[1:6].tolist() == [K.DET4, p, q, r, s]
-            assert filters.exact_sign(K.DET4, [p, q, r, s], rows, []) == exact
-        else:
-            assert got == exact
-        KN, QY = np.zeros((1, 6), np.int64), np.zeros(8, np.int64)
-        got = K.det3_sign(P, F, bnd, KN, QY, p, q, r)
-        if QY[K.FLAG] == K.OK:
-            assert got == filters.sign(filters.det3(rows[p], rows[q], rows[r]))
+        k = rng.randrange(len(pts))
+        cases = [(4, (p, q, r, s), filters.sign(det4([rows[p], rows[q], rows[r], rows[s]]))),
+                 (3, (p, q, r, -1), filters.sign(filters.det3(rows[p], rows[q], rows[r]))),
+                 (5, (s, k, -1, -1), filters.sign(sum(x * y for x, y in zip(rows[s], pts[k],
+                                                                          strict=True))))]
+        for kind, args, want in cases:
+            asked.clear()
+            got, in_float = ck.sign(P, F, Q, G, bnd, exact, kind, *args)
+            assert got == want
+            # a sign the filter does not certify is asked of the exact callback, once
+            assert asked == ([] if in_float else [(kind, *args)])
+            decided[in_float] += 1
+    assert decided[True] > 0
+    if degenerate:
+        assert decided[False] > 0              # exact zeros: the filter cannot decide them
 
 
 def test_meet_is_on_its_planes_and_gives_the_determinant():

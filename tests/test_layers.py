@@ -42,10 +42,7 @@ LAYER_NAMES = {0: "errors/io", 1: "geometry/mesh", 2: "cutting", 3: "fem", 4: "s
                5: "study", 6: "package root", 7: "validation", 8: "cli"}
 
 #: Files allowed over the line limit, with the reason.
-LONG_FILES: dict[str, str] = {
-    "cutfem/geometry/kernel.py": "issue 15: numba's cache sees changes of the entry point's file "
-                                 "only, so the compiled kernel and its predicates stay in one",
-}
+LONG_FILES: dict[str, str] = {}
 MAX_LINES = 500
 
 #: Known violations being removed by work in progress ("path: what" -> reason). Each must still

@@ -344,20 +344,24 @@ class KernelMismatch(AssertionError):
 def kernel_name() -> str:
     """The refinement kernel in use, from ``CUTFEM_KERNEL``:
 
-    * ``auto`` (the default): the compiled kernel once it is compiled on this machine; until
-      then the reference path, while one background process compiles it (see
-      :func:`cutfem.cutting.compiled.ready`);
-    * ``compiled``: the compiled kernel, compiling it here if needed;
+    * ``auto`` (the default): the compiled kernel when it is built (a C extension built at
+      install, :mod:`cutfem.cutting.compiled`), else the reference path, with one warning;
+    * ``compiled``: the compiled kernel (an error when it is not built);
     * ``reference``: the pure-Python exact path the compiled one is tested against;
     * ``check``: both, raising :class:`KernelMismatch` where their pieces differ (for tests).
     """
     name = os.environ.get("CUTFEM_KERNEL", "auto")
     if name not in KERNELS:
         raise CutfemError(f"CUTFEM_KERNEL must be one of {', '.join(KERNELS)}; got {name!r}")
-    if name == "auto":
-        from .compiled import ready
+    if name == "reference":
+        return name
+    from .compiled import available
 
-        name = "compiled" if ready() else "reference"
+    if name == "auto":
+        return "compiled" if available() else "reference"
+    if not available():
+        raise CutfemError(f"CUTFEM_KERNEL={name} needs the compiled kernel, which is not built "
+                          "(reinstall cutfem with a C compiler)")
     return name
 
 
@@ -388,7 +392,7 @@ def refine_cells(state: TetCells, insertions: list[tuple[CutTriangle, int]]) -> 
     """Insert triangles, each into one cell of ``state``, and recompute the cells.
 
     Returns None when no piece was touched (the state is unchanged). The compiled kernel
-    (:mod:`cutfem.geometry.kernel`) and the reference path give identical states.
+    (:mod:`cutfem.geometry.ckernel`, ``src/ckernel/``) and the reference path give identical states.
     """
     name = kernel_name()
     if name == "compiled" and len(insertions) < KERNEL_MIN_INSERTIONS:

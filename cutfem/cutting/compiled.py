@@ -1,7 +1,10 @@
 """The refinement of one tetrahedron's pieces through the compiled plane-based kernel.
 
-:func:`refine_pieces` lays a state and its insertions out as the flat arrays of
-:func:`cutfem.geometry.kernel.refine` (one table of planes, vertices as triples of plane
+The kernel is the C extension :mod:`cutfem.geometry.ckernel`, built at install (``pip install``;
+the build is optional: without a C compiler the install goes on, :func:`available` is False, one
+warning says so at the first cut, and the pure-Python exact path does the work).
+:func:`refine_pieces` lays a state and its insertions out as the flat arrays of the kernel's
+``refine`` (one table of planes, vertices as triples of plane
 indices, bit sets of supporting planes), runs it, and turns its result back into
 :class:`~cutfem.geometry.polyhedron.ConvexPiece` objects: the exact vertex of a new vertex is
 computed once, from its three defining planes, with Python integers. The pieces are identical to
@@ -10,16 +13,10 @@ those of the pure-Python reference path (``CUTFEM_KERNEL=reference``), in the sa
 
 from __future__ import annotations
 
-import hashlib
-import importlib.metadata
-import importlib.util
-import os
-import subprocess
-import sys
+import warnings
 from fractions import Fraction
 from functools import lru_cache
 from itertools import combinations
-from pathlib import Path
 
 import numpy as np
 
@@ -28,75 +25,32 @@ from ..geometry.exact import canonical, plane_key
 from ..geometry.planar import lower_yx, projection, to2d
 from ..geometry.polyhedron import ConvexPiece, Facet
 
-_READY = {"ready": False, "spawned": False}
+_MODULE: dict = {}
 
 
-def _markers() -> list[Path]:
-    """Where a compile of this kernel source leaves its mark (beside numba's cache, or in the
-    user's cache folder when the package folder is read-only)."""
-    src = Path(importlib.util.find_spec("cutfem.geometry.kernel").origin)
-    st = src.stat()
-    key = hashlib.sha1(f"{st.st_mtime_ns}:{st.st_size}:{importlib.metadata.version('numba')}:"
-                       f"{os.environ.get('NUMBA_CACHE_DIR', '')}".encode()).hexdigest()[:16]
-    name = f"cutfem-kernel-{key}.ready"
-    return [src.parent / "__pycache__" / name, Path.home() / ".cache" / "cutfem" / name]
+def ckernel():
+    """The compiled extension module (imported once; ImportError when it is not built)."""
+    mod = _MODULE.get("mod")
+    if mod is None:
+        from ..geometry import ckernel as mod
+
+        _MODULE["mod"] = mod
+    return mod
 
 
-def mark_compiled() -> None:
-    """Record that the kernel is compiled and cached on this machine."""
-    _READY["ready"] = True
-    for path in _markers():
+def available() -> bool:
+    """Is the compiled kernel built? The first time it is not, one warning says so (cutting
+    then uses the pure-Python exact path, which gives the same answers, more slowly)."""
+    if "ok" not in _MODULE:
         try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text("numba cache of cutfem.geometry.kernel is written\n")
-            return
-        except OSError:
-            continue
-
-
-def ready() -> bool:
-    """Can the compiled kernel run without compiling in this process?
-
-    Compiling takes tens of seconds once per machine (numba caches the result). The first time
-    it is not ready, one detached process (``python -m cutfem.cutting.compiled``) compiles it
-    in the background, and the caller uses the reference path meanwhile: first use is never
-    slower than the reference, later runs load the cache.
-    """
-    if _READY["ready"]:
-        return True
-    if any(m.exists() for m in _markers()):
-        _READY["ready"] = True
-        return True
-    if not _READY["spawned"]:
-        _READY["spawned"] = True
-        try:
-            subprocess.Popen([sys.executable, "-m", "cutfem.cutting.compiled"],
-                             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                             stderr=subprocess.DEVNULL, start_new_session=True)
-        except OSError:
-            pass
-    return False
-
-
-def compile_kernel() -> None:
-    """Compile (or load from numba's cache) the kernel with one small refinement."""
-    from types import SimpleNamespace
-
-    from ..geometry.exact import homogeneous_from_floats, plane_key, plane_through
-    from ..geometry.polyhedron import evaluate, tetrahedron
-    from .triangle import make_cut_triangle
-
-    verts = [homogeneous_from_floats(p) for p in ((0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1))]
-    planes = []
-    for i in range(4):
-        p = plane_key(plane_through(*[verts[j] for j in range(4) if j != i]))
-        planes.append(p if evaluate(p, verts[i]) > 0 else tuple(-x for x in p))
-    tri = make_cut_triangle([homogeneous_from_floats(p) for p in ((-1, -1, 0.3), (3, -1, 0.3),
-                                                                    (-1, 3, 0.3))], 0)
-    state = SimpleNamespace(pieces=(tetrahedron(verts, planes),), piece_cell=(0,),
-                            cell_material=(True,))
-    refine_pieces(state, [(tri, 0)])
-    mark_compiled()
+            ckernel()
+            _MODULE["ok"] = True
+        except ImportError as exc:
+            _MODULE["ok"] = False
+            warnings.warn(f"cutfem: the compiled cutting kernel is not built ({exc}); cutting "
+                          "uses the slower pure-Python exact path (same answers)",
+                          RuntimeWarning, stacklevel=4)
+    return _MODULE["ok"]
 
 
 #: The filter's error bound (relative to the permanent, absolute); tests may replace it.
@@ -192,22 +146,14 @@ class _Run:
         i64 = np.int64
         self.P, self.F = filters.float_rows(self.keys)
         self.Q, self.G = filters.float_rows(self.points)
+        self.F, self.G = self.F.view(np.uint8), self.G.view(np.uint8)
         self.PS = np.array([_dropped_sign(k) for k in self.keys], dtype=i64)
-        self.KN = np.zeros((8, 6), dtype=i64)
-        self.QY = np.zeros(8, dtype=i64)
-        grow = 8 + 4 * len(insertions)
-        self.VT = _pool(np.array(vdef, i64).reshape(-1, 4), grow)
-        self.SV = _pool(np.array(sv, i64), grow)
-        self.SB = _pool(np.array(rows, np.uint64).reshape(-1, nw), grow)
-        self.FA = _pool(np.array(fa, i64).reshape(-1, 5), grow)
-        self.RG = _pool(np.array(rg, i64), grow)
-        self.PR = _pool(np.array(pr, i64).reshape(-1, 6), grow)
-        n = len(pr)
-        self.CNT = np.array([len(vdef), len(sv), len(fa), n, n, 0, len(rg)], dtype=i64)
-        self.ORD = _pool(np.arange(n, dtype=i64), grow)
-        self.OCELL = _pool(np.array(state.piece_cell, i64), grow)
-        self.ORD2, self.OCELL2 = np.empty_like(self.ORD), np.empty_like(self.OCELL)
-        self.material = np.array(state.cell_material, dtype=np.bool_)
+        self.nw = nw
+        self.pools = (np.array(vdef, i64).reshape(-1, 4), np.array(sv, i64),
+                      np.array(rows, np.uint64).reshape(-1, nw), np.array(fa, i64).reshape(-1, 5),
+                      np.array(rg, i64), np.array(pr, i64).reshape(-1, 6))
+        self.cells = np.array(state.piece_cell, i64)
+        self.material = np.array(state.cell_material, dtype=np.uint8)
         e_lists, r_lists, t_lists = ([x[j] for x in ins] for j in (3, 4, 5))
         self.ins = (np.array([x[0] for x in ins], i64), np.array([x[1] for x in ins], i64),
                     np.array([x[2] for x in ins], i64),
@@ -218,48 +164,31 @@ class _Run:
                     _ptr(t_lists), np.array([k for ks in t_lists for k in ks], i64))
 
     def run(self) -> None:
-        """Run the kernel to the end, computing the signs it asks for exactly and enlarging
-        the pools it fills."""
-        from ..geometry import kernel as K
-        from ..geometry import kernel as Q
+        """Run the kernel; the signs its filter cannot certify are computed exactly here."""
+        keys, points = self.keys, self.points
 
-        m, n = 0, len(self.ins[0])
-        while True:
-            m = K.refine(m, self.P, self.F, _BOUNDS, self.Q, self.G, self.PS, self.KN, self.QY,
-                         self.VT, self.SV, self.SB, self.FA, self.RG, self.PR, self.CNT,
-                         self.ORD, self.OCELL, self.ORD2, self.OCELL2, self.material, *self.ins)
-            flag = self.QY[Q.FLAG]
-            if flag == Q.OK:
-                break
-            if flag == Q.NEED_SIGN:
-                q = self.QY[Q.QUERY:Q.QUERY + 5].tolist()
-                k = int(self.QY[Q.N_KNOWN])
-                if k == len(self.KN):
-                    self.KN = np.concatenate([self.KN, np.zeros_like(self.KN)])
-                self.KN[k, :5] = q
-                self.KN[k, 5] = filters.exact_sign(q[0], q[1:], self.keys, self.points)
-                self.QY[Q.N_KNOWN] = k + 1
-            else:
-                for name in ("VT", "SV", "SB", "FA", "RG", "PR", "ORD", "OCELL"):
-                    arr = getattr(self, name)
-                    setattr(self, name, np.concatenate([arr, np.zeros_like(arr)]))
-                self.ORD2, self.OCELL2 = np.empty_like(self.ORD), np.empty_like(self.OCELL)
-            self.QY[Q.FLAG] = Q.OK
-        assert m == n
-        filters.add_filtered(int(self.QY[Q.N_FILTERED]))
+        def exact_sign(kind, a, b, c, d):
+            return filters.exact_sign(kind, (a, b, c, d), keys, points)
+
+        (touched, VT, SV, SB, FA, RG, PR, ORD, OCELL, n_filtered, _) = ckernel().refine(
+            self.P, self.F, self.PS, self.Q, self.G, _BOUNDS, exact_sign, self.nw, *self.pools,
+            self.cells, self.material, *self.ins)
+        i64 = np.int64
+        self.touched = bool(touched)
+        self.VT = np.frombuffer(VT, i64).reshape(-1, 4)
+        self.SV = np.frombuffer(SV, i64)
+        self.SB = np.frombuffer(SB, np.uint64).reshape(-1, self.nw)
+        self.FA = np.frombuffer(FA, i64).reshape(-1, 5)
+        self.RG = np.frombuffer(RG, i64)
+        self.PR = np.frombuffer(PR, i64).reshape(-1, 6)
+        self.ORD, self.OCELL = np.frombuffer(ORD, i64), np.frombuffer(OCELL, i64)
+        filters.add_filtered(n_filtered)
 
 
 @lru_cache(maxsize=1 << 16)
 def _dropped_sign(key: tuple) -> int:
     """Sign of the normal component that the plane's 2D projection drops."""
     return projection(key)[2]
-
-
-def _pool(arr: np.ndarray, factor: int) -> np.ndarray:
-    """An array with room for ``factor`` times its rows (at least 64)."""
-    out = np.zeros((max(64, factor * len(arr)),) + arr.shape[1:], dtype=arr.dtype)
-    out[:len(arr)] = arr
-    return out
 
 
 def _ptr(lists: list) -> np.ndarray:
@@ -278,17 +207,12 @@ def _exact_vertex(keys: list, d) -> tuple:
 
 def refine_pieces(state, insertions) -> tuple[list, list] | None:
     """The refined pieces and their old cells (None when no piece was touched)."""
-    from ..geometry.kernel import C_LIVE, C_TOUCHED
-
     run = _Run(state, insertions)
     run.run()
-    if not _READY["ready"]:
-        mark_compiled()
-    if not run.CNT[C_TOUCHED]:
+    if not run.touched:
         return None
-    live = run.ORD[:run.CNT[C_LIVE]]
-    pieces = _Pieces(run, state.pieces).convert(live)
-    return pieces, run.OCELL[:run.CNT[C_LIVE]].tolist()
+    pieces = _Pieces(run, state.pieces).convert(run.ORD)
+    return pieces, run.OCELL.tolist()
 
 
 class _Pieces:
@@ -401,6 +325,3 @@ def _derive_volumes(root: ConvexPiece, kids: list) -> None:
     rest = sum((kids[k].volume() for k in range(len(kids)) if k != big), Fraction(0))
     kids[big]._volume = root.volume() - rest
 
-
-if __name__ == "__main__":
-    compile_kernel()

@@ -1,11 +1,12 @@
 """Certified float64 filters for signs of small integer determinants, with the exact fallback.
 
-Every topological decision of the compiled kernel (:mod:`cutfem.geometry.kernel`) is the sign of
-a determinant of integer rows: plane coefficients (``a, b, c, d``) or homogeneous points
-(``X, Y, Z, W``). The rows are held twice: exactly, as Python integers, and as float64 rows
-scaled by a power of two (which changes no sign) so that their largest entry lies in
-``[0.5, 1]``. A sign is taken from the float evaluation when its magnitude exceeds a certified
-bound on the rounding error, and from the exact integers otherwise.
+Every topological decision of the compiled kernel (:mod:`cutfem.geometry.ckernel`, sources in
+``src/ckernel/``) is the sign of a determinant of integer rows: plane coefficients
+(``a, b, c, d``) or homogeneous points (``X, Y, Z, W``). The rows are held twice: exactly, as
+Python integers, and as float64 rows scaled by a power of two (which changes no sign) so that
+their largest entry lies in ``[0.5, 1]``. A sign is taken from the float evaluation when its
+magnitude exceeds a certified bound on the rounding error, and from the exact integers
+otherwise.
 
 The bound. Each float entry is the correctly rounded scaled integer, so it carries a relative
 error of at most ``u = 2^-53`` (entries that would leave the normal range are not filtered: a row
@@ -96,8 +97,8 @@ def meet(p, q, r) -> tuple[int, int, int, int]:
 
 # ---------------------------------------------------------------------------- exact fallback
 def exact_sign(kind: int, args, planes: list, points: list) -> int:
-    """The exact sign a kernel's filter left open (:data:`cutfem.geometry.kernel.DET3`,
-    ``DET4`` or ``DOT``), from the integer rows of its planes and points."""
+    """The exact sign a kernel's filter left open (kind 3: det of three normals, 4: det of
+    four planes, 5: plane at point), from the integer rows of its planes and points."""
     _STATS[1] += 1
     a, b, c, d = (int(x) for x in args)
     if kind == 3:

@@ -57,7 +57,7 @@ def emit(result: dict) -> None:
 def run_worker(script: str, args: list[str], tree: Path, timeout: float | None = None) -> dict:
     env = {**os.environ, "PYTHONPATH": str(tree)}
     if tree == THIS_TREE:
-        env["CUTFEM_KERNEL"] = "compiled"          # compiled here, not in the background
+        env["CUTFEM_KERNEL"] = "compiled"          # fail, not fall back, if it is not built
     proc = subprocess.run([sys.executable, str(Path(script).resolve()), "--worker", *args],
                           env=env, capture_output=True, text=True, timeout=timeout,
                           cwd=str(Path(script).resolve().parent))
