@@ -8,6 +8,8 @@ and says so in one warning at the first cut (:mod:`cutfem.cutting.compiled`).
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
+SOURCES = ("module", "kern", "pieces", "cells", "volume", "state")
+
 
 class BuildExt(build_ext):
     """Compiler flags the kernel's certified float filters rely on: every operation rounded
@@ -22,7 +24,8 @@ class BuildExt(build_ext):
 
 
 setup(
-    ext_modules=[Extension("cutfem.geometry.ckernel", ["src/ckernel/ckernel.c"],
-                           optional=True)],
+    ext_modules=[Extension("cutfem.geometry.ckernel",
+                           [f"src/ckernel/{name}.c" for name in SOURCES],
+                           depends=["src/ckernel/ck.h"], optional=True)],
     cmdclass={"build_ext": BuildExt},
 )

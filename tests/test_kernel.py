@@ -3,7 +3,7 @@
 * The degeneracy battery and the fuzz properties run again here with ``CUTFEM_KERNEL=check``:
   every tetrahedron refined in them is refined by both paths, which must give identical pieces
   (vertices, supporting planes, facets in order, rings, exact volumes, cells); see
-  :func:`cutfem.cutting.cells._refine_pieces_checked`.
+  :func:`cutfem.cutting.kernels.check_states`.
 * The example scenes, a carve, a deformed cut and an incremental blade give the same answers on
   both paths: piece count, every copy's exact material volume, ``element_parent``, the glued node
   numbering and the material surface area.
@@ -28,7 +28,7 @@ from test_fuzz import (  # noqa: F401  (re-collected below, in check mode)
 
 import cutfem
 from cutfem.cutting import compiled
-from cutfem.cutting.cells import KernelMismatch
+from cutfem.cutting.kernels import KernelMismatch
 from cutfem.examples import fig4_sticks, plane_square
 from cutfem.geometry import filters
 from cutfem.geometry.polyhedron import det4
@@ -118,7 +118,7 @@ def test_without_the_extension_the_reference_path_cuts_with_one_warning(monkeypa
     import warnings
 
     import cutfem.geometry
-    from cutfem.cutting.cells import kernel_name
+    from cutfem.cutting.kernels import kernel_name
 
     monkeypatch.setattr(compiled, "_MODULE", {})
     monkeypatch.setitem(sys.modules, "cutfem.geometry.ckernel", None)   # import fails
@@ -165,9 +165,10 @@ def test_filtered_predicates_equal_exact_signs(degenerate):
     bnd = np.array([filters.REL_BOUND, filters.ABS_BOUND])
     asked = []
 
-    def exact(kind, a, b, c, d):
-        asked.append((kind, a, b, c, d))
-        return filters.exact_sign(kind, (a, b, c, d), rows, pts)
+    def exact(kind, args):
+        args = tuple(args) + (-1,) * (4 - len(args))
+        asked.append((kind, *args))
+        return filters.exact_sign(kind, args, rows, pts)
 
     decided = {True: 0, False: 0}
     for _ in range(400):

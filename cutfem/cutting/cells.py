@@ -11,14 +11,11 @@ partition changes, the material cells it defines do not.
 
 from __future__ import annotations
 
-import os
-from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
 
 import numpy as np
 
-from ..errors import CutfemError
 from ..geometry.planar import centroid, inside_closed, projection, to2d
 from ..geometry.polyhedron import ConvexPiece, Facet, evaluate
 from .components import material_cells
@@ -256,9 +253,12 @@ def _mark_covered(pieces, cells, insertions):
     return out
 
 
-@dataclass(frozen=True)
 class TetCells:
-    """The material cells of one tetrahedron.
+    """The material cells of one tetrahedron (immutable).
+
+    Held as pieces (:class:`ConvexPiece` objects: the reference path, state files of format 1)
+    or as a flat state (:class:`~cutfem.cutting.flat.FlatState`: the compiled kernel); each form
+    is made from the other when something asks for it.
 
     Attributes
     ----------
@@ -272,10 +272,45 @@ class TetCells:
         Cell of the previous state that each cell came from.
     """
 
-    pieces: tuple
-    piece_cell: tuple
-    cell_material: tuple
-    cell_origin: tuple
+    def __init__(self, pieces, piece_cell, cell_material, cell_origin, *, flat=None,
+                 volume_floats=None):
+        self._pieces = None if pieces is None else tuple(pieces)
+        self._piece_cell = None if piece_cell is None else tuple(piece_cell)
+        self.cell_material = tuple(cell_material)
+        self.cell_origin = tuple(cell_origin)
+        self._flat = flat
+        self._floats = None if volume_floats is None else tuple(volume_floats)
+
+    @classmethod
+    def from_flat(cls, flat, cell_material, cell_origin, volume_floats=None) -> TetCells:
+        """Cells held as a flat state; ``volume_floats`` the cells' volumes rounded to nearest
+        (NaN where they are to be computed exactly)."""
+        return cls(None, None, cell_material, cell_origin, flat=flat, volume_floats=volume_floats)
+
+    @property
+    def pieces(self) -> tuple:
+        if self._pieces is None:
+            self._pieces = self._flat.pieces()
+        return self._pieces
+
+    @property
+    def piece_cell(self) -> tuple:
+        if self._piece_cell is None:
+            self._piece_cell = self._flat.piece_cell()
+        return self._piece_cell
+
+    @property
+    def n_pieces(self) -> int:
+        return len(self._pieces) if self._pieces is not None else self._flat.n_pieces
+
+    def flat_state(self, table):
+        """The cells' flat state, in plane ids of ``table`` (laid out from the pieces the first
+        time when they are held as pieces)."""
+        if self._flat is None or self._flat.table is not table:
+            from .flat import layout
+
+            self._flat = layout(self.pieces, self.piece_cell, table)
+        return self._flat
 
     @property
     def n_cells(self) -> int:
@@ -289,9 +324,9 @@ class TetCells:
 
     def with_material(self, material) -> TetCells:
         """The same partition and cells with another material flag per cell (each cell its own
-        origin); exact volumes already computed are kept."""
-        out = TetCells(self.pieces, self.piece_cell, tuple(bool(m) for m in material),
-                       tuple(range(self.n_cells)))
+        origin); volumes already computed are kept."""
+        out = TetCells(self._pieces, self._piece_cell, tuple(bool(m) for m in material),
+                       tuple(range(self.n_cells)), flat=self._flat, volume_floats=self._floats)
         if len(out.cell_material) != self.n_cells:
             raise ValueError(f"{len(out.cell_material)} material flags for {self.n_cells} cells")
         if "cell_volumes" in self.__dict__:
@@ -305,6 +340,15 @@ class TetCells:
         for p, c in zip(self.pieces, self.piece_cell, strict=True):
             vol[c] += p.volume()
         return tuple(vol)
+
+    @property
+    def volume_floats(self) -> tuple[float, ...]:
+        """The volume of each cell, the exact value rounded to nearest."""
+        if self._floats is None or any(v != v for v in self._floats):
+            exact = self.cell_volumes
+            self._floats = tuple(float(exact[c]) if self._floats is None or v != v else v
+                                 for c, v in enumerate(self._floats or exact))
+        return self._floats
 
 
 def initial_cells(piece: ConvexPiece) -> TetCells:
@@ -330,100 +374,17 @@ def _candidates(lo, hi, tri: CutTriangle) -> np.ndarray:
     return near[(vmin <= margin) & (vmax >= -margin)]
 
 
-KERNELS = ("auto", "compiled", "reference", "check")
-#: Tetrahedra with fewer polygon insertions than this are refined by the reference path: one
-#: split costs less in Python than laying the pieces out for the kernel and back (a blade step,
-#: a plane through a mesh). The answers are the same either way.
-KERNEL_MIN_INSERTIONS = 2
-
-
-class KernelMismatch(AssertionError):
-    """The compiled kernel and the reference path refined a tetrahedron differently."""
-
-
-def kernel_name() -> str:
-    """The refinement kernel in use, from ``CUTFEM_KERNEL``:
-
-    * ``auto`` (the default): the compiled kernel when it is built (a C extension built at
-      install, :mod:`cutfem.cutting.compiled`), else the reference path, with one warning;
-    * ``compiled``: the compiled kernel (an error when it is not built);
-    * ``reference``: the pure-Python exact path the compiled one is tested against;
-    * ``check``: both, raising :class:`KernelMismatch` where their pieces differ (for tests).
-    """
-    name = os.environ.get("CUTFEM_KERNEL", "auto")
-    if name not in KERNELS:
-        raise CutfemError(f"CUTFEM_KERNEL must be one of {', '.join(KERNELS)}; got {name!r}")
-    if name == "reference":
-        return name
-    from .compiled import available
-
-    if name == "auto":
-        return "compiled" if available() else "reference"
-    if not available():
-        raise CutfemError(f"CUTFEM_KERNEL={name} needs the compiled kernel, which is not built "
-                          "(reinstall cutfem with a C compiler)")
-    return name
-
-
-def _refine_pieces_checked(state: TetCells, insertions) -> tuple[list, list] | None:
-    """Both paths; their pieces must be identical (vertices, supporting planes, facets in
-    order, rings, exact volumes), in the same order and cells."""
-    from .compiled import refine_pieces
-
-    try:
-        fast = refine_pieces(state, insertions)
-    except Exception as exc:            # a wrong sign can make the kernel's result inconsistent
-        raise KernelMismatch(f"the compiled path failed: {exc!r}") from exc
-    ref = _refine_pieces_reference(state, insertions)
-    if (fast is None) != (ref is None):
-        raise KernelMismatch(f"touched: compiled {fast is not None}, reference {ref is not None}")
-    if fast is None:
-        return None
-    if fast[1] != ref[1] or len(fast[0]) != len(ref[0]):
-        raise KernelMismatch(f"{len(fast[0])} pieces against {len(ref[0])}, or other cells")
-    for n, (a, b) in enumerate(zip(fast[0], ref[0], strict=True)):
-        what = _piece_difference(a, b)
-        if what:
-            raise KernelMismatch(f"piece {n}: {what} differ")
-    return ref
-
-
 def refine_cells(state: TetCells, insertions: list[tuple[CutTriangle, int]]) -> TetCells | None:
-    """Insert triangles, each into one cell of ``state``, and recompute the cells.
+    """Insert triangles, each into one cell of ``state``, and recompute the cells, in
+    pure-Python exact arithmetic (the reference path; the compiled kernel,
+    :func:`cutfem.cutting.compiled.refine_batch`, gives identical states).
 
-    Returns None when no piece was touched (the state is unchanged). The compiled kernel
-    (:mod:`cutfem.geometry.ckernel`, ``src/ckernel/``) and the reference path give identical states.
+    Returns None when no piece was touched (the state is unchanged).
     """
-    name = kernel_name()
-    if name == "compiled" and len(insertions) < KERNEL_MIN_INSERTIONS:
-        name = "reference"
-    if name == "compiled":
-        from .compiled import refine_pieces
-    elif name == "check":
-        refine_pieces = _refine_pieces_checked
-    else:
-        refine_pieces = _refine_pieces_reference
-    got = refine_pieces(state, insertions)
+    got = _refine_pieces_reference(state, insertions)
     if got is None:
         return None
     return _cells_of(state, got[0], got[1], insertions)
-
-
-def _piece_difference(a: ConvexPiece, b: ConvexPiece) -> str:
-    """What differs between two pieces ('' when nothing)."""
-    if a.verts != b.verts:
-        return "vertices"
-    if a.vplanes != b.vplanes:
-        return "supporting planes"
-    if list(a.facets.items()) != list(b.facets.items()):
-        return "facets"
-    if a.fverts != b.fverts or a.bbox() != b.bbox():
-        return "float vertices"
-    if any(a.facet_polygon(k) != b.facet_polygon(k) for k in a.facets):
-        return "facet rings"
-    if a.volume() != b.volume():
-        return "exact volumes"
-    return ""
 
 
 def _cells_of(state: TetCells, pieces: list, cells: list, insertions) -> TetCells:

@@ -78,6 +78,12 @@ class TriCells:
             area[c] += p.area()
         return tuple(area)
 
+    @property
+    def volume_floats(self) -> tuple[float, ...]:
+        """The area of each cell, the exact value rounded to nearest (what the 3D cells give
+        the embedded mesh, :attr:`cutfem.cutting.cells.TetCells.volume_floats`)."""
+        return tuple(float(a) for a in self.cell_volumes)
+
 
 def initial_cells(piece: ConvexPolygon) -> TriCells:
     """An uncut triangle: one piece, one material cell."""

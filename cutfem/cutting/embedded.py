@@ -168,7 +168,7 @@ class EmbeddedMesh:
         out.copy_cell = splice(self.copy_cell, old, tets, mats)
         # a positive exact volume never rounds to zero (it would vanish from the mass)
         out.material_volume = splice(self.material_volume, old, tets, [
-            [max(float(st.cell_volumes[c]), _TINY) for c in mc]
+            [max(st.volume_floats[c], _TINY) for c in mc]
             for st, mc in zip(states, mats, strict=True)])
         out.parent_volume = top.volume
         out.copy_origin = splice(np.arange(self.n_elements), old, tets, [
@@ -350,7 +350,8 @@ class EmbeddedMesh:
     def _cut(self, pts, tris, positions) -> EmbeddedMesh:
         x = None if positions is None else self.check_positions(positions)
         insertions = soup_insertions(self, pts, tris, x)
-        return self._derived(refine_many(list(insertions), self.state, insertions))
+        return self._derived(refine_many(self._topology, self._states, list(insertions),
+                                         insertions))
 
     def check_positions(self, positions) -> np.ndarray:
         """``positions`` as a float array, checked to be finite node positions of this mesh."""

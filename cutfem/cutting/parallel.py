@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-from collections.abc import Callable
 
 from ..errors import CutfemError
-from .cells import TetCells, refine_cells
+from .cells import TetCells, initial_cells, refine_cells
+from .kernels import check_states, kernel_name
 
 #: Batches with fewer triangle insertions than this are refined in this process.
 PARALLEL_MIN_INSERTIONS = 4_000
@@ -50,24 +50,43 @@ def _refine_chunk(bounds: tuple[int, int]) -> list:
     return out
 
 
-def refine_many(tets: list[int], state_of: Callable[[int], TetCells], insertions: dict,
+def refine_many(top, states, tets: list[int], insertions: dict,
                 workers: int | None = None) -> dict[int, TetCells]:
     """New states of the tetrahedra whose subdivision the insertions change.
 
     Parameters
     ----------
+    top : RestTopology
+        The mesh's rest topology.
+    states : mapping
+        The current states of the cut tetrahedra (the others are uncut).
     tets : list of int
         Tetrahedra to refine, in order.
-    state_of : callable
-        Current state of a tetrahedron.
     insertions : dict
         Tetrahedron -> list of ``(CutTriangle, cell)``.
     workers : int, optional
-        Processes to use for a large batch (default :func:`default_workers`).
+        Processes to use for a large batch on the reference path (default
+        :func:`default_workers`).
     """
+    name = kernel_name()
+    if name != "reference":
+        from .compiled import refine_batch
+
+        fast = refine_batch(top, states, tets, insertions)
+        if name == "compiled":
+            return fast
+    ref = _refine_reference(top, states, tets, insertions, workers)
+    if name == "check":
+        check_states(fast, ref, tets)
+        return fast
+    return ref
+
+
+def _refine_reference(top, states, tets, insertions, workers) -> dict[int, TetCells]:
+    """The reference path, over worker processes when the batch is large."""
     global _TASKS
     workers = default_workers() if workers is None else workers
-    tasks = [(state_of(t), insertions[t]) for t in tets]
+    tasks = [(states.get(t) or initial_cells(top.tet_piece(t)[0]), insertions[t]) for t in tets]
     size = sum(len(ins) for _, ins in tasks)
     if workers < 2 or size < PARALLEL_MIN_INSERTIONS or size < PARALLEL_MIN_PER_TET * len(
             tasks) or "fork" not in multiprocessing.get_all_start_methods():
@@ -85,7 +104,7 @@ def refine_many(tets: list[int], state_of: Callable[[int], TetCells], insertions
 
 def _chunks(tasks: list, n: int) -> list[tuple[int, int]]:
     """About ``n`` contiguous ranges of similar work (insertions x pieces)."""
-    work = [len(ins) * len(state.pieces) for state, ins in tasks]
+    work = [len(ins) * state.n_pieces for state, ins in tasks]
     total = sum(work) or 1
     out, start, acc = [], 0, 0
     for i, w in enumerate(work):

@@ -14,7 +14,8 @@ from fractions import Fraction
 import numpy as np
 import skfem
 
-from ..geometry.exact import homogeneous_from_floats, plane_key, plane_through
+from ..geometry.exact import homogeneous_from_floats, orient3d, plane_key, plane_through
+from ..geometry.plane_table import PlaneTable
 from ..geometry.polyhedron import evaluate, signed_tet_volume, tetrahedron
 from .broadphase import ElementIndex
 from .nodes import NodeCollapse
@@ -46,6 +47,8 @@ class RestTopology:
         Interior face of each local face and the tetrahedron across it (-1 on the boundary).
     glue_cache : dict
         Interior face -> (state a, state b, glued cell pairs), reused while both states stay.
+    planes : PlaneTable
+        The exact planes the cuts of this mesh meet (faces, cutting polygons' planes), by id.
     """
 
     def __init__(self, mesh: skfem.MeshTet):
@@ -82,6 +85,9 @@ class RestTopology:
         self._nodes = None
         self._piece: dict[int, tuple] = {}
         self._face_keys: dict[int, tuple] = {}
+        self._face_ids: dict[int, int] = {}
+        self._sigma = None
+        self.planes = PlaneTable()
         self.XT = self.X[self.T]
         self.lo = self.XT.min(axis=1)
         self.hi = self.XT.max(axis=1)
@@ -147,6 +153,25 @@ class RestTopology:
             key = self._face_keys[f] = plane_key(plane_through(*[verts[j] for j in range(4)
                                                                   if j != i]))
         return key
+
+    def face_ids(self, t: int) -> tuple[list[int], list[int], int]:
+        """The uncut tetrahedron ``t`` for the compiled kernel: the plane-table ids of its face
+        planes (face ``i`` opposite vertex ``i``), the side of each that holds the
+        tetrahedron, and the sign of its orientation ``det[x1 - x0, x2 - x0, x3 - x0]``."""
+        if self._sigma is None:
+            xt = self.XT
+            self._sigma = orient3d(xt[:, 0], xt[:, 1], xt[:, 2], xt[:, 3])
+        verts = [self.hvert(v) for v in self.T[t].tolist()]
+        ids, sides = [], []
+        for i in range(4):
+            f = int(self.tet_face[t, i])
+            key = self._face_plane(t, i, verts)
+            gid = self._face_ids.get(f)
+            if gid is None:
+                gid = self._face_ids[f] = self.planes.id(key)
+            ids.append(gid)
+            sides.append(1 if evaluate(key, verts[i]) > 0 else -1)
+        return ids, sides, int(self._sigma[t])
 
     def face_key(self, t: int, i: int) -> tuple:
         """Orientation-free plane key of face ``i`` of tetrahedron ``t``."""

@@ -99,7 +99,7 @@ def meet(p, q, r) -> tuple[int, int, int, int]:
 def exact_sign(kind: int, args, planes: list, points: list) -> int:
     """The exact sign a kernel's filter left open (kind 3: det of three normals, 4: det of
     four planes, 5: plane at point), from the integer rows of its planes and points."""
-    _STATS[1] += 1
+    count_exact()
     a, b, c, d = (int(x) for x in args)
     if kind == 3:
         return sign(det3(planes[a], planes[b], planes[c]))
@@ -107,6 +107,11 @@ def exact_sign(kind: int, args, planes: list, points: list) -> int:
         return sign(det4([planes[a], planes[b], planes[c], planes[d]]))
     s, h = planes[a], points[b]
     return sign(s[0] * h[0] + s[1] * h[1] + s[2] * h[2] + s[3] * h[3])
+
+
+def count_exact(n: int = 1) -> None:
+    """Count ``n`` signs decided exactly."""
+    _STATS[1] += n
 
 
 def add_filtered(n: int) -> None:
@@ -124,5 +129,5 @@ def reset_stats() -> None:
     _STATS[:] = 0
 
 
-__all__ = ["ABS_BOUND", "REL_BOUND", "det3", "exact_sign", "float_row", "float_rows", "meet",
-           "reset_stats", "stats"]
+__all__ = ["ABS_BOUND", "REL_BOUND", "count_exact", "det3", "exact_sign", "float_row",
+           "float_rows", "meet", "reset_stats", "stats"]
