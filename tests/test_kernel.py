@@ -207,3 +207,25 @@ def test_float_rows_are_scaled_copies():
     vals, ok = filters.float_row((3 << 500, -(1 << 499), 1 << 450, 0))
     assert ok and 0.5 <= max(map(abs, vals)) <= 1 and vals[3] == 0.0
     assert [np.sign(v) for v in vals] == [1, -1, 1, 0]
+
+
+def test_certified_volumes_round_almost_every_cell_in_the_kernel(monkeypatch):
+    # the kernel returns each cell's volume rounded to nearest, or NaN where its certified
+    # bound cannot tell (the exact rational is then computed); on generic input that must be
+    # rare. That the rounded values equal the exact ones is checked in check mode above.
+    monkeypatch.setenv("CUTFEM_KERNEL", "compiled")
+    real = compiled.ckernel()
+    volumes = []
+
+    class Spy:
+        def refine_batch(self, *args):
+            out = real.refine_batch(*args)
+            volumes.extend(v for got in out[0] if got is not None
+                           for v in np.frombuffer(got[2], np.float64))
+            return out
+
+    monkeypatch.setattr(compiled, "ckernel", lambda: Spy())
+    _fig4()
+    vol = np.array(volumes)
+    assert len(vol) > 1000 and np.all(np.isnan(vol) | (vol > 0))
+    assert np.isnan(vol).mean() < 0.01

@@ -13,7 +13,7 @@
  * then goes to the exact path), so no product underflows or overflows.
  *
  * The float volume of a cell is the exact volume rounded to nearest: the double f nearest the
- * computed value is the answer when the certified interval lies strictly inside f's rounding
+ * computed value (found by stepping from the twice-rounded quotient) is the answer when the certified interval lies strictly inside f's rounding
  * interval, (f - ulp-/2, f + ulp+/2); otherwise NaN is returned and the caller computes the
  * exact rational. */
 #include "ck.h"
@@ -211,13 +211,25 @@ static double rounded_sixth(de s, i64 ops)
 {
     if (!(s.h > 0.0) || ops > (1 << 25) || !in_range(s))
         return NAN;
-    double f = (s.h + s.l) / 6.0;
-    if (!(f > 0x1p-900) || !isfinite(f))
-        return NAN;
-    double below = f - nextafter(f, 0.0), above = nextafter(f, INFINITY) - f;
-    double p, pe;
-    two_prod(6.0, f, &p, &pe);                 /* 6 f exactly */
-    de d = sub(s, (de){p, pe, 0.0});
+    /* (s.h + s.l) / 6 rounds twice and can miss the nearest double by an ulp: step f to
+     * the neighbour on the side of the residual s - 6 f (6 f is exact as p + pe) */
+    double f = (s.h + s.l) / 6.0, below = 0.0, above = 0.0;
+    de d = {0.0, 0.0, 0.0};
+    for (int step = 0; step < 3; step++) {
+        if (!(f > 0x1p-900) || !isfinite(f))
+            return NAN;
+        below = f - nextafter(f, 0.0), above = nextafter(f, INFINITY) - f;
+        double p, pe;
+        two_prod(6.0, f, &p, &pe);
+        d = sub(s, (de){p, pe, 0.0});
+        double mid = d.h + d.l;
+        if (mid > 3.0 * above)
+            f = nextafter(f, INFINITY);
+        else if (mid < -3.0 * below)
+            f = nextafter(f, 0.0);
+        else
+            break;
+    }
     double err = d.e * (1 + 0x1p-20) + TINY;
     double lo = (d.h + d.l) - err, hi = (d.h + d.l) + err;
     double margin = 1 - 0x1p-30;
