@@ -229,3 +229,20 @@ def test_certified_volumes_round_almost_every_cell_in_the_kernel(monkeypatch):
     vol = np.array(volumes)
     assert len(vol) > 1000 and np.all(np.isnan(vol) | (vol > 0))
     assert np.isnan(vol).mean() < 0.01
+
+
+def test_flat_states_answer_face_queries_as_their_pieces_do(monkeypatch):
+    # the glue reads the facets on a face from a flat state's arrays; the same state held as
+    # ConvexPiece objects must give the same facets, cells, coverage and exact vertices
+    from cutfem.cutting.cells import TetCells
+
+    monkeypatch.setenv("CUTFEM_KERNEL", "compiled")
+    emb = _fig4()
+    seen = 0
+    for t, st in emb.states.items():
+        keys = [emb.topology.face_key(t, i) for i in range(4)]
+        flat = [(st.facets_on(k), st.face_facets(k)) for k in keys]     # before any piece
+        as_pieces = TetCells(st.pieces, st.piece_cell, st.cell_material, st.cell_origin)
+        assert flat == [(as_pieces.facets_on(k), as_pieces.face_facets(k)) for k in keys]
+        seen += sum(len(f) for _, f in flat)
+    assert seen > 1000

@@ -312,6 +312,24 @@ class TetCells:
             self._flat = layout(self.pieces, self.piece_cell, table)
         return self._flat
 
+    def facets_on(self, key) -> list[tuple[int, bool]]:
+        """``(cell, covered)`` of every piece with a facet on the plane ``key`` (a flat state
+        answers from its arrays, without making pieces)."""
+        if self._flat is not None:
+            return self._flat.facets_on(key)
+        return [(c, pc.facets[key].covered) for pc, c in zip(self.pieces, self.piece_cell,
+                                                               strict=True) if key in pc.facets]
+
+    def face_facets(self, key) -> list[tuple[int, int, bool, frozenset]]:
+        """``(piece, cell, covered, exact vertices)`` of every facet on the plane ``key``, in
+        piece order (a flat state makes only these vertices exact, no pieces)."""
+        if self._pieces is None:
+            return self._flat.face_facets(key)
+        return [(n, c, pc.facets[key].covered,
+                 frozenset(pc.verts[k] for k in pc.facet_vertices(key)))
+                for n, (pc, c) in enumerate(zip(self.pieces, self.piece_cell, strict=True))
+                if key in pc.facets]
+
     @property
     def n_cells(self) -> int:
         return len(self.cell_material)

@@ -12,6 +12,7 @@ reference path, the checks, fragments, state files); :func:`layout` does the con
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from itertools import combinations
 
 import numpy as np
@@ -70,6 +71,43 @@ class FlatState:
     def piece_cell(self) -> tuple[int, ...]:
         """The cell of every piece."""
         return tuple(self.arrays().PC[:, 2].tolist())
+
+    def facets_on(self, key) -> list[tuple[int, bool]]:
+        """``(cell, covered)`` of every piece with a facet on the plane ``key``, in piece
+        order, read from the arrays (no piece is made)."""
+        gid = self.table.index.get(key)
+        if gid is None:
+            return []
+        a = self.arrays()
+        local = np.flatnonzero(a.PL == gid)
+        if len(local) == 0:
+            return []
+        rows = np.flatnonzero(a.FA[:, 0] == local[0])
+        piece = np.searchsorted(a.PC[:, 1], rows, side="right") - 1
+        return list(zip(a.PC[piece, 2].tolist(), (a.FA[rows, 2] != 0).tolist(), strict=True))
+
+    def face_facets(self, key) -> list[tuple[int, int, bool, frozenset]]:
+        """``(piece, cell, covered, exact vertices)`` of every facet on the plane ``key``, in
+        piece order; only these facets' vertices are made exact (no piece is made)."""
+        gid = self.table.index.get(key)
+        if gid is None:
+            return []
+        a = self.arrays()
+        local = np.flatnonzero(a.PL == gid)
+        if len(local) == 0:
+            return []
+        rows = np.flatnonzero(a.FA[:, 0] == local[0]).tolist()
+        fstart, vstart = a.PC[:, 1].tolist(), a.PC[:, 0].tolist()
+        ring_at = a.FA[:, 3].tolist() + [a.nr]
+        pl, point = a.PL.tolist(), self.table.point
+        out = []
+        for f in rows:
+            p = bisect_right(fstart, f) - 1
+            slots = a.SV[vstart[p] + a.RG[ring_at[f]:ring_at[f + 1]]]
+            verts = frozenset(point((pl[x], pl[y], pl[z]))
+                              for x, y, z in a.VT[slots, :3].tolist())
+            out.append((p, int(a.PC[p, 2]), bool(a.FA[f, 2]), verts))
+        return out
 
     def pieces(self) -> tuple[ConvexPiece, ...]:
         """:class:`ConvexPiece` views of the pieces, identical to the reference path's."""

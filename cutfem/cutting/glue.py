@@ -20,19 +20,17 @@ def face_facets(state, key) -> list[tuple[int, list, tuple, bool]]:
     return out
 
 
-def _face_pieces(state, key):
-    return [(c, pc) for pc, c in zip(state.pieces, state.piece_cell, strict=True)
-            if key in pc.facets and state.cell_material[c] and not pc.facets[key].covered]
+def _open_facets(state, key) -> list[tuple[int, int, frozenset]]:
+    """``(piece, cell, exact vertices)`` of the uncovered material facets on a face."""
+    return [(n, c, verts) for n, c, covered, verts in state.face_facets(key)
+            if state.cell_material[c] and not covered]
 
 
 def _single_cell(state, key) -> int | None:
     """The one material cell covering a whole face, if the face holds no cut and no void."""
     cell = None
-    for pc, c in zip(state.pieces, state.piece_cell, strict=True):
-        facet = pc.facets.get(key)
-        if facet is None:
-            continue
-        if facet.covered or not state.cell_material[c] or (cell is not None and c != cell):
+    for c, covered in state.facets_on(key):
+        if covered or not state.cell_material[c] or (cell is not None and c != cell):
             return None
         cell = c
     return cell
@@ -41,7 +39,8 @@ def _single_cell(state, key) -> int | None:
 def uncovered_cells(state, key) -> set[int]:
     """Material cells with an uncovered facet on a face (glued to an uncut neighbour, whose
     single piece covers the whole face)."""
-    return {c for c, _ in _face_pieces(state, key)}
+    return {c for c, covered in state.facets_on(key)
+            if state.cell_material[c] and not covered}
 
 
 def contiguous_cells(state1, state2, key) -> set[tuple[int, int]]:
@@ -50,21 +49,23 @@ def contiguous_cells(state1, state2, key) -> set[tuple[int, int]]:
     if c1 is not None and c2 is not None:
         return {(c1, c2)}   # the pieces of each side tile the face: they overlap
     pairs = set()
-    side2 = [(c2, p2, frozenset(p2.verts[k] for k in p2.facet_vertices(key)))
-             for c2, p2 in _face_pieces(state2, key)]
+    side2 = _open_facets(state2, key)
     by_vertices = {}
-    for c2, _, v2 in side2:
+    for _, c2, v2 in side2:
         by_vertices.setdefault(v2, set()).add(c2)
-    for c1, p1 in _face_pieces(state1, key):
-        v1 = frozenset(p1.verts[k] for k in p1.facet_vertices(key))
+    for n1, c1, v1 in _open_facets(state1, key):
         same = by_vertices.get(v1)
         if same is not None:
             # an identical facet (the usual case: both sides split by the same planes) overlaps,
             # and no other: the facets of one side have disjoint interiors
             pairs.update((c1, c2) for c2 in same)
             continue
-        for c2, p2, _ in side2:
-            if (c1, c2) in pairs or p1.box_apart(p2):
+        p1 = state1.pieces[n1]
+        for n2, c2, _ in side2:
+            if (c1, c2) in pairs:
+                continue
+            p2 = state2.pieces[n2]
+            if p1.box_apart(p2):
                 continue
             if convex_overlap(p1.facet2d(key), p2.facet2d(key)):
                 pairs.add((c1, c2))

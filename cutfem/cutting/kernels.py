@@ -8,7 +8,8 @@
 * ``check``: both, raising :class:`KernelMismatch` where their results differ (for tests): the
   states of every refined tetrahedron (pieces with vertices, supporting planes, facets in
   order, rings, rounded vertices, exact volumes; cells, origins, material, volumes rounded to
-  nearest), the glued cell pairs of every face, the material surface.
+  nearest). The compiled states are the ones kept, so glue and surface downstream are made
+  from them (``tests/test_kernel.py`` compares those with the reference path's separately).
 """
 
 from __future__ import annotations

@@ -46,6 +46,7 @@ class PlaneTable:
         self._ok = np.zeros(64, dtype=np.uint8)
         self._ps = np.zeros(64, dtype=np.int64)
         self._dd = np.zeros((64, 8))
+        self._points: dict[tuple, tuple] = {}     # sorted triple of ids -> point, made once
 
     def __len__(self) -> int:
         return len(self.keys)
@@ -82,10 +83,14 @@ class PlaneTable:
 
     def point(self, d: tuple[int, int, int]) -> tuple[int, int, int, int]:
         """The canonical homogeneous point (W > 0) where three planes (ids) meet."""
-        h = filters.meet(self.keys[d[0]], self.keys[d[1]], self.keys[d[2]])
-        if h[3] < 0:
-            h = tuple(-x for x in h)
-        return canonical(h)
+        t = tuple(sorted(d))
+        h = self._points.get(t)
+        if h is None:
+            h = filters.meet(self.keys[t[0]], self.keys[t[1]], self.keys[t[2]])
+            if h[3] < 0:
+                h = tuple(-x for x in h)
+            h = self._points[t] = canonical(h)
+        return h
 
     def exact_sign(self, kind: int, args: tuple, points: list) -> int:
         """A sign the kernel's filter left open, exactly (kinds 3-5 of
