@@ -176,3 +176,46 @@ def test_docs_complete_example_runs_and_both_cantilevers_sag_alike():
     sag = -left[before, 2]
     assert np.all(sag > 0)
     assert sag[-1] == pytest.approx(w, rel=0.05)
+
+
+class _OvershootingTangent:
+    """The problem with its tangent scaled by 0.3: every full Newton step is 3.3 times too
+    long, so plain Newton diverges (the error is multiplied by -2.3 each step)."""
+
+    def __init__(self, prob):
+        self.prob = prob
+
+    def evaluation(self, u, s):
+        return self.prob.evaluation(u, s)
+
+    def tangent(self, u, s):
+        return 0.3 * self.prob.tangent(u, s)
+
+    def load_norm(self, s, free):
+        return self.prob.load_norm(s, free)
+
+
+def test_watchdog_falls_back_to_the_line_search_where_full_steps_diverge():
+    prob = _steel_cantilever(NeoHookean)
+    fixed, _ = prob.constraints()
+    free = np.setdiff1d(np.arange(prob.n_dofs), fixed)
+    system = _OvershootingTangent(prob)
+    u, stats = newton(system, np.zeros(prob.n_dofs), free, 1.0,
+                      NewtonOptions(rtol=1e-8, max_iterations=200), Timings())
+    assert stats.converged
+    assert any(a < 1.0 for a in stats.steps)                   # the line search took over
+    exact = prob.solve().u
+    assert np.abs(u - exact).max() <= 1e-6 * np.abs(exact).max()
+    # the same direction with full steps only grows the error
+    from cutfem.fem.newton import evaluation, full_step
+
+    v, opts = np.zeros(prob.n_dofs), NewtonOptions()
+    r0 = np.linalg.norm(evaluation(system, v, 1.0).gradient[free])
+    for _ in range(4):
+        from cutfem.fem.linsolve import solve_linear
+
+        g = evaluation(system, v, 1.0).gradient[free]
+        K = system.tangent(v, 1.0).tocsr()[free][:, free]
+        du, _ = solve_linear(K, -g, "direct")
+        v, _, _ = full_step(system, v, free, du, 1.0, opts)
+    assert np.linalg.norm(evaluation(system, v, 1.0).gradient[free]) > 10 * r0

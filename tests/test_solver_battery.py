@@ -39,4 +39,59 @@ def test_the_rules_catch_a_linear_material_taking_two_iterations():
     assert check(Outcome(case, [2], 1e-12, float("nan"), False, 0.0))
     assert check(Outcome(case, [1], 1e-12, float("nan"), False, 0.0)) == []
     slow = Case("neo-hookean", "newmark", 1, "uncut", 0.3, "m-Pa-kg")
-    assert check(Outcome(slow, [9], 1e-12, 1.1, False, 0.0))       # linear convergence
+    linear = Outcome(slow, [9], 1e-12, 1.1, False, 0.0, contraction=0.9)
+    assert check(linear)                                           # linear convergence
+
+
+def _deep_step(case: Case, tangent_at_start: bool = False, iterations: int = 40):
+    """One Newton solve of ``case``'s first step run on to the round-off floor; with
+    ``tangent_at_start`` the tangent of the first iterate is kept (modified Newton, which
+    converges linearly)."""
+    import numpy as np
+
+    from cutfem.fem import Dynamics
+    from cutfem.validation.solver_battery import _time_step, build
+
+    prob = build(case)
+    if tangent_at_start:
+        first = {}
+        original = prob.tangent
+
+        def frozen(u, s=1.0):
+            if "K" not in first:
+                first["K"] = original(u, s)
+            return first["K"]
+
+        prob.tangent = frozen
+    dyn = Dynamics(prob, scheme=case.regime, rtol=1e-30, max_iterations=iterations)
+    dyn.opts.linear_rtol = 1e-15
+    dyn.step(_time_step(case))
+    st = dyn.log.stats[0]
+    assert st.converged and np.all(np.isfinite(st.decrements))
+    return st
+
+
+@pytest.mark.parametrize("case", [Case("neo-hookean", "newmark", 1, "uncut", 0.03, "mm-MPa-t"),
+                                  Case("stvk", "backward-euler", 1, "through", 0.03, "m-Pa-kg"),
+                                  Case("neo-hookean", "newmark", 1, "faces", 0.3, "m-Pa-kg")],
+                         ids=_id)
+def test_newton_is_quadratic_when_run_to_the_floor(case):
+    """Run on to the round-off floor, the affine-invariant Lipschitz estimate
+    ``2 d_k+1 / d_k^2`` of the last two iterations settles (within 5x: a linearly converging
+    Newton has it grow like ``1 / d_k``, by orders of magnitude per iteration here). The
+    decrements are taken down to the floor (iterates stall at a fifth of it)."""
+    from cutfem.validation.solver_battery import _resolved_decrements
+
+    dec = _resolved_decrements(_deep_step(case), margin=1.0)
+    w = [2 * b / a**2 for a, b in zip(dec[:-1], dec[1:], strict=True)]
+    assert len(w) >= 2 and 1 / 5 <= w[-1] / w[-2] <= 5, (dec, w)
+
+
+def test_the_rules_catch_a_linearly_converging_newton():
+    """Modified Newton (the first tangent kept) converges linearly: the contraction rule
+    flags it."""
+    from cutfem.validation.solver_battery import _contraction
+
+    case = Case("neo-hookean", "newmark", 1, "uncut", 1e-3, "mm-MPa-t")
+    assert _contraction(_deep_step(case, tangent_at_start=True, iterations=100)) > 0.5
+    assert _contraction(_deep_step(case)) < 0.5

@@ -11,8 +11,13 @@ last iterations (``log(d_k / d_k-1) / log(d_k-1 / d_k-2)`` of the Newton decreme
 Newton is asked for 1e-13 (so that the last iterations show the method's order) and every
 case must reach 1e-10 or its round-off floor. Pass rules (``check``): every step converges
 that way; a linear material takes one iteration per step;
-Neo-Hookean at strain 1e-7 at most two; the last three Newton decrements of the longest step
-show an order of at least 1.5 (see ``_order``).
+Neo-Hookean at strain 1e-7 at most two; in every step the last Newton iteration contracts the
+decrement at least twice as strongly as the one before (``_contraction``: about 1 for linear
+convergence, the previous contraction itself for quadratic convergence). The observed order of
+the last three decrements of the longest step is printed beside it: a step of four or five
+iterations reaches the tolerance while entering the asymptotic regime, where an order fitted to
+three decrements is 1.2 to 2; run on to the round-off floor, the affine-invariant Lipschitz
+estimate ``2 d_k+1 / d_k^2`` settles to a constant (tests/test_solver_battery.py).
 
 Run ``python validation/solver_battery.py [--quick]`` for the table.
 """
@@ -43,6 +48,8 @@ STRAINS = (1e-9, 1e-7, 1e-5, 1e-3, 3e-2, 0.3)
 RTOL = 1e-13
 #: what every case must reach (or its round-off floor)
 REQUIRED = 1e-10
+#: largest ratio of the last two contractions of a step's Newton decrements (_contraction)
+CONTRACTION = 0.5
 TIME_STEPS = 3
 
 
@@ -70,6 +77,7 @@ class Outcome:
     at_floor: bool
     seconds: float
     error: str = ""
+    contraction: float = float("nan")
 
 
 def cases(quick: bool = False) -> list[Case]:
@@ -114,17 +122,33 @@ def _time_step(case: Case) -> float:
     return 0.1 * 2 * math.pi / omega
 
 
+def _resolved_decrements(stats, margin: float = 10.0) -> list:
+    """The Newton decrements of a step taken at iterates whose residual is above ``margin``
+    times the round-off floor (the relative error of a decrement is about floor / residual:
+    iterates stall at a fifth of the floor)."""
+    return [d for d, r, f in zip(stats.decrements, stats.residuals, stats.floors, strict=False)
+            if r > margin * f]
+
+
 def _order(stats) -> float:
-    """Observed order of convergence of a step from its last three Newton decrements (the
-    energy norm of the steps; residual norms mix in the tangent's conditioning before the
-    asymptotic regime). A decrement taken at an iterate whose residual is within ten times
-    the round-off floor (its relative error is floor / residual) shows round-off, not the
-    method, and is left out. NaN when fewer than three decrements remain."""
-    dec = [d for d, r, f in zip(stats.decrements, stats.residuals, stats.floors, strict=False)
-           if r > 10 * f]
+    """Observed order of convergence of a step from its last three resolved Newton
+    decrements (the energy norm of the steps; residual norms mix in the tangent's conditioning
+    before the asymptotic regime). NaN when fewer than three remain."""
+    dec = _resolved_decrements(stats)
     if len(dec) < 3 or min(dec[-3:]) <= 0 or dec[-2] == dec[-3]:
         return float("nan")
     return math.log(dec[-1] / dec[-2]) / math.log(dec[-2] / dec[-3])
+
+
+def _contraction(stats) -> float:
+    """Contraction of the step's last resolved Newton decrement over the one before, as a
+    fraction of the contraction before that: ``(d_k / d_k-1) / (d_k-1 / d_k-2)``. Linear
+    convergence keeps it near 1; superlinear convergence drives it down (quadratic: it equals
+    ``d_k-1 / d_k-2``). NaN with fewer than three resolved decrements."""
+    dec = _resolved_decrements(stats)
+    if len(dec) < 3 or min(dec[-3:]) <= 0:
+        return float("nan")
+    return (dec[-1] / dec[-2]) / (dec[-2] / dec[-3])
 
 
 def run(case: Case) -> Outcome:
@@ -148,9 +172,10 @@ def run(case: Case) -> Outcome:
     iterations = [len(st.residuals) - 1 for st in stats]
     worst = max(stats, key=lambda st: len(st.residuals))
     residual = max(st.residuals[-1] / st.reference for st in stats)
+    ratios = [q for q in map(_contraction, stats) if not math.isnan(q)]
     return Outcome(case, iterations, residual, _order(worst),
                    any(getattr(st, "at_floor", False) for st in stats),
-                   time.perf_counter() - t0)
+                   time.perf_counter() - t0, contraction=max(ratios, default=float("nan")))
 
 
 def check(out: Outcome) -> list[str]:
@@ -165,8 +190,9 @@ def check(out: Outcome) -> list[str]:
         problems.append(f"linear material took {max(out.iterations)} iterations")
     if c.material == "neo-hookean" and c.strain == 1e-7 and max(out.iterations) > 2:
         problems.append(f"Neo-Hookean at strain 1e-7 took {max(out.iterations)} iterations")
-    if not math.isnan(out.order) and out.order < 1.5:
-        problems.append(f"last iterations converge at order {out.order:.2f}")
+    if out.contraction > CONTRACTION:
+        problems.append(f"last Newton iteration contracts {out.contraction:.2f} of the one "
+                        f"before (order {out.order:.2f}): not superlinear")
     return problems
 
 
@@ -175,8 +201,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="P1 and three strains only")
     args = ap.parse_args()
     print("| material | regime | P | cut | strain | units | Newton its per step | "
-          "final rel. residual | order | floor | s | problems |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "final rel. residual | order | contraction ratio | floor | s | problems |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     failures = 0
     for case in cases(args.quick):
         out = run(case)
@@ -185,7 +211,8 @@ def main() -> None:
         its = ",".join(map(str, out.iterations))
         print(f"| {case.material} | {case.regime} | {case.order} | {case.cut} | "
               f"{case.strain:g} | {case.units} | {its} | {out.residual:.1e} | "
-              f"{out.order:.2f} | {'yes' if out.at_floor else ''} | {out.seconds:.2f} | "
+              f"{out.order:.2f} | {out.contraction:.2g} | {'yes' if out.at_floor else ''} | "
+              f"{out.seconds:.2f} | "
               f"{'; '.join(bad)} |", flush=True)
     print(f"\n{failures} failing case(s)")
 

@@ -277,6 +277,14 @@ class ElasticAssembler:
             total += float(np.dot(self.quad.w[q0:q1], self.material.energy(d)))
         return total
 
+    def element_energies(self, u: np.ndarray) -> np.ndarray:
+        """Elastic energy of every element (``inf`` where det F <= 0 for a material that
+        needs J > 0)."""
+        out = np.zeros(self.disc.n_elements)
+        for e0, e1, q0, q1, d in self._deformations(u):
+            out[e0:e1] = self._reduce(self.quad.w[q0:q1] * self.material.energy(d), e0, e1, q0)
+        return out
+
     def evaluate(self, u: np.ndarray, tangent: bool = False) -> Evaluation:
         """Energy, gradient (n_dofs,), their round-off scales and optionally the tangent.
 

@@ -23,6 +23,7 @@ from ..errors import CutfemError
 from .assembly import Evaluation
 from .loads import Gravity, LoadTerm
 from .newton import NewtonOptions, Timings, newton
+from .pieces import piece_labels
 from .problem import Problem
 
 
@@ -88,9 +89,16 @@ class _StepSystem:
         d = u - self.u_pred
         return E + self.dyn._extra_energy(u) + 0.5 * self.c * float(np.dot(self.dyn.mass * d, d))
 
+    #: The reference force of the step does not include the residual at Newton's start: that
+    #: depends on which start was taken (the previous displacement leaves the whole inertial
+    #: change of the step in it), and the tolerance must not.
+    reference_includes_start = False
+
     def load_norm(self, s, free):
-        return float(np.linalg.norm((self.dyn.problem.load_vector(1.0)
-                                     - self.dyn._extra_gradient())[free]))
+        """The forces of the step: the external load and the inertia ``M a`` at its start."""
+        load = (self.dyn.problem.load_vector(1.0) - self.dyn._extra_gradient())[free]
+        inertia = (self.dyn.mass * self.dyn.state.a)[free]
+        return max(float(np.linalg.norm(load)), float(np.linalg.norm(inertia)))
 
 
 class Dynamics:
@@ -142,6 +150,8 @@ class Dynamics:
         v[fixed] = 0.0
         self.state = DynamicState(0.0, u, v, np.zeros(n))
         self.log = DynamicsLog()
+        self._piece_of_dof = self._labels = None
+        self._n_pieces = 0
         if scheme == "newmark":
             _, g, _ = problem.evaluate(u, 1.0, tangent=False)
             g = g + self._extra_gradient()
@@ -194,25 +204,58 @@ class Dynamics:
 
     def _start(self, system: _StepSystem, u_prev: np.ndarray, u_pred: np.ndarray
                ) -> np.ndarray:
-        """Newton's starting point: the previous displacement or the predictor, whichever
-        has the lower incremental potential (the one closer to the solution in the energy
-        norm of the step, where ``Pi(u) - Pi(u*) ~ |u - u*|^2 / 2``).
+        """Newton's starting point: per piece, the previous displacement or the predictor,
+        whichever gives the piece the lower incremental potential (the one closer to the
+        solution in the energy norm of the step, where ``Pi(u) - Pi(u*) ~ |u - u*|^2 / 2``).
 
         The predictor extrapolates the last acceleration over the step. In a stiff, light
         part (a time step far above the periods of its highest modes, as with steel or
         aluminium under gravity) that acceleration is the start-up transient of a few surface
         nodes, and the extrapolation strains them by percent where the solution moves by
-        microstrains; from the previous displacement Newton then converges in one or two
-        iterations instead of six to eight. In fast motion the predictor is the better one.
+        microstrains: from the previous displacement Newton converges in one or two
+        iterations instead of six to eight. A piece in free flight is met exactly by the
+        predictor. The choice is made per piece because both occur in one cut body; with
+        terms that couple pieces (springs) it is made for the whole body.
         """
-        best, best_energy = None, np.inf
+        cands = []
         for cand in (u_prev, u_pred):
             u0 = cand.copy()
             u0[self.fixed] = self.values
-            energy = system.energy(u0, 1.0)
-            if best is None or energy < best_energy:
-                best, best_energy = u0, energy
-        return best
+            cands.append(u0)
+        dof_piece = self._dof_piece()
+        if dof_piece is None:
+            energies = [system.energy(u0, 1.0) for u0 in cands]
+            return cands[int(np.argmin(energies))]
+        per_piece = np.array([self._piece_potential(system, u0) for u0 in cands])
+        take_pred = per_piece[1] < per_piece[0]                    # ties keep u_prev
+        out = cands[0].copy()
+        pick = take_pred[dof_piece]
+        out[pick] = cands[1][pick]
+        return out
+
+    def _dof_piece(self) -> np.ndarray | None:
+        """Piece of every vector DOF, or None when a term couples pieces."""
+        p = self.problem
+        if any(not isinstance(t, LoadTerm) for t in p.terms):
+            return None
+        if self._piece_of_dof is None:
+            self._labels = labels = piece_labels(p.emb)
+            scalar = np.zeros(p.disc.n_scalar, dtype=np.int64)
+            scalar[p.disc.element_dofs] = labels[:, None]
+            self._piece_of_dof = np.repeat(scalar, 3)
+            self._n_pieces = int(labels.max()) + 1 if len(labels) else 0
+        return self._piece_of_dof
+
+    def _piece_potential(self, system: _StepSystem, u: np.ndarray) -> np.ndarray:
+        """The incremental potential of the step split over the pieces (``inf`` for a piece
+        with an inadmissible element)."""
+        p = self.problem
+        n = self._n_pieces
+        elastic = np.bincount(self._labels, weights=p.elastic.element_energies(u), minlength=n)
+        f = p.load_vector(1.0) + self._gravity_correction
+        d = u - system.u_pred
+        per_dof = 0.5 * system.c * self.mass * d * d - f * u
+        return elastic + np.bincount(self._piece_of_dof, weights=per_dof, minlength=n)
 
     def run(self, t_end: float, dt: float,
             callback: Callable[[DynamicState], None] | None = None) -> DynamicState:

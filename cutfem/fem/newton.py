@@ -1,4 +1,4 @@
-"""Newton's method with a line search that sees round-off.
+"""Newton's method with a watchdog line search that sees round-off.
 
 The energy is minimized over the free DOFs (the constrained ones hold their prescribed values).
 Every evaluation carries the magnitudes of the terms it summed
@@ -8,13 +8,14 @@ ROUNDING * || K diag(u) ||_F)``, the second term the residual's sensitivity to t
 ``u`` itself, which dominates where displacements are large against the strains, as in
 bending).
 
-* Line search: the full Newton step is tried first. Where the decrease it predicts is well
-  above the energy's round-off, it is accepted by the Armijo condition on the energy (``inf``
-  where det F <= 0 for Neo-Hookean, so J > 0 holds at every accepted iterate). Below that
-  level the energies compare round-off, and the step is accepted when it reduces the residual
-  norm by more than its round-off floor. A rejected step is shortened to the zero of the
-  directional derivative interpolated between the two ends (safeguarded to [0.1, 0.5] of the
-  step).
+* Steps (a watchdog, :func:`_advance`): the full Newton step, halved only while ``J <= 0``
+  somewhere (the energy is ``inf`` there), is taken when it improves on the best iterate so
+  far and, up to ``WATCH - 1`` times in a row, even when it does not; after that the solve
+  returns to the best iterate and line-searches from it. "Improves" and the line search's
+  acceptance compare energies where they differ by more than their noise (the Armijo
+  condition in the line search) and residual norms below that, where the energies compare
+  round-off (a decrease of the residual smaller than its floor is none). The line search
+  halves the step.
 * Convergence: ``|r_free| <= rtol * max(|f_load_free|, |r_0|, |reactions|)`` (the latter two at
   the step's first iterate), or ``|r_free| <= atol``, or ``|r_free|`` at the residual's
   round-off floor, below which no iterate can be told apart, or within ``STALL`` floors of it
@@ -179,6 +180,8 @@ FLOOR = 64.0
 ROUNDING = 1.0
 #: A line search that finds no better iterate within this many floors has converged there.
 STALL = 4.0
+#: Full Newton steps in a row that may fail to improve on the best iterate (watchdog).
+WATCH = 3
 #: The energy decides a step only where the predicted decrease exceeds its noise this often.
 RESOLVED = 10.0
 _EPS = float(np.finfo(float).eps)
@@ -199,7 +202,9 @@ def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOption
 
     ``system`` provides ``evaluation(u, s) -> Evaluation`` (energy and gradient with their
     scales; energy ``inf`` where the state is inadmissible), ``tangent(u, s) -> K`` and
-    ``load_norm(s, free) -> float``, and optionally ``is_linear``. The tangent is assembled
+    ``load_norm(s, free) -> float``, and optionally ``is_linear`` and
+    ``reference_includes_start`` (default True: the residual at the start is part of the
+    reference force, as for a displacement-driven load step). The tangent is assembled
     only at iterates that have not converged, and the gradient of an accepted line-search
     trial is the next iterate's.
 
@@ -219,6 +224,7 @@ def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOption
     ev = evaluation(system, u, s)
     timings.assembly += time.perf_counter() - t0
     rounding = 0.0                                     # of the last tangent
+    best, watch = _Best(u, ev, 0.0), 0
     for it in range(opts.max_iterations + 1):
         if not np.isfinite(ev.energy):
             raise SolverError("Newton: the start of the step is inadmissible (det F <= 0 "
@@ -231,7 +237,8 @@ def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOption
             # the load: external forces, or the reactions for displacement-driven steps
             fixed = np.ones(len(u), dtype=bool)
             fixed[free] = False
-            stats.reference = max(f_ref, rn, float(np.linalg.norm(ev.gradient[fixed])))
+            start = rn if getattr(system, "reference_includes_start", True) else 0.0
+            stats.reference = max(f_ref, start, float(np.linalg.norm(ev.gradient[fixed])))
         stats.residuals.append(rn)
         stats.floors.append(residual_floor(ev, rounding))
         if rn <= opts.rtol * stats.reference or rn <= opts.atol:
@@ -259,9 +266,12 @@ def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOption
         stats.linear_iterations.append(info.iterations)
         stats.amg_reused.append(info.reused)
         stats.decrements.append(float(np.sqrt(abs(gf @ du))))
+        if best.du is None:                            # the current iterate is the best one
+            best.du, best.floor = du, floor
         t0 = time.perf_counter()
         try:
-            u, ev, alpha = line_search(system, u, free, du, ev, s, opts, floor)
+            u, ev, alpha, best, watch = _advance(system, u, free, du, s, opts, floor, best,
+                                                 watch)
         except ConvergenceError as err:
             if rn <= STALL * floor:                    # no step can improve on round-off
                 stats.converged = stats.at_floor = True
@@ -278,6 +288,62 @@ def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOption
         f"{stats.floors[-1]:.1e}); residuals "
         + ", ".join(f"{r:.2e}" for r in stats.residuals[-6:]),
         history=stats.residuals)
+
+
+@dataclass
+class _Best:
+    """The best iterate of a Newton solve so far, with the Newton direction computed there."""
+
+    u: np.ndarray
+    ev: Evaluation
+    floor: float
+    du: np.ndarray | None = None
+
+
+def _advance(system, u: np.ndarray, free: np.ndarray, du: np.ndarray, s: float,
+             opts: NewtonOptions, floor: float, best: _Best, watch: int):
+    """One Newton step with a watchdog (Chamberlain et al. 1982): the full step, halved only
+    while it is inadmissible, is taken when it improves on the best iterate so far, and taken
+    anyway up to ``WATCH - 1`` times in a row; at the ``WATCH``-th step without improvement
+    the solve returns to the best iterate and line-searches along its direction.
+
+    So where plain Newton converges (a large-rotation step typically raises the energy once
+    and then falls far below it) Newton takes exactly its steps, and where it would wander
+    the energy line search takes over. Returns ``(u, ev, alpha, best, watch)``.
+    """
+    trial, et, alpha = full_step(system, u, free, du, s, opts)
+    if et is not None and _improves(et, best, free, floor):
+        return trial, et, alpha, _Best(trial, et, floor), 0
+    if et is not None and watch + 1 < WATCH:
+        return trial, et, alpha, best, watch + 1
+    u, ev, alpha = line_search(system, best.u, free, best.du, best.ev, s, opts, best.floor)
+    return u, ev, alpha, _Best(u, ev, floor), 0
+
+
+def full_step(system, u: np.ndarray, free: np.ndarray, du: np.ndarray, s: float,
+              opts: NewtonOptions):
+    """``u + alpha du`` with ``alpha = 1`` halved only while the state is inadmissible
+    (``J <= 0`` somewhere): ``(trial, evaluation, alpha)``, or ``(None, None, alpha)``."""
+    alpha = 1.0
+    trial = u.copy()
+    for _ in range(opts.max_halvings):
+        trial[free] = u[free] + alpha * du
+        et = evaluation(system, trial, s)
+        if np.isfinite(et.energy):
+            return trial, et, alpha
+        alpha *= 0.5
+    return None, None, alpha
+
+
+def _improves(et: Evaluation, best: _Best, free: np.ndarray, floor: float) -> bool:
+    """Is ``et`` better than the best iterate: a lower energy where the two energies differ
+    by more than their noise, else a residual lower by more than its round-off floor."""
+    noise = NOISE * _EPS * (et.energy_scale + best.ev.energy_scale)
+    change = et.energy - best.ev.energy
+    if abs(change) > RESOLVED * noise:
+        return change < 0
+    return (float(np.linalg.norm(et.gradient[free]))
+            < float(np.linalg.norm(best.ev.gradient[free])) - floor)
 
 
 def line_search(system, u: np.ndarray, free: np.ndarray, du: np.ndarray, ev: Evaluation,
@@ -309,9 +375,7 @@ def line_search(system, u: np.ndarray, free: np.ndarray, du: np.ndarray, ev: Eva
                 accept = float(np.linalg.norm(gt)) < rn - floor
             if accept:
                 return trial, et, alpha
-            alpha *= _shortening(slope, float(gt @ du))
-        else:
-            alpha *= 0.5                               # inadmissible (det F <= 0): halve
+        alpha *= 0.5
     raise ConvergenceError(f"no acceptable step down to {alpha:.1e} of the Newton step")
 
 
@@ -331,11 +395,3 @@ def rounding_sensitivity(K, u: np.ndarray, rows: np.ndarray, chunk: int = 65536)
         block = K[rows[r0:r0 + chunk]]
         total += float(np.sum((block.data * u[block.indices]) ** 2))
     return float(np.sqrt(total))
-
-
-def _shortening(slope: float, dphi: float) -> float:
-    """Factor that moves a rejected step to the zero of the directional derivative, linearly
-    interpolated between ``slope`` at its start and ``dphi`` at its end; in [0.1, 0.5]."""
-    if dphi <= slope:                                  # no curvature seen: plain halving
-        return 0.5
-    return min(0.5, max(0.1, slope / (slope - dphi)))
