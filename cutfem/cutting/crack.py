@@ -19,13 +19,17 @@ wrong side of the plane is taken; new crack vertices are where the plane crosses
 edges, kept at least a tenth of the edge from its ends.
 
 Separation. A crack vertex is a float point next to its edge, not on it (a point on a segment
-between two float points is rarely representable). So that a cracked tetrahedron is split
-however the rounding fell, each polygon is bordered by a *ring*: a band of width ``ring`` times
-the polygon's radius, outside the polygon, in its plane. Polygon and ring together reach past
-every face of the tetrahedron by far more than any rounding, so the tetrahedron is always cut
-through. Where the ring pokes into a neighbour it is a cut that ends inside that tetrahedron,
-which separates nothing (a partial cut changes no element). Everything the cutter then does with
-these triangles is exact, as for any cut.
+between two float points is rarely representable). One that rounded to inside the tetrahedron
+would leave a sliver of it next to the edge uncut, and the crack would not open there: so a new
+crack vertex is moved by a few units in the last place until it lies strictly outside both faces
+of the tetrahedron through its edge (decided exactly). A tetrahedron that a shared vertex still
+leaves whole is cut again with a *ring* around its polygon (a band of width ``ring`` times the
+polygon's radius, outside it): polygon and ring reach past every face by far more than any
+rounding. Where a polygon or ring pokes into a neighbour it is a cut that ends inside that
+tetrahedron, which separates nothing. Everything the cutter then does with these triangles is
+exact, as for any cut; the rounding of shared vertices can still leave exact slivers of
+material (volume fractions of 1e-50 and below) next to a crack vertex, which the finite-element
+side treats as such (:data:`cutfem.fem.fracture.SLIVER`).
 """
 
 from __future__ import annotations
@@ -44,6 +48,12 @@ SPLITS = ((0, 1, 1, 1), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1),
 
 #: Crack vertices are kept at least this fraction of an edge from its end points.
 EDGE_MARGIN = 0.1
+
+#: A tetrahedron is not cracked when every split it may take leaves vertices on the wrong side of
+#: the ideal plane by more than this fraction of its largest vertex distance from the plane
+#: (the plane misses it, or passes it only near a corner): forcing a polygon there would add a
+#: sheet beside the crack instead of extending it.
+MAX_MISFIT = 0.25
 
 #: Default width of the ring around each polygon, relative to the polygon's radius.
 RING = 1e-3
@@ -166,16 +176,12 @@ class CrackSurface:
                               assume_unique=True)
 
     def front_map(self) -> dict[int, list[tuple[int, int]]]:
-        """Every uncracked tetrahedron that touches the crack (a crack vertex on one of its
-        edges), with the front faces ``(cracked tet, local face)`` whose front segment ends
-        at one of those vertices (empty when it touches the crack only where no front face
-        does)."""
-        at_vertex: dict[int, list] = {}
-        for t, i, _ in self.front():
-            for v in self.front_segment(t, i):
-                at_vertex.setdefault(v, []).append((t, i))
-        return {n: sorted({f for v in vs for f in at_vertex.get(v, [])})
-                for n, vs in self.touching.items()}
+        """Every uncracked tetrahedron across a front face, with the front faces
+        ``(cracked tet, local face)`` it lies across."""
+        out: dict[int, list] = {}
+        for t, i, n in self.front():
+            out.setdefault(n, []).append((t, i))
+        return out
 
     def front_segment(self, t: int, i: int) -> tuple[int, int]:
         """The two crack vertices of cracked ``t`` on its face opposite local vertex ``i``."""
@@ -213,9 +219,9 @@ class CrackSurface:
             shared = sorted(self.touching.get(t, ()))      # joins the crack where it touches
         c, n = self._ideal_plane(Xt, n, point, [self.points[v] for v in shared] if follow else [])
         s = (Xt - c) @ n
-        split = self._best_split(g, s, required)
-        if split is None:
-            return None
+        split, misfit = self._best_split(g, s, required)
+        if split is None or misfit > MAX_MISFIT * float(np.abs(s).max()):
+            return None                  # the plane misses it: leave it to a neighbour
         verts, new_pts = [], []
         for i, j in polygon_cycle(split):
             a, b = (g[i], g[j]) if g[i] < g[j] else (g[j], g[i])
@@ -298,7 +304,7 @@ class CrackSurface:
             cost = min(np.maximum(0.0, -sign * s).sum(), np.maximum(0.0, sign * s).sum())
             if cost < best_cost:
                 best, best_cost = split, cost
-        return best
+        return best, best_cost
 
     # ------------------------------------------------------------------ output
     def polygon_triangles(self, cells) -> tuple[np.ndarray, np.ndarray]:

@@ -29,8 +29,9 @@ to the rest configuration, ``N ~ F^T n``) and passes through the tetrahedron's c
 that grows from a front keeps the front segment it starts from (the surface stays connected) and
 turns about it by the maximum-tangential-stress angle (Erdogan and Sih)
 ``theta = 2 atan((K_I - sqrt(K_I^2 + 8 K_II^2)) / (4 K_II))``, with the ratio ``K_II / K_I``
-taken from the sliding and opening displacements of the two crack faces just behind the front
-(displacement correlation: both are proportional to ``sqrt(r)`` with the same factor). With
+taken from the sliding and opening displacements of the two crack faces behind the front
+(displacement correlation: both are proportional to ``sqrt(r)`` with the same factor), fitted
+over the cracked tetrahedra up to ``JUMP_WINDOW`` element sizes behind it. With
 ``direction="principal"`` a growing crack is normal to the principal direction of the
 tetrahedron it enters instead.
 
@@ -224,6 +225,12 @@ class Fracture:
     def principal_stress(self, problem, u) -> tuple[np.ndarray, np.ndarray]:
         """Largest principal Cauchy stress of every element and its direction mapped to the
         rest configuration (``N ~ F^T n``, unit), arrays (n_elements,) and (n_elements, 3)."""
+        sig, N, _ = self._stresses(problem, u)
+        return sig, N
+
+    @staticmethod
+    def _stresses(problem, u):
+        """Principal stress and rest direction per element, and the stress tensors."""
         voigt = element_fields(problem, u)["stress"]
         S = np.empty((len(voigt), 3, 3))
         for k, (i, j) in enumerate(((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))):
@@ -233,7 +240,7 @@ class Fracture:
         F = _element_mean_F(problem, u)
         N = np.einsum("eji,ej->ei", F, n)
         N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
-        return sig, N
+        return sig, N, S
 
     def step(self, emb, problem, u, solve=None, load_factor: float = 1.0):
         """Evaluate the criterion on the solved state ``u`` of ``problem`` (on ``emb``) and
@@ -259,9 +266,10 @@ class Fracture:
             raise CutfemError("fracture: the energy-release-rate criterion needs a static "
                               "solve of the cut mesh (static load steps)")
         cs = self.surface(emb)
-        sig, N = self.principal_stress(problem, u)
+        sig, N, S = self._stresses(problem, u)
         sig = np.where(np.asarray(emb.material_fraction) >= SLIVER, sig, -np.inf)
         tet_sig, tet_dir = _per_tet(emb, sig, N, len(cs.T))
+        self._field = _tet_field(emb, S, len(cs.T))
         rec = FractureStep()
         if self.needs_solve:
             return self._energy_release(emb, problem, u, tet_sig, tet_dir, solve, rec, t0,
@@ -300,13 +308,15 @@ class Fracture:
         including fronts the step itself exposes, up to ``cap``."""
         cs = self.crack
         events = []
+        opened = set(cs.cells)              # cut into emb: the solved state knows them
         while len(events) < cap:
             fronts = _front_by_tet(cs)
             ready = [n for n in fronts if tet_sig[n] >= threshold]
             if not ready:
                 break
             n = max(ready, key=lambda k: (tet_sig[k], -k))
-            normal, kink = self._growth_normal(emb, problem, u, n, fronts[n], tet_dir[n])
+            normal, kink = self._growth_normal(emb, problem, u, n, fronts[n], tet_dir[n],
+                                               opened)
             cell = cs.crack(n, normal)
             if cell is None:                  # no split agrees with its cracked neighbours
                 tet_sig[n] = -np.inf
@@ -315,12 +325,26 @@ class Fracture:
                                         cs.polygon_area(cell)))
         return events
 
-    def _growth_normal(self, emb, problem, u, n, behind, principal) -> tuple[np.ndarray, float]:
+    def _growth_normal(self, emb, problem, u, n, behind, principal,
+                       opened) -> tuple[np.ndarray, float]:
+        """The ideal plane's normal for front tetrahedron ``n``: principal, or turned by the
+        kink angle at the front faces behind it whose crack the solved state already holds;
+        across a front this evaluation made (the stress field knows nothing of it yet) the
+        crack goes straight on, in the crack's plane behind."""
         if self.direction == "principal":
             return principal, 0.0
+        cs = self.crack
+        if not any(t in opened for t, _ in behind):
+            e2 = [front_frame(cs, t, i)[2] for t, i in behind]
+            m = np.sum([n if n @ e2[0] >= 0 else -n for n in e2], axis=0)
+            return m / np.linalg.norm(m), 0.0
         normals, kinks = [], []
+        tet_stress, uncut = self._field
+        uncut = uncut & ~np.isin(np.arange(len(uncut)), list(cs.cells))
         for t, i in behind:
-            got = kink_normal(emb, problem, u, self.crack, t, i)
+            if t not in opened:
+                continue
+            got = kink_normal(cs, tet_stress, uncut, t, i)
             if got is not None:
                 normals.append(got[0] if not normals or got[0] @ normals[0] >= 0 else -got[0])
                 kinks.append(got[1])
@@ -341,7 +365,8 @@ class Fracture:
             self.crack = trial
             events = []
             for n in group:
-                normal, kink = self._growth_normal(emb, problem, u, n, fronts[n], tet_dir[n])
+                normal, kink = self._growth_normal(emb, problem, u, n, fronts[n], tet_dir[n],
+                                                   set(cs.cells))
                 cell = trial.crack(n, normal)
                 if cell is not None:
                     events.append(FractureEvent(n, "growth", float(tet_sig[n]), cell.normal,
@@ -421,6 +446,15 @@ def _element_mean_F(problem, u) -> np.ndarray:
     return out
 
 
+def _tet_field(emb, S: np.ndarray, n_tets: int) -> tuple[np.ndarray, np.ndarray]:
+    """Stress tensor per original tetrahedron held by one element, and which those are."""
+    parent = np.asarray(emb.element_parent)
+    single = np.bincount(parent, minlength=n_tets) == 1
+    out = np.zeros((n_tets, 3, 3))
+    out[parent] = S
+    return out, single
+
+
 def _per_tet(emb, sig, N, n_tets) -> tuple[np.ndarray, np.ndarray]:
     """The largest stress over each original tetrahedron's elements, and its direction."""
     parent = np.asarray(emb.element_parent)
@@ -437,27 +471,46 @@ def _front_by_tet(cs: CrackSurface) -> dict[int, list[tuple[int, int]]]:
     return cs.front_map()
 
 
-def crack_frame(cs: CrackSurface, t: int, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                            np.ndarray]:
-    """``(c, e1, e2, e3)`` at the front face ``i`` of cracked ``t``: the centroid of its polygon,
-    the direction the crack runs (in the polygon, away from ``c``, across the front segment),
-    the polygon's normal and the front's direction (right-handed)."""
-    cell = cs.cells[t]
-    P = np.array([cs.points[v] for v in cell.vertices])
-    c = P.mean(axis=0)
+def _newell(P: np.ndarray) -> np.ndarray:
+    """Unit normal of a (possibly skew) polygon."""
     m = np.zeros(3)
-    for k in range(len(P)):                                  # Newell's normal
+    for k in range(len(P)):
         m += np.cross(P[k], P[(k + 1) % len(P)])
-    e2 = m / np.linalg.norm(m)
+    return m / np.linalg.norm(m)
+
+
+def front_frame(cs: CrackSurface, t: int, i: int, behind: float = 4.0):
+    """The crack's frame at front face ``i`` of cracked ``t``: ``(tip, e1, e2, e3, h)``.
+
+    ``tip`` is the middle of the front segment and ``h`` its length; ``e2`` the mean normal of
+    the polygons of the cracked tetrahedra behind the front within ``behind`` times ``h`` (the
+    crack plane there, less sensitive than one polygon to how a tetrahedron was split), ``e3``
+    the front segment's direction in that plane and ``e1`` the direction the crack runs,
+    across the segment (right-handed).
+    """
     a, b = cs.front_segment(t, i)
-    pa, pb = cs.points[a], cs.points[b]
-    e3 = pb - pa
-    e3 -= (e3 @ e2) * e2
+    tip = 0.5 * (cs.points[a] + cs.points[b])
+    h = float(np.linalg.norm(cs.points[b] - cs.points[a]))
+    P0 = np.array([cs.points[v] for v in cs.cells[t].vertices])
+    m0 = _newell(P0)
+    ahead = tip - P0.mean(axis=0)
+    normals = []
+    for cell in cs.cells.values():
+        P = np.array([cs.points[v] for v in cell.vertices])
+        rel = P.mean(axis=0) - tip
+        along = rel - (rel @ m0) * m0
+        if np.linalg.norm(along) <= behind * h and along @ ahead <= 0 and abs(rel @ m0) <= h:
+            m = _newell(P)
+            normals.append(m if m @ m0 >= 0 else -m)
+    e2 = np.sum(normals, axis=0) if normals else m0
+    e2 = e2 / np.linalg.norm(e2)
+    e3 = cs.points[b] - cs.points[a]
+    e3 = e3 - (e3 @ e2) * e2
     e3 /= np.linalg.norm(e3)
-    e1 = 0.5 * (pa + pb) - c
-    e1 -= (e1 @ e2) * e2 + (e1 @ e3) * e3
-    e1 /= np.linalg.norm(e1)
-    return c, e1, e2, np.cross(e1, e2)
+    e1 = np.cross(e2, e3)
+    if e1 @ ahead < 0:
+        e1, e3 = -e1, -e3
+    return tip, e1, e2, e3, h
 
 
 def mts_angle(k1: float, k2: float) -> float:
@@ -469,39 +522,74 @@ def mts_angle(k1: float, k2: float) -> float:
     return float(2.0 * np.arctan((k1 - np.sqrt(k1 * k1 + 8.0 * k2 * k2)) / (4.0 * k2)))
 
 
-def face_jump(emb, problem, u, cs: CrackSurface, t: int, i: int):
-    """Displacement jump across the crack of cracked ``t`` at its polygon's centroid,
-    ``u(+) - u(-)`` with ``+`` the side the polygon normal ``e2`` points to, and the frame of
-    :func:`crack_frame`; None when ``t`` is not split there (one element holds both sides)."""
-    c, e1, e2, e3 = crack_frame(cs, t, i)
-    P = np.array([cs.points[v] for v in cs.cells[t].vertices])
-    eps = 1e-3 * float(np.max(np.linalg.norm(P - c, axis=1)))
-    try:
-        elements, _ = emb.locate(np.array([c + eps * e2, c - eps * e2]))
-    except CutfemError:
-        return None
-    if elements[0] == elements[1]:
-        return None
-    X = cs.X[cs.T[t]]
-    lam = np.linalg.solve(np.vstack([X.T, np.ones(4)]), np.append(c, 1.0))
-    op = problem.disc.point_operator(elements, np.array([lam, lam]))
-    d = (op @ np.asarray(u, float)).reshape(2, 3)
-    return d[0] - d[1], (c, e1, e2, e3)
+#: The near-tip field is fitted to the stresses of the tetrahedra between these many front
+#: segment lengths from the crack tip (the nearest ones carry the largest discretisation error).
+FIT_RING = (0.5, 3.0)
 
 
-def kink_normal(emb, problem, u, cs: CrackSurface, t: int, i: int):
+def stress_intensity(cs: CrackSurface, tet_stress: np.ndarray, uncut: np.ndarray, frame,
+                     ring: tuple[float, float] = FIT_RING) -> tuple[float, float, float] | None:
+    """``(K_I, K_II, T)`` at a crack tip, fitted to the stresses around it.
+
+    In the frame of :func:`front_frame` (``x = e1``, ``y = e2``), the hoop and shear stresses
+    of every uncracked tetrahedron whose centroid lies at ``r``, ``theta`` from the tip within
+    ``ring`` (and within 1.5 segment lengths of the tip along the front) are fitted, by least
+    squares, to Williams' near-tip field with its constant term::
+
+        sigma_tt sqrt(2 pi r) = K_I cos^3(t/2) - 3/2 K_II sin t cos(t/2) + T sin^2 t sqrt(2 pi r)
+        sigma_rt sqrt(2 pi r) = cos(t/2) / 2 (K_I sin t + K_II (3 cos t - 1))
+                                - T sin t cos t sqrt(2 pi r)
+
+    Both sides of the crack are sampled, so the mesh's own asymmetry largely cancels. None with
+    fewer samples than unknowns.
+    """
+    tip, e1, e2, e3, h = frame
+    cen = cs.X[cs.T].mean(axis=1)
+    rel = cen - tip
+    x1, x2, x3 = rel @ e1, rel @ e2, rel @ e3
+    r = np.hypot(x1, x2)
+    take = uncut & (r > ring[0] * h) & (r <= ring[1] * h) & (np.abs(x3) <= 1.5 * h)
+    if np.count_nonzero(take) < 3:
+        return None
+    th, r, S = np.arctan2(x2[take], x1[take]), r[take], tet_stress[take]
+    er = np.cos(th)[:, None] * e1 + np.sin(th)[:, None] * e2
+    et = -np.sin(th)[:, None] * e1 + np.cos(th)[:, None] * e2
+    stt = np.einsum("ki,kij,kj->k", et, S, et)
+    srt = np.einsum("ki,kij,kj->k", er, S, et)
+    q = np.sqrt(2 * np.pi * r)
+    c2 = np.cos(th / 2)
+    A = np.vstack([np.column_stack([c2 ** 3, -1.5 * np.sin(th) * c2, np.sin(th) ** 2 * q]),
+                   np.column_stack([0.5 * c2 * np.sin(th), 0.5 * c2 * (3 * np.cos(th) - 1),
+                                    -np.sin(th) * np.cos(th) * q])])
+    rhs = np.concatenate([stt * q, srt * q])
+    sol, *_ = np.linalg.lstsq(A, rhs, rcond=None)
+    if not np.all(np.isfinite(sol)):
+        return None
+    return float(sol[0]), float(sol[1]), float(sol[2])
+
+
+#: Kinks smaller than this (radians) are not resolved: the crack goes straight on. On P1 meshes
+#: the fitted K_II / K_I of a pure mode I crack scatters by about +-0.1 from front to front
+#: (the tetrahedra around a tip are not symmetric about the crack), i.e. by about +-10 degrees
+#: of kink; following that scatter makes a crack wander by an element every few elements.
+KINK_RESOLUTION = np.radians(15.0)
+
+
+def kink_normal(cs: CrackSurface, tet_stress: np.ndarray, uncut: np.ndarray, t: int, i: int):
     """The normal of the crack plane that grows across front face ``i`` of cracked ``t``
-    (maximum tangential stress) and the kink angle, or None without a measurable jump."""
-    got = face_jump(emb, problem, u, cs, t, i)
-    if got is None:
+    (maximum tangential stress, from :func:`stress_intensity`; kinks below
+    ``KINK_RESOLUTION`` are taken as none) and the kink angle, or None when the field cannot
+    be fitted."""
+    frame = front_frame(cs, t, i)
+    ks = stress_intensity(cs, tet_stress, uncut, frame)
+    if ks is None or (ks[0] == 0.0 and ks[1] == 0.0):
         return None
-    jump, (_, e1, e2, _) = got
-    k1, k2 = float(jump @ e2), float(jump @ e1)       # both times (kappa + 1) / mu sqrt(r/2pi)
-    if not np.isfinite(k1 + k2) or (k1 == 0.0 and k2 == 0.0):
-        return None
-    theta = mts_angle(k1, k2)
+    theta = mts_angle(ks[0], ks[1])
+    if abs(theta) < KINK_RESOLUTION:
+        theta = 0.0
+    _, e1, e2, _, _ = frame
     return -np.sin(theta) * e1 + np.cos(theta) * e2, theta
 
 
-__all__ = ["CRITERIA", "DIRECTIONS", "Fracture", "FractureEvent", "FractureStep",
-           "crack_frame", "face_jump", "kink_normal", "mts_angle"]
+__all__ = ["CRITERIA", "DIRECTIONS", "FIT_RING", "Fracture", "FractureEvent", "FractureStep",
+           "KINK_RESOLUTION", "front_frame", "kink_normal", "mts_angle", "stress_intensity"]

@@ -1,0 +1,133 @@
+"""Blade steps (cutfem.cutting.blade): cost against mesh size and against the work a step does.
+
+A straight blade moves through a box of 6-tetrahedron cubes at constant velocity; each step cuts
+the strip it swept (its size follows the element size ``h``: 4.4 h deep, 1.1 h long, so a step
+touches about the same tetrahedra on every mesh). Three ways a step is placed:
+
+* ``rest``: the body at rest (the cut in rest coordinates, spatial index of the elements);
+* ``deformed``: against node positions of a smooth displacement field (the cut maps the strip
+  into every touched copy exactly; the same positions every step, so nothing is convected);
+* ``moving``: the positions change every step (a rigid drift), so each strip starts from the
+  previous front convected with the material, with its stitch (``BladeTrack``).
+
+Printed per mesh size and mode: the median step time, the tetrahedra a step re-cut, and the time
+per re-cut tetrahedron; then, on the middle mesh, steps of growing depth (2 to 16 h) against the
+tetrahedra they touch. Exponents: step time against mesh size (0 means independent of it) and
+against tetrahedra touched (1 means proportional). Writes ``bench_blade_sweep.json``. Wall-clock
+figures on a shared machine are noisy; the exponents are what to compare.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+
+import numpy as np
+from _results import fit_exponent, scaling, write
+
+import cutfem
+from cutfem.cutting.blade import Blade, BladeTrack
+
+
+def make_blade(h: float, depth: float = 4.4, y: float = 0.5031) -> Blade:
+    """A segment along z, ``depth`` h long, moving along x by 1.1 h per unit time."""
+    d = depth * h
+    edge = [[0.05, y, 0.5 - d / 2], [0.05, y, 0.5 + d / 2]]
+    return Blade(edge=edge, velocity=[1.1 * h, 0.0, 0.0])
+
+
+def smooth_positions(X: np.ndarray, amp: float) -> np.ndarray:
+    """Rest positions plus a small smooth displacement (no element inverts)."""
+    u = amp * np.column_stack([np.sin(2 * X[:, 1]), np.sin(2 * X[:, 2]), np.sin(2 * X[:, 0])])
+    return X + u
+
+
+def run_steps(emb, blade: Blade, mode: str, steps: int, h: float):
+    """Median step time (s), mean tetrahedra re-cut per step, the first step's time."""
+    track = BladeTrack(blade)
+    X = emb.mesh.p.T
+    times, changed = [], []
+    for k in range(steps + 1):
+        if mode == "rest":
+            x = None
+        elif mode == "deformed":
+            x = smooth_positions(emb.mesh.p.T, 0.01 * h)
+        else:
+            x = smooth_positions(emb.mesh.p.T, 0.01 * h) + [1e-3 * h * k, 0.0, 0.0]
+        t0 = time.perf_counter()
+        emb, rec = track.step(emb, float(k), float(k + 1), positions=x)
+        times.append(time.perf_counter() - t0)
+        changed.append(rec.changed)
+    del X
+    return float(np.median(times[1:])), float(np.mean(changed[1:])), times[0]
+
+
+def main(argv=None) -> list[dict]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[12, 26, 55],
+                        help="cubes per edge (6 tetrahedra per cube): 10k, 105k, 1M")
+    parser.add_argument("--steps", type=int, default=5)
+    parser.add_argument("--modes", nargs="+", default=["rest", "deformed", "moving"])
+    parser.add_argument("--depths", type=float, nargs="+", default=[2.0, 4.0, 8.0, 16.0])
+    args = parser.parse_args(argv)
+    print(f"machine: {platform.machine()}, python {platform.python_version()}")
+    print(f"{'tets':>8s} {'mode':>9s} {'re-cut/step':>12s} {'median ms':>10s} "
+          f"{'ms/re-cut':>10s} {'first ms':>9s}")
+    rows, meshes = [], {}
+    for n in args.sizes:
+        t0 = time.perf_counter()
+        emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (n, n, n), "6tet"))
+        build = time.perf_counter() - t0
+        meshes[n] = emb
+        for mode in args.modes:
+            med, changed, first = run_steps(emb, make_blade(1.0 / n), mode, args.steps, 1.0 / n)
+            row = {"tets": 6 * n ** 3, "mode": mode, "changed_per_step": changed,
+                   "median_step_ms": 1e3 * med, "ms_per_changed": 1e3 * med / max(changed, 1),
+                   "first_step_ms": 1e3 * first, "build_s": build}
+            rows.append(row)
+            print(f"{row['tets']:8d} {mode:>9s} {changed:12.1f} {1e3 * med:10.1f} "
+                  f"{row['ms_per_changed']:10.2f} {1e3 * first:9.1f}")
+        if n != args.sizes[min(1, len(args.sizes) - 1)]:
+            del meshes[n]
+    fits = [scaling([r for r in rows if r["mode"] == m], "tets", "median_step_ms",
+                    f"{m}: step ms against mesh elements") for m in args.modes]
+    n_mid = args.sizes[min(1, len(args.sizes) - 1)]
+    emb = meshes[n_mid]
+    print(f"\nsteps of growing depth on {6 * n_mid ** 3} elements (rest, deformed)")
+    print(f"{'depth h':>8s} {'mode':>9s} {'re-cut/step':>12s} {'median ms':>10s}")
+    depth_rows = []
+    for mode in ("rest", "deformed"):
+        for depth in args.depths:
+            med, changed, _ = run_steps(emb, make_blade(1.0 / n_mid, depth), mode, args.steps,
+                                        1.0 / n_mid)
+            depth_rows.append({"depth_h": depth, "mode": mode, "changed_per_step": changed,
+                               "median_step_ms": 1e3 * med})
+            print(f"{depth:8.1f} {mode:>9s} {changed:12.1f} {1e3 * med:10.1f}")
+    for mode in ("rest", "deformed"):
+        sub = [r for r in depth_rows if r["mode"] == mode]
+        fits.append({"x": "changed_per_step", "y": "median_step_ms",
+                     "label": f"{mode}: step ms against tetrahedra re-cut "
+                              f"({6 * n_mid ** 3} elements)",
+                     "exponent": fit_exponent([r["changed_per_step"] for r in sub],
+                                              [r["median_step_ms"] for r in sub])})
+    for f in fits:
+        e = "n/a" if f["exponent"] is None else f"{f['exponent']:.2f}"
+        print(f"exponent {e}: {f['label']}")
+    targets = [{"what": f"{f['label']}", "target": "~0" if "mesh" in f["label"] else "~1",
+                "measured": "n/a" if f["exponent"] is None else f"{f['exponent']:.2f}",
+                "met": f["exponent"] is not None and (
+                    abs(f["exponent"]) < 0.15 if "mesh" in f["label"]
+                    else abs(f["exponent"] - 1) < 0.25)} for f in fits]
+    write(__file__, title="Blade steps: cost against mesh size and tetrahedra touched",
+          rows=rows, targets=targets, scalings=fits, extra={"depth_rows": depth_rows},
+          columns=[("tets", "elements"), ("mode", "placement"),
+                   ("changed_per_step", "tetrahedra re-cut / step"),
+                   ("median_step_ms", "median step ms"), ("ms_per_changed", "ms per re-cut"),
+                   ("first_step_ms", "first step ms (builds indexes)"),
+                   ("build_s", "mesh build s")])
+    return rows
+
+
+if __name__ == "__main__":
+    main()
