@@ -15,24 +15,25 @@ from fractions import Fraction
 
 from ..geometry.planar import area2d, clip_convex
 from ..geometry.polyhedron import signed_tet_volume
+from .checks2d import check_invariants as check_invariants_2d
 from .glue import face_facets
 
 
 def volume_defects(emb) -> list[tuple[int, Fraction]]:
     """(tet, exact defect) for tetrahedra whose pieces do not tile them exactly."""
     bad = []
-    for t, st in emb._states.items():
+    for t, st in emb.states.items():
         total = sum((p.volume() for p in st.pieces), Fraction(0))
-        if total != emb._base.exact_volume(t):
-            bad.append((t, total - emb._base.exact_volume(t)))
+        if total != emb.topology.exact_volume(t):
+            bad.append((t, total - emb.topology.exact_volume(t)))
     return bad
 
 
 def face_mismatches(emb) -> list[int]:
     """Interior faces (index into the base face pairs) where the two sides disagree."""
-    base = emb._base
+    base = emb.topology
     bad = []
-    cut = set(emb._states)
+    cut = set(emb.states)
     for f in range(len(base.pair_t1)):
         a, b = int(base.pair_t1[f]), int(base.pair_t2[f])
         if a not in cut and b not in cut:
@@ -88,7 +89,12 @@ def surface_defects(emb) -> dict:
 
 
 def check_invariants(emb) -> list[str]:
-    """All exact invariants; returns a list of violations (empty when the mesh is sound)."""
+    """All exact invariants; returns a list of violations (empty when the mesh is sound).
+
+    A 2D mesh is checked by :func:`cutfem.cutting.checks2d.check_invariants` (the same
+    invariants one dimension down)."""
+    if emb.dim == 2:
+        return check_invariants_2d(emb)
     problems = [f"tetrahedron {t}: pieces miss its volume by {d}" for t, d in volume_defects(emb)]
     problems += [f"face pair {f}: the two tetrahedra see different polygons"
                  for f in face_mismatches(emb)]
