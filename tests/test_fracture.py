@@ -16,7 +16,8 @@ from cutfem.cutting.checks import check_invariants
 from cutfem.cutting.crack import CrackSurface, crossed_edges, face_neighbors
 from cutfem.errors import CutfemError
 from cutfem.fem import LinearElastic, Problem
-from cutfem.fem.fracture import Fracture, mts_angle
+from cutfem.fem.crack_tip import mts_angle
+from cutfem.fem.fracture import Fracture
 from cutfem.fem.progressive import run_dynamic, run_static
 
 E, NU, RHO, STRENGTH = 70000.0, 0.3, 2.7e-9, 300.0
@@ -213,8 +214,15 @@ def test_bar_in_tension_breaks_in_the_step_the_stress_reaches_the_strength():
     assert before == pytest.approx(E * 100.0 * D_MAX / L * np.arange(1, 6) / STEPS, rel=1e-9)
     after = [R for k, rnd, R, n in log if n == 2]
     assert len(after) >= 5 and max(abs(R) for R in after) < 1e-8 * before[-1]
+    # the stress is uniform: where the crack starts is round-off's choice; it crosses the bar
+    # in about one layer of cubes, and each piece is the bar on one side of it
     vol = np.bincount(res.emb.pieces, weights=res.emb.material_volume)
-    assert vol.sum() == pytest.approx(4000.0, rel=1e-12) and vol.min() > 1000.0
+    assert vol.sum() == pytest.approx(4000.0, rel=1e-12)
+    cs = fr.crack
+    x = np.array([cs.points[v][0] for c in cs.cells.values() for v in c.vertices])
+    assert np.ptp(x) <= 1.5 * L / 8
+    left = vol[res.emb.pieces[np.argmin(res.emb.mesh.p[0][res.emb.mesh.t[0]])]]
+    assert left == pytest.approx(100.0 * x.mean(), abs=100.0 * L / 8)
     assert res.counts["fracture_events"] == len(fr.crack.cells)
 
 

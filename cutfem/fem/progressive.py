@@ -35,7 +35,7 @@ from ..cutting.blade import Blade, BladeTrack
 from ..errors import ConvergenceError, CutfemError, SingularSystemError, SolverError
 from .dynamics import Dynamics
 from .fracture import SLIVER, Fracture
-from .newton import NewtonOptions, Timings, newton
+from .transfer import transfer_dofs
 
 
 @dataclass
@@ -122,10 +122,11 @@ class _Cutter:
 
     def after_step(self, step: int, emb, problem, u, t0: float, t1: float, blades: bool = True,
                    solve=None, load_factor: float = 1.0):
-        """Apply the cuts; returns ``(new_emb, node_origin)`` with ``node_origin`` into
-        ``emb``'s nodes, and the accepted solved state of an energy-release-rate trial."""
+        """Apply the cuts. Returns the meshes made, each cut from the one before (``emb``
+        first; just ``[emb]`` when nothing was cut), and the accepted solved state of an
+        energy-release-rate trial (or None)."""
         res = self.result
-        new, origin, solved = emb, np.arange(emb.n_nodes), None
+        chain, solved = [emb], None
         if self.fracture is not None:
             c0 = time.perf_counter()
             new, rec = self.fracture.step(emb, problem, u, solve=solve, load_factor=load_factor)
@@ -133,43 +134,32 @@ class _Cutter:
             res.seconds["stress"] += rec.stress_seconds
             if rec.cracked:
                 res.fracture_steps.append((step, rec))
-                origin = new.node_origin
+                chain.append(new)
                 solved = rec.solved
         if blades and self.tracks:
-            x = problem.node_positions(u)[origin]
+            x = problem.node_positions(u)
+            for b in chain[1:]:
+                x = x[b.node_origin]
             moved = bool(np.any(problem.disc.node_displacements(u)))
             for track in self.tracks:
                 c0 = time.perf_counter()
-                cut, rec = track.step(new, t0, t1, positions=x if moved else None)
+                cut, rec = track.step(chain[-1], t0, t1, positions=x if moved else None)
                 res.seconds["blade"] += time.perf_counter() - c0
                 res.blade_steps.append((step, rec))
-                if cut is not new:
-                    origin = origin[cut.node_origin]
+                if cut is not chain[-1]:
                     x = x[cut.node_origin]
-                    new, solved = cut, None
-        return new, origin, solved
+                    chain.append(cut)
+                    solved = None
+        return chain, solved
 
 
-def carry(old, new, origin: np.ndarray, values: np.ndarray, order: int) -> np.ndarray:
-    """A DOF vector of a problem on ``old`` carried to ``new``, whose node ``i`` came from node
-    ``origin[i]`` of ``old`` (through one or several cuts). A P2 edge DOF takes the value of the
-    old edge between the origins of its end nodes, or the mean of its two vertex values."""
-    vals = np.asarray(values, float).reshape(-1, 3)
-    nodes = vals[: old.n_nodes][origin]
-    if order == 1:
-        return nodes.ravel()
-    n_old = old.n_nodes
-    old_edges = np.sort(old.mesh.edges.T, axis=1)
-    new_edges = np.sort(origin[new.mesh.edges.T], axis=1)
-    key_old = old_edges[:, 0] * n_old + old_edges[:, 1]
-    key_new = new_edges[:, 0] * n_old + new_edges[:, 1]
-    order_old = np.argsort(key_old)
-    pos = np.clip(np.searchsorted(key_old[order_old], key_new), 0, len(key_old) - 1)
-    hit = key_old[order_old][pos] == key_new
-    ne = len(new_edges)
-    edge_vals = 0.5 * (nodes[new.mesh.edges[0]] + nodes[new.mesh.edges[1]])
-    edge_vals[hit] = vals[n_old + order_old[pos[hit]]]
-    return np.vstack([nodes, edge_vals.reshape(ne, 3)]).ravel()
+def carry(chain: list, values: np.ndarray, order: int) -> np.ndarray:
+    """A DOF vector of a problem on ``chain[0]`` carried along a chain of cut meshes (each cut
+    from the one before) to ``chain[-1]`` (:func:`cutfem.fem.transfer.transfer_dofs`)."""
+    out = np.asarray(values, float)
+    for old, new in zip(chain, chain[1:], strict=False):
+        out = transfer_dofs(old, new, out, order)
+    return out
 
 
 def _check_finite(u, what: str, step: int) -> None:
@@ -241,12 +231,12 @@ def run_dynamic(emb, make_problem: Callable, t_end: float, dt: float, scheme: st
         _check_finite(st.u, "displacement", k)
         if callback is not None:
             callback(StepRecord(k, st.t, emb, problem, st.u, st.v, st.a, dyn.mass))
-        new, origin, _ = cutter.after_step(k, emb, problem, st.u, t_prev, st.t)
-        if new is emb:
+        chain, _ = cutter.after_step(k, emb, problem, st.u, t_prev, st.t)
+        if len(chain) == 1:
             continue
         c0 = time.perf_counter()
-        order = problem.disc.order
-        u, v, a = (carry(emb, new, origin, f, order) for f in (st.u, st.v, st.a))
+        order, new = problem.disc.order, chain[-1]
+        u, v, a = (carry(chain, f, order) for f in (st.u, st.v, st.a))
         emb, problem = new, make_problem(new)
         dyn = Dynamics(problem, scheme=scheme, u0=u, v0=v, **opts)
         dyn.state.a = _start_acceleration(dyn, a, new, scheme)
@@ -290,59 +280,36 @@ MASS_SHARE = 1e-3
 # --------------------------------------------------------------------------- static
 
 
-@dataclass
-class _Partition:
-    fixed: np.ndarray
-    values: np.ndarray
-    free: np.ndarray
-    blocks: bool
-
-
-def _partition(problem) -> _Partition:
-    """Constrained and free DOFs after the support check of the pieces; a piece without support
-    is an error unless it is a sliver (below ``SLIVER`` of the material volume: cut off by the
-    rounding of crack vertices), which is held in place."""
-    fixed, values = problem.constraints()
-    report = problem.support(fixed)
-    if report.unsupported:
+def _load_steps(problem, n: int, u, opts: dict):
+    """``problem.load_steps`` from ``u``; a piece without support is an error unless it is a
+    sliver (below ``SLIVER`` of the material volume: cut off by the rounding of crack
+    vertices), which is held in place."""
+    try:
+        return problem.load_steps(n, u0=u, **opts)
+    except SingularSystemError as exc:
         emb = problem.emb
         vol = np.bincount(emb.pieces, weights=emb.material_volume, minlength=emb.n_pieces)
-        big = [p for p in report.unsupported if vol[p] >= SLIVER * vol.sum()]
-        if big:
-            raise SingularSystemError(report.message(), pieces=report.unsupported)
-        nodes = np.flatnonzero(np.isin(report.dof_piece, report.unsupported))
-        allv = np.full(problem.n_dofs, np.nan)
-        allv[fixed] = values
-        allv[(3 * nodes[:, None] + np.arange(3)).ravel()] = 0.0
-        fixed = np.flatnonzero(~np.isnan(allv))
-        values = allv[fixed]
-    is_free = np.ones(problem.n_dofs, dtype=bool)
-    is_free[fixed] = False
-    blocks = bool(np.all(is_free.reshape(-1, 3).all(axis=1)
-                         == is_free.reshape(-1, 3).any(axis=1)))
-    return _Partition(fixed, values, np.flatnonzero(is_free), blocks)
+        if not exc.pieces or any(vol[p] >= SLIVER * vol.sum() for p in exc.pieces):
+            raise
+        return problem.load_steps(n, u0=u, **{**opts, "free_pieces": "drop"})
 
 
-def _advance(problem, u, s_prev: float, s: float, opts: NewtonOptions, timings: Timings,
-             step: int, halvings: int = 6) -> np.ndarray:
-    """Equilibrium at load factor ``s`` from ``u`` (at ``s_prev``): the prescribed DOFs move to
-    their values at ``s`` and Newton solves for the others. A failed step is cut back: the
-    increment is halved (at most ``halvings`` times) and taken in two."""
-    part = _partition(problem)
+def _advance(steps, s_prev: float, s: float, index: int, halvings: int = 6) -> np.ndarray:
+    """Equilibrium at load factor ``s`` from ``steps.u`` (at ``s_prev``). A step that does not
+    converge is cut back: the increment is halved (at most ``halvings`` times) and taken in
+    two."""
+    start = steps.u.copy()
     try:
-        trial = np.array(u, dtype=float)
-        trial[part.fixed] = s * part.values
-        out, _ = newton(problem, trial, part.free, s, opts, timings,
-                        null_space=problem.null_space, blocks=part.blocks)
-        return out
+        return steps.solve_step(s, s_prev, index).u
     except (ConvergenceError, SolverError) as exc:
-        if halvings == 0 or s == s_prev:
-            raise ConvergenceError(f"load step {step} (load factor {s:g}): {exc}; cutting the "
-                                   "step back did not help", history=getattr(exc, "history",
-                                                                             [])) from None
+        if halvings == 0 or s == s_prev or steps.linear:
+            raise ConvergenceError(f"{exc}; cutting the step back (to {s - s_prev:.3g} of the "
+                                   "load) did not help",
+                                   history=getattr(exc, "history", [])) from None
+        steps.u = start
         mid = 0.5 * (s_prev + s)
-        u_mid = _advance(problem, u, s_prev, mid, opts, timings, step, halvings - 1)
-        return _advance(problem, u_mid, mid, s, opts, timings, step, halvings - 1)
+        _advance(steps, s_prev, mid, index, halvings - 1)
+        return _advance(steps, mid, s, index, halvings - 1)
 
 
 def run_static(emb, make_problem: Callable, load_steps: int, fracture: Fracture | None = None,
@@ -382,18 +349,18 @@ def run_static(emb, make_problem: Callable, load_steps: int, fracture: Fracture 
         raise CutfemError(f"run_static: load_steps must be >= 1, got {load_steps}")
     res = ProgressiveResult(emb, None, None, None, None, 0.0)
     cutter = _Cutter(blades, fracture, res)
-    opts = NewtonOptions(rtol=rtol, max_iterations=max_iterations, linear_solver=solver,
-                         linear_rtol=linear_rtol)
-    timings = Timings()
+    opts = dict(solver=solver, rtol=rtol, max_iterations=max_iterations,
+                linear_rtol=linear_rtol)
     c0 = time.perf_counter()
     problem = make_problem(emb)
+    steps = _load_steps(problem, n, None, opts)
     res.seconds["rebuild"] += time.perf_counter() - c0
-    u = np.zeros(problem.n_dofs)
+    u = steps.u
     s_prev = 0.0
     for k in range(1, n + 1):
         s = k / n
         c0 = time.perf_counter()
-        u = _advance(problem, u, s_prev, s, opts, timings, k)
+        u = _advance(steps, s_prev, s, k)
         res.seconds["solve"] += time.perf_counter() - c0
         _check_finite(u, "displacement", k)
         for rnd in range(max_rounds + 1):
@@ -404,24 +371,26 @@ def run_static(emb, make_problem: Callable, load_steps: int, fracture: Fracture 
 
             def solve(trial_emb, s=s, u=u, emb=emb, problem=problem, k=k):
                 p2 = make_problem(trial_emb)
-                u2 = carry(emb, trial_emb, trial_emb.node_origin, u, problem.disc.order)
-                return p2, _advance(p2, u2, s, s, opts, timings, k)
+                st2 = _load_steps(p2, n, carry([emb, trial_emb], u, problem.disc.order), opts)
+                return p2, _advance(st2, s, s, k)
 
-            new, origin, solved = cutter.after_step(k, emb, problem, u, s_prev, s,
-                                                    blades=rnd == 0, solve=solve, load_factor=s)
-            if new is emb:
+            chain, solved = cutter.after_step(k, emb, problem, u, s_prev, s, blades=rnd == 0,
+                                              solve=solve, load_factor=s)
+            if len(chain) == 1:
                 break
             c0 = time.perf_counter()
             if solved is not None:
                 problem, u = solved
+                steps = _load_steps(problem, n, u, opts)
             else:
-                u = carry(emb, new, origin, u, problem.disc.order)
-                problem = make_problem(new)
+                u = carry(chain, u, problem.disc.order)
+                problem = make_problem(chain[-1])
+                steps = _load_steps(problem, n, u, opts)
                 res.seconds["rebuild"] += time.perf_counter() - c0
                 c0 = time.perf_counter()
-                u = _advance(problem, u, s, s, opts, timings, k)
+                u = _advance(steps, s, s, k)
                 res.seconds["solve"] += time.perf_counter() - c0
-            emb = new
+            emb = chain[-1]
             _check_finite(u, "displacement", k)
         s_prev = s
     res.emb, res.problem, res.u, res.time = emb, problem, u, 1.0

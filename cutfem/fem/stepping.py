@@ -140,33 +140,49 @@ class LoadSteps:
         s_prev = 0.0
         for k in range(1, self.count + 1):
             s = k / self.count
-            try:
-                u = self._predict(self.u, s_prev, s)
-                u, st = newton(self.problem, u, self.partition.free, s, self.options,
-                               self.timings, null_space=self.problem.null_space,
-                               blocks=self.partition.blocks)
-            except ConvergenceError as exc:
-                raise ConvergenceError(f"load step {k}/{self.count}: {exc}",
-                                       history=exc.history) from None
-            self.u = u
-            yield self._finish(LoadStep(k, self.count, s, u, st, linear=False))
+            yield self.solve_step(s, s_prev, k)
             s_prev = s
+
+    def solve_step(self, s: float, s_prev: float, index: int = 1) -> LoadStep:
+        """Equilibrium at load factor ``s`` from the current ``u`` (which holds load factor
+        ``s_prev``): the step :meth:`__iter__` takes, for a caller that chooses the load
+        factors itself (for example one that solves a load step again on a cut mesh, with
+        ``s_prev == s``). A linear problem takes its one linear solve at ``s``.
+
+        Raises
+        ------
+        ConvergenceError
+            Naming the step (``index`` of ``count``).
+        """
+        if self.linear:
+            return self._finish(LoadStep(index, self.count, s, *self._linear_solve(s),
+                                         linear=True))
+        try:
+            u = self._predict(self.u, s_prev, s)
+            u, st = newton(self.problem, u, self.partition.free, s, self.options,
+                           self.timings, null_space=self.problem.null_space,
+                           blocks=self.partition.blocks)
+        except ConvergenceError as exc:
+            raise ConvergenceError(f"load step {index}/{self.count}: {exc}",
+                                   history=exc.history) from None
+        self.u = u
+        return self._finish(LoadStep(index, self.count, s, u, st, linear=False))
 
     def _finish(self, step: LoadStep) -> LoadStep:
         self.timings.total = time.perf_counter() - self._start + self.timings.setup
         return step
 
-    def _linear_solve(self) -> tuple[np.ndarray, NewtonStats]:
+    def _linear_solve(self, s: float = 1.0) -> tuple[np.ndarray, NewtonStats]:
         prob, part, timings = self.problem, self.partition, self.timings
         opts = self.options
         u, free = self.u.copy(), part.free
-        u[part.fixed] = part.values
+        u[part.fixed] = s * part.values
         t0 = time.perf_counter()
-        ev = prob.evaluation(u, 1.0, tangent=True)
+        ev = prob.evaluation(u, s, tangent=True)
         timings.assembly += time.perf_counter() - t0
         g = ev.gradient
         r0 = float(np.linalg.norm(g[free]))
-        reference = max(prob.load_norm(1.0, free), r0)
+        reference = max(prob.load_norm(s, free), r0)
         # the one solve is the whole Newton iteration: it runs to the Newton tolerance
         rtol = min(opts.linear_rtol, opts.rtol * reference / r0) if r0 > 0 else opts.linear_rtol
         du, info = solve_linear(ev.tangent[free][:, free], -g[free], opts.linear_solver,
@@ -175,7 +191,7 @@ class LoadSteps:
         timings.solve += info.solve_time
         u[free] += du
         t0 = time.perf_counter()
-        ev2 = prob.evaluation(u, 1.0)
+        ev2 = prob.evaluation(u, s)
         timings.assembly += time.perf_counter() - t0
         st = NewtonStats(residuals=[r0, float(np.linalg.norm(ev2.gradient[free]))],
                          steps=[1.0], linear_iterations=[info.iterations],
