@@ -320,19 +320,27 @@ def _advance(system, u: np.ndarray, free: np.ndarray, du: np.ndarray, s: float,
     return u, ev, alpha, _Best(u, ev, floor), 0
 
 
+def _halvings(system, u: np.ndarray, free: np.ndarray, du: np.ndarray, s: float,
+              opts: NewtonOptions):
+    """``(alpha, trial, evaluation)`` for ``alpha = 1, 1/2, 1/4, ...`` (``max_halvings``
+    of them); the evaluation is None where the trial is inadmissible (``J <= 0``)."""
+    alpha = 1.0
+    for _ in range(opts.max_halvings):
+        trial = u.copy()
+        trial[free] = u[free] + alpha * du
+        et = evaluation(system, trial, s)
+        yield alpha, trial, (et if np.isfinite(et.energy) else None)
+        alpha *= 0.5
+
+
 def full_step(system, u: np.ndarray, free: np.ndarray, du: np.ndarray, s: float,
               opts: NewtonOptions):
     """``u + alpha du`` with ``alpha = 1`` halved only while the state is inadmissible
     (``J <= 0`` somewhere): ``(trial, evaluation, alpha)``, or ``(None, None, alpha)``."""
-    alpha = 1.0
-    trial = u.copy()
-    for _ in range(opts.max_halvings):
-        trial[free] = u[free] + alpha * du
-        et = evaluation(system, trial, s)
-        if np.isfinite(et.energy):
+    for alpha, trial, et in _halvings(system, u, free, du, s, opts):
+        if et is not None:
             return trial, et, alpha
-        alpha *= 0.5
-    return None, None, alpha
+    return None, None, 0.0
 
 
 def _improves(et: Evaluation, best: _Best, free: np.ndarray, floor: float) -> bool:
@@ -361,21 +369,17 @@ def line_search(system, u: np.ndarray, free: np.ndarray, du: np.ndarray, ev: Eva
     if slope > 0:                                      # indefinite tangent: ascent direction
         du, slope = -du, -slope
     noise0 = NOISE * _EPS * ev.energy_scale
-    alpha = 1.0
-    trial = u.copy()
-    for _ in range(opts.max_halvings):
-        trial[free] = u[free] + alpha * du
-        et = evaluation(system, trial, s)
-        if np.isfinite(et.energy):
-            noise = noise0 + NOISE * _EPS * et.energy_scale
-            gt = et.gradient[free]
-            if 0.5 * alpha * -slope > RESOLVED * noise:
-                accept = et.energy - ev.energy <= opts.armijo * alpha * slope + noise
-            else:                                      # energies at round-off: the residual
-                accept = float(np.linalg.norm(gt)) < rn - floor
-            if accept:
-                return trial, et, alpha
-        alpha *= 0.5
+    alpha = 0.0
+    for alpha, trial, et in _halvings(system, u, free, du, s, opts):
+        if et is None:
+            continue
+        noise = noise0 + NOISE * _EPS * et.energy_scale
+        if 0.5 * alpha * -slope > RESOLVED * noise:
+            accept = et.energy - ev.energy <= opts.armijo * alpha * slope + noise
+        else:                                          # energies at round-off: the residual
+            accept = float(np.linalg.norm(et.gradient[free])) < rn - floor
+        if accept:
+            return trial, et, alpha
     raise ConvergenceError(f"no acceptable step down to {alpha:.1e} of the Newton step")
 
 
