@@ -89,9 +89,22 @@ def test_newton_is_quadratic_when_run_to_the_floor(case):
 
 def test_the_rules_catch_a_linearly_converging_newton():
     """Modified Newton (the first tangent kept) converges linearly: the contraction rule
-    flags it."""
+    flags it, and passes Newton itself (at strain 0.03, where Newton takes enough iterations
+    inside its region of contraction for a rate to show; at 1e-3 it takes two)."""
     from cutfem.validation.solver_battery import _contraction
 
     case = Case("neo-hookean", "newmark", 1, "uncut", 1e-3, "mm-MPa-t")
     assert _contraction(_deep_step(case, tangent_at_start=True, iterations=100)) > 0.5
+    case = Case("neo-hookean", "newmark", 1, "uncut", 0.03, "mm-MPa-t")
     assert _contraction(_deep_step(case)) < 0.5
+
+
+def test_the_rate_is_judged_inside_the_region_of_contraction():
+    """The bending overshoot (a first decrement barely contracted) is left out of the rate:
+    decrements 56, 38, 0.12, 2e-4, 4e-10 are quadratic (2e-4 / 0.12^2 ~ 4e-10 / 2e-4^2), and
+    the contraction ratio across the overshoot (0.51) would call them linear."""
+    from cutfem.validation.solver_battery import _contracting
+
+    dec = [56.4, 38.2, 0.122, 1.98e-4, 4.4e-10]
+    assert _contracting(dec) == dec[2:]
+    assert _contracting([1.0, 0.9, 0.8]) == []

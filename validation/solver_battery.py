@@ -140,12 +140,28 @@ def _order(stats) -> float:
     return math.log(dec[-1] / dec[-2]) / math.log(dec[-2] / dec[-3])
 
 
+def _contracting(dec: list) -> list:
+    """The decrements from the first one a contraction below one half reached: the iterations
+    inside Newton's region of contraction. A load step that bends a beam starts outside it (its
+    first full step stretches the beam and the next decrement is still 0.7 of the first), and a
+    ratio of contractions taken across that entry says nothing about the rate."""
+    for k in range(1, len(dec)):
+        if dec[k] < 0.5 * dec[k - 1]:
+            return dec[k:]
+    return []
+
+
 def _contraction(stats) -> float:
-    """Contraction of the step's last resolved Newton decrement over the one before, as a
-    fraction of the contraction before that: ``(d_k / d_k-1) / (d_k-1 / d_k-2)``. Linear
-    convergence keeps it near 1; superlinear convergence drives it down (quadratic: it equals
-    ``d_k-1 / d_k-2``). NaN with fewer than three resolved decrements."""
-    dec = _resolved_decrements(stats)
+    """Contraction of the step's last Newton decrement over the one before, as a fraction of
+    the contraction before that: ``(d_k / d_k-1) / (d_k-1 / d_k-2)``, over the decrements
+    inside the region of contraction (:func:`_contracting`) of iterates above the floor.
+    Linear convergence keeps it near 1; superlinear convergence drives it down (quadratic: it
+    equals ``d_k-1 / d_k-2``). The last decrement may carry a relative error near one (its
+    iterate is close to the floor), which moves a quadratic ratio of 1e-3 by a factor two, not
+    across the 0.5 of the rule. NaN with fewer than three such decrements: the step converged
+    before its rate could be seen (the deep tests of tests/test_solver_battery.py run such
+    steps on to the floor)."""
+    dec = _contracting(_resolved_decrements(stats, margin=1.0))
     if len(dec) < 3 or min(dec[-3:]) <= 0:
         return float("nan")
     return (dec[-1] / dec[-2]) / (dec[-2] / dec[-3])

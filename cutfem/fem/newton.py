@@ -21,7 +21,8 @@ bending).
   round-off floor, below which no iterate can be told apart, or within ``STALL`` floors of it
   when no step improves on it any more (both reported in :class:`NewtonStats`).
 * A problem that is linear (``system.is_linear``) is solved in one Newton step: the linear
-  solve then runs to the Newton tolerance.
+  solve then runs to the Newton tolerance, and a residual it leaves within ``STALL`` floors is
+  the rounding of that solve (converged at the floor).
 
 The rules are stated in docs/solver.md.
 """
@@ -253,7 +254,9 @@ def newton(system, u: np.ndarray, free: np.ndarray, s: float, opts: NewtonOption
         # the rounding of u itself (eps |u_j| per DOF) moves the residual by K diag(u) eps
         rounding = rounding_sensitivity(K, u, free)
         floor = stats.floors[-1] = residual_floor(ev, rounding)
-        if rn <= floor:
+        # a linear problem's one solve ran to the tolerance: what it left within STALL floors
+        # is the rounding of that solve, which a second solve only redistributes
+        if rn <= floor or (linear and it > 0 and rn <= STALL * floor):
             stats.converged = stats.at_floor = True
             return u, stats
         lin_rtol = opts.linear_rtol
