@@ -3,9 +3,10 @@
 Subcommands: ``run`` (a scene file, see ``docs/scene.md``), ``render`` (a picture of a run's
 output), ``cut`` (cut or carve a mesh with a surface and write VTK files).
 
-Exit status 0 on success, 2 on bad input or a failed simulation with a one-line message on
-stderr (never a traceback for a user error), 1 for an unexpected internal failure (one line;
-``--verbose`` adds the traceback), 130 when interrupted.
+Exit status 0 on success, 2 on bad input, an input or output file that cannot be read or
+written, or a failed simulation, with a one-line message on stderr (never a traceback for a
+user error), 1 for an unexpected internal failure (one line; ``--verbose`` adds the traceback),
+130 when interrupted.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import time
 from pathlib import Path
 
 from .errors import CutfemError
+from .io.atomic import make_parent_dir
 
 
 def _cmd_cut(args) -> int:
@@ -26,18 +28,18 @@ def _cmd_cut(args) -> int:
     from .io.summary import write_summary
     from .mesh import read_mesh, read_surface
 
+    make_parent_dir(args.out, "--out")                   # before the work, not after it
     if args.example:
         mesh, surface = example(args.example)
     else:
         if not args.mesh or not args.surface:
             raise CutfemError("cut: give MESH and SURFACE, or --example NAME")
-        mesh = read_mesh(args.mesh)
+        mesh = read_mesh(args.mesh, orient=args.orient)
         surface = read_surface(args.surface)
     t0 = time.perf_counter()
     emb = EmbeddedMesh(mesh)
     emb = emb.carve(surface) if args.carve else emb.cut(surface)
     elapsed = time.perf_counter() - t0
-    Path(args.out).absolute().parent.mkdir(parents=True, exist_ok=True)
     with atomic_output_dir(args.out) as tmp:
         emb.save(Path(tmp) / "volume.vtu")
         summary = {"elements": emb.n_elements, "nodes": emb.n_nodes, "pieces": emb.n_pieces,
@@ -61,7 +63,7 @@ def _cmd_run(args) -> int:
 
     scene = Scene.from_toml(args.scene)
     out = Path(args.out)
-    out.absolute().parent.mkdir(parents=True, exist_ok=True)
+    make_parent_dir(args.out, "--out")
     progress = _progress(args)
     result = scene.run(out=out, progress=progress)
     if not args.quiet:
@@ -77,6 +79,7 @@ def _cmd_run(args) -> int:
 def _cmd_render(args) -> int:
     from .render import render
 
+    make_parent_dir(args.out, "--out")
     path = render(args.dir, args.out, color=args.color, frame=args.frame,
                   size=(args.width, args.height))
     if not args.quiet:
@@ -97,8 +100,11 @@ def _cmd_report(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     p = argparse.ArgumentParser(prog="cutfem", description="Cut tetrahedral meshes with "
                                 "triangle surfaces and simulate the result.")
+    p.add_argument("--version", action="version", version=f"cutfem {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     c = sub.add_parser("cut", help="cut (or carve) a mesh with a surface and write VTK files")
     c.add_argument("mesh", nargs="?", help="tetrahedral mesh file (any format meshio reads)")
@@ -107,15 +113,16 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--carve", action="store_true", help="keep only the material inside the "
                    "(closed) surface instead of cutting along it")
     c.add_argument("--example", help="use a built-in example instead of files (fig4)")
-    c.add_argument("--quiet", action="store_true", help="print nothing on success")
-    c.set_defaults(func=_cmd_cut, verbose=False)
+    c.add_argument("--orient", action="store_true", help="reorder the nodes of inverted "
+                   "tetrahedra of MESH (otherwise they are an error)")
+    _quiet_verbose(c, "print nothing on success")
+    c.set_defaults(func=_cmd_cut)
 
     r = sub.add_parser("run", help="run a scene file (docs/scene.md) and write its outputs")
     r.add_argument("scene", help="scene file (TOML)")
     r.add_argument("--out", required=True, help="output directory (replaced atomically)")
-    g = r.add_mutually_exclusive_group()
-    g.add_argument("--quiet", action="store_true", help="print nothing on success, no bars")
-    g.add_argument("--verbose", action="store_true", help="one line per stage on stderr")
+    _quiet_verbose(r, "print nothing on success, no bars, no warnings",
+                   "one line per stage on stderr")
     r.set_defaults(func=_cmd_run)
 
     d = sub.add_parser("render", help="picture of the deformed material surface of a run")
@@ -127,23 +134,30 @@ def build_parser() -> argparse.ArgumentParser:
                    help="frame number (default: the last one; negative counts from the end)")
     d.add_argument("--width", type=int, default=1024, help="picture width in pixels")
     d.add_argument("--height", type=int, default=768, help="picture height in pixels")
-    d.add_argument("--quiet", action="store_true", help="print nothing on success")
-    d.set_defaults(func=_cmd_render, verbose=False)
+    _quiet_verbose(d, "print nothing on success")
+    d.set_defaults(func=_cmd_render)
 
     v = sub.add_parser("report", help="run the validation cases and write the HTML report")
     v.add_argument("--out", required=True, help="output directory (report.html, report.md, "
                    "plots, VTK files of every case)")
     v.add_argument("--quick", action="store_true", help="fewer and smaller meshes (for CI)")
-    v.add_argument("--quiet", action="store_true", help="print nothing on success, no bars")
-    v.set_defaults(func=_cmd_report, verbose=False)
+    _quiet_verbose(v, "print nothing on success, no bars")
+    v.set_defaults(func=_cmd_report)
     return p
+
+
+def _quiet_verbose(parser: argparse.ArgumentParser, quiet: str,
+                   verbose: str = "the traceback of an internal error") -> None:
+    g = parser.add_mutually_exclusive_group()
+    g.add_argument("--quiet", action="store_true", help=quiet)
+    g.add_argument("--verbose", action="store_true", help=verbose)
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the ``cutfem`` command with ``argv`` (default: ``sys.argv[1:]``); returns the status.
 
-    0 on success, 2 for bad input or a failed simulation (one line on stderr), 1 for an
-    internal error, 130 when interrupted.
+    0 on success, 2 for bad input, an unreadable or unwritable file or a failed simulation (one
+    line on stderr), 1 for an internal error, 130 when interrupted.
     """
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -151,6 +165,10 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except CutfemError as exc:
         print(f"cutfem: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except OSError as exc:                 # a file that cannot be read or written: not a bug
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"cutfem: error: {where}{exc.strerror or _one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("cutfem: interrupted", file=sys.stderr)

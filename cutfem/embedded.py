@@ -422,8 +422,14 @@ class EmbeddedMesh:
         return st.cell_volumes[int(self.copy_cell[copy])]
 
     def cut_tetrahedra(self) -> list[int]:
-        """Original tetrahedra that hold cuts."""
-        return sorted(self._states)
+        """Original tetrahedra that hold cuts: split by a cut, or with a cut on a face.
+
+        A tetrahedron that a carve only removed (wholly outside the carve surface) holds no
+        cut, so a carve and a plain cut with the same surface count the same tetrahedra.
+        """
+        return sorted(t for t, st in self._states.items()
+                      if len(st.pieces) > 1 or any(f.covered for pc in st.pieces
+                                                   for f in pc.facets.values()))
 
     # ------------------------------------------------------------------ cutting
     def cut(self, surface, positions: np.ndarray | None = None) -> EmbeddedMesh:

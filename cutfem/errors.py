@@ -48,11 +48,23 @@ class SingularSystemError(SolverError):
     ----------
     pieces : list[int]
         Labels of the pieces that float freely.
+    free_modes : dict[int, int]
+        Number of free rigid modes of each of those pieces.
+    idle_conditions : list[int]
+        Dirichlet conditions (indices into ``Problem.dirichlet``) that hold no material.
     """
 
-    def __init__(self, message: str, pieces: list[int] | None = None):
+    def __init__(self, message: str, pieces: list[int] | None = None,
+                 free_modes: dict[int, int] | None = None,
+                 idle_conditions: list[int] | None = None):
         super().__init__(message)
         self.pieces = list(pieces or [])
+        self.free_modes = dict(free_modes or {})
+        self.idle_conditions = list(idle_conditions or [])
+
+
+class CutfemWarning(UserWarning):
+    """A questionable but solvable input, e.g. a boundary condition that holds no material."""
 
 
 class ConvergenceError(SolverError):

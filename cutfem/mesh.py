@@ -68,7 +68,9 @@ def check_tet_mesh(points, tets, where: str = "mesh", orient: bool = False):
     if len(inv):
         if not orient:
             raise MeshError(f"{where}: tetrahedron {inv[0]} is inverted (negative volume), nodes "
-                            f"{t[inv[0]].tolist()}; reorder its nodes or pass orient=True")
+                            f"{t[inv[0]].tolist()}; reorder its nodes (or let cutfem do it: "
+                            "orient=True in Python, mesh.orient = true in a scene, "
+                            "cutfem cut --orient)")
         t = t.copy()
         t[inv, 2], t[inv, 3] = t[inv, 3].copy(), t[inv, 2].copy()
     return p, t

@@ -5,8 +5,9 @@ silent otherwise (logs, pipes, CI): bars are disabled when ``sys.stderr`` is not
 the environment variable ``CI`` is set (to anything but ``""``, ``"0"`` or ``"false"``).
 Messages follow three levels:
 
-* ``"quiet"``: nothing at all (no bars, no messages);
-* ``"normal"``: bars on a terminal, and the one-line result of a run on standard output;
+* ``"quiet"``: nothing at all (no bars, no messages, no warnings);
+* ``"normal"``: bars on a terminal, warnings on standard error, and the one-line result of a
+  run on standard output;
 * ``"verbose"``: also one line per stage on standard error (also when it is not a terminal).
 
 Example
@@ -112,6 +113,12 @@ class Progress:
         """A stage message, shown only at level ``"verbose"``."""
         if self.level == "verbose":
             print(f"cutfem: {text}", file=self.stream, flush=True)
+
+    def warning(self, text: str) -> None:
+        """A warning (``cutfem: warning: ...``), shown at levels ``"normal"`` and
+        ``"verbose"``."""
+        if self.level != "quiet":
+            print(f"cutfem: warning: {text}", file=self.stream, flush=True)
 
 
 def as_progress(progress: Progress | str | bool | None) -> Progress:

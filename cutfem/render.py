@@ -22,8 +22,28 @@ from pathlib import Path
 import numpy as np
 
 from .errors import CutfemError
+from .io.atomic import make_parent_dir
 
 COLORS = ("piece", "displacement")
+#: Picture formats (file name suffixes) the off-screen renderer writes.
+PICTURE_SUFFIXES = (".png", ".jpeg", ".jpg", ".bmp", ".tif", ".tiff")
+
+
+def picture_path(out: str | os.PathLike) -> Path:
+    """The file a picture is written to: ``out``, with ``.png`` added when it has no suffix.
+
+    Raises
+    ------
+    CutfemError
+        For a suffix that is not a picture format (:data:`PICTURE_SUFFIXES`).
+    """
+    out = Path(out)
+    if not out.suffix:
+        return out.with_name(out.name + ".png")
+    if out.suffix.lower() not in PICTURE_SUFFIXES:
+        raise CutfemError(f"render: {out}: unsupported picture format {out.suffix!r}; use one "
+                          f"of {', '.join(PICTURE_SUFFIXES)}")
+    return out
 
 
 def _pvd_files(pvd: Path) -> list[str]:
@@ -81,6 +101,16 @@ def load_frame(directory: str | os.PathLike, frame: int = -1):
     grid = pv.read(d / vol)
     if "displacement" in grid.point_data:
         grid = grid.warp_by_vector("displacement", factor=1.0)
+    return _boundary(grid)
+
+
+def _boundary(grid):
+    """The boundary surface of a volume grid, naming pyvista's algorithm so that newer
+    versions do not warn about a changing default."""
+    import inspect
+
+    if "algorithm" in inspect.signature(grid.extract_surface).parameters:
+        return grid.extract_surface(algorithm="dataset_surface")
     return grid.extract_surface()
 
 
@@ -105,7 +135,8 @@ def render(directory: str | os.PathLike, out: str | os.PathLike, color: str = "p
     directory
         Output directory of ``cutfem run``.
     out
-        Picture file (``.png``; the parent directory is created).
+        Picture file: a suffix of :data:`PICTURE_SUFFIXES`, or none (then ``.png`` is added);
+        the parent directory is created.
     color : ``"piece"`` or ``"displacement"``
         Colour by piece label (a qualitative colour per piece, cycling through 20 colours) or
         by the magnitude of the displacement (with a colour bar).
@@ -119,12 +150,13 @@ def render(directory: str | os.PathLike, out: str | os.PathLike, color: str = "p
     Returns
     -------
     pathlib.Path
-        ``out``.
+        The picture file written (``out``, with ``.png`` added when it had no suffix).
     """
     import pyvista as pv
 
     if color not in COLORS:
         raise CutfemError(f"render: color must be one of {COLORS}, got {color!r}")
+    picture = picture_path(out)
     mesh = load_frame(directory, frame)
     if mesh.n_cells == 0:
         raise CutfemError(f"{directory}: the material surface of the frame is empty")
@@ -160,8 +192,7 @@ def render(directory: str | os.PathLike, out: str | os.PathLike, color: str = "p
         plotter.camera_position = [tuple(c + dist * v / np.linalg.norm(v)), tuple(c),
                                    (0.0, 0.0, 1.0)]
     plotter.reset_camera()
-    out = Path(out)
-    out.absolute().parent.mkdir(parents=True, exist_ok=True)
-    plotter.screenshot(str(out))
+    make_parent_dir(picture, "picture")
+    plotter.screenshot(str(picture))
     plotter.close()
-    return out
+    return picture

@@ -87,6 +87,22 @@ def material_touching(emb, disc, bounds):
     return touching
 
 
+def holdings(conditions, doflocs: np.ndarray, bounds, touching,
+             dof_piece: np.ndarray) -> list[dict[int, int]]:
+    """Per condition: piece -> number of vector DOFs of that piece it holds.
+
+    An empty dict is a condition that holds no material: its region selects DOF locations, but
+    no copy whose material reaches the region has a DOF there (after a carve, for example, a
+    side of the mesh's bounding box may lie where no material is).
+    """
+    out = []
+    for cond in conditions:
+        dofs, _ = cond.resolve(doflocs, bounds, touching)
+        pieces, counts = np.unique(dof_piece[dofs // 3], return_counts=True)
+        out.append({int(p): int(c) for p, c in zip(pieces, counts, strict=True)})
+    return out
+
+
 def combine(conditions, doflocs: np.ndarray, bounds,
             touching=None) -> tuple[np.ndarray, np.ndarray]:
     """All constrained DOFs (sorted, unique) and their values; later conditions win."""

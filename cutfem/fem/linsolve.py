@@ -52,7 +52,12 @@ AMG_DTYPE = np.float64
 
 @dataclass
 class LinearSolveInfo:
-    """Statistics of one linear solve."""
+    """Statistics of one linear solve.
+
+    ``setup_time`` is the AMG hierarchy's setup (zero when a kept one was reused) or, for
+    ``method = "direct"``, the sparse LU factorization; ``solve_time`` the Krylov iterations or
+    the triangular solves and the residual check.
+    """
 
     method: str
     iterations: int = 0
@@ -325,21 +330,26 @@ class AMGCache:
 def _direct(A, b, nb):
     """SuperLU without pivoting first (the tangent is usually symmetric positive definite, and
     threshold pivoting wrecks the fill-reducing ordering: a cut P2 beam took 23 s instead of
-    0.6 s), then with the default threshold pivoting if that fails (indefinite tangents)."""
+    0.6 s), then with the default threshold pivoting if that fails (indefinite tangents).
+
+    Returns the solution, its true relative residual and the seconds spent factorizing."""
     A = A.tocsc()
-    x, res = None, np.inf
+    x, res, factorization = None, np.inf, 0.0
     for opts in ({"diag_pivot_thresh": 0.0, "options": {"SymmetricMode": True}}, {}):
+        t0 = time.perf_counter()
         try:
             lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", **opts)
         except RuntimeError as exc:
             if opts:
                 continue
             raise SolverError(f"direct solver failed: {exc}") from None
+        finally:
+            factorization += time.perf_counter() - t0
         x = lu.solve(b)
         res = _residual(A, x, b, nb) if np.all(np.isfinite(x)) else np.inf
         if res <= 1e-8:
             break
-    return x, res
+    return x, res, factorization
 
 
 def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
@@ -390,8 +400,8 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
     info = LinearSolveInfo(method)
     if method == "direct":
         t0 = time.perf_counter()
-        x, info.residual = _direct(A, b, nb)
-        info.setup_time = time.perf_counter() - t0
+        x, info.residual, info.setup_time = _direct(A, b, nb)
+        info.solve_time = time.perf_counter() - t0 - info.setup_time
         if not (info.residual <= accept):
             raise SolverError(f"direct solve: true relative residual {info.residual:.3g} "
                               "(singular matrix?)")

@@ -14,15 +14,16 @@ Example
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import CutfemError, SingularSystemError, SolverError
+from ..errors import CutfemError, CutfemWarning, SingularSystemError, SolverError
 from .assembly import Discretization, ElasticAssembler
-from .dirichlet import DirichletCondition, combine, material_touching
+from .dirichlet import DirichletCondition, combine, holdings, material_touching
 from .loads import Gravity, LoadTerm, PointLoad, Spring, SpringTerm, Traction, surface_load
 from .materials import Material
 from .newton import NewtonStats
@@ -56,7 +57,8 @@ class StaticResult:
     linear_iterations : list[int]
         Krylov iterations of every linear solve.
     timings : dict
-        Seconds per stage: setup, assembly, amg_setup, solve, line_search, total.
+        Seconds per stage (:func:`cutfem.fem.stepping.solver_timings`): assembly, amg_setup,
+        factorization, solve, line_search, setup, total.
     dropped_pieces : list[int]
         Pieces without support that were fixed at zero (``free_pieces="drop"``).
     energy : float
@@ -74,6 +76,16 @@ class StaticResult:
     dropped_pieces: list = field(default_factory=list)
     energy: float = float("nan")
     reactions: np.ndarray | None = None
+
+
+def _idle_text(idle: list[int]) -> str:
+    """The clause of a message that names the Dirichlet conditions holding no material."""
+    if not idle:
+        return ""
+    many = len(idle) > 1
+    return (f"; dirichlet condition{'s' if many else ''} {', '.join(map(str, idle))} "
+            f"hold{'' if many else 's'} no material (no copy whose material reaches the "
+            "region has a DOF in it)")
 
 
 class Problem:
@@ -115,6 +127,7 @@ class Problem:
         self.effects: list = []
         self._terms = None
         self._surface = None
+        self._touching = None
         self.setup_time = time.perf_counter() - t0
 
     # ---------------------------------------------------------------- specification
@@ -237,8 +250,32 @@ class Problem:
         """Constrained vector DOFs and their values (at load factor 1)."""
         if not self.dirichlet:
             return np.zeros(0, dtype=np.int64), np.zeros(0)
-        touching = material_touching(self.emb, self.disc, self.bounds)
-        return combine(self.dirichlet, self.disc.doflocs, self.bounds, touching)
+        return combine(self.dirichlet, self.disc.doflocs, self.bounds, self._material_touching())
+
+    def _material_touching(self):
+        """:func:`~cutfem.fem.dirichlet.material_touching` of this problem (computed once)."""
+        if self._touching is None:
+            self._touching = (material_touching(self.emb, self.disc, self.bounds),)
+        return self._touching[0]
+
+    def dirichlet_holdings(self) -> list[dict[int, int]]:
+        """Per Dirichlet condition (in the order added): piece -> vector DOFs of it held.
+
+        An empty dict marks a condition that holds no material (see
+        :func:`cutfem.fem.dirichlet.holdings`).
+        """
+        if not self.dirichlet:
+            return []
+        labels = piece_labels(self.emb)
+        dof_piece = np.full(self.disc.n_scalar, -1, dtype=np.int64)
+        dof_piece[self.disc.element_dofs.ravel()] = np.repeat(labels,
+                                                              self.disc.element_dofs.shape[1])
+        return holdings(self.dirichlet, self.disc.doflocs, self.bounds,
+                        self._material_touching(), dof_piece)
+
+    def idle_dirichlet(self) -> list[int]:
+        """Indices of the Dirichlet conditions that hold no material."""
+        return [i for i, held in enumerate(self.dirichlet_holdings()) if not held]
 
     def support(self, fixed: np.ndarray | None = None):
         """The support check of the pieces (see :func:`cutfem.fem.pieces.check_support`)."""
@@ -275,15 +312,20 @@ class Problem:
         """Constrained and free DOFs of a static solve, after the support check of the pieces.
 
         ``free_pieces="error"`` raises :class:`~cutfem.errors.SingularSystemError` naming the
-        pieces whose rigid motions the constraints do not remove; ``"drop"`` fixes them at zero
-        and lists them in ``dropped_pieces``.
+        pieces whose rigid motions the constraints do not remove (and the Dirichlet conditions
+        that hold no material); ``"drop"`` fixes them at zero and lists them in
+        ``dropped_pieces``. A Dirichlet condition that holds no material in a well-posed
+        problem gives a :class:`~cutfem.errors.CutfemWarning`.
         """
         fixed, values = self.constraints()
         report = self.support(fixed)
+        idle = self.idle_dirichlet()
         dropped = []
         if report.unsupported:
             if free_pieces == "error":
-                raise SingularSystemError(report.message(), pieces=report.unsupported)
+                raise SingularSystemError(report.message() + _idle_text(idle),
+                                          pieces=report.unsupported,
+                                          free_modes=report.free_modes, idle_conditions=idle)
             if free_pieces != "drop":
                 raise CutfemError(f"free_pieces must be 'error' or 'drop', got {free_pieces!r}")
             dropped = list(report.unsupported)
@@ -301,7 +343,9 @@ class Problem:
             raise SolverError("every DOF is constrained")
         blocks = bool(np.all(is_free.reshape(-1, 3).all(axis=1) == is_free.reshape(-1, 3).any(
             axis=1)))
-        return DofPartition(fixed, values, free, blocks, dropped)
+        if idle:
+            warnings.warn(_idle_text(idle).lstrip("; "), CutfemWarning, stacklevel=3)
+        return DofPartition(fixed, values, free, blocks, dropped, idle)
 
     def null_space(self, free: np.ndarray) -> np.ndarray:
         """Rigid-body modes restricted to the free DOFs (AMG near-null space)."""
@@ -375,7 +419,7 @@ class Problem:
                             residuals=[r for st in steps for r in st.residuals], steps=steps,
                             iterations=sum(len(st.linear_iterations) for st in steps),
                             linear_iterations=[i for st in steps for i in st.linear_iterations],
-                            timings=run.timings.as_dict(), dropped_pieces=run.dropped_pieces,
+                            timings=run.solver_timings, dropped_pieces=run.dropped_pieces,
                             energy=float(E), reactions=reactions)
 
     def transfer(self, values: np.ndarray, target: Problem) -> np.ndarray:

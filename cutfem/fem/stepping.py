@@ -23,8 +23,31 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ConvergenceError, CutfemError, SolverError
-from .linsolve import solve_linear
+from .linsolve import AUTO_DIRECT_LIMIT, solve_linear
 from .newton import NewtonOptions, NewtonStats, Timings, newton
+
+#: The keys of :func:`solver_timings`, in order.
+TIMING_KEYS = ("assembly", "amg_setup", "factorization", "solve", "line_search", "setup",
+               "total")
+
+
+def solver_timings(timings: Timings, method: str, n_free: int = 0) -> dict:
+    """Seconds per solver stage, with the direct solver's factorization apart from AMG setup.
+
+    The Newton loop adds every linear solve's setup to ``amg_setup``; with ``method``
+    ``"direct"`` (or ``"auto"`` below the direct limit, for ``n_free`` unknowns) that setup is
+    the LU factorization and is reported as ``factorization``. Keys: :data:`TIMING_KEYS`:
+    ``assembly`` (energy, residual and tangent evaluations), ``amg_setup``, ``factorization``,
+    ``solve`` (Krylov iterations or triangular solves), ``line_search``, ``setup`` (building the
+    problem: quadrature and element kernels) and ``total`` (``setup`` plus the wall-clock time
+    of the steps; the other stages are parts of it).
+    """
+    t = timings.as_dict()
+    direct = method == "direct" or (method == "auto" and n_free < AUTO_DIRECT_LIMIT)
+    out = {k: float(t.get(k, 0.0)) for k in TIMING_KEYS}
+    if direct:
+        out["factorization"], out["amg_setup"] = out["amg_setup"], 0.0
+    return out
 
 
 @dataclass
@@ -43,6 +66,8 @@ class DofPartition:
         True when every node has all three or none of its components free (3x3 blocks).
     dropped_pieces : list[int]
         Pieces without support fixed at zero (``free_pieces="drop"``).
+    idle_conditions : list[int]
+        Dirichlet conditions (indices into ``Problem.dirichlet``) that hold no material.
     """
 
     fixed: np.ndarray
@@ -50,6 +75,7 @@ class DofPartition:
     free: np.ndarray
     blocks: bool
     dropped_pieces: list = field(default_factory=list)
+    idle_conditions: list = field(default_factory=list)
 
 
 @dataclass
@@ -98,9 +124,10 @@ class LoadSteps:
         True when the problem takes one linear solve.
     options : NewtonOptions
     timings : Timings
-        Seconds per solver stage, accumulated over the steps taken so far (``setup`` is the
-        problem's setup, ``total`` the setup plus the time from the creation of this object to
-        the end of the last step taken).
+        Seconds per solver stage, accumulated over the steps taken so far, as the Newton loop
+        records them (``setup`` is the problem's setup, ``total`` the setup plus the time from
+        the creation of this object to the end of the last step taken);
+        :attr:`solver_timings` is the same with the factorization reported apart.
     u : ndarray
         The current displacement (the start value before the first step).
     """
@@ -120,6 +147,12 @@ class LoadSteps:
         if not self.linear and int(n) < 1:
             raise CutfemError(f"load_steps must be >= 1, got {n}")
         self.count = 1 if self.linear else int(n)
+
+    @property
+    def solver_timings(self) -> dict:
+        """:attr:`timings` as :func:`solver_timings` reports them."""
+        return solver_timings(self.timings, self.options.linear_solver,
+                              len(self.partition.free))
 
     @property
     def dropped_pieces(self) -> list:

@@ -72,6 +72,29 @@ def _parent(path: Path) -> Path:
     return parent
 
 
+def make_parent_dir(path: str | os.PathLike, what: str = "output") -> Path:
+    """Create the parent directory of ``path`` (and its parents); return it.
+
+    Raises
+    ------
+    OutputError
+        When it cannot be created (a file is in the way, no permission), naming ``what``
+        (for example ``"--out"``), the path and the reason.
+    """
+    parent = Path(path).absolute().parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        blocker = next((p for p in [parent, *parent.parents] if p.exists() and not p.is_dir()),
+                       parent)
+        raise OutputError(f"{what} {path}: cannot create the directory {parent}: {blocker} "
+                          "is a file, not a directory") from None
+    except OSError as exc:
+        raise OutputError(f"{what} {path}: cannot create the directory {parent}: "
+                          f"{exc.strerror or exc}") from None
+    return parent
+
+
 def commit(tmp: str | os.PathLike, path: str | os.PathLike) -> Path:
     """Flush ``tmp`` to disk and move it over ``path`` atomically."""
     tmp, path = Path(tmp), Path(path)

@@ -70,7 +70,7 @@ def build_mesh(spec: SceneSpec):
             b = m.box
             return box_mesh(b.size, b.cells, b.pattern, origin=b.origin, perturb=b.perturb,
                             seed=b.seed)
-        return read_mesh(m.file)
+        return read_mesh(m.file, orient=m.orient)
     except SceneError:
         raise
     except CutfemError as exc:

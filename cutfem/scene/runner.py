@@ -21,6 +21,7 @@ import contextlib
 import math
 import os
 import time
+import warnings
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,14 +29,30 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConvergenceError, CutfemError, SceneError
+from ..errors import (
+    ConvergenceError,
+    CutfemError,
+    CutfemWarning,
+    SceneError,
+    SingularSystemError,
+    SolverError,
+)
 from ..fem import transfer_dofs
+from ..fem.newton import Timings
+from ..fem.stepping import solver_timings
 from ..io import atomic_output_dir, write_summary
 from ..progress import Progress, as_progress
 from .build import BuildLog, build_mesh, build_problem, cut_surface, locate_points
+from .diagnose import (
+    explain_convergence,
+    explain_singular,
+    explain_solver_failure,
+    idle_boundary_warnings,
+)
 from .frames import FrameWriter
 from .schema import load_scene, validate_scene_dict
-from .specs import SceneSpec, scene_to_dict
+from .specs import SceneSpec
+from .summary import run_summary
 
 STAGES = ("mesh", "cut", "assemble", "solve", "output")
 
@@ -180,6 +197,12 @@ class _Run:
         self.dropped: list[int] = []
         self.solver_timings: dict[str, float] = {}
         self.frames: FrameWriter | None = None
+        self.history: list[tuple] = []              # (cut index, mesh before, mesh after)
+        self.dyn = None
+        self.dyn_timings = Timings()                # solver timings of every integrator
+        self.setup_seconds = 0.0                    # problem setups of a dynamic run
+        self.step_seconds = 0.0                     # wall clock of its time steps
+        self.warnings: list[str] = []
         self._probe_op = None
 
     # ------------------------------------------------------------------ driver
@@ -196,7 +219,8 @@ class _Run:
             if self.frames is not None:
                 with self.stages("output"):
                     self.frames.write_series()
-            summary = self._summary(time.perf_counter() - t_start)
+            self.progress.message(f"effects built: {', '.join(self.log.built)}")
+            summary = run_summary(self, time.perf_counter() - t_start)
             if tmp is not None:
                 write_summary(Path(tmp) / "summary.json", summary)
         self.result.summary = summary
@@ -225,9 +249,17 @@ class _Run:
         self.emb = emb
         with self.stages("assemble"):
             self.problem = build_problem(spec, emb, self.log)
+        msg(f"problem: {self.problem.n_dofs} DOFs, built {', '.join(self.log.built)}")
         if spec.probe:
+            self._probes(self.problem)                 # a probe outside fails before the solve
             self.log.add("probe", len(spec.probe))
-        msg(f"problem: {self.problem.n_dofs} DOFs, effects {self.log.built}")
+            msg(f"built probe ({len(spec.probe)} point(s))")
+        self.idle = idle_boundary_warnings(spec, self.problem, self.bounds)
+
+    def _warn(self, text: str) -> None:
+        """A warning of the run: in the output (unless quiet) and in ``summary.json``."""
+        self.warnings.append(text)
+        self.progress.warning(text)
 
     def _apply_cut(self, emb, i: int, positions, t: float):
         spec = self.spec
@@ -247,6 +279,7 @@ class _Run:
             elapsed = time.perf_counter() - t0
         kind = "carve" if c.carve else ("progressive_cut" if c.time is not None else "cut")
         self.log.add(kind)
+        self.history.append((i, emb, new))
         self.cuts.append({"index": i, "kind": kind, "time": c.time, "applied_at": float(t),
                           "deformed": positions is not None, "triangles": int(len(tris)),
                           "seconds": elapsed, "elements": int(new.n_elements),
@@ -260,34 +293,60 @@ class _Run:
         """The load steps of :meth:`Problem.load_steps`, one frame per step."""
         spec, prob = self.spec, self.problem
         sv = spec.solver
-        with self.stages("solve"):
-            steps = prob.load_steps(sv.load_steps, solver=sv.linear, free_pieces=sv.free_pieces,
-                                    rtol=sv.newton_tol, max_iterations=sv.max_newton,
-                                    linear_rtol=sv.rtol)
+        try:
+            with self.stages("solve"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", CutfemWarning)   # said below, with the entry
+                steps = prob.load_steps(sv.load_steps, solver=sv.linear,
+                                        free_pieces=sv.free_pieces, rtol=sv.newton_tol,
+                                        max_iterations=sv.max_newton, linear_rtol=sv.rtol)
+        except SingularSystemError as exc:
+            raise SingularSystemError(explain_singular(spec, exc, prob, self.history,
+                                                       self.bounds),
+                                      pieces=exc.pieces, free_modes=exc.free_modes,
+                                      idle_conditions=exc.idle_conditions) from None
+        for text in self.idle:
+            self._warn(text)
         self.dropped = steps.dropped_pieces
-        if not steps.linear:
+        if steps.linear:
+            self.progress.message("solve: linear (one linear solve, no Newton loop)")
+        else:
             self.log.add("newton")
-        it = iter(steps)
+            self.progress.message(f"built newton ({steps.count} load step(s))")
         with self.progress.bar(steps.count, "load steps", unit="step") as bar:
-            while True:
-                with self.stages("solve"):
-                    step = next(it, None)
-                if step is None:
-                    break
+            for step in self._timed_steps(steps):
                 st = step.stats
                 self._record_newton(step.index, step.load_factor, st, linear=step.linear)
                 bar.update()
                 bar.set_postfix_str(f"newton {st.iterations}")
-                if not step.linear:
-                    self.progress.message(f"load step {step.index}/{step.count}: "
-                                          f"{st.iterations} Newton iterations, residual "
-                                          f"{st.residuals[-1]:.3e}")
+                what = ("linear solve, " if step.linear else
+                        f"{st.iterations} Newton iterations, ")
+                self.progress.message(f"load step {step.index}/{step.count}: {what}"
+                                      f"{sum(st.linear_iterations)} linear iterations, "
+                                      f"residual {st.residuals[-1]:.3e}")
                 self._frame(step.load_factor, step.u, None, last=step.last, step=step.index)
-        self.solver_timings = steps.timings.as_dict()
+        self.solver_timings = steps.solver_timings
         u = steps.u
         self.result = SceneResult(spec, self.emb, prob, u, None,
                                   prob.disc.node_displacements(u).copy(),
                                   self._fields(prob, u), {})
+
+    def _timed_steps(self, steps) -> Iterator:
+        """The steps of ``steps``, each solved inside the ``solve`` stage; failures named in
+        the scene's terms."""
+        it = iter(steps)
+        while True:
+            try:
+                with self.stages("solve"):
+                    step = next(it, None)
+            except ConvergenceError as exc:
+                raise ConvergenceError(explain_convergence(self.spec, exc, dynamic=False),
+                                       history=exc.history) from None
+            except SolverError as exc:
+                raise SolverError(explain_solver_failure(self.spec, exc, dynamic=False)) \
+                    from None
+            if step is None:
+                return
+            yield step
 
     def _record_newton(self, step: int, t: float, st, linear: bool = False) -> None:
         self.newton.append({"step": step, "time": float(t), "iterations": int(st.iterations),
@@ -299,6 +358,8 @@ class _Run:
         spec = self.spec
         ts = spec.time
         n_est = max(1, math.ceil(ts.t_end / ts.dt - 1e-9))
+        for text in self.idle:
+            self._warn(text)
         self.dyn = self._make_dynamics(self.problem, None, None, None, 0.0)
         eps = 1e-9 * ts.dt
         k = 0
@@ -314,12 +375,7 @@ class _Run:
                 if ts.t_end - (t + dt) <= eps:
                     dt = ts.t_end - t
                 k += 1
-                with self.stages("solve"):
-                    try:
-                        st = self.dyn.step(dt)
-                    except ConvergenceError as exc:
-                        raise ConvergenceError(f"time step {k} (t = {t + dt:g}): {exc}",
-                                               history=exc.history) from None
+                st = self._time_step(k, t, dt)
                 res = self.dyn.log.residuals[-1]
                 its = self.dyn.log.iterations[-1]
                 self.newton.append({"step": k, "time": float(st.t), "iterations": int(its),
@@ -335,20 +391,51 @@ class _Run:
                 self._frame(self.dyn.state.t, self.dyn.state.u, self.dyn.state.v,
                             last=last, step=k)
         st = self.dyn.state
-        self.solver_timings = self.dyn.log.timings.as_dict()
+        self._add_dynamics_timings()
+        t = solver_timings(self.dyn_timings, spec.solver.linear)
+        t["setup"] = self.setup_seconds
+        t["total"] = self.setup_seconds + self.step_seconds
+        self.solver_timings = t
         self.result = SceneResult(spec, self.emb, self.problem, st.u, st.v,
                                   self.problem.disc.node_displacements(st.u).copy(),
                                   self._fields(self.problem, st.u), {})
+
+    def _time_step(self, k: int, t: float, dt: float):
+        """One time step of the current integrator, timed and with failures explained."""
+        t0 = time.perf_counter()
+        try:
+            with self.stages("solve"):
+                return self.dyn.step(dt)
+        except ConvergenceError as exc:
+            text = explain_convergence(self.spec, f"time step {k} (t = {t + dt:g}): {exc}",
+                                       dynamic=True)
+            raise ConvergenceError(text, history=exc.history) from None
+        except SolverError as exc:
+            raise SolverError(explain_solver_failure(self.spec, f"time step {k} (t = "
+                                                     f"{t + dt:g}): {exc}", dynamic=True)) \
+                from None
+        finally:
+            self.step_seconds += time.perf_counter() - t0
+
+    def _add_dynamics_timings(self) -> None:
+        """Add the solver timings of the current integrator to the run's (one per mesh)."""
+        for key, value in self.dyn.log.timings.as_dict().items():
+            setattr(self.dyn_timings, key, getattr(self.dyn_timings, key) + value)
 
     def _make_dynamics(self, prob, u0, v0, a0, t: float):
         from ..fem import Dynamics
 
         sv = self.spec.solver
+        if self.dyn is not None:
+            self._add_dynamics_timings()
         with self.stages("assemble"):
             dyn = Dynamics(prob, scheme=self.spec.time.scheme, u0=u0, v0=v0,
                            solver=sv.linear, rtol=sv.newton_tol, max_iterations=sv.max_newton)
         dyn.opts.linear_rtol = sv.rtol
+        self.setup_seconds += prob.setup_time
         self.log.add("mass")
+        self.progress.message(f"built mass (lumped, {prob.n_dofs} DOFs) and newton "
+                              f"({self.spec.time.scheme} time steps)")
         self.log.counts["newton"] = 1
         if a0 is not None:
             a = np.array(a0, float)
@@ -409,44 +496,3 @@ class _Run:
             el, bary = locate_points(self.emb, [p.point for p in self.spec.probe])
             self._probe_op = prob.disc.point_operator(el, bary)
         return self._probe_op
-
-    # ------------------------------------------------------------------ summary
-    def _summary(self, total: float) -> dict:
-        from .. import __version__
-
-        spec, emb, prob = self.spec, self.emb, self.problem
-        probes = {}
-        for p in spec.probe:
-            h = self.probe_history[p.name]
-            probes[p.name] = {"point": list(p.point), "displacement": h[-1][1:] if h else None,
-                              "history": h}
-        kind = "dynamic" if spec.dynamic else ("linear" if prob.is_linear else "newton")
-        timings = {k: float(v) for k, v in self.stages.seconds.items()}
-        timings["total"] = float(total)
-        summary = {
-            "cutfem_version": __version__,
-            "scene": scene_to_dict(spec),
-            "counts": {"elements": int(emb.n_elements), "nodes": int(emb.n_nodes),
-                       "pieces": int(emb.n_pieces),
-                       "original_elements": int(self.base_mesh.t.shape[1]),
-                       "original_nodes": int(self.base_mesh.p.shape[1]),
-                       "cut_elements": len(emb.cut_tetrahedra()), "dofs": int(prob.n_dofs),
-                       "dropped_pieces": [int(d) for d in self.dropped]},
-            "volume": {"material": float(np.sum(emb.material_volume)),
-                       "pieces": np.bincount(emb.pieces, weights=emb.material_volume,
-                                             minlength=emb.n_pieces).tolist()},
-            "effects": self.log.as_dict(),
-            "solve": {"kind": kind, "mass_matrix": bool(self.log.counts.get("mass")),
-                      "newton_loop": bool(self.log.counts.get("newton")),
-                      "steps": len(self.newton),
-                      "converged": all(n["converged"] for n in self.newton),
-                      "solver_timings": {k: float(v) for k, v in self.solver_timings.items()}},
-            "cuts": self.cuts,
-            "newton": self.newton,
-            "timings": timings,
-            "probes": probes,
-            "frames": [] if self.frames is None else self.frames.entries,
-        }
-        if self.path is not None:
-            summary["scene_file"] = str(self.path)
-        return summary

@@ -90,6 +90,13 @@ def _finish_box_mesh(v: dict, path: str, ctx: Context) -> dict:
     return v
 
 
+def _finish_mesh(v: dict, path: str, ctx: Context) -> dict:
+    if v["orient"] and v["box"] is not None:
+        ctx.error(join_path(path, "orient"), "only applies to mesh.file (a generated box has "
+                  "no inverted tetrahedra)")
+    return v
+
+
 def _finish_material(v: dict, path: str, ctx: Context) -> dict:
     young = v["E"] is not None or v["nu"] is not None
     lame = v["lam"] is not None or v["mu"] is not None
@@ -197,7 +204,10 @@ def _finish_output(out: OutputSpec, v: dict, ctx: Context) -> OutputSpec:
         ctx.error("output.p2_output", "needs discretization.order = 2")
     if "velocity" in (out.fields or ()) and not dynamic:
         ctx.error("output.fields", "velocity is only available in dynamics (a [time] section)")
-    if not out.fields:
+    if out.fields is not None and not out.fields:
+        ctx.error("output.fields", "an empty list would write no fields; leave the key out to "
+                  "write all of them, or name at least one of " + ", ".join(OUTPUT_FIELDS))
+    if out.fields is None:
         fields = tuple(f for f in OUTPUT_FIELDS if dynamic or f != "velocity")
         out = dataclasses.replace(out, fields=fields)
     return out
@@ -250,7 +260,9 @@ MESH = Table({
         "seed": Key(Integer(min=0), doc="seed of the perturbation"),
     }, cls=BoxMeshSpec, finish=_finish_box_mesh), doc="a generated box mesh"),
     "file": Key(FilePath(), doc="a tetrahedral mesh file in any format meshio reads"),
-}, cls=MeshSpec, one_of=(("box", "file"),))
+    "orient": Key(Boolean(), default=False, doc="reorder the nodes of inverted tetrahedra of "
+                  "the file (otherwise they are an error)"),
+}, cls=MeshSpec, one_of=(("box", "file"),), finish=_finish_mesh)
 
 MATERIAL = Table({
     "model": Key(String(MODELS, MODEL_ALIASES), default="linear",

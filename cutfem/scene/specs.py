@@ -32,6 +32,7 @@ class MeshSpec:
 
     box: BoxMeshSpec | None = None
     file: Path | None = None
+    orient: bool = False
 
 
 @dataclass(frozen=True)
