@@ -10,6 +10,7 @@ from .errors import (
     ConvergenceError,
     CutError,
     CutfemError,
+    CutfemWarning,
     InputError,
     MeshError,
     RegionError,
@@ -35,8 +36,8 @@ from .scene import Scene as Scene
 __version__ = "0.1.0"
 
 __all__ = [
-    "ConvergenceError", "CutError", "CutfemError", "InputError", "MeshError", "RegionError",
-    "SceneError",
+    "ConvergenceError", "CutError", "CutfemError", "CutfemWarning", "InputError", "MeshError",
+    "RegionError", "SceneError",
     "SingularSystemError", "EmbeddedMesh", "SolverError", "SurfaceError",
     "as_tet_mesh", "box_mesh", "merge_surfaces", "check_tet_mesh", "read_mesh", "read_surface",
     "Dynamics", "LinearElastic", "NeoHookean", "Problem", "StVenantKirchhoff", "locate",

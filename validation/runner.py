@@ -205,7 +205,7 @@ def record_solve(sw: Stopwatch, res) -> tuple[int, int]:
     t = res.timings
     sw.add("setup", t.get("setup", 0.0))
     sw.add("assembly", t.get("assembly", 0.0))
-    sw.add("linear", t.get("amg_setup", 0.0) + t.get("solve", 0.0))
+    sw.add("linear", t.get("amg_setup", 0.0) + t.get("factorization", 0.0) + t.get("solve", 0.0))
     return int(res.iterations), int(sum(res.linear_iterations))
 
 
