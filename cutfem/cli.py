@@ -22,11 +22,12 @@ from .io.atomic import make_parent_dir
 
 
 def _cmd_cut(args) -> int:
-    from .embedded import EmbeddedMesh
+    from .cutting.embedded import EmbeddedMesh
+    from .cutting.soup import read_surface
     from .examples import example
     from .io.atomic import atomic_output_dir
     from .io.summary import write_summary
-    from .mesh import read_mesh, read_surface
+    from .mesh_input import read_mesh
 
     make_parent_dir(args.out, "--out")                   # before the work, not after it
     if args.example:
@@ -100,7 +101,7 @@ def _cmd_report(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
+    from .version import __version__
 
     p = argparse.ArgumentParser(prog="cutfem", description="Cut tetrahedral meshes with "
                                 "triangle surfaces and simulate the result.")

@@ -409,7 +409,7 @@ def test_other_documented_defaults():
     assert m and float(m.group(1)) == DEFAULT_MIN_FRACTION
     import inspect
 
-    m = re.search(r"\(`rtol = ([0-9.e-]+)`", solver)
+    m = re.search(r"\(`rtol =\s+([0-9.e-]+)`", solver)
     assert m and float(m.group(1)) == inspect.signature(Problem.solve).parameters["rtol"].default
 
 

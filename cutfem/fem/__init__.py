@@ -4,14 +4,13 @@ Public entry points: :class:`Problem` (static; :meth:`Problem.load_steps` is its
 iterator), :class:`Dynamics` / :func:`solve_dynamic` (implicit dynamics), :func:`transfer_dofs`
 (P1/P2 fields onto a mesh cut from the problem's), the materials :class:`LinearElastic`,
 :class:`StVenantKirchhoff`, :class:`NeoHookean`, the regions :class:`Box`, :class:`Plane`,
-:class:`Side`, and :func:`locate`.
+:class:`Side`. Points are located in the mesh by :meth:`cutfem.EmbeddedMesh.locate`.
 """
 
 from .assembly import CSRPattern, Discretization, ElasticAssembler
 from .dynamics import Dynamics, DynamicState, solve_dynamic
 from .linsolve import LinearSolveInfo, solve_linear
 from .loads import Gravity, PointLoad, Spring, Traction
-from .locate import barycentric, locate
 from .materials import (
     LinearElastic,
     Material,
@@ -49,8 +48,8 @@ __all__ = [
     "ElasticAssembler", "Gravity", "LinearElastic", "LinearSolveInfo", "Material", "NeoHookean",
     "NewtonOptions", "NewtonStats", "PointLoad", "Problem", "QuadratureSet", "Spring",
     "StVenantKirchhoff", "StaticResult", "Timings", "Traction", "Box", "Everywhere", "Plane",
-    "Side", "Union", "as_region", "barycentric", "check_support", "element_components",
-    "element_quadrature", "fragment_quadrature", "lame_from_E_nu", "locate", "make_material",
+    "Side", "Union", "as_region", "check_support", "element_components",
+    "element_quadrature", "fragment_quadrature", "lame_from_E_nu", "make_material",
     "piece_labels", "rigid_modes", "select_points", "solve_dynamic", "solve_linear",
     "stiffness_quadrature", "transfer_dofs",
 ]

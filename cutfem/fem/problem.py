@@ -22,7 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import CutfemError, CutfemWarning, SingularSystemError, SolverError
-from .assembly import Discretization, ElasticAssembler
+from .assembly import Discretization, ElasticAssembler, Evaluation
 from .dirichlet import DirichletCondition, combine, holdings, material_touching
 from .loads import Gravity, LoadTerm, PointLoad, Spring, SpringTerm, Traction, surface_load
 from .materials import Material
@@ -197,19 +197,42 @@ class Problem:
                            for eff in self.effects]
         return self._terms
 
-    def evaluate(self, u: np.ndarray, s: float = 1.0, tangent: bool = True):
-        """Total energy, gradient and (optionally) tangent at ``u``, load factor ``s``."""
-        E, g, K = self.elastic.assemble(u, tangent=tangent)
+    def evaluation(self, u: np.ndarray, s: float = 1.0, tangent: bool = False) -> Evaluation:
+        """Total energy and gradient at ``u`` (load factor ``s``) with their round-off
+        scales, and optionally the tangent; ``energy = inf`` at an inadmissible state."""
+        ev = self.elastic.evaluate(u, tangent=tangent)
+        if not np.isfinite(ev.energy):
+            return ev
+        unorm = float(np.linalg.norm(u))
         for term in self.terms:
-            E += term.energy(u, s)
-            g = g + term.gradient(u, s)
+            e, g = term.energy(u, s), term.gradient(u, s)
+            gnorm = float(np.linalg.norm(g))
+            ev.energy += e
+            ev.gradient = ev.gradient + g
+            # |f.u| <= |f| |u| bounds the magnitudes the load's energy sums
+            ev.energy_scale += max(abs(e), gnorm * unorm)
+            ev.gradient_scale += gnorm
             if tangent:
                 Kt = term.tangent(u)
                 if Kt is not None:
-                    K = K + Kt
-        if tangent and K is not None and not K.has_sorted_indices:
-            K.sort_indices()
-        return E, g, K
+                    ev.tangent = ev.tangent + Kt
+        if tangent and not ev.tangent.has_sorted_indices:
+            ev.tangent.sort_indices()
+        return ev
+
+    def evaluate(self, u: np.ndarray, s: float = 1.0, tangent: bool = True):
+        """Total energy, gradient and (optionally) tangent at ``u``, load factor ``s``.
+
+        Raises
+        ------
+        SolverError
+            At an inadmissible state (det F <= 0 somewhere for Neo-Hookean).
+        """
+        ev = self.evaluation(u, s, tangent=tangent)
+        if not np.isfinite(ev.energy):
+            raise SolverError("elastic energy or internal force is not finite "
+                              "(inverted elements?)")
+        return ev.energy, ev.gradient, ev.tangent
 
     def tangent(self, u: np.ndarray, s: float = 1.0) -> sp.csr_matrix:
         """The tangent matrix at ``u`` alone (what ``evaluate`` gives as K, without E and g)."""

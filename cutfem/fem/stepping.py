@@ -24,7 +24,9 @@ import numpy as np
 
 from ..errors import ConvergenceError, CutfemError, SolverError
 from .linsolve import AUTO_DIRECT_LIMIT, solve_linear
-from .newton import NewtonOptions, NewtonStats, Timings, newton
+from .newton import FLOOR, NewtonOptions, NewtonStats, Timings, newton
+
+_EPS = float(np.finfo(float).eps)
 
 #: The keys of :func:`solver_timings`, in order.
 TIMING_KEYS = ("assembly", "amg_setup", "factorization", "solve", "line_search", "setup",
@@ -183,26 +185,32 @@ class LoadSteps:
         return step
 
     def _linear_solve(self) -> tuple[np.ndarray, NewtonStats]:
-        prob, part, timings = self.problem, self.partition, self.timings
+        prob, part, timings, opts = self.problem, self.partition, self.timings, self.options
         u, free = self.u.copy(), part.free
         u[part.fixed] = part.values
         t0 = time.perf_counter()
-        _, g, K = prob.evaluate(u, 1.0, tangent=True)
+        ev = prob.evaluation(u, 1.0, tangent=True)
         timings.assembly += time.perf_counter() - t0
-        du, info = solve_linear(K[free][:, free], -g[free], self.options.linear_solver,
-                                near_null=prob.null_space(free),
-                                rtol=self.options.linear_rtol, blocks=part.blocks)
+        g = ev.gradient
+        r0 = float(np.linalg.norm(g[free]))
+        reference = max(prob.load_norm(1.0, free), r0)
+        # one solve is the whole Newton iteration: it runs to the Newton tolerance
+        lin_rtol = (min(opts.linear_rtol, opts.rtol * reference / r0) if r0 > 0
+                    else opts.linear_rtol)
+        du, info = solve_linear(ev.tangent[free][:, free], -g[free], opts.linear_solver,
+                                near_null=prob.null_space(free), rtol=lin_rtol,
+                                blocks=part.blocks)
         timings.amg_setup += info.setup_time
         timings.solve += info.solve_time
         u[free] += du
         t0 = time.perf_counter()
-        _, g2, _ = prob.evaluate(u, 1.0, tangent=False)
+        ev2 = prob.evaluation(u, 1.0)
         timings.assembly += time.perf_counter() - t0
-        st = NewtonStats(residuals=[float(np.linalg.norm(g[free])),
-                                    float(np.linalg.norm(g2[free]))],
+        st = NewtonStats(residuals=[r0, float(np.linalg.norm(ev2.gradient[free]))],
                          steps=[1.0], linear_iterations=[info.iterations],
-                         reference=max(prob.load_norm(1.0, free),
-                                       float(np.linalg.norm(g[free]))), converged=True)
+                         reference=reference, converged=True,
+                         floors=[FLOOR * _EPS * e.gradient_scale for e in (ev, ev2)],
+                         decrements=[float(np.sqrt(abs(g[free] @ du)))])
         self.u = u
         return u, st
 

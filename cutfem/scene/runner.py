@@ -42,7 +42,7 @@ from ..fem.newton import Timings
 from ..fem.stepping import solver_timings
 from ..io import atomic_output_dir, write_summary
 from ..progress import Progress, as_progress
-from .build import BuildLog, build_mesh, build_problem, cut_surface, locate_points
+from .build import BuildLog, build_mesh, build_problem, cut_surface
 from .diagnose import (
     explain_convergence,
     explain_singular,
@@ -231,7 +231,7 @@ class _Run:
         spec = self.spec
         msg = self.progress.message
         with self.stages("mesh"):
-            from ..embedded import EmbeddedMesh
+            from ..cutting.embedded import EmbeddedMesh
 
             mesh = build_mesh(spec)
             self.base_mesh = mesh
@@ -489,10 +489,10 @@ class _Run:
         if self._probe_op is None:
             for i, p in enumerate(self.spec.probe):
                 try:
-                    locate_points(self.emb, [p.point])
+                    self.emb.locate([p.point])
                 except CutfemError:
                     raise SceneError(f"{self.spec.source}: probe[{i}].point: {list(p.point)} "
                                      "lies outside the mesh") from None
-            el, bary = locate_points(self.emb, [p.point for p in self.spec.probe])
+            el, bary = self.emb.locate([p.point for p in self.spec.probe])
             self._probe_op = prob.disc.point_operator(el, bary)
         return self._probe_op

@@ -15,7 +15,7 @@ from .specs import scene_to_dict
 
 def run_summary(run, total: float) -> dict:
     """The summary of ``run`` (a finished scene run), ``total`` its wall-clock seconds."""
-    from .. import __version__
+    from ..version import __version__
 
     spec, emb, prob = run.spec, run.emb, run.problem
     probes = {}
