@@ -7,7 +7,9 @@
   ``bar.toml``, ``meshes/bracket.msh``, ``crack.stl``, ``outline.stl``, ``docs/examples/``, an
   output directory ``DIR``); it must exit 0. Other commands (installs, benchmarks) must be
   opted out.
-* ``python``: executed in such a directory.
+* ``python``: executed in such a directory; the Python snippets of one file share one
+  namespace in order (a snippet may continue the one before it), so a snippet's test runs the
+  file's earlier Python snippets first.
 * ``text`` blocks with ``$ `` prompts are transcripts: each ``$ cutfem ...`` is run and its
   output must be the lines that follow; ``$ echo $?`` the exit status.
 * Other ``text`` blocks are not run; a fence without a language is an error.
@@ -80,9 +82,20 @@ def snippets(path: Path, text: str | None = None) -> list[Snippet]:
 ALL = [s for p in DOCS for s in snippets(p)]
 
 
+def _runnable(s: Snippet) -> bool:
+    return s.skip is None and (s.lang in RUN_LANGS or (s.lang == "text"
+                                                       and s.text.startswith("$ ")))
+
+
+def python_before(s: Snippet) -> list[Snippet]:
+    """The Python snippets of the same file above ``s`` (which ``s`` may continue)."""
+    return [o for o in ALL if o.path == s.path and o.line < s.line and o.lang == "python"
+            and o.skip is None] if s.lang == "python" else []
+
+
 def _param(s: Snippet):
-    marks = [pytest.mark.slow] if s.slow else []
-    return pytest.param(s, id=s.id, marks=marks)
+    slow = s.slow or any(o.slow for o in python_before(s))
+    return pytest.param(s, id=s.id, marks=[pytest.mark.slow] if slow else [])
 
 
 # --------------------------------------------------------------------------- fixture files
@@ -209,8 +222,9 @@ def run_shell(text: str) -> None:
             assert code == 0, f"{line!r} exited {code}: {output}"
 
 
-def run_python(text: str, name: str) -> None:
-    exec(compile(text, name, "exec"), {"__name__": "__docs__"})
+def run_python(text: str, name: str, namespace: dict | None = None) -> None:
+    exec(compile(text, name, "exec"), {"__name__": "__docs__"} if namespace is None
+         else namespace)
 
 
 def run_transcript(text: str) -> None:
@@ -258,11 +272,15 @@ def test_every_opt_out_gives_a_reason():
             assert len(s.skip.split()) >= 4, f"{s.id}: the opt-out needs a reason"
 
 
-@pytest.mark.parametrize("snippet", [_param(s) for s in ALL
-                                     if s.skip is None and (s.lang in RUN_LANGS or (
-                                         s.lang == "text" and s.text.startswith("$ ")))])
+@pytest.mark.parametrize("snippet", [_param(s) for s in ALL if _runnable(s)])
 def test_snippet_runs_as_written(snippet: Snippet, workdir):
-    run_snippet(snippet, workdir)
+    if snippet.lang == "python":
+        namespace = {"__name__": "__docs__"}
+        for earlier in python_before(snippet):
+            run_python(earlier.text, earlier.id, namespace)
+        run_python(snippet.text, snippet.id, namespace)
+    else:
+        run_snippet(snippet, workdir)
 
 
 def test_the_docs_are_checked():

@@ -4,7 +4,8 @@ Public entry points: :class:`Problem` (static; :meth:`Problem.load_steps` is its
 iterator), :class:`Dynamics` / :func:`solve_dynamic` (implicit dynamics), :func:`transfer_dofs`
 (P1/P2 fields onto a mesh cut from the problem's), the materials :class:`LinearElastic`,
 :class:`StVenantKirchhoff`, :class:`NeoHookean`, the regions :class:`Box`, :class:`Plane`,
-:class:`Side`. Points are located in the mesh by :meth:`cutfem.EmbeddedMesh.locate`.
+:class:`Side`, and the scikit-fem plug-in bases :func:`cell_basis` and :func:`surface_basis`
+(``docs/plugin.md``). Points are located in the mesh by :meth:`cutfem.EmbeddedMesh.locate`.
 """
 
 from .assembly import CSRPattern, Discretization, ElasticAssembler
@@ -21,11 +22,13 @@ from .materials import (
 )
 from .newton import NewtonOptions, NewtonStats, Timings
 from .pieces import check_support, element_components, piece_labels, rigid_modes
+from .plugin import SurfaceBasis, cell_basis, surface_basis
 from .problem import DEFAULT_MIN_FRACTION, Problem, StaticResult
 from .quadrature import (
     QuadratureSet,
     element_quadrature,
     fragment_quadrature,
+    material_quadrature,
     stiffness_quadrature,
 )
 from .regions import (
@@ -51,5 +54,6 @@ __all__ = [
     "Side", "Union", "as_region", "check_support", "element_components",
     "element_quadrature", "fragment_quadrature", "lame_from_E_nu", "make_material",
     "piece_labels", "rigid_modes", "select_points", "solve_dynamic", "solve_linear",
-    "stiffness_quadrature", "transfer_dofs",
+    "stiffness_quadrature", "transfer_dofs", "SurfaceBasis", "cell_basis",
+    "material_quadrature", "surface_basis",
 ]

@@ -24,9 +24,14 @@ import numpy as np
 
 from ..errors import ConvergenceError, CutfemError, SolverError
 from .linsolve import AUTO_DIRECT_LIMIT, solve_linear
-from .newton import FLOOR, NewtonOptions, NewtonStats, Timings, newton
-
-_EPS = float(np.finfo(float).eps)
+from .newton import (
+    NewtonOptions,
+    NewtonStats,
+    Timings,
+    newton,
+    residual_floor,
+    rounding_sensitivity,
+)
 
 #: The keys of :func:`solver_timings`, in order.
 TIMING_KEYS = ("assembly", "amg_setup", "factorization", "solve", "line_search", "setup",
@@ -185,7 +190,8 @@ class LoadSteps:
         return step
 
     def _linear_solve(self) -> tuple[np.ndarray, NewtonStats]:
-        prob, part, timings, opts = self.problem, self.partition, self.timings, self.options
+        prob, part, timings = self.problem, self.partition, self.timings
+        opts = self.options
         u, free = self.u.copy(), part.free
         u[part.fixed] = part.values
         t0 = time.perf_counter()
@@ -194,12 +200,10 @@ class LoadSteps:
         g = ev.gradient
         r0 = float(np.linalg.norm(g[free]))
         reference = max(prob.load_norm(1.0, free), r0)
-        # one solve is the whole Newton iteration: it runs to the Newton tolerance
-        lin_rtol = (min(opts.linear_rtol, opts.rtol * reference / r0) if r0 > 0
-                    else opts.linear_rtol)
+        # the one solve is the whole Newton iteration: it runs to the Newton tolerance
+        rtol = min(opts.linear_rtol, opts.rtol * reference / r0) if r0 > 0 else opts.linear_rtol
         du, info = solve_linear(ev.tangent[free][:, free], -g[free], opts.linear_solver,
-                                near_null=prob.null_space(free), rtol=lin_rtol,
-                                blocks=part.blocks)
+                                near_null=prob.null_space(free), rtol=rtol, blocks=part.blocks)
         timings.amg_setup += info.setup_time
         timings.solve += info.solve_time
         u[free] += du
@@ -209,7 +213,8 @@ class LoadSteps:
         st = NewtonStats(residuals=[r0, float(np.linalg.norm(ev2.gradient[free]))],
                          steps=[1.0], linear_iterations=[info.iterations],
                          reference=reference, converged=True,
-                         floors=[FLOOR * _EPS * e.gradient_scale for e in (ev, ev2)],
+                         floors=[residual_floor(ev, 0.0), residual_floor(
+                             ev2, rounding_sensitivity(ev.tangent, u, free))],
                          decrements=[float(np.sqrt(abs(g[free] @ du)))])
         self.u = u
         return u, st
