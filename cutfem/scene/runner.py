@@ -203,6 +203,7 @@ class _Run:
         self.setup_seconds = 0.0                    # problem setups of a dynamic run
         self.step_seconds = 0.0                     # wall clock of its time steps
         self.warnings: list[str] = []
+        self.idle: list[str] = []                   # [[boundary]] entries that hold nothing
         self._probe_op = None
 
     # ------------------------------------------------------------------ driver
