@@ -15,6 +15,7 @@ from .errors import (
     ConvergenceError,
     CutError,
     CutfemError,
+    CutfemWarning,
     InputError,
     MeshError,
     RegionError,
@@ -37,9 +38,9 @@ from .scene import Scene
 from .version import __version__
 
 __all__ = [
-    "ConvergenceError", "CutError", "CutfemError", "InputError", "MeshError", "RegionError",
-    "SceneError", "SingularSystemError", "EmbeddedMesh", "EmbeddedMesh2D", "SolverError",
-    "SurfaceError", "as_tet_mesh", "as_tri_mesh", "box_mesh", "merge_surfaces",
+    "ConvergenceError", "CutError", "CutfemError", "CutfemWarning", "InputError", "MeshError",
+    "RegionError", "SceneError", "SingularSystemError", "EmbeddedMesh", "EmbeddedMesh2D",
+    "SolverError", "SurfaceError", "as_tet_mesh", "as_tri_mesh", "box_mesh", "merge_surfaces",
     "check_tet_mesh", "check_tri_mesh", "polyline", "read_mesh", "read_surface",
     "Dynamics", "LinearElastic", "NeoHookean", "Problem", "StVenantKirchhoff", "locate",
     "Scene", "make_material", "solve_dynamic", "__version__",
