@@ -18,6 +18,7 @@ from .errors import (
     InputError,
     MeshError,
     RegionError,
+    ResourceError,
     SceneError,
     SingularSystemError,
     SolverError,
@@ -38,8 +39,8 @@ from .version import __version__
 
 __all__ = [
     "ConvergenceError", "CutError", "CutfemError", "InputError", "MeshError", "RegionError",
-    "SceneError", "SingularSystemError", "EmbeddedMesh", "EmbeddedMesh2D", "SolverError",
-    "SurfaceError", "as_tet_mesh", "as_tri_mesh", "box_mesh", "merge_surfaces",
+    "ResourceError", "SceneError", "SingularSystemError", "EmbeddedMesh", "EmbeddedMesh2D",
+    "SolverError", "SurfaceError", "as_tet_mesh", "as_tri_mesh", "box_mesh", "merge_surfaces",
     "check_tet_mesh", "check_tri_mesh", "polyline", "read_mesh", "read_surface",
     "Dynamics", "LinearElastic", "NeoHookean", "Problem", "StVenantKirchhoff", "locate",
     "Scene", "make_material", "solve_dynamic", "__version__",

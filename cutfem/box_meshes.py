@@ -4,6 +4,7 @@ triangles (2 per square along one or alternating diagonals, 4 around a centre no
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -11,6 +12,7 @@ import skfem
 
 from .errors import MeshError
 from .mesh_input import make_tet_mesh, make_tri_mesh
+from .resources import Footprint, building, format_count
 
 PATTERNS = ("5tet", "6tet", "bcc")
 #: Patterns of the 2D (triangle) box meshes.
@@ -152,6 +154,50 @@ def _perturbed(pts, size, cells, origin, perturb: float, seed) -> np.ndarray:
     return pts + shift
 
 
+#: Peak bytes of generating a box mesh, per element and per node: the generators' index lists,
+#: the arrays and their validation (exact orientation, sorted copies). Fitted to the peak
+#: resident memory measured at 2-6e5 elements (351 B per tetrahedron for all three patterns,
+#: 195 B per triangle, nodes a few percent; ``validation/bench/bench_memory.py``,
+#: docs/performance.md).
+PEAK_BYTES_PER_ELEMENT = {3: 360, 2: 200}
+PEAK_BYTES_PER_NODE = {3: 40, 2: 24}
+
+
+def box_mesh_counts(cells: Sequence[int], pattern: str | None = None) -> tuple[int, int]:
+    """``(nodes, elements)`` of :func:`box_mesh` with these ``cells`` and ``pattern``, without
+    building it (two cell counts: a triangle mesh)."""
+    cells = tuple(int(n) for n in cells)
+    grid = math.prod(n + 1 for n in cells)
+    boxes = math.prod(cells)
+    if len(cells) == 2:
+        pattern = pattern or "2tri"
+        return (grid + boxes, 4 * boxes) if pattern == "4tri" else (grid, 2 * boxes)
+    pattern = pattern or "6tet"
+    if pattern == "bcc":
+        # a centre per cube and per boundary face; four tetrahedra per face of the grid
+        nx, ny, nz = cells
+        boundary = 2 * (ny * nz + nx * nz + nx * ny)
+        faces = (nx + 1) * ny * nz + nx * (ny + 1) * nz + nx * ny * (nz + 1)
+        return grid + boxes + boundary, 4 * faces
+    return grid, (5 if pattern == "5tet" else 6) * boxes
+
+
+def box_mesh_footprint(cells: Sequence[int], pattern: str | None = None) -> Footprint:
+    """Estimated memory of :func:`box_mesh`: the peak while generating, and the mesh kept
+    (float64 points, int64 elements)."""
+    nodes, elements = box_mesh_counts(cells, pattern)
+    dim = len(tuple(cells))
+    return Footprint(PEAK_BYTES_PER_ELEMENT[dim] * elements + PEAK_BYTES_PER_NODE[dim] * nodes,
+                     8 * dim * nodes + 8 * (dim + 1) * elements)
+
+
+def _what(cells: Sequence[int], pattern: str) -> str:
+    nodes, elements = box_mesh_counts(cells, pattern)
+    kind = "tetrahedra" if len(cells) == 3 else "triangles"
+    return (f"box mesh of {format_count(math.prod(cells))} cells ({format_count(elements)} "
+            f"{kind}, {pattern})")
+
+
 def box_mesh(size: Sequence[float] = (1.0, 1.0, 1.0), cells: Sequence[int] = (1, 1, 1),
              pattern: str | None = None, origin: Sequence[float] | None = None,
              perturb: float = 0.0, seed: int | None = None) -> skfem.MeshTet | skfem.MeshTri:
@@ -193,10 +239,11 @@ def box_mesh(size: Sequence[float] = (1.0, 1.0, 1.0), cells: Sequence[int] = (1,
     if len(size) != 3 or not all(np.isfinite(size)) or min(size) <= 0:
         raise MeshError(f"box_mesh size must be three positive finite numbers, got {size}")
     builder = {"5tet": _five_tet, "6tet": _six_tet, "bcc": _bcc}[pattern]
-    pts, tets = builder(size, cells, tuple(float(o) for o in origin))
-    if perturb:
-        pts = _perturbed(pts, size, cells, origin, perturb, seed)
-    return make_tet_mesh(pts, tets, orient=True)
+    with building(_what(cells, pattern), box_mesh_footprint(cells, pattern).peak):
+        pts, tets = builder(size, cells, tuple(float(o) for o in origin))
+        if perturb:
+            pts = _perturbed(pts, size, cells, origin, perturb, seed)
+        return make_tet_mesh(pts, tets, orient=True)
 
 
 def _box_mesh_2d(size, cells, pattern: str, origin, perturb: float, seed) -> skfem.MeshTri:
@@ -209,13 +256,14 @@ def _box_mesh_2d(size, cells, pattern: str, origin, perturb: float, seed) -> skf
     if not all(np.isfinite(size)) or min(size) <= 0:
         raise MeshError(f"box_mesh size must be two positive finite numbers, got {size}")
     origin = tuple(float(o) for o in origin)
-    pts = _grid2(size, cells, origin)
-    tris = _square_triangles(cells, pattern, len(pts))
-    if pattern == "4tri":
-        h = np.asarray(size) / np.asarray(cells)
-        i, j = np.meshgrid(np.arange(cells[0]), np.arange(cells[1]), indexing="ij")
-        centres = np.asarray(origin) + h * (np.column_stack([i.ravel(), j.ravel()]) + 0.5)
-        pts = np.vstack([pts, centres])
-    if perturb:
-        pts = _perturbed(pts, size, cells, origin, perturb, seed)
-    return make_tri_mesh(pts, tris, orient=True)
+    with building(_what(cells, pattern), box_mesh_footprint(cells, pattern).peak):
+        pts = _grid2(size, cells, origin)
+        tris = _square_triangles(cells, pattern, len(pts))
+        if pattern == "4tri":
+            h = np.asarray(size) / np.asarray(cells)
+            i, j = np.meshgrid(np.arange(cells[0]), np.arange(cells[1]), indexing="ij")
+            centres = np.asarray(origin) + h * (np.column_stack([i.ravel(), j.ravel()]) + 0.5)
+            pts = np.vstack([pts, centres])
+        if perturb:
+            pts = _perturbed(pts, size, cells, origin, perturb, seed)
+        return make_tri_mesh(pts, tris, orient=True)

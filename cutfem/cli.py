@@ -3,9 +3,9 @@
 Subcommands: ``run`` (a scene file, see ``docs/scene.md``), ``render`` (a picture of a run's
 output), ``cut`` (cut or carve a mesh with a surface and write VTK files).
 
-Exit status 0 on success, 2 on bad input or a failed simulation with a one-line message on
-stderr (never a traceback for a user error), 1 for an unexpected internal failure (one line;
-``--verbose`` adds the traceback), 130 when interrupted.
+Exit status 0 on success, 2 on bad input, a failed simulation or a run that does not fit in
+memory, with a one-line message on stderr (never a traceback for a user error), 1 for an
+unexpected internal failure (one line; ``--verbose`` adds the traceback), 130 when interrupted.
 """
 
 from __future__ import annotations
@@ -140,8 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run the ``cutfem`` command with ``argv`` (default: ``sys.argv[1:]``); returns the status.
 
-    0 on success, 2 for bad input or a failed simulation (one line on stderr), 1 for an
-    internal error, 130 when interrupted.
+    0 on success, 2 for bad input, a failed simulation or too little memory (one line on
+    stderr), 1 for an internal error, 130 when interrupted.
     """
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -149,6 +149,12 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except CutfemError as exc:
         print(f"cutfem: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except MemoryError as exc:  # outside the estimated stages: a resource limit, not a bug
+        from .resources import out_of_memory
+
+        print(f"cutfem: error: {_one_line(out_of_memory(f'cutfem {args.command}', exc))}",
+              file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("cutfem: interrupted", file=sys.stderr)

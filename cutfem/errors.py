@@ -37,6 +37,28 @@ class SceneError(InputError):
     """A scene file or scene description is invalid; the message names the key path."""
 
 
+class ResourceError(CutfemError, MemoryError):
+    """A step would need more memory than is available (see :mod:`cutfem.resources`).
+
+    Raised before the allocation, from an estimate, or when a ``MemoryError`` happens anyway;
+    the message says what was being built, the estimate and the available memory.
+
+    Attributes
+    ----------
+    needed, available : int or None
+        The estimate and the available memory, in bytes (None where not known).
+    what : str
+        What was being built.
+    """
+
+    def __init__(self, message: str, needed: int | None = None, available: int | None = None,
+                 what: str = ""):
+        super().__init__(message)
+        self.needed = needed
+        self.available = available
+        self.what = what
+
+
 class SolverError(CutfemError, RuntimeError):
     """A linear or nonlinear solve failed."""
 

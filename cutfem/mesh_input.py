@@ -19,9 +19,43 @@ import skfem
 from .errors import MeshError
 from .geometry.exact import orient3d
 from .geometry.polygon import orient2d
+from .resources import Footprint, building, format_count
 
 #: meshio cell types of dimension lower than 3; they are ignored when reading a volume mesh.
 LOWER_DIMENSIONAL = {"vertex", "line", "line3", "triangle", "triangle6", "quad", "quad8", "quad9"}
+
+
+#: Peak bytes of validating a mesh (:func:`check_tet_mesh`, :func:`check_tri_mesh`: checked
+#: copies, sorted indices, the exact orientation filter) per element and per node, by
+#: dimension. Fitted to the peak resident memory measured at 3.8e5 tetrahedra (303 B each) and
+#: 6.4e5 triangles (docs/performance.md).
+VALIDATION_BYTES_PER_ELEMENT = {3: 320, 2: 200}
+VALIDATION_BYTES_PER_NODE = {3: 40, 2: 24}
+
+
+def validation_footprint(n_nodes: int, n_elements: int, dim: int = 3) -> Footprint:
+    """Estimated memory of validating a mesh and keeping it as a scikit-fem mesh."""
+    return Footprint(VALIDATION_BYTES_PER_ELEMENT[dim] * n_elements
+                     + VALIDATION_BYTES_PER_NODE[dim] * n_nodes,
+                     8 * dim * n_nodes + 8 * (dim + 1) * n_elements)
+
+
+def mesh_counts(mesh) -> tuple[int, int] | None:
+    """``(nodes, elements)`` of any accepted mesh input without validating or copying it (the
+    volume cells of a meshio mesh, or its triangles when it has none); None if not a mesh."""
+    if isinstance(mesh, skfem.Mesh):
+        return int(mesh.p.shape[1]), int(mesh.t.shape[1])
+    if hasattr(mesh, "points") and hasattr(mesh, "cells"):
+        sizes = {}
+        for block in mesh.cells:
+            sizes[block.type] = sizes.get(block.type, 0) + len(block.data)
+        return len(mesh.points), sizes.get("tetra", 0) or sizes.get("triangle", 0)
+    if isinstance(mesh, (tuple, list)) and len(mesh) == 2:
+        try:
+            return len(mesh[0]), len(mesh[1])
+        except TypeError:
+            return None
+    return None
 
 
 def _as_points_tets(points, tets, where: str):
@@ -302,6 +336,11 @@ def read_mesh(path: str | os.PathLike, orient: bool = False) -> skfem.MeshTet | 
     """
     path = Path(path)
     m = read_meshio(path, "mesh")
-    if is_triangle_mesh(m):
-        return tri_mesh_from_meshio(m, str(path), orient)
-    return _from_meshio(m, str(path), orient)
+    dim = 2 if is_triangle_mesh(m) else 3
+    nodes, elements = mesh_counts(m)
+    kind = "triangles" if dim == 2 else "tetrahedra"
+    with building(f"{path}: mesh of {format_count(elements)} {kind}",
+                  validation_footprint(nodes, elements, dim).peak):
+        if dim == 2:
+            return tri_mesh_from_meshio(m, str(path), orient)
+        return _from_meshio(m, str(path), orient)

@@ -28,7 +28,8 @@ PACKAGES = {"cutfem": ROOT / "cutfem", "cutfem.validation": ROOT / "validation"}
 
 #: Layer of each module, by longest matching name prefix (a new top-level module must be added).
 LAYERS = {
-    "cutfem.errors": 0, "cutfem.progress": 0, "cutfem.version": 0, "cutfem.io": 0,
+    "cutfem.errors": 0, "cutfem.resources": 0, "cutfem.progress": 0, "cutfem.version": 0,
+    "cutfem.io": 0,
     "cutfem.geometry": 1, "cutfem.mesh_input": 1, "cutfem.box_meshes": 1,
     "cutfem.cutting": 2, "cutfem.examples": 2,
     "cutfem.fem": 3,

@@ -42,6 +42,7 @@ from . import state_io
 from .cells import TetCells, initial_cells
 from .copies import splice
 from .distribution import soup_insertions
+from .footprint import building_cut, building_embedded
 from .fragments import fragments
 from .glue import contiguous_cells, copy_pieces, uncovered_cells
 from .locate import locate
@@ -93,7 +94,8 @@ class EmbeddedMesh:
         return super().__new__(cls)
 
     def __init__(self, mesh):
-        self._set_uncut(RestTopology(as_tet_mesh(mesh)))
+        with building_embedded(mesh, self.dim):
+            self._set_uncut(RestTopology(as_tet_mesh(mesh)))
 
     @classmethod
     def register_dimension(cls, subclass: type) -> None:
@@ -350,7 +352,8 @@ class EmbeddedMesh:
     def _cut(self, pts, tris, positions) -> EmbeddedMesh:
         x = None if positions is None else self.check_positions(positions)
         insertions = soup_insertions(self, pts, tris, x)
-        return self._derived(refine_many(list(insertions), self.state, insertions))
+        with building_cut(insertions, self.n_elements):
+            return self._derived(refine_many(list(insertions), self.state, insertions))
 
     def check_positions(self, positions) -> np.ndarray:
         """``positions`` as a float array, checked to be finite node positions of this mesh."""

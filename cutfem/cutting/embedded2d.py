@@ -24,6 +24,7 @@ from ..mesh_input import as_tri_mesh
 from .boundary2d import MaterialBoundary, extract_boundary
 from .cells2d import TriCells, initial_cells, refine_cells
 from .embedded import EmbeddedMesh
+from .footprint import building_embedded
 from .fragments import fragments
 from .glue2d import contiguous_cells, uncovered_cells
 from .segments import (
@@ -63,7 +64,8 @@ class EmbeddedMesh2D(EmbeddedMesh):
     dim = 2
 
     def __init__(self, mesh):
-        self._set_uncut(RestTopology2D(as_tri_mesh(mesh)))
+        with building_embedded(mesh, self.dim):
+            self._set_uncut(RestTopology2D(as_tri_mesh(mesh)))
 
     # ------------------------------------------------------------------ dimension-specific
     def face_pairs(self, f: int, a: int, b: int) -> set:

@@ -19,6 +19,7 @@ import scipy.sparse as sp
 import skfem
 
 from ..errors import SolverError
+from ..resources import building, format_count
 from .materials import Deformation, Material
 from .quadrature import QuadratureSet, element_geometry, shape_functions
 
@@ -73,7 +74,8 @@ class Discretization:
     def pattern(self) -> CSRPattern:
         """The CSR pattern of the stiffness matrix (built on first use, then cached)."""
         if self._pattern is None:
-            self._pattern = CSRPattern(self.element_dofs, self.n_scalar)
+            with building(f"the stiffness pattern of {format_count(self.n_elements)} elements"):
+                self._pattern = CSRPattern(self.element_dofs, self.n_scalar)
         return self._pattern
 
     def node_displacements(self, u: np.ndarray) -> np.ndarray:

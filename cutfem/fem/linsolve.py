@@ -18,6 +18,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..errors import SolverError
+from ..resources import building, format_count
+from .footprint import linear_solve_footprint
 
 SOLVERS = ("auto", "amg", "direct", "cg", "gmres", "minres")
 
@@ -275,7 +277,9 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
     info = LinearSolveInfo(method)
     if method == "direct":
         t0 = time.perf_counter()
-        x, info.residual = _direct(A, b, nb)
+        with building(f"direct solve of {format_count(n)} unknowns (SuperLU)",
+                      linear_solve_footprint(n, A.nnz, "direct").peak):
+            x, info.residual = _direct(A, b, nb)
         info.setup_time = time.perf_counter() - t0
         if not (info.residual <= accept):
             raise SolverError(f"direct solve: true relative residual {info.residual:.3g} "
@@ -352,7 +356,9 @@ def _iterative(A, b, nb, method, near_null, rtol, maxiter, blocks, accept, x0, c
             if ok and 2 * it > cache.fresh_iterations + cache.budget():
                 cache.stale = True            # drifting towards the budget: rebuild next time
         if not ok:
-            P = AMGPreconditioner(A, near_null, blocks)
+            with building(f"AMG hierarchy of {format_count(n)} unknowns",
+                          linear_solve_footprint(n, A.nnz, method).peak):
+                P = AMGPreconditioner(A, near_null, blocks)
             info.setup_time = P.setup_time
             t0 = time.perf_counter()
             Amv = P.A

@@ -23,6 +23,7 @@ import scipy.sparse as sp
 from ..errors import CutfemError, SingularSystemError, SolverError
 from .assembly import Discretization, ElasticAssembler, Evaluation
 from .dirichlet import DirichletCondition, combine, material_touching
+from .footprint import building_problem
 from .loads import Gravity, LoadTerm, PointLoad, Spring, SpringTerm, Traction, surface_load
 from .materials import Material
 from .newton import NewtonStats
@@ -107,9 +108,10 @@ class Problem:
         self.order = int(order)
         self.integration = integration
         self.min_fraction = float(min_fraction)
-        self.disc = Discretization(emb.mesh, self.order)
-        self.quad = stiffness_quadrature(emb, self.order, integration, self.min_fraction)
-        self.elastic = ElasticAssembler(self.disc, material, self.quad, chunk=chunk)
+        with building_problem(emb.n_nodes, emb.n_elements, self.order):
+            self.disc = Discretization(emb.mesh, self.order)
+            self.quad = stiffness_quadrature(emb, self.order, integration, self.min_fraction)
+            self.elastic = ElasticAssembler(self.disc, material, self.quad, chunk=chunk)
         self.bounds = mesh_bounds(emb.mesh.p.T)
         self.dirichlet: list[DirichletCondition] = []
         self.effects: list = []

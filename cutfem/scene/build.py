@@ -19,8 +19,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import CutfemError, SceneError
+from ..errors import CutfemError, ResourceError, SceneError
 from ..fem import Problem, as_region, make_material
+from .footprint import require_box_scene, require_scene
 from .specs import CutSpec, RegionSpec, SceneSpec, SpringLoad, scene_to_dict
 
 #: Names of every effect a scene can build, in the order ``summary.json`` lists them.
@@ -59,7 +60,8 @@ class BuildLog:
 
 
 def build_mesh(spec: SceneSpec):
-    """The uncut tetrahedral mesh of ``[mesh]`` (a ``skfem.MeshTet``)."""
+    """The uncut tetrahedral mesh of ``[mesh]`` (a ``skfem.MeshTet``), after the estimate of
+    the whole run has been checked against the available memory (ResourceError)."""
     from ..box_meshes import box_mesh
     from ..mesh_input import read_mesh
 
@@ -67,10 +69,13 @@ def build_mesh(spec: SceneSpec):
     try:
         if m.box is not None:
             b = m.box
+            require_box_scene(spec)            # before generating: a refusal in milliseconds
             return box_mesh(b.size, b.cells, b.pattern, origin=b.origin, perturb=b.perturb,
                             seed=b.seed)
-        return read_mesh(m.file)
-    except SceneError:
+        mesh = read_mesh(m.file)
+        require_scene(spec, mesh.p.shape[1], mesh.t.shape[1], mesh.p.shape[0])
+        return mesh
+    except (SceneError, ResourceError):
         raise
     except CutfemError as exc:
         key = "mesh.box" if m.box is not None else "mesh.file"

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConvergenceError, CutfemError, SceneError
+from ..errors import ConvergenceError, CutfemError, ResourceError, SceneError
 from ..fem import transfer_dofs
 from ..io import atomic_output_dir, write_summary
 from ..progress import Progress, as_progress
@@ -240,7 +240,7 @@ class _Run:
                     new = emb.carve((pts, tris))
                 else:
                     new = emb.cut((pts, tris), positions=positions)
-            except SceneError:
+            except (SceneError, ResourceError):
                 raise
             except CutfemError as exc:
                 raise SceneError(f"{spec.source}: cut[{i}]: {exc}") from None
