@@ -19,6 +19,7 @@ from .errors import (
     InputError,
     MeshError,
     RegionError,
+    ResourceError,
     SceneError,
     SingularSystemError,
     SolverError,
@@ -39,7 +40,8 @@ from .version import __version__
 
 __all__ = [
     "ConvergenceError", "CutError", "CutfemError", "CutfemWarning", "InputError", "MeshError",
-    "RegionError", "SceneError", "SingularSystemError", "EmbeddedMesh", "EmbeddedMesh2D",
+    "RegionError", "ResourceError", "SceneError", "SingularSystemError", "EmbeddedMesh",
+    "EmbeddedMesh2D",
     "SolverError", "SurfaceError", "as_tet_mesh", "as_tri_mesh", "box_mesh", "merge_surfaces",
     "check_tet_mesh", "check_tri_mesh", "polyline", "read_mesh", "read_surface",
     "Dynamics", "LinearElastic", "NeoHookean", "Problem", "StVenantKirchhoff", "locate",

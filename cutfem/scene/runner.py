@@ -33,6 +33,7 @@ from ..errors import (
     ConvergenceError,
     CutfemError,
     CutfemWarning,
+    ResourceError,
     SceneError,
     SingularSystemError,
     SolverError,
@@ -273,7 +274,7 @@ class _Run:
                     new = emb.carve((pts, tris))
                 else:
                     new = emb.cut((pts, tris), positions=positions)
-            except SceneError:
+            except (SceneError, ResourceError):
                 raise
             except CutfemError as exc:
                 raise SceneError(f"{spec.source}: cut[{i}]: {exc}") from None
