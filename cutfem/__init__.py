@@ -4,6 +4,7 @@ The cutting algorithm is that of Sifakis, Der and Fedkiw, "Arbitrary cutting of 
 tetrahedralized objects" (SCA 2007), with every topological decision made in exact arithmetic.
 """
 
+from . import study as study  # callable: cutfem.study(...) runs a study
 from .cutting.soup import merge_surfaces
 from .embedded import EmbeddedMesh
 from .errors import (

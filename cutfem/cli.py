@@ -1,7 +1,8 @@
 """The ``cutfem`` command line (``docs/cli.md``).
 
 Subcommands: ``run`` (a scene file, see ``docs/scene.md``), ``render`` (a picture of a run's
-output), ``cut`` (cut or carve a mesh with a surface and write VTK files).
+output), ``cut`` (cut or carve a mesh with a surface and write VTK files), ``report`` (the
+validation report), ``study`` (a parameter study, see ``docs/study.md``).
 
 Exit status 0 on success, 2 on bad input or a failed simulation with a one-line message on
 stderr (never a traceback for a user error), 1 for an unexpected internal failure (one line;
@@ -84,13 +85,28 @@ def _cmd_render(args) -> int:
     return 0
 
 
+def _cmd_study(args) -> int:
+    from .study import run_study
+
+    scheduler = "serial" if args.serial else args.scheduler
+    r = run_study(args.study, out=args.out, scheduler=scheduler, workers=args.workers,
+                  progress=_progress(args))
+    if not args.quiet:
+        failed = f", {r.failed} failed (see the error column)" if r.failed else ""
+        print(f"cutfem: wrote {r.out}: {len(r.rows)} variant(s){failed}; {r.computed} run on "
+              f"{r.scheduler}, {r.cached} cached; {r.wall:.1f} s")
+    return 0
+
+
 def _cmd_report(args) -> int:
     try:
         from validation.report import build_report
     except ImportError as exc:
         raise CutfemError("report: the validation package is not installed (install cutfem "
                           f"from its source tree: pip install -e .) ({exc})") from None
-    path = build_report(args.out, quick=args.quick, progress=not args.quiet)
+    scheduler = args.scheduler or ("local" if args.workers else "serial")
+    path = build_report(args.out, quick=args.quick, progress=not args.quiet,
+                        scheduler=scheduler, workers=args.workers)
     if not args.quiet:
         print(f"cutfem: wrote {path}")
     return 0
@@ -135,7 +151,26 @@ def build_parser() -> argparse.ArgumentParser:
                    "plots, VTK files of every case)")
     v.add_argument("--quick", action="store_true", help="fewer and smaller meshes (for CI)")
     v.add_argument("--quiet", action="store_true", help="print nothing on success, no bars")
+    v.add_argument("--workers", type=int, help="run the cases on a local Dask cluster of N "
+                   "worker processes (default: serially, in this process)")
+    v.add_argument("--scheduler", metavar="ADDRESS", help="run the cases on a running Dask "
+                   "scheduler (tcp://host:8786)")
     v.set_defaults(func=_cmd_report, verbose=False)
+
+    s = sub.add_parser("study", help="run a parameter study (docs/study.md): table and plots")
+    s.add_argument("study", help="study file (TOML)")
+    s.add_argument("--out", required=True, help="study directory (results, plots, the cache "
+                   "of every variant; a rerun computes only what is missing)")
+    w = s.add_mutually_exclusive_group()
+    w.add_argument("--serial", action="store_true", help="run in this process, without Dask")
+    w.add_argument("--scheduler", metavar="ADDRESS", help="'local' (a local Dask cluster) or "
+                   "the address of a running Dask scheduler (default: the study's run.scheduler)")
+    s.add_argument("--workers", type=int, help="worker processes of the local cluster "
+                   "(default: the study's run.workers, else one per core)")
+    g = s.add_mutually_exclusive_group()
+    g.add_argument("--quiet", action="store_true", help="print nothing on success, no bars")
+    g.add_argument("--verbose", action="store_true", help="one line per variant on stderr")
+    s.set_defaults(func=_cmd_study)
     return p
 
 

@@ -28,6 +28,11 @@ class SceneError(CutfemError, ValueError):
     """A scene file or scene description is invalid; the message names the key path."""
 
 
+class StudyError(SceneError):
+    """A study file or study description is invalid, or a study cannot run (for example its
+    scheduler cannot be reached); the message names the file and the key path."""
+
+
 class SolverError(CutfemError, RuntimeError):
     """A linear or nonlinear solve failed."""
 

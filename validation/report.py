@@ -7,6 +7,12 @@
 "Benchmarks", shows the latest figures of ``validation/bench/*.json``
 (:mod:`validation.bench_section`; the report does not run the benchmarks), plots in
 ``DIR/bench/``.
+
+Every variant of every case (and the conditioning comparison) is one task of
+:class:`cutfem.study.TaskRunner`: serially in this process by default, or with ``--workers N``
+(``cutfem report --workers N``) on a local Dask cluster, or with ``--scheduler ADDRESS`` on a
+running one. The report does not depend on where the tasks ran, apart from its timings, which
+each task measures itself.
 """
 
 from __future__ import annotations
@@ -22,7 +28,27 @@ from pathlib import Path
 
 import numpy as np
 
-from .runner import CASES, VARIANTS, CaseReport, pairwise_rates, pareto_front, run_case
+from cutfem.io import write_bytes
+from cutfem.study import TaskFailure, TaskRunner
+
+from .runner import (
+    CASES,
+    VARIANTS,
+    CaseReport,
+    CaseResult,
+    load_case,
+    pairwise_rates,
+    pareto_front,
+    summarize,
+)
+from .tasks import (
+    ReportTask,
+    VariantOutcome,
+    picture_data,
+    remeshing_rows,
+    report_tasks,
+    run_report_task,
+)
 
 COLORS = {"P1-element": "#1f77b4", "P1-fragment": "#17becf", "P2-element": "#d62728",
           "P2-fragment": "#ff7f0e"}
@@ -191,8 +217,8 @@ def accuracy_time_plot(r: CaseReport, path: Path) -> Path:
                    f"{r.name}: accuracy vs time")
 
 
-def picture(emb, disp: np.ndarray, path: Path, title: str = "") -> Path | None:
-    """Off-screen pyvista picture of the deformed cut mesh (displacement scaled for view)."""
+def render_picture(data: dict, path: Path, title: str = "") -> Path | None:
+    """Off-screen pyvista picture of :func:`validation.tasks.picture_data`."""
     try:
         import pyvista as pv
     except ImportError:                                   # pragma: no cover
@@ -201,27 +227,24 @@ def picture(emb, disp: np.ndarray, path: Path, title: str = "") -> Path | None:
 
     quiet_vtk()
     pv.OFF_SCREEN = True
-    rest = emb.mesh.p.T
-    size = float(np.max(rest.max(0) - rest.min(0)))
-    dmax = float(np.max(np.linalg.norm(disp, axis=1))) if len(disp) else 0.0
-    scale = 0.0 if dmax == 0 else min(1.0, 0.1 * size / dmax) if dmax > 0.1 * size else \
-        0.1 * size / dmax
-    pts, tris = emb.surface(rest + scale * disp)
-    s = emb.material_surface()
-    dmag = np.linalg.norm(np.einsum("nk,nkd->nd", s.vertex_bary,
-                                    disp[s.element_nodes[s.vertex_element]]), axis=1)
+    tris = data["triangles"]
     faces = np.hstack([np.full((len(tris), 1), 3), tris]).ravel()
-    poly = pv.PolyData(np.asarray(pts, float), faces)
-    poly.point_data["|u|"] = dmag
+    poly = pv.PolyData(data["points"], faces)
+    poly.point_data["|u|"] = data["dmag"]
     p = pv.Plotter(off_screen=True, window_size=(900, 420))
     p.add_mesh(poly, scalars="|u|", show_edges=True, edge_color="#444444", line_width=0.3,
                cmap="viridis", scalar_bar_args={"title": "|u|", "n_labels": 3})
-    p.add_text(f"{title}  (displacement x {scale:.3g})", font_size=9)
+    p.add_text(f"{title}  (displacement x {data['scale']:.3g})", font_size=9)
     p.view_vector((0.25, -0.35, 1.0), viewup=(0.0, 1.0, 0.0))
     p.camera.zoom(1.2)
     p.screenshot(str(path))
     p.close()
     return path
+
+
+def picture(emb, disp: np.ndarray, path: Path, title: str = "") -> Path | None:
+    """Off-screen pyvista picture of the deformed cut mesh (displacement scaled for view)."""
+    return render_picture(picture_data(emb, disp), path, title)
 
 
 def _b64(path: Path | None) -> str:
@@ -233,15 +256,13 @@ def _b64(path: Path | None) -> str:
 # ---------------------------------------------------------------------------- remeshing
 def remeshing_section(quick: bool) -> tuple[str, str] | None:
     """(html, markdown) of the conditioning comparison, if :mod:`validation.remeshing` exists."""
-    try:
-        from . import remeshing
-    except ImportError:
-        return None
-    try:
-        rows = remeshing.remeshing_table(quick)
-    except Exception as exc:                                     # report, do not hide
-        msg = f"remeshing_table failed: {type(exc).__name__}: {exc}"
-        return f'<p class="failtext">{html.escape(msg)}</p>', f"**{msg}**"
+    return format_remeshing(remeshing_rows(quick))
+
+
+def format_remeshing(rows: list[dict] | str | None) -> tuple[str, str] | None:
+    """(html, markdown) of the comparison's rows (a string: the error it failed with)."""
+    if isinstance(rows, str):
+        return f'<p class="failtext">{html.escape(rows)}</p>', f"**{rows}**"
     if not rows:
         return None
     head = list(rows[0].keys())
@@ -260,7 +281,8 @@ img{max-width:100%}.row{display:flex;gap:1em;flex-wrap:wrap}"""
 
 
 def build_report(out: str | Path, quick: bool = False, progress: bool = True,
-                 bench_dir: str | Path | None = None) -> Path:
+                 bench_dir: str | Path | None = None, scheduler: str = "serial",
+                 workers: int | None = None) -> Path:
     """Run every case and write the report.
 
     Parameters
@@ -274,6 +296,11 @@ def build_report(out: str | Path, quick: bool = False, progress: bool = True,
     bench_dir : path, optional
         Folder of the benchmark JSON files shown in the Benchmarks section (default
         ``validation/bench``). They are read, not rerun.
+    scheduler : ``"serial"``, ``"local"`` or a Dask scheduler address
+        Where the tasks (every variant of every case, and the conditioning comparison) run
+        (:class:`cutfem.study.TaskRunner`). The report is the same apart from its timings.
+    workers : int, optional
+        Worker processes of the local cluster (default: the cores).
 
     Returns
     -------
@@ -285,36 +312,78 @@ def build_report(out: str | Path, quick: bool = False, progress: bool = True,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    bar = tqdm(total=len(CASES) * len(VARIANTS), desc="validation", file=sys.stderr,
+    tasks = report_tasks(quick)
+    results: dict[str, list] = {name: [None] * len(VARIANTS) for name in CASES}
+    reports: dict[str, CaseReport] = {}
+    remeshing = None
+    bar = tqdm(total=len(tasks), desc="validation", file=sys.stderr,
                disable=not (progress and sys.stderr.isatty()))
-    reports: list[CaseReport] = []
-    for name in CASES:
-        bar.set_postfix_str(name)
-        case_dir = out / name
-        try:
-            rep = run_case(name, quick=quick, out_dir=case_dir,
-                           on_variant=lambda _lab: bar.update(1))
-        except Exception as exc:                                 # pragma: no cover
-            print(f"case {name} failed: {exc}", file=sys.stderr)
-            continue
-        case_dir.mkdir(parents=True, exist_ok=True)
-        rep.files["convergence"] = convergence_plot(rep, case_dir / "convergence.png")
-        rep.files["accuracy_time"] = accuracy_time_plot(rep, case_dir / "accuracy_time.png")
-        pick = next((r for r in rep.results if r.label == "P2-fragment" and r.artifact),
-                    next((r for r in rep.results if r.artifact), None))
-        if pick is not None:
-            try:
-                rep.files["picture"] = picture(*pick.artifact, case_dir / "deformed.png",
-                                               f"{name}, {pick.label}, finest level")
-            except Exception as exc:                             # pragma: no cover
-                print(f"picture of {name} failed: {exc}", file=sys.stderr)
-        for r in rep.results:
-            r.artifact = None
-        reports.append(rep)
+    done = failed = 0
+    with TaskRunner(scheduler, workers) as runner:
+        description = runner.description
+        for i, outcome in runner.run(run_report_task, tasks):
+            task = tasks[i]
+            outcome = _as_outcome(task, outcome, TaskFailure)
+            done += 1
+            if task.kind == "remeshing":
+                remeshing = format_remeshing(outcome[0])
+            else:
+                failed += any(n.startswith("FAILED") for n in outcome.result.notes)
+                _write_files(out / task.name, outcome.files)
+                results[task.name][VARIANTS.index((task.order, task.integration))] = outcome
+                if all(r is not None for r in results[task.name]):
+                    reports[task.name] = _finish_case(task.name, results.pop(task.name), out,
+                                                      quick)
+            bar.update(1)
+            bar.set_postfix_str(f"done {done}, running {min(runner.threads, len(tasks) - done)}"
+                                f", failed {failed}")
     bar.close()
     wall = time.perf_counter() - t_start
-    _write(out, reports, quick, wall, bench_dir)
+    _write(out, [reports[n] for n in CASES if reports.get(n) is not None], quick, wall,
+           bench_dir, remeshing, description)
     return out / "index.html"
+
+
+def _as_outcome(task: ReportTask, outcome, failure_type):
+    """A finished task's outcome; a task whose worker failed becomes a failed variant (or a
+    failed section), never a missing one."""
+    if not isinstance(outcome, failure_type):
+        return outcome
+    msg = f"FAILED: {outcome.error}"
+    if task.kind == "remeshing":
+        return msg, 0.0
+    return VariantOutcome(CaseResult(name=task.name, order=task.order,
+                                     integration=task.integration, levels=[], notes=[msg]), 0.0)
+
+
+def _write_files(folder: Path, files: dict[str, bytes]) -> None:
+    if files:
+        folder.mkdir(parents=True, exist_ok=True)
+    for name, data in files.items():
+        write_bytes(folder / name, data)
+
+
+def _finish_case(name: str, outcomes: list[VariantOutcome], out: Path, quick: bool):
+    """Summary, plots and picture of a case whose variants have all finished."""
+    case_dir = out / name
+    results = [o.result for o in outcomes]
+    try:
+        rep = summarize(load_case(name), results, sum(o.seconds for o in outcomes), quick)
+    except Exception as exc:                                     # pragma: no cover
+        print(f"case {name} failed: {exc}", file=sys.stderr)
+        return None
+    case_dir.mkdir(parents=True, exist_ok=True)
+    rep.files["convergence"] = convergence_plot(rep, case_dir / "convergence.png")
+    rep.files["accuracy_time"] = accuracy_time_plot(rep, case_dir / "accuracy_time.png")
+    pick = next((o for o in outcomes if o.result.label == "P2-fragment" and o.picture),
+                next((o for o in outcomes if o.picture), None))
+    if pick is not None:
+        try:
+            rep.files["picture"] = render_picture(pick.picture, case_dir / "deformed.png",
+                                                  f"{name}, {pick.result.label}, finest level")
+        except Exception as exc:                                 # pragma: no cover
+            print(f"picture of {name} failed: {exc}", file=sys.stderr)
+    return rep
 
 
 def benchmarks_section(out: Path, bench_dir: str | Path | None = None) -> tuple[str, str]:
@@ -329,15 +398,17 @@ def benchmarks_section(out: Path, bench_dir: str | Path | None = None) -> tuple[
 
 
 def _write(out: Path, reports: list[CaseReport], quick: bool, wall: float,
-           bench_dir: str | Path | None = None) -> None:
+           bench_dir: str | Path | None = None, rem: tuple[str, str] | None = None,
+           where: str = "serial") -> None:
     n_pass = sum(r.passed for r in reports)
     mode = "quick" if quick else "full"
     head = (f"{n_pass} of {len(reports)} cases pass; {mode} mode; wall time {wall:.0f} s on "
-            f"{os.cpu_count()} cores. Errors are relative to the reference; rates are "
+            f"{os.cpu_count()} cores ({where}). Errors are relative to the reference; rates are "
             "least-squares slopes of log(error) over log(h) on the last three levels (above "
             "the case's reference-accuracy floor). Expected rates: REFERENCES.md section 5. "
-            "Timings include mesh generation and cutting (computed once per level and charged "
-            "to every variant).")
+            "Timings include mesh generation and cutting (computed once per level in each process "
+            "and charged to every variant); each variant's stage times are measured inside "
+            "its task.")
     srows = summary_rows(reports)
     H = [f"<html><head><meta charset='utf-8'><title>cutfem validation</title>"
          f"<style>{CSS}</style></head><body><h1>cutfem validation report</h1>",
@@ -345,7 +416,6 @@ def _write(out: Path, reports: list[CaseReport], quick: bool, wall: float,
          html_table(SUMMARY_HEAD, srows)]
     M = ["# cutfem validation report", "", head, "", "## Summary", "",
          md_table(SUMMARY_HEAD, srows), ""]
-    rem = remeshing_section(quick)
     if rem is not None:
         H += ["<h2>Conditioning: cut mesh vs conforming remeshing</h2>", rem[0]]
         M += ["## Conditioning: cut mesh vs conforming remeshing", "", rem[1], ""]
@@ -396,9 +466,14 @@ def main(argv=None) -> int:
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     ap.add_argument("--bench-dir", default=None,
                     help="folder of the benchmark JSON files (default validation/bench)")
+    ap.add_argument("--workers", type=int, default=None,
+                    help="run on a local Dask cluster of N worker processes")
+    ap.add_argument("--scheduler", default=None,
+                    help="run on a running Dask scheduler (tcp://host:8786)")
     args = ap.parse_args(argv)
+    scheduler = args.scheduler or ("local" if args.workers else "serial")
     path = build_report(args.out, quick=args.quick, progress=not args.no_progress,
-                        bench_dir=args.bench_dir)
+                        bench_dir=args.bench_dir, scheduler=scheduler, workers=args.workers)
     print(path)
     return 0
 

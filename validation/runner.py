@@ -321,6 +321,29 @@ def summarize(mod, results: list[CaseResult], wall: float, quick: bool = False) 
         time_to_1pc_variant=None if t1 is None else t1[2], passed=passed, wall=wall)
 
 
+def run_variant(name: str, order: int, integration: str, quick: bool = False) -> CaseResult:
+    """One variant of a case over its refinement sequence; a failure becomes a result (its
+    ``notes`` say ``FAILED: ...``), never an exception."""
+    mod = load_case(name)
+    try:
+        return mod.run(mod.levels(order, quick), order, integration, quick)
+    except Exception as exc:                           # a failure is a result, never dropped
+        return CaseResult(name=name, order=order, integration=integration, levels=[],
+                          notes=[f"FAILED: {type(exc).__name__}: {exc}"])
+
+
+def save_artifact(res: CaseResult, out_dir: str | Path) -> Path | None:
+    """Write the finest level of a variant as ``out_dir/<variant>.vtu`` (+ ``_surface.vtp``)."""
+    if res.artifact is None:
+        return None
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    emb, disp = res.artifact
+    path = out / f"{res.label}.vtu"
+    emb.save(path, positions=emb.mesh.p.T + disp)
+    return path
+
+
 def run_case(name: str, quick: bool = False, out_dir: str | Path | None = None,
              variants: Iterable[tuple[int, str]] = VARIANTS,
              on_variant: Callable[[str], None] | None = None) -> CaseReport:
@@ -342,18 +365,10 @@ def run_case(name: str, quick: bool = False, out_dir: str | Path | None = None,
     t0 = time.perf_counter()
     results = []
     for order, integ in variants:
-        try:
-            res = mod.run(mod.levels(order, quick), order, integ, quick)
-        except Exception as exc:                       # a failure is a result, never dropped
-            res = CaseResult(name=name, order=order, integration=integ, levels=[],
-                             notes=[f"FAILED: {type(exc).__name__}: {exc}"])
+        res = run_variant(name, order, integ, quick)
         results.append(res)
-        if out_dir is not None and res.artifact is not None:
-            out = Path(out_dir)
-            out.mkdir(parents=True, exist_ok=True)
-            emb, disp = res.artifact
-            emb.save(out / f"{res.label}.vtu", positions=emb.mesh.p.T + disp)
+        if out_dir is not None:
+            save_artifact(res, out_dir)
         if on_variant is not None:
             on_variant(res.label)
-    rep = summarize(mod, results, time.perf_counter() - t0, quick)
-    return rep
+    return summarize(mod, results, time.perf_counter() - t0, quick)
