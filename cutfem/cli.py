@@ -112,6 +112,17 @@ def _cmd_report(args) -> int:
     return 0
 
 
+def _positive(text: str) -> int:
+    """An argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="cutfem", description="Cut tetrahedral meshes with "
                                 "triangle surfaces and simulate the result.")
@@ -151,9 +162,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "plots, VTK files of every case)")
     v.add_argument("--quick", action="store_true", help="fewer and smaller meshes (for CI)")
     v.add_argument("--quiet", action="store_true", help="print nothing on success, no bars")
-    v.add_argument("--workers", type=int, help="run the cases on a local Dask cluster of N "
-                   "worker processes (default: serially, in this process)")
-    v.add_argument("--scheduler", metavar="ADDRESS", help="run the cases on a running Dask "
+    x = v.add_mutually_exclusive_group()
+    x.add_argument("--workers", type=_positive, help="run the cases on a local Dask cluster of "
+                   "N worker processes (default: serially, in this process)")
+    x.add_argument("--scheduler", metavar="ADDRESS", help="run the cases on a running Dask "
                    "scheduler (tcp://host:8786)")
     v.set_defaults(func=_cmd_report, verbose=False)
 
@@ -165,7 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--serial", action="store_true", help="run in this process, without Dask")
     w.add_argument("--scheduler", metavar="ADDRESS", help="'local' (a local Dask cluster) or "
                    "the address of a running Dask scheduler (default: the study's run.scheduler)")
-    s.add_argument("--workers", type=int, help="worker processes of the local cluster "
+    s.add_argument("--workers", type=_positive, help="worker processes of the local cluster "
                    "(default: the study's run.workers, else one per core)")
     g = s.add_mutually_exclusive_group()
     g.add_argument("--quiet", action="store_true", help="print nothing on success, no bars")

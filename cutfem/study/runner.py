@@ -160,6 +160,9 @@ def run_study(study: StudySpec | Mapping | str | os.PathLike, out: str | os.Path
     out = _prepare_dir(Path(out))
     sched = scheduler or spec.run.scheduler
     n_workers = workers or spec.run.workers
+    if n_workers is not None and (isinstance(n_workers, bool) or not isinstance(n_workers, int)
+                                  or n_workers < 1):
+        raise StudyError(f"workers: expected a positive integer, got {n_workers!r}")
     records: dict[int, dict] = {}
     todo = []
     for v in spec.variants:
