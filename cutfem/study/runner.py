@@ -35,7 +35,10 @@ from typing import Any
 from ..errors import CutfemError, StudyError
 from ..io import atomic_output_dir, read_summary, to_jsonable, write_summary
 from ..progress import Progress, as_progress
+from ..scene import Scene
+from ..version import __version__
 from .execute import TaskFailure, TaskRunner
+from .plots import write_plots
 from .schema import StudySpec, Variant, load_study, validate_study_dict
 from .tables import table_rows, write_tables
 
@@ -57,8 +60,6 @@ def run_variant(task: VariantTask) -> dict:
     The record is ``{"status": "ok", "summary": ..., "energy": {"strain", "potential"},
     "seconds": ...}`` or ``{"status": "failed", "error": "...", "cacheable": bool, ...}``.
     """
-    from ..scene import Scene
-
     t0 = time.perf_counter()
     try:
         result = Scene(task.scene).run(out=task.out, progress="quiet")
@@ -188,8 +189,6 @@ def run_study(study: StudySpec | Mapping | str | os.PathLike, out: str | os.Path
     write_tables(out, spec, rows, columns, counts, wall, description)
     plots = []
     if spec.collect.plots:
-        from .plots import write_plots
-
         plots = write_plots(out / "plots", spec, rows)
     return StudyResult(spec=spec, rows=rows, columns=columns, out=out, computed=len(todo),
                        cached=n_cached, failed=n_failed, wall=wall, scheduler=description,
@@ -274,8 +273,6 @@ def _cached(out: Path, v: Variant, want_files: bool) -> dict | None:
 
 def _store(out: Path, v: Variant, rec: dict) -> None:
     """Write a variant's record into ``DIR/variants/<key>/`` (``variant.json`` last)."""
-    from .. import __version__
-
     folder = out / "variants" / v.key
     meta = {k: val for k, val in rec.items() if k != "summary"}
     meta.update(hash=v.hash, parameters=v.parameters, labels=v.labels,

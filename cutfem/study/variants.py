@@ -24,6 +24,7 @@ from typing import Any
 
 from ..scene import scene_to_dict
 from ..scene.schema import List, Table, Tables, Tagged
+from ..version import __version__
 
 #: Changing this invalidates every cached variant (the meaning of a cached record changed).
 CACHE_VERSION = 1
@@ -139,8 +140,6 @@ def scene_hash(spec: Any) -> str:
     values (floats compared bit for bit through their shortest round-trip repr), the same
     defaults and the same input files (by content, wherever they are stored).
     """
-    from .. import __version__
-
     doc = {"cache": CACHE_VERSION, "cutfem": __version__,
            "scene": scene_to_dict(_digest_files(spec))}
     text = json.dumps(doc, sort_keys=True, separators=(",", ":"), allow_nan=False)
