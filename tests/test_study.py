@@ -404,3 +404,17 @@ def test_the_module_is_callable_and_the_docs_example_is_valid():
     fronts = [v.scene.cut[0].triangles.points[0][0] for v in s.variants]
     assert np.allclose(np.array(fronts), 100.0 - np.array([v.labels["a"] for v in s.variants]))
     assert callable(cutfem.study) and cutfem.study.run_study is run_study
+
+
+def test_variants_with_the_same_scene_run_once(tmp_path, monkeypatch):
+    import cutfem.study.runner as runner
+
+    calls = []
+    real = runner.run_variant
+    monkeypatch.setattr(runner, "run_variant", lambda task: calls.append(task) or real(task))
+    # 1000 and 1000.0 are the same scene; so is a default written out explicitly
+    d = study_dict(vary=[{"key": "material.E", "values": [1000, 1000.0, 2000.0]}])
+    r = run_study(d, out=tmp_path / "s")
+    assert len(calls) == 2 and r.computed == 3
+    assert r.rows[0]["hash"] == r.rows[1]["hash"] != r.rows[2]["hash"]
+    assert r.rows[0]["energy.strain"] == r.rows[1]["energy.strain"]

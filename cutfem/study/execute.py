@@ -56,7 +56,8 @@ def usable_cores() -> int:
 
 @contextlib.contextmanager
 def single_threaded_blas() -> Iterator[None]:
-    """BLAS and OpenMP pools limited to one thread for the duration of the block."""
+    """BLAS and OpenMP pools limited to one thread for the duration of the block (the loaded
+    libraries are scanned on every call, ~10 ms, so that one loaded by an earlier task counts)."""
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1):
@@ -139,8 +140,14 @@ class TaskRunner:
                 warnings.catch_warnings():
             # the scheduler's HTTP endpoint moves to a free port when 8787 is taken: not news
             warnings.filterwarnings("ignore", message="Port .* is already in use")
-            self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                         dashboard_address=None)
+            try:
+                self._cluster = LocalCluster(n_workers=n, threads_per_worker=1,
+                                             processes=True, dashboard_address=None)
+            except Exception as exc:
+                raise StudyError(
+                    f"cannot start a local Dask cluster of {n} worker(s): {_describe(exc)}; in "
+                    "a Python script, run the study under `if __name__ == \"__main__\":` (the "
+                    "workers import the script), or use scheduler=\"serial\"") from None
         self.client = Client(self._cluster)
 
     def _connect(self, address: str) -> None:
@@ -162,12 +169,13 @@ class TaskRunner:
 
     @property
     def description(self) -> str:
-        """``"serial"``, ``"local cluster, 2 workers"`` or ``"scheduler ADDRESS, N threads"``."""
+        """``"serial"``, ``"local cluster, 2 worker(s)"`` or ``"scheduler ADDRESS, N worker
+        thread(s)"`` (the threads of the workers connected when it is asked)."""
         if self.client is None:
             return "serial"
         if self._cluster is not None:
             return f"local cluster, {len(self.client.nthreads())} worker(s)"
-        return f"scheduler {self.scheduler}, {self.threads} thread(s)"
+        return f"scheduler {self.scheduler}, {sum(self.client.nthreads().values())} thread(s)"
 
     def run(self, fn: Callable[[Any], Any], items: Sequence[Any],
             keys: Sequence[str] | None = None) -> Iterator[tuple[int, Any]]:

@@ -197,30 +197,40 @@ def run_study(study: StudySpec | Mapping | str | os.PathLike, out: str | os.Path
 
 def _run_todo(runner: TaskRunner, todo: list[Variant], spec: StudySpec, out: Path,
               records: dict, prog: Progress, n_cached: int) -> None:
+    """Run the variants of ``todo`` (one task per distinct scene) and store their records."""
     total = n_cached + len(todo)
     want_files = spec.collect.outputs
+    same: dict[str, list[Variant]] = {}
+    for v in todo:                        # variants with the same scene are computed once
+        same.setdefault(v.hash, []).append(v)
+    first = [group[0] for group in same.values()]
     tasks = [VariantTask(v.scene, str(out / "variants" / v.key) if want_files else None)
-             for v in todo]
+             for v in first]
     done = failed = 0
+    left = len(first)
     with prog.bar(total, "variants", unit="variant") as bar:
         bar.update(n_cached)
-        bar.set_postfix_str(_status(done + n_cached, min(runner.threads, len(todo)), failed))
-        for i, rec in runner.run(run_variant, tasks, keys=[v.key for v in todo]):
-            v = todo[i]
+        bar.set_postfix_str(_status(n_cached, min(runner.threads, left), 0))
+        for i, rec in runner.run(run_variant, tasks, keys=[v.key for v in first]):
+            group = same[first[i].hash]
             if isinstance(rec, TaskFailure):
                 rec = {"status": "failed", "error": rec.error, "cacheable": False,
                        "seconds": None, "outputs": False}
-            _store(out, v, rec)
-            records[v.index] = rec
-            done += 1
-            failed += rec["status"] != "ok"
-            bar.update()
-            running = min(runner.threads, len(todo) - done)
-            bar.set_postfix_str(_status(done + n_cached, running, failed))
-            what = "ok" if rec["status"] == "ok" else f"FAILED ({rec['error']})"
-            seconds = rec.get("seconds")
-            took = f", {seconds:.2f} s" if seconds is not None else ""
-            prog.message(f"variant {v.index} ({_params(v)}): {what}{took}")
+            _store(out, group[0], rec)
+            for v in group:
+                records[v.index] = rec
+                prog.message(f"variant {v.index} ({_params(v)}): {_outcome(rec)}")
+            done += len(group)
+            left -= 1
+            failed += len(group) * (rec["status"] != "ok")
+            bar.update(len(group))
+            bar.set_postfix_str(_status(done + n_cached, min(runner.threads, left), failed))
+
+
+def _outcome(rec: dict) -> str:
+    what = "ok" if rec["status"] == "ok" else f"FAILED ({rec['error']})"
+    seconds = rec.get("seconds")
+    return what + (f", {seconds:.2f} s" if seconds is not None else "")
 
 
 def _status(done: int, running: int, failed: int) -> str:

@@ -13,6 +13,7 @@ validated study (:class:`StudySpec` and its parts, :class:`Variant`).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import tomllib
@@ -368,7 +369,7 @@ def validate_study_dict(d: Mapping[str, Any], source: str = "<dict>",
     variants = _expand(spec, ctx)
     if ctx.errors:
         _raise(ctx.errors, source)
-    return StudySpec(**{**spec.__dict__, "variants": tuple(variants)})
+    return dataclasses.replace(spec, variants=tuple(variants))
 
 
 def _read_toml(path: Path, source: str) -> dict:
