@@ -12,6 +12,7 @@ stderr (never a traceback for a user error), 1 for an unexpected internal failur
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -62,6 +63,9 @@ def _cmd_run(args) -> int:
     from .scene import Scene
 
     scene = Scene.from_toml(args.scene)
+    if args.format:                          # overrides the scene's output.format
+        scene.spec = dataclasses.replace(
+            scene.spec, output=dataclasses.replace(scene.spec.output, format=args.format))
     out = Path(args.out)
     out.absolute().parent.mkdir(parents=True, exist_ok=True)
     progress = _progress(args)
@@ -141,6 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run a scene file (docs/scene.md) and write its outputs")
     r.add_argument("scene", help="scene file (TOML)")
     r.add_argument("--out", required=True, help="output directory (replaced atomically)")
+    r.add_argument("--format", choices=("vtk", "xdmf"), help="the volume series as VTU + PVD "
+                   "files or as XDMF + HDF5 (default: the scene's output.format)")
     g = r.add_mutually_exclusive_group()
     g.add_argument("--quiet", action="store_true", help="print nothing on success, no bars")
     g.add_argument("--verbose", action="store_true", help="one line per stage on stderr")

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import CutfemError
+from .io.xdmf import read_frame
 
 COLORS = ("piece", "displacement")
 
@@ -78,7 +79,10 @@ def load_frame(directory: str | os.PathLike, frame: int = -1):
             from None
     if surf is not None and (d / surf).is_file():
         return pv.read(d / surf)
-    grid = pv.read(d / vol)
+    if vol.endswith(".xdmf"):                # output.format = "xdmf": one file, all frames
+        grid = read_frame(d / vol, range(len(files))[frame])
+    else:
+        grid = pv.read(d / vol)
     if "displacement" in grid.point_data:
         grid = grid.warp_by_vector("displacement", factor=1.0)
     return grid.extract_surface()

@@ -134,3 +134,77 @@ def test_a_new_mesh_starts_a_new_grid_and_nothing_half_written_stays(tmp_path, v
             s.write_frame(0.0, vol.points, cells, {"displacement": np.full((3, 3), np.nan)})
     assert sorted(p.name for p in tmp_path.iterdir()) == ["volume.h5", "volume.xdmf",
                                                           "volume_mesh.xdmf"]
+
+
+def _frames_equal(vtk_dir, xdmf_dir):
+    """Every frame of the VTU run equals the XDMF run's (VTK's reader), array for array."""
+    import json
+
+    from cutfem.io.xdmf import read_frame
+
+    frames = json.loads((vtk_dir / "summary.json").read_text())["frames"]
+    xframes = json.loads((xdmf_dir / "summary.json").read_text())["frames"]
+    assert [f["time"] for f in frames] == [f["time"] for f in xframes]
+    assert {f["volume"] for f in xframes} == {"volume.xdmf"}
+    for k, f in enumerate(frames):
+        v = pv.read(vtk_dir / f["volume"])
+        g = read_frame(xdmf_dir / "volume.xdmf", k)
+        assert np.array_equal(g.points, v.points) and g.n_cells == v.n_cells
+        assert np.array_equal(g.celltypes, v.celltypes)
+        assert np.array_equal(g.cell_connectivity, v.cell_connectivity)
+        assert set(g.point_data.keys()) == set(v.point_data.keys())
+        for name in v.point_data.keys():
+            assert np.array_equal(g.point_data[name], v.point_data[name]), name
+        assert set(g.cell_data.keys()) == set(v.cell_data.keys())
+        for name in v.cell_data.keys():
+            got = g.cell_data[name]
+            if name == "stress":                 # 3 x 3 from XDMF, Voigt in the .vtu
+                got = got.reshape(-1, 3, 3)[:, [0, 1, 2, 1, 0, 0], [0, 1, 2, 2, 2, 1]]
+            assert np.array_equal(got, v.cell_data[name]), name
+    return len(frames)
+
+
+def test_a_dynamic_run_with_a_progressive_cut_in_both_formats(tmp_path):
+    from cutfem.cli import main
+
+    scene = tmp_path / "s.toml"
+    scene.write_text("""
+[mesh]
+box = { size = [4.0, 1.0, 1.0], cells = [4, 2, 2] }
+[material]
+E = 1000.0
+nu = 0.3
+density = 1.0
+[[cut]]
+plane = { point = [2.3, 0.5, 0.5], normal = [1.0, 0.3, 0.0] }
+[[cut]]
+plane = { point = [1.3, 0.5, 0.5], normal = [1.0, 0.0, 0.0] }
+time = 0.02
+[[boundary]]
+region = { side = "x-" }
+[[load]]
+kind = "gravity"
+acceleration = [0.0, -9.81, 0.0]
+[time]
+dt = 0.01
+t_end = 0.04
+""")
+    assert main(["run", str(scene), "--out", str(tmp_path / "vtk"), "--quiet"]) == 0
+    assert main(["run", str(scene), "--out", str(tmp_path / "xdmf"), "--quiet",
+                 "--format", "xdmf"]) == 0
+    assert not list((tmp_path / "xdmf").glob("*.vtu"))
+    assert (tmp_path / "xdmf" / "surface.pvd").is_file()         # the surface stays VTP
+    assert _frames_equal(tmp_path / "vtk", tmp_path / "xdmf") == 4
+    names = [g.get("Name") for g in ET.parse(tmp_path / "xdmf" / "volume_mesh.xdmf")
+             .getroot().find("Domain")]
+    assert names == ["mesh", "piece", "parent", "mesh_1", "piece_1", "parent_1"]
+
+
+def test_a_p2_run_with_tetra10_cells_in_both_formats(tmp_path):
+    scene = {**SCENE, "discretization": {"order": 2}, "output": {"p2_output": True}}
+    cutfem.Scene(scene).run(out=tmp_path / "vtk", progress="quiet")
+    scene["output"] = {"p2_output": True, "format": "xdmf"}
+    cutfem.Scene(scene).run(out=tmp_path / "xdmf", progress="quiet")
+    assert _frames_equal(tmp_path / "vtk", tmp_path / "xdmf") == 1
+    root = ET.parse(tmp_path / "xdmf" / "volume_mesh.xdmf").getroot()
+    assert root.find("Domain/Grid/Topology").get("TopologyType") == "Tetrahedron_10"

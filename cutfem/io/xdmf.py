@@ -174,6 +174,24 @@ class XdmfSeries:
         shutil.rmtree(self._tmp, ignore_errors=True)
 
 
+def read_frame(path: str | os.PathLike, index: int = -1):
+    """Frame ``index`` of an XDMF volume series as a ``pyvista.UnstructuredGrid`` (VTK's XDMF
+    reader; the stress as a 3 x 3 tensor, 9 components)."""
+    import pyvista as pv
+
+    reader = pv.get_reader(str(path))
+    times = list(reader.time_values)
+    if not times:
+        raise OutputError(f"{path}: not an XDMF time series")
+    try:
+        reader.set_active_time_value(times[index])
+    except IndexError:
+        raise OutputError(f"{path}: frame {index} does not exist (there are {len(times)})") \
+            from None
+    blocks = reader.read()
+    return blocks[blocks.keys().index("TimeSeries_meshio")]
+
+
 def tensor_from_xdmf(values) -> np.ndarray:
     """Voigt-order (``xx, yy, zz, yz, xz, xy``) components of XDMF ``Tensor6`` values."""
     a = np.asarray(values)

@@ -3,7 +3,9 @@
 A :class:`FrameWriter` writes, for every frame it is given, ``volume_NNNN.vtu`` (the simulation
 mesh at rest with the displacement and the selected cell fields) and, unless
 ``output.surface = false``, ``surface_NNNN.vtp`` (the material surface in the deformed state),
-then ``volume.pvd`` / ``surface.pvd``. The files and arrays are described in ``docs/outputs.md``.
+then ``volume.pvd`` / ``surface.pvd``. With ``output.format = "xdmf"`` the volume frames go
+into one XDMF series instead (``volume.xdmf``, ``volume.h5``, ``volume_mesh.xdmf``:
+:mod:`cutfem.io.xdmf`). The files and arrays are described in ``docs/outputs.md``.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io import frame_name, write_pvd, write_surface, write_volume
+from ..io.xdmf import XdmfSeries
 from .specs import OutputSpec
 
 VOLUME_CELL_FIELDS = ("piece", "parent", "material_fraction", "stress", "von_mises",
@@ -35,25 +38,29 @@ class FrameWriter:
         self.tmp = Path(tmp)
         self.entries: list[dict] = []
         self._surface = None                 # (problem, surface, point operator)
+        self._xdmf = XdmfSeries(self.tmp / "volume.xdmf") if output.format == "xdmf" else None
 
     def write(self, t: float, emb, prob, u: np.ndarray, v: np.ndarray | None,
               fields: dict) -> None:
         """Write frame number ``len(entries)`` at time (or load factor) ``t``."""
         index = len(self.entries)
-        vname = self._write_volume(index, emb, prob, u, v, fields)
+        vname = self._write_volume(index, t, emb, prob, u, v, fields)
         sname = self._write_surface(index, emb, prob, u, v, fields) if self.output.surface \
             else None
         self.entries.append({"index": index, "time": float(t), "volume": vname,
                              "surface": sname})
 
     def write_series(self) -> None:
-        """The ``.pvd`` collections of the frames written."""
+        """The ``.pvd`` collections of the frames written (and the XDMF series' last part)."""
         e = self.entries
-        write_pvd(self.tmp / "volume.pvd", [(f["time"], f["volume"]) for f in e])
+        if self._xdmf is not None:
+            self._xdmf.close()
+        else:
+            write_pvd(self.tmp / "volume.pvd", [(f["time"], f["volume"]) for f in e])
         if self.output.surface:
             write_pvd(self.tmp / "surface.pvd", [(f["time"], f["surface"]) for f in e])
 
-    def _write_volume(self, index: int, emb, prob, u, v, fields: dict) -> str:
+    def _write_volume(self, index: int, t: float, emb, prob, u, v, fields: dict) -> str:
         out, disc = self.output, prob.disc
         want = set(out.fields)
         cell = {"piece": emb.pieces, "parent": emb.element_parent,
@@ -72,6 +79,10 @@ class FrameWriter:
             pdata["displacement"] = U
         if "velocity" in want and V is not None:
             pdata["velocity"] = V
+        if self._xdmf is not None:
+            points, cells = p2 if p2 is not None else (emb.mesh.p.T, emb.mesh.t.T)
+            self._xdmf.write_frame(t, points, cells, pdata, cdata)
+            return self._xdmf.path.name
         name = frame_name("volume", index, "vtu")
         write_volume(self.tmp / name, emb.mesh.p.T, emb.mesh.t.T, point_data=pdata,
                      cell_data=cdata, p2=p2)

@@ -352,6 +352,8 @@ OUTPUT = Table({
                   doc="fields written to the volume and surface files (default: all)"),
     "p2_output": Key(Boolean(), default=False, doc="write quadratic tetra10 cells (order 2)"),
     "surface": Key(Boolean(), default=True, doc="write the material surface series"),
+    "format": Key(String(("vtk", "xdmf")), default="vtk", doc="the volume series: VTU files "
+                  "and a PVD collection, or one XDMF file with its HDF5 data"),
 }, cls=OutputSpec)
 
 #: The whole scene schema. ``docs/scene.md`` documents every key in it.

@@ -197,6 +197,7 @@ class OutputSpec:
     fields: tuple[str, ...] = ()
     p2_output: bool = False
     surface: bool = True
+    format: str = "vtk"
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,8 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from .variants import Token, format_key_path, suggestion
+from ..scene.validator import suggest
+from .variants import Token, format_key_path
 
 #: Keys of the record that a quantity may start with, and (where the set of keys is fixed)
 #: the keys below them (``docs/outputs.md``).
@@ -48,7 +49,7 @@ def check_quantity(tokens: Sequence[Token], probe_names: Sequence[str]) -> str |
     """Why ``tokens`` cannot be a quantity of a run of a scene with these probes, or None."""
     head = tokens[0]
     if head not in SECTIONS:
-        return f"unknown quantity section {head!r}" + suggestion(str(head), list(SECTIONS))
+        return f"unknown quantity section {head!r}" + suggest(str(head), list(SECTIONS))
     keys = SECTIONS[head]
     if len(tokens) == 1:
         return None if head == "volume" else (
@@ -56,13 +57,13 @@ def check_quantity(tokens: Sequence[Token], probe_names: Sequence[str]) -> str |
     second = tokens[1]
     if keys is not None:
         if not isinstance(second, str) or second not in keys:
-            return f"unknown key {second!r} in {head}" + suggestion(str(second), list(keys))
+            return f"unknown key {second!r} in {head}" + suggest(str(second), list(keys))
         return None
     if head == "probes":
         if second not in probe_names:
             known = ", ".join(repr(p) for p in probe_names) or "none"
             return (f"no probe named {second!r} in the scene (probes: {known})"
-                    + suggestion(str(second), list(probe_names)))
+                    + suggest(str(second), list(probe_names)))
         if len(tokens) < 3 or tokens[2] not in ("displacement", "point"):
             return (f"a probe quantity is probes.{second}.displacement (or .point), optionally "
                     "with a component index such as [1]")

@@ -24,9 +24,10 @@ from typing import Any
 
 from ..errors import SceneError, StudyError
 from ..scene import SCENE_SCHEMA, SceneSpec, load_scene, validate_scene_dict
-from ..scene.schema import (
+from ..scene.validator import (
     INVALID,
     Boolean,
+    Context,
     FilePath,
     Integer,
     Key,
@@ -35,17 +36,12 @@ from ..scene.schema import (
     Table,
     Tables,
     Type,
+    check_document,
+    describe,
+    suggest,
 )
 from .quantities import check_quantity, quantity_name
-from .variants import (
-    Token,
-    check_key_path,
-    combine,
-    parse_key_path,
-    scene_hash,
-    set_value,
-    suggestion,
-)
+from .variants import Token, check_key_path, combine, parse_key_path, scene_hash, set_value
 
 # --------------------------------------------------------------------------- validated study
 
@@ -134,19 +130,6 @@ class StudySpec:
 # --------------------------------------------------------------------------- types of the file
 
 
-class _Context:
-    """Collects the errors of one validation (what the scene schema's types report to)."""
-
-    def __init__(self, source: str, base_dir: Path):
-        self.source = source
-        self.base_dir = base_dir
-        self.errors: list[str] = []
-
-    def error(self, path: str, message: str) -> Any:
-        self.errors.append(f"{self.source}: {path or '<top>'}: {message}")
-        return INVALID
-
-
 @dataclass(frozen=True)
 class Value(Type):
     """Any TOML value (number, string, boolean, list, table); numbers must be finite."""
@@ -163,7 +146,7 @@ class Value(Type):
             items = {k: self.check(v, f"{path}.{k}", ctx) for k, v in value.items()}
             return INVALID if any(v is INVALID for v in items.values()) else items
         if not isinstance(value, bool | int | float | str):
-            return ctx.error(path, f"expected a TOML value, got a {type(value).__name__}")
+            return ctx.error(path, f"expected a TOML value, got {describe(value)}")
         return value
 
 
@@ -175,7 +158,7 @@ class Scalar(Type):
 
     def check(self, value, path, ctx):
         if isinstance(value, bool) or not isinstance(value, int | float):
-            return ctx.error(path, f"expected a number, got {type(value).__name__}")
+            return ctx.error(path, f"expected a number, got {describe(value)}")
         if not math.isfinite(value):
             return ctx.error(path, f"expected a finite number, got {value}")
         return value
@@ -189,7 +172,7 @@ class KeyPath(Type):
 
     def check(self, value, path, ctx):
         if not isinstance(value, str):
-            return ctx.error(path, f"expected a key path (string), got {type(value).__name__}")
+            return ctx.error(path, f"expected a key path (string), got {describe(value)}")
         if parse_key_path(value) is None:
             return ctx.error(path, f"{value!r} is not a key path (keys joined by '.', "
                              "indices in brackets from 0, e.g. 'cut[0].plane.point')")
@@ -208,7 +191,7 @@ class SceneRef(Type):
         if isinstance(value, Mapping):
             return dict(value)
         return ctx.error(path, "expected a scene file name or a [scene] table, got "
-                         f"{type(value).__name__}")
+                         f"{describe(value)}")
 
 
 @dataclass(frozen=True)
@@ -224,7 +207,7 @@ class Scheduler(Type):
             return value
         return ctx.error(path, f"expected \"local\", \"serial\" or a scheduler address such as "
                          f"'tcp://host:8786', got {value!r}"
-                         + suggestion(value, ["local", "serial"]))
+                         + suggest(value, ["local", "serial"]))
 
 
 def _finish_range(v: dict, path: str, ctx) -> dict:
@@ -318,16 +301,6 @@ def _raise(errors: list[str], source: str) -> None:
     raise exc
 
 
-def _normalize(value: Any) -> Any:
-    if hasattr(value, "tolist") and type(value).__module__ == "numpy":
-        return value.tolist()
-    if isinstance(value, Mapping):
-        return {k: _normalize(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_normalize(v) for v in value]
-    return value
-
-
 def validate_study_dict(d: Mapping[str, Any], source: str = "<dict>",
                         base_dir: str | os.PathLike | None = None) -> StudySpec:
     """Validate a study given as nested dicts (the parsed TOML), expand and check its variants.
@@ -348,10 +321,10 @@ def validate_study_dict(d: Mapping[str, Any], source: str = "<dict>",
         Naming the source and the key path of the first problem (``errors`` lists them all).
     """
     base = Path(base_dir) if base_dir is not None else Path.cwd()
-    ctx = _Context(source, base)
-    values = STUDY_SCHEMA.check(_normalize(d), "", ctx)
-    if ctx.errors or values is INVALID:
-        _raise(ctx.errors, source)
+    try:
+        values = check_document(STUDY_SCHEMA, d, source, base)
+    except SceneError as exc:
+        _raise(list(getattr(exc, "errors", None) or [str(exc)]), source)
     if isinstance(values["scene"], PurePath):
         scene_path = Path(values["scene"])
         raw = _read_toml(scene_path, source)
@@ -363,6 +336,7 @@ def validate_study_dict(d: Mapping[str, Any], source: str = "<dict>",
     spec = StudySpec(scene=raw, vary=values["vary"], collect=values["collect"],
                      run=values["run"], combine=values["combine"], source=source,
                      scene_source=scene_source, scene_dir=scene_dir)
+    ctx = Context(source, base)
     _check_axes(spec, ctx)
     if ctx.errors:
         _raise(ctx.errors, source)
@@ -390,7 +364,7 @@ def _validate_scene(validate, source: str) -> SceneSpec:
         _raise(list(getattr(exc, "errors", None) or [str(exc)]), source)
 
 
-def _check_axes(spec: StudySpec, ctx: _Context) -> None:
+def _check_axes(spec: StudySpec, ctx: Context) -> None:
     names = [v.name for v in spec.vary]
     for i, v in enumerate(spec.vary):
         problem = check_key_path(v.tokens, spec.scene, SCENE_SCHEMA)
@@ -418,7 +392,7 @@ def _value_path(spec: StudySpec, axis: int, j: int) -> str:
         f"vary[{axis}].values[{j}]"
 
 
-def _expand(spec: StudySpec, ctx: _Context) -> list[Variant]:
+def _expand(spec: StudySpec, ctx: Context) -> list[Variant]:
     """Every variant's scene, validated; errors name the axis value or the combination."""
     bad_values = False
     for a, v in enumerate(spec.vary):            # each value alone: errors name the value
@@ -458,7 +432,7 @@ def _scene_errors(d: dict, source: str, spec: StudySpec) -> list[str]:
     return []
 
 
-def _check_reproducible(scene: SceneSpec, where: str, ctx: _Context) -> None:
+def _check_reproducible(scene: SceneSpec, where: str, ctx: Context) -> None:
     box = scene.mesh.box
     if box is not None and box.perturb > 0 and box.seed is None:
         ctx.errors.append(f"{where}: mesh.box.seed: a perturbed mesh in a study needs a seed "

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import difflib
 import hashlib
 import itertools
 import json
@@ -23,7 +22,7 @@ from pathlib import Path, PurePath
 from typing import Any
 
 from ..scene import scene_to_dict
-from ..scene.schema import List, Table, Tables, Tagged
+from ..scene.validator import List, Table, Tables, Tagged, suggest
 from ..version import __version__
 
 #: Changing this invalidates every cached variant (the meaning of a cached record changed).
@@ -59,12 +58,6 @@ def format_key_path(tokens: Sequence[Token]) -> str:
     return out
 
 
-def suggestion(word: str, choices: Sequence[str]) -> str:
-    """``"; did you mean 'x'?"`` for the closest of ``choices``, or ``""``."""
-    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
-    return f"; did you mean {close[0]!r}?" if close else ""
-
-
 def check_key_path(tokens: Sequence[Token], scene: Mapping, schema: Table) -> str | None:
     """Why ``tokens`` cannot name a value of ``scene`` under ``schema``, or None if it can.
 
@@ -85,7 +78,7 @@ def check_key_path(tokens: Sequence[Token], scene: Mapping, schema: Table) -> st
             if not isinstance(typ, Table):
                 return f"{where} is not a table (cannot take the key {tok!r})"
             if tok not in typ.keys:
-                return f"unknown key {tok!r} in {where}" + suggestion(tok, list(typ.keys))
+                return f"unknown key {tok!r} in {where}" + suggest(tok, list(typ.keys))
             typ = typ.keys[tok].type
             raw = raw.get(tok) if isinstance(raw, Mapping) else None
         else:
