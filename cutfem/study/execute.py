@@ -24,11 +24,12 @@ cutting's process pool; one worker per core already uses the cores).
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import socket
 import time
 import warnings
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,7 +44,6 @@ class TaskFailure:
     """A task that raised, or whose worker died: the exception's type and message."""
 
     error: str
-    kind: str = "internal"
 
 
 def usable_cores() -> int:
@@ -125,8 +125,14 @@ class TaskRunner:
                 self.client.close()
             self.client = None
         if self._cluster is not None:
-            with contextlib.suppress(Exception):
-                self._cluster.close()
+            nanny = logging.getLogger("distributed.nanny")
+            level = nanny.level
+            nanny.setLevel(logging.ERROR)    # "worker still alive after 4 s, killing": expected
+            try:
+                with contextlib.suppress(Exception):
+                    self._cluster.close()
+            finally:
+                nanny.setLevel(level)
             self._cluster = None
 
     def _start_local(self) -> None:
@@ -236,26 +242,12 @@ def _probe_address(address: str) -> None:
             pass
     except OSError as exc:
         reason = exc.strerror or type(exc).__name__
-        raise StudyError(f"scheduler {address}: cannot connect ({reason}); start one with "
-                         "`dask scheduler`, or run on the local cluster (--scheduler local) "
-                         "or without Dask (--serial)") from None
+        raise StudyError(f"scheduler {address}: cannot connect ({reason}); is a Dask "
+                         "scheduler running there (`dask scheduler`)?") from None
 
 
 def _quiet_dask_logs() -> None:
     """Dask's INFO lines (cluster start, worker registration) are not the user's business."""
-    import logging
-
     for name in ("distributed", "distributed.scheduler", "distributed.worker",
                  "distributed.nanny", "distributed.core", "distributed.http.proxy"):
         logging.getLogger(name).setLevel(logging.WARNING)
-
-
-def run_all(fn: Callable[[Any], Any], items: Iterable[Any], scheduler: str = "serial",
-            workers: int | None = None) -> list[Any]:
-    """``[fn(item) or TaskFailure, ...]`` in the order of ``items`` (a convenience)."""
-    items = list(items)
-    out: list[Any] = [None] * len(items)
-    with TaskRunner(scheduler, workers) as runner:
-        for i, res in runner.run(fn, items):
-            out[i] = res
-    return out

@@ -52,9 +52,8 @@ def write_plots(folder: Path, spec: StudySpec, rows: list[dict]) -> list[Path]:
     import matplotlib.pyplot as plt
 
     params = [p for p in spec.parameters if _plottable_parameter(rows, p)]
-    qcols = _numeric_columns(rows, [c for c in rows[0] if c not in ("variant", "seconds",
-                                                                    *spec.parameters)]
-                             ) if rows else []
+    skip = {"variant", "seconds", *spec.parameters}
+    qcols = _numeric_columns(rows, [c for c in rows[0] if c not in skip]) if rows else []
     names = []
     with atomic_output_dir(folder) as tmp:
         for q in qcols:

@@ -42,7 +42,7 @@ TIMING_PREFIXES = ("timings.", "solve.solver_timings.", "seconds")
 
 def is_timing(column: str) -> bool:
     """True for a column that holds wall-clock seconds (``timings.*``, solver timings)."""
-    return column.startswith(TIMING_PREFIXES) or ".seconds" in column or "].seconds" in column
+    return column.startswith(TIMING_PREFIXES) or ".seconds" in column
 
 
 def check_quantity(tokens: Sequence[Token], probe_names: Sequence[str]) -> str | None:

@@ -292,7 +292,7 @@ def _store(out: Path, v: Variant, rec: dict) -> None:
             write_summary(folder / "summary.json", rec["summary"])
         write_summary(folder / "variant.json", meta)
         return
-    meta["outputs"] = False                 # the files stayed on a worker that does not share DIR
+    meta["outputs"] = False                 # this folder holds the record only, no run files
     with atomic_output_dir(folder) as tmp:
         if rec["status"] == "ok":
             write_summary(Path(tmp) / "summary.json", rec["summary"])
