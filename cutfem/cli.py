@@ -170,8 +170,8 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--quick", action="store_true", help="fewer and smaller meshes (for CI)")
     v.add_argument("--quiet", action="store_true", help="print nothing on success, no bars")
     x = v.add_mutually_exclusive_group()
-    x.add_argument("--workers", type=_positive, help="run the cases on a local Dask cluster of "
-                   "N worker processes (default: serially, in this process)")
+    x.add_argument("--workers", type=_positive, metavar="N", help="run the cases on a local "
+                   "Dask cluster of N worker processes (default: serially, in this process)")
     x.add_argument("--scheduler", metavar="ADDRESS", help="run the cases on a running Dask "
                    "scheduler (tcp://host:8786)")
     v.set_defaults(func=_cmd_report, verbose=False)
@@ -184,8 +184,8 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--serial", action="store_true", help="run in this process, without Dask")
     w.add_argument("--scheduler", metavar="ADDRESS", help="'local' (a local Dask cluster) or "
                    "the address of a running Dask scheduler (default: the study's run.scheduler)")
-    s.add_argument("--workers", type=_positive, help="worker processes of the local cluster "
-                   "(default: the study's run.workers, else one per core)")
+    s.add_argument("--workers", type=_positive, metavar="N", help="worker processes of the "
+                   "local cluster (default: the study's run.workers, else one per core)")
     g = s.add_mutually_exclusive_group()
     g.add_argument("--quiet", action="store_true", help="print nothing on success, no bars")
     g.add_argument("--verbose", action="store_true", help="one line per variant on stderr")
