@@ -102,6 +102,7 @@ def test_collect_and_run_are_checked_before_anything_runs():
     assert "no probe named 'top'" in first(collect={"quantities": ["probes.top.displacement"]})
     assert "did you mean 'timings'?" in first(collect={"quantities": ["timing.total"]})
     assert "did you mean 'local'?" in first(run={"scheduler": "locl"})
+    assert "expected at least one [[vary]] axis" in first(vary=[])
     assert "zip needs axes of one length" in first(
         combine="zip", vary=[{"key": "material.E", "values": [1.0, 2.0]},
                              {"key": "material.nu", "values": [0.1]}])

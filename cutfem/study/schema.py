@@ -365,6 +365,8 @@ def _validate_scene(validate, source: str) -> SceneSpec:
 
 
 def _check_axes(spec: StudySpec, ctx: Context) -> None:
+    if not spec.vary:
+        ctx.error("vary", "expected at least one [[vary]] axis")
     names = [v.name for v in spec.vary]
     for i, v in enumerate(spec.vary):
         problem = check_key_path(v.tokens, spec.scene, SCENE_SCHEMA)
