@@ -17,8 +17,9 @@ Results do not depend on the scheduler: every task runs with BLAS limited to one
 this process too), so the same floating-point operations happen in the same order wherever a
 task runs; cutfem itself draws no random numbers (a perturbed mesh needs its seed). Worker
 processes of a local cluster also start with ``OMP_NUM_THREADS=1`` and friends (Dask's
-default) and ``CUTFEM_WORKERS=1`` (a Dask worker is a daemon process that cannot fork the
-cutting's process pool; one worker per core already uses the cores).
+default), without Dask's ``MALLOC_TRIM_THRESHOLD_`` and with ``CUTFEM_WORKERS=1`` (a Dask
+worker is a daemon process that cannot fork the cutting's process pool; one worker per core
+already uses the cores).
 """
 
 from __future__ import annotations
@@ -142,6 +143,10 @@ class TaskRunner:
         n = self.workers or usable_cores()
         environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
         environ.setdefault("CUTFEM_WORKERS", "1")
+        # Dask's small malloc trim threshold returns freed memory to the system at once: the
+        # many large numpy temporaries of a solve then cost mmap/munmap system time (measured
+        # ~20 % of a variant's CPU); a variant's memory is freed when its task ends anyway
+        environ.pop("MALLOC_TRIM_THRESHOLD_", None)
         with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}), \
                 warnings.catch_warnings():
             # the scheduler's HTTP endpoint moves to a free port when 8787 is taken: not news
