@@ -93,6 +93,16 @@ def test_a_bad_value_names_the_axis_and_the_value():
     assert errs[0].startswith("s.toml: vary[0].range (value 0: -1): material.E:")
 
 
+def test_an_error_that_only_a_combination_makes_names_the_variant():
+    scene = {**BAR, "discretization": {"integration": "fragment"}}
+    errs = errors_of(study_dict(scene=scene, vary=[
+        {"key": "discretization.integration", "values": ["fragment", "element"]},
+        {"key": "discretization.min_fraction", "values": [0.01]}]))
+    assert len(errs) == 1 and errs[0].startswith(
+        "s.toml: variant 1 (discretization.integration = 'element', "
+        "discretization.min_fraction = 0.01): discretization.min_fraction: only applies to")
+
+
 def test_collect_and_run_are_checked_before_anything_runs():
     def first(**over):
         return errors_of(study_dict(**over))[0]
