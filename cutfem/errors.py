@@ -59,6 +59,11 @@ class ResourceError(CutfemError, MemoryError):
         self.what = what
 
 
+class StudyError(SceneError):
+    """A study file or study description is invalid, or a study cannot run (for example its
+    scheduler cannot be reached); the message names the file and the key path."""
+
+
 class SolverError(CutfemError, RuntimeError):
     """A linear or nonlinear solve failed."""
 
