@@ -1,7 +1,8 @@
 """Docs that cannot rot: every fenced snippet of README.md and docs/*.md is run as written.
 
 * ``toml``: a complete scene (it has ``[mesh]`` and ``[material]``) is validated and run; a
-  fragment (a few sections) is validated inside a small base scene.
+  study file (it has ``[[vary]]``) is validated with every variant's scene; a fragment (a few
+  sections) is validated inside a small base scene.
 * ``sh`` / ``bash``: every ``cutfem ...`` line is run by the ``cutfem`` command (in-process) in
   a fresh directory holding the fixture files the docs name (``scene.toml``, ``bad.toml``,
   ``bar.toml``, ``meshes/bracket.msh``, ``crack.stl``, ``outline.stl``, ``docs/examples/``, an
@@ -40,6 +41,7 @@ import cutfem
 from cutfem.cli import main
 from cutfem.scene import SCENE_SCHEMA, Scene, validate_scene_dict
 from cutfem.scene.validator import Tables, Tagged
+from cutfem.study.schema import validate_study_dict
 
 ROOT = Path(__file__).parents[1]
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
@@ -195,6 +197,9 @@ BASE = {"mesh": {"box": {"size": [200.0, 20.0, 10.0], "cells": [40, 4, 2]}},
 
 def run_toml(text: str, where: Path) -> None:
     data = tomllib.loads(text)
+    if "vary" in data:
+        validate_study_dict(data, source="snippet", base_dir=where)
+        return
     if "mesh" in data and "material" in data:
         Scene(validate_scene_dict(data, source="snippet", base_dir=where)).run(
             progress="quiet")

@@ -8,6 +8,7 @@ Everything here runs serially (no Dask); tests/test_study_dask.py starts the one
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import os
@@ -301,8 +302,9 @@ def test_a_failing_variant_is_recorded_and_the_others_finish(tmp_path, capsys):
     # integrates the whole tetrahedron: the bar is as stiff as the uncut one (1^2 A L / 2E)
     for i in (0, 1, 3):
         assert math.isclose(rows[i]["energy.strain"], A * L / 2000.0, rel_tol=1e-10)
-    csv = (out / "results.csv").read_text().splitlines()
-    assert csv[3].split(",")[-4] == "failed"
+    with open(out / "results.csv", newline="") as f:
+        table = list(csv.reader(f))
+    assert table[3][table[0].index("status")] == "failed"
     # the variants' usual outputs were kept (ok ones), the failed one has its record only
     ok = out / "variants" / rows[0]["hash"]
     assert (ok / "volume.pvd").is_file() and (ok / "summary.json").is_file()
