@@ -46,6 +46,7 @@ import cutfem
 from cutfem import merge_surfaces
 from cutfem.examples import fig4_sticks
 from cutfem.fem import LinearElastic, Problem, solve_linear
+from cutfem.refine import min_dihedral
 
 E_MODULUS, POISSON, DENSITY = 1000.0, 0.3, 1.0
 MIN_FRACTION = 1e-3
@@ -77,7 +78,7 @@ class Geometry:
     plc: Callable
 
 
-def _grid_plc(grids, cuts):
+def grid_plc(grids, cuts):
     """PLC of the unit box and axis-aligned cut rectangles, all on one tensor grid.
 
     ``grids``: the three sorted coordinate lists (including 0 and 1) that every facet edge lies
@@ -206,13 +207,13 @@ def geometries(cells: int = 4, pattern: str = "5tet") -> list[Geometry]:
     zp, x0, x1, xs = 0.61, 0.13, 0.87, 0.52
     tcut = merge_surfaces(_square(2, zp, (x0, x1), (-1.0, 2.0)),
                           _square(0, xs, (-1.0, 2.0), (zp, 2.0)))
-    out.append(Geometry("T-cut", mesh, tcut, lambda: _grid_plc(
+    out.append(Geometry("T-cut", mesh, tcut, lambda: grid_plc(
         ([0, x0, xs, x1, 1], [0, 1], [0, zp, 1]),
         [(2, zp, (x0, x1), (0, 1)), (0, xs, (0, 1), (zp, 1))])))
     fmesh, sticks = fig4_sticks()
     xg = (np.arange(16) + 0.5) / 16 + 0.013
     yg = xg - 0.027
-    out.append(Geometry("fig4", fmesh, sticks, lambda: _grid_plc(
+    out.append(Geometry("fig4", fmesh, sticks, lambda: grid_plc(
         (np.r_[0, xg, 1], np.r_[0, yg, 1], [0, 1]),
         [(0, x, (0, 1), (0, 1)) for x in xg] + [(1, y, (0, 1), (0, 1)) for y in yg])))
     return out
@@ -328,24 +329,6 @@ def conforming_mesh(geom: Geometry, switches: str):
 
 
 # ---------------------------------------------------------------------------- measures
-def min_dihedral(points, tets) -> float:
-    """Smallest dihedral angle (degrees) over the tetrahedra."""
-    X = np.asarray(points, float)[np.asarray(tets)]
-    face_opp = [(1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2)]
-    normals = []
-    for k, (i, j, l) in enumerate(face_opp):
-        nrm = np.cross(X[:, j] - X[:, i], X[:, l] - X[:, i])
-        # orient outward: away from the opposite vertex
-        s = np.sign(np.einsum("ij,ij->i", nrm, X[:, i] - X[:, k]))
-        normals.append(nrm * s[:, None] / np.linalg.norm(nrm, axis=1)[:, None])
-    worst = np.inf
-    for a in range(4):
-        for b in range(a + 1, 4):
-            cos = -np.einsum("ij,ij->i", normals[a], normals[b])
-            worst = min(worst, float(np.degrees(np.arccos(np.clip(cos, -1, 1))).min()))
-    return worst
-
-
 def extreme_eigenvalues(A: sp.spmatrix, near_null: np.ndarray | None = None,
                         mass: np.ndarray | None = None) -> tuple[float, float]:
     """Smallest and largest eigenvalue of SPD ``A`` (of ``diag(mass)^-1 A`` if ``mass``).
@@ -559,5 +542,5 @@ def format_table(rows: list[dict]) -> str:
 
 
 __all__ = ["Geometry", "cg_lanczos_extremes", "compare", "conforming_mesh",
-           "extreme_eigenvalues", "floored_lumped_mass", "format_table", "geometries",
+           "extreme_eigenvalues", "floored_lumped_mass", "format_table", "geometries", "grid_plc",
            "measure", "min_dihedral", "remeshing_table", "split_along_facets", "tetgen_mesh"]

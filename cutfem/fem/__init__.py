@@ -3,13 +3,16 @@
 Public entry points: :class:`Problem` (static), :class:`Dynamics` / :func:`solve_dynamic`
 (implicit dynamics), the materials :class:`LinearElastic`, :class:`StVenantKirchhoff`,
 :class:`NeoHookean`, the regions :class:`Box`, :class:`Plane`, :class:`Side`, and
-:func:`locate`, and the scikit-fem plug-in bases :func:`cell_basis` and :func:`surface_basis`
-(``docs/plugin.md``).
+:func:`locate`, the scikit-fem plug-in bases :func:`cell_basis` and :func:`surface_basis`
+(``docs/plugin.md``), the error estimate :func:`estimate_error` and the adaptive loop
+:func:`solve_adaptive` (``docs/adapt.md``).
 """
 
+from .adaptive import AdaptiveLevel, doerfler, solve_adaptive
 from .assembly import CSRPattern, Discretization, ElasticAssembler
 from .dynamics import Dynamics, DynamicState, solve_dynamic
 from .effects import Gravity, PointLoad, Spring, Traction
+from .estimate import ErrorEstimate, estimate_error
 from .linsolve import LinearSolveInfo, solve_linear
 from .locate import barycentric, locate
 from .materials import (
@@ -42,5 +45,6 @@ __all__ = [
     "element_quadrature", "fragment_quadrature", "lame_from_E_nu", "locate", "make_material",
     "piece_labels", "rigid_modes", "select_points", "solve_dynamic", "solve_linear",
     "stiffness_quadrature", "SurfaceBasis", "cell_basis", "material_quadrature",
-    "surface_basis",
+    "surface_basis", "AdaptiveLevel", "ErrorEstimate", "doerfler", "estimate_error",
+    "solve_adaptive",
 ]

@@ -35,20 +35,30 @@ def levels(order: int, quick: bool) -> list[int]:
     return [3, 5] if quick else [3, 5, 9, 13]
 
 
+SIZE = (LX, 2 * HA, B)
+CUT = c.rect(1, HA, (LX - A_CRACK, -5.0), (LX + 5.0, B + 5.0))
+UPPER = {"box": {"min": [LX, HA, -1.0], "max": [LX, 2 * HA, B + 1.0]}}
+LOWER = {"box": {"min": [LX, 0.0, -1.0], "max": [LX, HA, B + 1.0]}}
+#: the work of the load on the exact solution, ``P^2 C`` (for the exact energy-norm error)
+WORK_REFERENCE = P**2 * REFERENCE
+
+
+def cells(ny: int) -> tuple[int, int, int]:
+    return (5 * ny, ny, 1)
+
+
+def load(pb):
+    pb.add_traction(UPPER, (0.0, P / (B * HA), 0.0), normal=(1, 0, 0))
+    pb.add_traction(LOWER, (0.0, -P / (B * HA), 0.0), normal=(1, 0, 0))
+
+
+def compliance(pb, u):
+    up = pb.surface_average(u, UPPER, 1, normal=(1, 0, 0))
+    lo = pb.surface_average(u, LOWER, 1, normal=(1, 0, 0))
+    return (up - lo) / P
+
+
 def run(level_sizes, order, integration, quick):
-    upper = {"box": {"min": [LX, HA, -1.0], "max": [LX, 2 * HA, B + 1.0]}}
-    lower = {"box": {"min": [LX, 0.0, -1.0], "max": [LX, HA, B + 1.0]}}
-
-    def load(pb):
-        pb.add_traction(upper, (0.0, P / (B * HA), 0.0), normal=(1, 0, 0))
-        pb.add_traction(lower, (0.0, -P / (B * HA), 0.0), normal=(1, 0, 0))
-
-    def compliance(pb, u):
-        up = pb.surface_average(u, upper, 1, normal=(1, 0, 0))
-        lo = pb.surface_average(u, lower, 1, normal=(1, 0, 0))
-        return (up - lo) / P
-
     return c.clamped_beam_study(
-        NAME, REFERENCE, level_sizes, order, integration, cells=lambda ny: (5 * ny, ny, 1),
-        cut=c.rect(1, HA, (LX - A_CRACK, -5.0), (LX + 5.0, B + 5.0)), size=(LX, 2 * HA, B),
+        NAME, REFERENCE, level_sizes, order, integration, cells=cells, cut=CUT, size=SIZE,
         load=load, measure=compliance)

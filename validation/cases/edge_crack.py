@@ -41,11 +41,29 @@ def levels(order: int, quick: bool) -> list[int]:
     return [5, 10] if quick else [5, 10, 15, 20]
 
 
-def run(level_sizes, order, integration, quick):
+SIZE = (L, H, B)
+CUT = c.rect(0, X_CRACK, (-5.0, -5.0), (A_CRACK, B + 5.0))
+#: the work of the end moment on the exact solution, ``M theta``: the end rotation of the intact
+#: beam plus the crack's ``M c``, with ``c`` taken from the FE-check deflection (for the exact
+#: energy-norm error; the linear end traction is work-conjugate to the rotation)
+CRACK_SPRING = (REFERENCE - M_END * L**2 / (2 * E * I)) / (M_END * (L - X_CRACK))
+WORK_REFERENCE = M_END**2 * (L / (E * I) + CRACK_SPRING)
+
+
+def cells(ny: int) -> tuple[int, int, int]:
+    return (5 * ny + 1 + (5 * ny) % 2, ny, 1)                # odd: x_c mid-cell
+
+
+def load(pb):
     t, grad = c.end_moment_traction()
+    pb.add_traction("x+", t, gradient=grad)
+
+
+def deflection(pb, u):
+    return -c.tip_deflection(pb, u)
+
+
+def run(level_sizes, order, integration, quick):
     return c.clamped_beam_study(
-        NAME, REFERENCE, level_sizes, order, integration,
-        cells=lambda ny: (5 * ny + 1 + (5 * ny) % 2, ny, 1),     # odd: x_c mid-cell
-        cut=c.rect(0, X_CRACK, (-5.0, -5.0), (A_CRACK, B + 5.0)),
-        load=lambda pb: pb.add_traction("x+", t, gradient=grad),
-        measure=lambda pb, u: -c.tip_deflection(pb, u))
+        NAME, REFERENCE, level_sizes, order, integration, cells=cells, cut=CUT, load=load,
+        measure=deflection)
