@@ -206,7 +206,7 @@ def conforming(case: CrackCase, h: float):
     pts, tris, is_cut = grid_plc(*case.plc)
     vol = h**3 / (6.0 * math.sqrt(2.0))                        # regular tetrahedron
     nodes, tets = tetgen_mesh(pts, tris, f"pq1.414/10a{vol:.6g}Q")
-    from cutfem.mesh import make_tet_mesh
+    from cutfem.mesh_input import make_tet_mesh
 
     return make_tet_mesh(nodes, tets, orient=True), pts, tris[is_cut]
 

@@ -2,10 +2,10 @@
 
 Public entry points: :class:`Problem` (static), :class:`Dynamics` / :func:`solve_dynamic`
 (implicit dynamics), the materials :class:`LinearElastic`, :class:`StVenantKirchhoff`,
-:class:`NeoHookean`, the regions :class:`Box`, :class:`Plane`, :class:`Side`, and
-:func:`locate`, the scikit-fem plug-in bases :func:`cell_basis` and :func:`surface_basis`
-(``docs/plugin.md``), the error estimate :func:`estimate_error` and the adaptive loop
-:func:`solve_adaptive` (``docs/adapt.md``).
+:class:`NeoHookean`, the regions :class:`Box`, :class:`Plane`, :class:`Side`. Points are located
+in the mesh by :meth:`cutfem.EmbeddedMesh.locate`. The scikit-fem plug-in bases
+:func:`cell_basis` and :func:`surface_basis` (``docs/plugin.md``), the error estimate
+:func:`estimate_error` and the adaptive loop :func:`solve_adaptive` (``docs/adapt.md``).
 """
 
 from .adaptive import AdaptiveLevel, doerfler, solve_adaptive
@@ -14,7 +14,6 @@ from .dynamics import Dynamics, DynamicState, solve_dynamic
 from .effects import Gravity, PointLoad, Spring, Traction
 from .estimate import ErrorEstimate, estimate_error
 from .linsolve import LinearSolveInfo, solve_linear
-from .locate import barycentric, locate
 from .materials import (
     LinearElastic,
     Material,
@@ -41,8 +40,8 @@ __all__ = [
     "ElasticAssembler", "Gravity", "LinearElastic", "LinearSolveInfo", "Material", "NeoHookean",
     "NewtonOptions", "NewtonStats", "PointLoad", "Problem", "QuadratureSet", "Spring",
     "StVenantKirchhoff", "StaticResult", "Timings", "Traction", "Box", "Everywhere", "Plane",
-    "Side", "Union", "as_region", "barycentric", "check_support", "element_components",
-    "element_quadrature", "fragment_quadrature", "lame_from_E_nu", "locate", "make_material",
+    "Side", "Union", "as_region", "check_support", "element_components",
+    "element_quadrature", "fragment_quadrature", "lame_from_E_nu", "make_material",
     "piece_labels", "rigid_modes", "select_points", "solve_dynamic", "solve_linear",
     "stiffness_quadrature", "SurfaceBasis", "cell_basis", "material_quadrature",
     "surface_basis", "AdaptiveLevel", "ErrorEstimate", "doerfler", "estimate_error",

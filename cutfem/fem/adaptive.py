@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import skfem
 
-from ..embedded import EmbeddedMesh
+from ..cutting.embedded import EmbeddedMesh
 from ..errors import CutfemError
 from ..refine import (
     LayeredMesh,
