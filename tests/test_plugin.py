@@ -277,20 +277,21 @@ def test_poisson_nitsche_on_this_carve(order):
 
 
 def test_docs_plugin_snippets_run():
-    """The Python blocks of docs/plugin.md, in order, in one namespace, and their claims."""
+    """The Python blocks of docs/plugin.md, each on its own as written, and their claims."""
+    import contextlib
+    import io
     import re
     from pathlib import Path
 
     text = (Path(__file__).parents[1] / "docs" / "plugin.md").read_text(encoding="utf-8")
     blocks = re.findall(r"```python\n(.*?)```", text, re.S)
-    assert len(blocks) == 3
+    assert len(blocks) == 2
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        exec(compile(blocks[0], "docs/plugin.md", "exec"), {})      # noqa: S102 (our docs)
+    errors = [float(x) for x in re.findall(r"L2 error (\S+)", printed.getvalue())]
+    assert len(errors) == 2 and all(3e-5 < e < 7e-5 for e in errors)   # "about 5e-5"
     ns: dict = {}
-
-    def run(block):
-        exec(compile(block, "docs/plugin.md", "exec"), ns)     # noqa: S102 (our own docs)
-        return np.sqrt(ns["error"].assemble(ns["basis"], uh=ns["basis"].interpolate(ns["u"])))
-
-    assert 3e-5 < run(blocks[0]) < 7e-5                          # "about 5e-5"
-    assert 3e-5 < run(blocks[1]) < 7e-5                          # Nitsche: "about 5e-5"
-    exec(compile(blocks[2], "docs/plugin.md", "exec"), ns)      # noqa: S102
+    with contextlib.redirect_stdout(io.StringIO()):
+        exec(compile(blocks[1], "docs/plugin.md", "exec"), ns)      # noqa: S102
     assert np.abs(ns["u"] - ns["res"].u).max() <= 1e-10 * np.abs(ns["res"].u).max()

@@ -41,6 +41,7 @@ import numpy as np
 import cutfem
 from cutfem.fem import solve_adaptive
 from cutfem.fem.estimate import estimate_error
+from cutfem.mesh_input import make_tet_mesh
 from cutfem.refine import LayeredMesh, mesh_min_dihedral
 
 from .cases import _common as c
@@ -206,8 +207,6 @@ def conforming(case: CrackCase, h: float):
     pts, tris, is_cut = grid_plc(*case.plc)
     vol = h**3 / (6.0 * math.sqrt(2.0))                        # regular tetrahedron
     nodes, tets = tetgen_mesh(pts, tris, f"pq1.414/10a{vol:.6g}Q")
-    from cutfem.mesh_input import make_tet_mesh
-
     return make_tet_mesh(nodes, tets, orient=True), pts, tris[is_cut]
 
 
@@ -347,9 +346,11 @@ STYLE = {UNIFORM: ("#d62728", "s", "-"), EST: ("#2ca02c", "o", "-"),
 
 def plots(study: CrackStudy, out: Path) -> dict:
     """Accuracy against time (all routes, 1 % and 0.5 % lines) and against DOFs."""
-    from .report import _finish, _plt
+    import matplotlib
 
-    plt = _plt()
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     files = {}
     for key, x_of, xlabel in (("time", lambda s: s.elapsed, "wall time from the geometry [s]"),
                               ("dofs", lambda s: s.dofs, "DOFs")):
@@ -362,17 +363,25 @@ def plots(study: CrackStudy, out: Path) -> dict:
                           color=col, ls=ls, label=r)
         for t in TARGETS:
             ax.axhline(t, color="grey", ls=":", lw=0.8)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("|relative error|")
+        ax.set_title(f"{study.case.name}: accuracy against {key}", fontsize=10)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
         path = out / f"adaptive_{study.case.name}_{key}.png"
-        files[key] = _finish(plt, fig, ax, path, xlabel,
-                             f"{study.case.name}: |relative error| against {key}")
+        fig.savefig(path, dpi=90)
+        plt.close(fig)
+        files[key] = path
     return files
 
 
 def adaptive_section(out: str | Path, quick: bool) -> tuple[str, str]:
     """(html, markdown) of the section; plots in ``out/adaptive/``."""
+    import base64
     import html as H
 
-    from .report import _b64, html_table, md_table
+    from .report import html_table, md_table
 
     out = Path(out) / "adaptive"
     out.mkdir(parents=True, exist_ok=True)
@@ -383,8 +392,8 @@ def adaptive_section(out: str | Path, quick: bool) -> tuple[str, str]:
         files = plots(study, out)
         title = f"{case.module.TITLE} ({case.name})"
         hs += [f"<h3>{H.escape(title)}</h3>", "<div class='row'>"]
-        hs += [f"<img src='data:image/png;base64,{_b64(f)}' alt='{k}'>" for k, f in
-               files.items()]
+        hs += [f"<img src='data:image/png;base64,{base64.b64encode(f.read_bytes()).decode()}' "
+               f"alt='{k}'>" for k, f in files.items()]
         hs += ["</div>", html_table(SUMMARY_HEAD, summary_rows(study)),
                html_table(LEVEL_HEAD, level_rows(study))]
         ms += [f"### {title}", ""]

@@ -317,6 +317,17 @@ def build_report(out: str | Path, quick: bool = False, progress: bool = True,
     return out / "index.html"
 
 
+def adaptive_report(out: Path, quick: bool) -> tuple[str, str]:
+    """(html, markdown) of :mod:`validation.adaptive`; a failure is shown, never raised."""
+    try:
+        from .adaptive import adaptive_section
+
+        return adaptive_section(out, quick)
+    except Exception as exc:                                     # report, do not hide
+        msg = f"adaptive section failed: {type(exc).__name__}: {exc}"
+        return f'<p class="failtext">{html.escape(msg)}</p>', f"**{msg}**"
+
+
 def benchmarks_section(out: Path, bench_dir: str | Path | None = None) -> tuple[str, str]:
     """(html, markdown) of the Benchmarks section; a failure is shown, never raised."""
     try:
@@ -380,6 +391,9 @@ def _write(out: Path, reports: list[CaseReport], quick: bool, wall: float,
                 M.append(f"![{key}]({r.name}/{Path(r.files[key]).name})")
         M += ["", md_table(VARIANT_HEAD, variant_rows(r)), "",
               md_table(LEVEL_HEAD, level_rows(r)), "", f"Case wall time {r.wall:.1f} s.", ""]
+    adapt_html, adapt_md = adaptive_report(out, quick)
+    H += ["<h2 id='adaptive'>Adaptive refinement at crack fronts</h2>", adapt_html]
+    M += ["## Adaptive refinement at crack fronts", "", adapt_md, ""]
     bench_html, bench_md = benchmarks_section(out, bench_dir)
     H += ["<h2 id='benchmarks'>Benchmarks</h2>", bench_html]
     M += ["## Benchmarks", "", bench_md, ""]

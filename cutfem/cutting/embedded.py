@@ -446,15 +446,15 @@ class EmbeddedMesh:
         return pts, s.triangles
 
     def save(self, path: str | os.PathLike, positions: np.ndarray | None = None,
-             point_data: dict | None = None) -> tuple[str, str]:
+             point_data: dict | None = None, cell_data: dict | None = None) -> tuple[str, str]:
         """Write the simulation mesh (``.vtu``) and the material surface (``_surface.vtp``).
 
-        The volume file has cell data ``piece``, ``parent`` and ``material_fraction``; both
-        files have point data ``displacement`` when ``positions`` are given. Files are written
-        atomically. Returns the two paths.
+        The volume file has cell data ``piece``, ``parent`` and ``material_fraction`` (and
+        ``cell_data``, arrays over the copies); both files have point data ``displacement``
+        when ``positions`` are given. Files are written atomically. Returns the two paths.
         """
         x = None if positions is None else self.check_positions(positions)
-        return write_embedded(path, self, x, point_data)
+        return write_embedded(path, self, x, point_data, cell_data)
 
     def __repr__(self) -> str:
         return (f"EmbeddedMesh({len(self._topology.T)} tetrahedra, {len(self._states)} cut; "

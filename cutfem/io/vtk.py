@@ -179,7 +179,8 @@ def write_surface(path: str | os.PathLike, points, triangles,
 
 
 def write_embedded(path: str | os.PathLike, emb, positions: np.ndarray | None = None,
-                   point_data: Mapping | None = None) -> tuple[str, str]:
+                   point_data: Mapping | None = None,
+                   cell_data: Mapping | None = None) -> tuple[str, str]:
     """Write an embedded mesh (``.vtu``) and its material surface (``_surface.vtp``).
 
     Parameters
@@ -194,6 +195,9 @@ def write_embedded(path: str | os.PathLike, emb, positions: np.ndarray | None = 
         Checked current node positions (default: rest); they add point data ``displacement``.
     point_data : mapping, optional
         Point arrays of the simulation nodes; the surface gets them interpolated.
+    cell_data : mapping, optional
+        Further cell arrays of the copies (e.g. ``error_estimate``), beside ``piece``,
+        ``parent`` and ``material_fraction``.
 
     Returns
     -------
@@ -208,7 +212,7 @@ def write_embedded(path: str | os.PathLike, emb, positions: np.ndarray | None = 
         pdata.setdefault("displacement", x - emb.mesh.p.T)
     write_volume(vol_path, x, emb.copy_nodes, point_data=pdata,
                  cell_data={"piece": emb.pieces, "parent": emb.element_parent,
-                            "material_fraction": emb.material_fraction})
+                            "material_fraction": emb.material_fraction, **(cell_data or {})})
     s = emb.material_surface()
     sdata = {k: np.einsum("nk,nk...->n...", s.vertex_bary,
                           np.asarray(v)[s.element_nodes[s.vertex_element]])
