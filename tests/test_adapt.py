@@ -251,8 +251,18 @@ def test_adaptive_fronts_marks_the_band_around_the_front():
 def test_adaptive_input_errors():
     mesh = cutfem.box_mesh((1, 1, 1), (1, 1, 1))
     for kw in ({"strategy": "gradient"}, {"fraction": 0.0}, {"max_levels": -1},
-               {"target_error": 0.0}, {"bisections": 0}):
+               {"target_error": 0.0}, {"bisections": 0}, {"max_dofs": 0}):
         with pytest.raises(cutfem.CutfemError):
             solve_adaptive(mesh, [], dcb_problem, **kw)
     with pytest.raises(cutfem.CutfemError, match="fronts"):
         solve_adaptive(mesh, [], dcb_problem, strategy="fronts")
+
+
+def test_adaptive_stops_on_request_and_on_the_dof_budget():
+    mesh = cutfem.box_mesh(dcb.SIZE, dcb.cells(2))
+    kw = {"solve": {"solver": "direct"}, "max_levels": 5}
+    levels = solve_adaptive(mesh, [dcb.CUT], dcb_problem, on_level=lambda lev: lev.level == 1,
+                            **kw)
+    assert [lv.level for lv in levels] == [0, 1] and levels[-1].marked is None
+    levels = solve_adaptive(mesh, [dcb.CUT], dcb_problem, max_dofs=1, **kw)
+    assert len(levels) == 1

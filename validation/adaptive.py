@@ -122,6 +122,7 @@ class CrackStudy:
     case: CrackCase
     steps: list[Step] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    log: Callable | None = None
 
     def route(self, name: str) -> list[Step]:
         return [s for s in self.steps if s.route == name]
@@ -152,6 +153,7 @@ def exact_energy_error(case: CrackCase, pb, u, estimate) -> float | None:
 
 
 def record(study, route, level, pb, u, est, seconds, elapsed, mindih, est_seconds=0.0):
+    """Append one level's numbers to the study (and show them through ``study.log``)."""
     case = study.case
     value = float(case.measure(pb, u))
     err = exact_energy_error(case, pb, u, est)
@@ -161,14 +163,21 @@ def record(study, route, level, pb, u, est, seconds, elapsed, mindih, est_second
         seconds=float(seconds), elapsed=float(elapsed), eta=float(est.eta), energy_error=err,
         effectivity=None if err is None else float(est.eta / err), min_dihedral=float(mindih),
         estimate_seconds=float(est_seconds)))
+    if study.log is not None:
+        st = study.steps[-1]
+        study.log(f"{case.name} | {route} | {level} | {st.dofs} DOFs | error {st.error:.3e} | "
+                  f"effectivity {st.effectivity} | {st.elapsed:.1f} s")
 
 
 # ---------------------------------------------------------------------------- routes
-def run_uniform(study: CrackStudy, quick: bool) -> None:
-    """The case's uniform P2 sequence (its meshes, its cut, its solver rule); the estimate is
-    computed for the effectivity but not charged to the route."""
+def run_uniform(study: CrackStudy, quick: bool, levels=None) -> None:
+    """The case's uniform P2 sequence (its meshes, its cut, its solver rule; ``levels``: cells
+    through the depth, default the case's); the estimate is computed for the effectivity but
+    not charged to the route."""
     case, mod = study.case, study.case.module
-    for k, ny in enumerate(case.uniform_quick if quick else case.uniform_levels):
+    if levels is None:
+        levels = case.uniform_quick if quick else case.uniform_levels
+    for k, ny in enumerate(levels):
         t0 = time.perf_counter()
         mesh = cutfem.box_mesh(mod.SIZE, mod.cells(ny))
         emb = cutfem.EmbeddedMesh(mesh).cut(mod.CUT)
@@ -180,8 +189,14 @@ def run_uniform(study: CrackStudy, quick: bool) -> None:
                time.perf_counter() - t1)
 
 
-def run_adaptive(study: CrackStudy, route: str, max_levels: int) -> None:
-    """An adaptive virtual-node sequence (``EST``, ``FRONTS`` or ``EST3D``)."""
+#: DOF budget of an adaptive route (it stops at the first level above)
+MAX_DOFS = 120_000
+
+
+def run_adaptive(study: CrackStudy, route: str, max_levels: int,
+                 on_level: Callable | None = None) -> None:
+    """An adaptive virtual-node sequence (``EST``, ``FRONTS`` or ``EST3D``); ``on_level``
+    (optional) sees each level after it is recorded and stops the route by returning True."""
     case, mod = study.case, study.case.module
     t0 = time.perf_counter()
     layered = LayeredMesh.tensor(*case.layered)
@@ -189,16 +204,17 @@ def run_adaptive(study: CrackStudy, route: str, max_levels: int) -> None:
     start = time.perf_counter() - t0
     elapsed = [start]
 
-    def on_level(lev):
+    def level_done(lev):
         elapsed[0] += lev.times["total"]
         record(study, route, lev.level, lev.problem, lev.result.u, lev.estimate,
                lev.times["total"] + (start if lev.level == 0 else 0.0), elapsed[0],
                lev.min_dihedral, lev.times["estimate"])
+        return on_level(lev) if on_level is not None else None
 
     solve_adaptive(background, [mod.CUT], lambda emb: build(case, emb),
                    strategy="fronts" if route == FRONTS else "estimator", fraction=0.5,
-                   max_levels=max_levels, bisections=3, solve=solver_options,
-                   on_level=on_level)
+                   front_distance=0.5, max_levels=max_levels, max_dofs=MAX_DOFS,
+                   bisections=3, solve=solver_options, on_level=level_done)
 
 
 def conforming(case: CrackCase, h: float):
@@ -246,14 +262,15 @@ def run_conforming_adaptive(study: CrackStudy, max_levels: int) -> None:
                lev.min_dihedral, lev.times["estimate"])
 
     solve_adaptive(mesh, [], lambda emb: build(case, emb), max_levels=max_levels,
-                   fraction=0.5, bisections=3, solve=solver_options, on_level=on_level,
-                   embed=lambda m: split(m, fpts, ftris))
+                   max_dofs=MAX_DOFS, fraction=0.5, bisections=3, solve=solver_options,
+                   on_level=on_level, embed=lambda m: split(m, fpts, ftris))
 
 
-def run_study(case: CrackCase, quick: bool = False,
-              routes: tuple = ROUTES) -> CrackStudy:
-    """Every route of one case (quick: the uniform and the estimator route, few levels)."""
-    study = CrackStudy(case)
+def run_study(case: CrackCase, quick: bool = False, routes: tuple = ROUTES,
+              log: Callable | None = None) -> CrackStudy:
+    """Every route of one case (quick: the uniform and the estimator route, few levels);
+    ``log(line)`` sees every level as it is done."""
+    study = CrackStudy(case, log=log)
     if quick:
         routes = tuple(r for r in routes if r in (UNIFORM, EST))
     runners = {

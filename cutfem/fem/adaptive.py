@@ -102,7 +102,8 @@ def doerfler(eta2: np.ndarray, fraction: float) -> np.ndarray:
     return np.sort(order[:min(k, len(eta2))])
 
 
-def _check(strategy, fraction, max_levels, target_error, front_distance, bisections):
+def _check(strategy, fraction, max_levels, target_error, front_distance, bisections,
+           max_dofs=None):
     if strategy not in STRATEGIES:
         raise CutfemError(f"adapt: strategy must be one of {STRATEGIES}, got {strategy!r}")
     if not (0 < fraction <= 1):
@@ -111,6 +112,8 @@ def _check(strategy, fraction, max_levels, target_error, front_distance, bisecti
         raise CutfemError(f"adapt: max_levels must be an integer >= 0, got {max_levels}")
     if target_error is not None and not target_error > 0:
         raise CutfemError(f"adapt: target_error must be > 0, got {target_error}")
+    if max_dofs is not None and not max_dofs >= 1:
+        raise CutfemError(f"adapt: max_dofs must be >= 1, got {max_dofs}")
     if not front_distance > 0:
         raise CutfemError(f"adapt: front_distance must be > 0, got {front_distance}")
     if int(bisections) != bisections or bisections < 1:
@@ -139,10 +142,11 @@ def mark(strategy: str, level: AdaptiveLevel, fraction: float, front_distance: f
 def solve_adaptive(background: skfem.MeshTet | LayeredMesh, surfaces: Sequence,
                    build: Callable, *, carve=None, strategy: str = "estimator",
                    fraction: float = 0.5, max_levels: int = 6,
-                   target_error: float | None = None, front_distance: float = 1.0,
+                   target_error: float | None = None, max_dofs: int | None = None,
+                   front_distance: float = 1.0,
                    bisections: int = 3, solve: dict | Callable | None = None,
                    embed: Callable | None = None,
-                   on_level: Callable[[AdaptiveLevel], None] | None = None,
+                   on_level: Callable[[AdaptiveLevel], bool | None] | None = None,
                    keep: bool = False) -> list[AdaptiveLevel]:
     """Solve on a sequence of refined embedding meshes.
 
@@ -164,6 +168,8 @@ def solve_adaptive(background: skfem.MeshTet | LayeredMesh, surfaces: Sequence,
     target_error : float, optional
         Stop once the estimated relative energy error (:attr:`ErrorEstimate.relative`) is at
         most this.
+    max_dofs : int, optional
+        Stop once a level has at least this many DOFs.
     front_distance : float
         ``"fronts"``: refine tetrahedra within this many of their own sizes of a front.
     bisections : int
@@ -175,7 +181,7 @@ def solve_adaptive(background: skfem.MeshTet | LayeredMesh, surfaces: Sequence,
         mesh (default: cut with ``surfaces``, then ``carve``); e.g. a conforming mesh split
         along internal facets.
     on_level : callable, optional
-        Called with each level as it is done.
+        Called with each level as it is done; a true return value stops the loop there.
     keep : bool
         Keep every level's meshes, problem and result (default: only the last level's, the
         others keep their numbers: estimate, DOFs, times, the result's timings).
@@ -184,7 +190,7 @@ def solve_adaptive(background: skfem.MeshTet | LayeredMesh, surfaces: Sequence,
     -------
     list of AdaptiveLevel
     """
-    _check(strategy, fraction, max_levels, target_error, front_distance, bisections)
+    _check(strategy, fraction, max_levels, target_error, front_distance, bisections, max_dofs)
     layered = background if isinstance(background, LayeredMesh) else None
     mesh = layered.mesh if layered is not None else background
     surfaces = list(surfaces)
@@ -208,7 +214,8 @@ def solve_adaptive(background: skfem.MeshTet | LayeredMesh, surfaces: Sequence,
                             times={"refine": t_refine, "cut": t1 - t0, "solve": t2 - t1,
                                    "estimate": t3 - t2})
         lev.times["total"] = sum(lev.times.values())
-        done = k == max_levels or (target_error is not None and est.relative <= target_error)
+        done = (k == max_levels or (target_error is not None and est.relative <= target_error)
+                or (max_dofs is not None and pb.n_dofs >= max_dofs))
         if not done:
             lev.marked = mark(strategy, lev, fraction, front_distance, segments)
             done = len(lev.marked) == 0
@@ -216,8 +223,8 @@ def solve_adaptive(background: skfem.MeshTet | LayeredMesh, surfaces: Sequence,
             prev = levels[-1]
             prev.background = prev.emb = prev.problem = None
         levels.append(lev)
-        if on_level is not None:
-            on_level(lev)
+        if on_level is not None and on_level(lev):
+            lev.marked, done = None, True
         if done:
             break
         t0 = time.perf_counter()

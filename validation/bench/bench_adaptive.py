@@ -1,0 +1,115 @@
+"""Time to 1 % and 0.5 %: adaptive refinement of the embedding mesh against uniform P2 meshes.
+
+For the DCB and the edge crack (:mod:`validation.adaptive`): the estimator route (layered
+embedding mesh refined in the plane, re-cut at every level) until its error is below 0.5 %, and
+the uniform P2 levels of the case that bracket 1 % and 0.5 %, each timed from the geometry to
+the answer. Interleaved (adaptive, uniform, adaptive) and the adaptive time the best of the two,
+so that a change of the machine's load between them shows. The uniform time for an accuracy is
+that of the first uniform level reaching it, and its log-log interpolation between the two
+levels around it (the stricter of the two is what the target compares with).
+
+    python validation/bench/bench_adaptive.py            # tens of minutes (uniform 450k DOFs)
+    python validation/bench/bench_adaptive.py --quick    # 1 % only, a minute or two
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+
+from _results import write  # noqa: E402
+
+from validation import adaptive as A  # noqa: E402
+
+#: uniform levels (cells through the depth) around 1 % and 0.5 % in the report's sequences
+BRACKETS = {"dcb": {0.01: (13, 17), 0.005: (25, 33)},
+            "edge_crack": {0.01: (20, 30), 0.005: (40, 50)}}
+
+
+def adaptive_time(case, target):
+    """Elapsed time and DOFs of the estimator route at its first level within ``target``."""
+    study = A.CrackStudy(case)
+    hit = {}
+
+    def stop(_lev):
+        st = study.steps[-1]
+        for t in A.TARGETS:
+            if t not in hit and abs(st.error) <= t:
+                hit[t] = st
+        return abs(st.error) <= target
+
+    A.run_adaptive(study, A.EST, 14, on_level=stop)
+    return hit
+
+
+def uniform_level(case, ny):
+    """One uniform P2 level (``ny`` cells through the depth), timed from the geometry."""
+    study = A.CrackStudy(case)
+    A.run_uniform(study, quick=False, levels=(ny,))
+    return study.steps[-1]
+
+
+def interpolate(a, b, target):
+    """Time at |error| = target on the log-log line through two uniform levels."""
+    ea, eb = abs(a.error), abs(b.error)
+    if not (ea > target >= eb):
+        return None
+    s = math.log(target / ea) / math.log(eb / ea)
+    return math.exp(math.log(a.elapsed) + s * (math.log(b.elapsed) - math.log(a.elapsed)))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="1 % only")
+    args = ap.parse_args(argv)
+    targets = (0.01,) if args.quick else A.TARGETS
+    rows, checks = [], []
+    for case in A.cases():
+        first = adaptive_time(case, min(targets))
+        uni = {t: [uniform_level(case, ny) for ny in BRACKETS[case.name][t]] for t in targets}
+        second = adaptive_time(case, min(targets))
+        for t in targets:
+            ada = min((h[t] for h in (first, second) if t in h), key=lambda s: s.elapsed,
+                      default=None)
+            a, b = uni[t]
+            reach = next((s for s in (a, b) if abs(s.error) <= t), None)
+            interp = interpolate(a, b, t)
+            ref = min(x for x in (interp, None if reach is None else reach.elapsed)
+                      if x is not None) if (interp or reach) else None
+            row = {"case": case.name, "target_pc": 100 * t,
+                   "adaptive_s": None if ada is None else ada.elapsed,
+                   "adaptive_dofs": None if ada is None else ada.dofs,
+                   "adaptive_error_pc": None if ada is None else 100 * ada.error,
+                   "uniform_level_s": None if reach is None else reach.elapsed,
+                   "uniform_level_dofs": None if reach is None else reach.dofs,
+                   "uniform_level_error_pc": None if reach is None else 100 * reach.error,
+                   "uniform_interp_s": interp,
+                   "speedup": None if (ada is None or ref is None) else ref / ada.elapsed}
+            rows.append(row)
+            print(" | ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
+                             for k, v in row.items()), flush=True)
+            if t == 0.005:
+                checks.append({"what": f"{case.name}: adaptive time to 0.5 % against uniform P2",
+                               "target": "at most 1/5",
+                               "measured": "-" if row["speedup"] is None else
+                               f"1/{row['speedup']:.1f}",
+                               "met": bool(row["speedup"] and row["speedup"] >= 5)})
+    write(__file__, title="Adaptive refinement against uniform P2: time to 1 % and 0.5 %",
+          rows=rows, targets=checks,
+          columns=[("case", "case"), ("target_pc", "target %"), ("adaptive_s", "adaptive [s]"),
+                   ("adaptive_dofs", "adaptive DOFs"), ("uniform_level_s", "uniform [s]"),
+                   ("uniform_level_dofs", "uniform DOFs"),
+                   ("uniform_interp_s", "uniform interp. [s]"), ("speedup", "speed-up")])
+    return 0
+
+
+if __name__ == "__main__":
+    t0 = time.perf_counter()
+    code = main()
+    print(f"{time.perf_counter() - t0:.0f} s")
+    sys.exit(code)
