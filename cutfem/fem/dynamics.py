@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import CutfemError
 from .assembly import Evaluation
-from .effects import Gravity, LoadTerm
+from .loads import Gravity, LoadTerm
 from .newton import NewtonOptions, Timings, newton
 from .problem import Problem
 
