@@ -151,7 +151,8 @@ def test_minimal_scene_defaults():
     assert spec.material.model == "linear" and spec.material.density is None
     assert spec.discretization.order == 1 and spec.discretization.integration == "element"
     assert spec.cut == () and spec.load == () and spec.time is None
-    assert spec.output.fields == tuple(f for f in OUTPUT_FIELDS if f != "velocity")
+    assert spec.output.fields == tuple(f for f in OUTPUT_FIELDS
+                                       if f not in ("velocity", "error_estimate"))
     assert spec.solver.free_pieces == "error"
 
 

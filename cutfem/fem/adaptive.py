@@ -68,6 +68,8 @@ class AdaptiveLevel:
     estimate : ErrorEstimate
     min_dihedral : float
         Smallest dihedral angle of ``background`` (degrees).
+    n_dofs, n_elements : int
+        DOFs of the problem and elements (copies) of ``emb``.
     marked : ndarray or None
         Background tetrahedra marked for refinement (None on the last level).
     times : dict
@@ -82,12 +84,10 @@ class AdaptiveLevel:
     result: object
     estimate: ErrorEstimate
     min_dihedral: float
+    n_dofs: int = 0
+    n_elements: int = 0
     marked: np.ndarray | None = None
     times: dict = field(default_factory=dict)
-
-    @property
-    def n_dofs(self) -> int:
-        return int(self.problem.n_dofs)
 
 
 def doerfler(eta2: np.ndarray, fraction: float) -> np.ndarray:
@@ -211,6 +211,7 @@ def solve_adaptive(background: skfem.MeshTet | LayeredMesh, surfaces: Sequence,
         t3 = time.perf_counter()
         lev = AdaptiveLevel(level=k, background=mesh, emb=emb, problem=pb, result=res,
                             estimate=est, min_dihedral=mesh_min_dihedral(mesh),
+                            n_dofs=int(pb.n_dofs), n_elements=int(emb.n_elements),
                             times={"refine": t_refine, "cut": t1 - t0, "solve": t2 - t1,
                                    "estimate": t3 - t2})
         lev.times["total"] = sum(lev.times.values())

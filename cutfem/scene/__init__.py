@@ -9,6 +9,7 @@ fem calls and :mod:`cutfem.scene.runner` the run (:class:`Scene`).
 from .runner import Scene, SceneResult
 from .schema import SCENE_SCHEMA, load_scene, validate_scene_dict
 from .specs import (
+    AdaptSpec,
     BoundarySpec,
     BoxMeshSpec,
     BoxRegionSpec,
@@ -34,7 +35,7 @@ from .specs import (
 )
 
 __all__ = [
-    "SCENE_SCHEMA", "BoundarySpec", "BoxMeshSpec", "BoxRegionSpec", "CutSpec",
+    "AdaptSpec", "SCENE_SCHEMA", "BoundarySpec", "BoxMeshSpec", "BoxRegionSpec", "CutSpec",
     "DiscretizationSpec", "GravityLoad", "LoadSpec", "MaterialSpec", "MeshSpec", "OutputSpec",
     "PlaneCutSpec", "PlaneRegionSpec", "PointLoadSpec", "ProbeSpec", "RegionSpec", "SceneSpec",
     "SolverSpec", "SpringLoad", "TimeSpec", "TractionLoad", "TrianglesSpec", "load_scene",

@@ -25,7 +25,7 @@ from .specs import CutSpec, RegionSpec, SceneSpec, SpringLoad, scene_to_dict
 
 #: Names of every effect a scene can build, in the order ``summary.json`` lists them.
 EFFECTS = ("elasticity", "dirichlet", "gravity", "traction", "point_load", "spring", "mass",
-           "newton", "cut", "carve", "progressive_cut", "probe")
+           "newton", "cut", "carve", "progressive_cut", "probe", "error_estimate", "refinement")
 
 
 @dataclass

@@ -16,8 +16,9 @@ from ..io import frame_name, write_pvd, write_surface, write_volume
 from .specs import OutputSpec
 
 VOLUME_CELL_FIELDS = ("piece", "parent", "material_fraction", "stress", "von_mises",
-                      "strain_energy_density")
-SURFACE_CELL_FIELDS = ("piece", "parent", "stress", "von_mises", "strain_energy_density")
+                      "strain_energy_density", "error_estimate")
+SURFACE_CELL_FIELDS = ("piece", "parent", "stress", "von_mises", "strain_energy_density",
+                       "error_estimate")
 
 
 class FrameWriter:

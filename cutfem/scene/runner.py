@@ -32,6 +32,7 @@ from ..errors import ConvergenceError, CutfemError, SceneError
 from ..fem import transfer_dofs
 from ..io import atomic_output_dir, write_summary
 from ..progress import Progress, as_progress
+from .adapt import run_levels
 from .build import BuildLog, build_mesh, build_problem, cut_surface
 from .frames import FrameWriter
 from .schema import load_scene, validate_scene_dict
@@ -181,6 +182,7 @@ class _Run:
         self.solver_timings: dict[str, float] = {}
         self.frames: FrameWriter | None = None
         self._probe_op = None
+        self.estimate, self.adapt_levels, self._estimated = None, [], None
 
     # ------------------------------------------------------------------ driver
     def execute(self, out) -> SceneResult:
@@ -258,6 +260,8 @@ class _Run:
     # ------------------------------------------------------------------ static
     def _static(self) -> None:
         """The load steps of :meth:`Problem.load_steps`, one frame per step."""
+        if self.spec.adapt is not None:
+            return self._adaptive()
         spec, prob = self.spec, self.problem
         sv = spec.solver
         with self.stages("solve"):
@@ -288,6 +292,38 @@ class _Run:
         self.result = SceneResult(spec, self.emb, prob, u, None,
                                   prob.disc.node_displacements(u).copy(),
                                   self._fields(prob, u), {})
+
+    def _adaptive(self) -> None:
+        """``[adapt]``: levels of refined embedding meshes, each cut again with the scene's
+        cuts (:mod:`cutfem.scene.adapt`); the last level's solution is the result (one frame)."""
+        from ..cutting.embedded import EmbeddedMesh
+
+        spec = self.spec
+
+        def embed(mesh):                      # the cuts in order; the log of the last level
+            self.log, self.cuts = BuildLog(), []
+            emb = EmbeddedMesh(mesh)
+            for i in (i for i, c in enumerate(spec.cut) if c.time is None):
+                emb = self._apply_cut(emb, i, None, 0.0)
+            return emb
+
+        with self.stages("solve"):
+            levels, self.adapt_levels = run_levels(
+                spec, self.base_mesh, self.bounds, embed,
+                lambda emb: build_problem(spec, emb, self.log))
+        last, res = levels[-1], levels[-1].result
+        for name, n in (("refinement", len(levels) - 1), ("error_estimate", len(levels)),
+                        ("probe", len(spec.probe)), ("newton", not last.problem.is_linear)):
+            if n:
+                self.log.add(name, n)
+        self.emb, self.problem, self.estimate = last.emb, last.problem, last.estimate
+        self.base_mesh, self._probe_op, self.dropped = last.background, None, res.dropped_pieces
+        for k, st in enumerate(res.steps, start=1):
+            self._record_newton(k, k / len(res.steps), st, linear=self.problem.is_linear)
+        self.solver_timings = dict(res.timings)
+        self._frame(1.0, res.u, None, last=True, step=1)
+        self.result = SceneResult(spec, self.emb, self.problem, res.u, None,
+                                  res.displacement, self._fields(self.problem, res.u), {})
 
     def _record_newton(self, step: int, t: float, st, linear: bool = False) -> None:
         self.newton.append({"step": step, "time": float(t), "iterations": int(st.iterations),
@@ -383,7 +419,14 @@ class _Run:
     def _fields(self, prob, u) -> dict:
         from ..fem.postprocess import element_fields
 
-        return element_fields(prob, u)
+        fields = element_fields(prob, u)
+        if "error_estimate" in self.spec.output.fields:      # on demand: a recovery pass
+            from ..fem import estimate_error
+            if self.spec.adapt is None and self._estimated != (id(prob), id(u)):
+                self._estimated, self.estimate = (id(prob), id(u)), estimate_error(prob, u)
+                self.log.add("error_estimate")
+            fields["error_estimate"] = self.estimate.element
+        return fields
 
     def _frame(self, t: float, u, v, last: bool, step: int) -> None:
         """Record probes and (if due) write one frame."""
@@ -447,6 +490,10 @@ class _Run:
             "probes": probes,
             "frames": [] if self.frames is None else self.frames.entries,
         }
+        if self.estimate is not None:
+            summary["error_estimate"] = self.estimate.summary()
+        if self.adapt_levels:
+            summary["adapt"] = {"levels": self.adapt_levels}
         if self.path is not None:
             summary["scene_file"] = str(self.path)
         return summary

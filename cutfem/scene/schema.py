@@ -34,6 +34,7 @@ from ..fem.materials import MATERIALS, LinearElastic, lame_from_E_nu
 from ..fem.problem import DEFAULT_MIN_FRACTION
 from ..fem.regions import REGION_KINDS, SIDES
 from .specs import (
+    AdaptSpec,
     BoundarySpec,
     BoxMeshSpec,
     BoxRegionSpec,
@@ -75,7 +76,8 @@ from .validator import (
 )
 
 __all__ = [
-    "MODELS", "MODEL_ALIASES", "OUTPUT_FIELDS", "SCENE_SCHEMA", "SIDES", "BoundarySpec",
+    "MODELS", "MODEL_ALIASES", "OUTPUT_FIELDS", "SCENE_SCHEMA", "SIDES", "AdaptSpec",
+    "BoundarySpec",
     "BoxMeshSpec", "BoxRegionSpec", "CutSpec", "DiscretizationSpec", "GravityLoad", "Key",
     "LoadSpec", "MaterialSpec", "MeshSpec", "OutputSpec", "PlaneCutSpec", "PlaneRegionSpec",
     "PointLoadSpec", "ProbeSpec", "RegionSpec", "SceneSpec", "SolverSpec", "SpringLoad", "Table",
@@ -187,6 +189,15 @@ def _finish_scene(v: dict, path: str, ctx: Context) -> dict:
     for i, name in enumerate(names):
         if name in names[:i]:
             ctx.error(f"probe[{i}].name", f"duplicate probe name {name!r}")
+    adapt = v["adapt"]
+    if adapt is not None:
+        if time is not None:
+            ctx.error("adapt", "adaptive refinement is for static scenes (no [time] section)")
+        if adapt.refinement == "layers" and v["mesh"].box is None:
+            ctx.error("adapt.refinement", "\"layers\" refines a [mesh] box in its x-y plane; "
+                      "a mesh file needs \"bisect\"")
+        if adapt.strategy == "fronts" and not any(not c.carve for c in v["cut"]):
+            ctx.error("adapt.strategy", "\"fronts\" needs a [[cut]] (its fronts are refined)")
     v["output"] = _finish_output(v["output"], v, ctx)
     return v
 
@@ -197,15 +208,25 @@ def _finish_output(out: OutputSpec, v: dict, ctx: Context) -> OutputSpec:
         ctx.error("output.p2_output", "needs discretization.order = 2")
     if "velocity" in (out.fields or ()) and not dynamic:
         ctx.error("output.fields", "velocity is only available in dynamics (a [time] section)")
+    if "error_estimate" in (out.fields or ()) and dynamic:
+        ctx.error("output.fields", "error_estimate is only available in a static scene")
     if not out.fields:
-        fields = tuple(f for f in OUTPUT_FIELDS if dynamic or f != "velocity")
+        # the estimate costs a recovery pass: by default only where [adapt] computes it anyway
+        fields = tuple(f for f in OUTPUT_FIELDS if (dynamic or f != "velocity") and (
+            f != "error_estimate" or v["adapt"] is not None))
         out = dataclasses.replace(out, fields=fields)
     return out
 
 
+def _finish_adapt(v: dict, path: str, ctx: Context) -> dict:
+    if v["strategy"] == "fronts" and v["target_error"] is not None:
+        ctx.error(join_path(path, "target_error"), "needs strategy = \"estimator\"")
+    return v
+
+
 
 OUTPUT_FIELDS = ("displacement", "velocity", "piece", "parent", "material_fraction", "stress",
-                 "von_mises", "strain_energy_density")
+                 "von_mises", "strain_energy_density", "error_estimate")
 
 
 def _model_names() -> tuple[tuple[str, ...], tuple[tuple[str, str], ...]]:
@@ -354,6 +375,20 @@ OUTPUT = Table({
     "surface": Key(Boolean(), default=True, doc="write the material surface series"),
 }, cls=OutputSpec)
 
+ADAPT = Table({
+    "strategy": Key(String(("estimator", "fronts")), default="estimator",
+                    doc="what marks the tetrahedra to refine"),
+    "fraction": Key(Number(min=0.0, max=1.0, min_open=True), default=0.5,
+                    doc="Doerfler fraction of the estimated squared error (estimator)"),
+    "max_levels": Key(Integer(min=0), default=4, doc="refinements at most"),
+    "target_error": Key(_POSITIVE, doc="stop at this estimated relative energy error"),
+    "front_distance": Key(_POSITIVE, default=1.0,
+                          doc="fronts: refine within this many element sizes of a front"),
+    "refinement": Key(String(("bisect", "layers")), default="bisect",
+                      doc="tetrahedral bisection, or the x-y plane of a box mesh's layers"),
+    "bisections": Key(Integer(min=1), default=3, doc="bisections per level (bisect)"),
+}, cls=AdaptSpec, finish=_finish_adapt)
+
 #: The whole scene schema. ``docs/scene.md`` documents every key in it.
 SCENE_SCHEMA = Table({
     "mesh": Key(MESH, required=True, doc="the tetrahedral mesh"),
@@ -366,6 +401,7 @@ SCENE_SCHEMA = Table({
     "time": Key(TIME, doc="time stepping; present only for dynamics"),
     "probe": Key(Tables(PROBE), default=(), doc="probe points"),
     "output": Key(OUTPUT, fill=True, doc="output files"),
+    "adapt": Key(ADAPT, doc="adaptive refinement of the embedding mesh; static scenes only"),
 }, cls=None, finish=_finish_scene)
 
 

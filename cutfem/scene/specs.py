@@ -200,6 +200,19 @@ class OutputSpec:
 
 
 @dataclass(frozen=True)
+class AdaptSpec:
+    """``[adapt]``: adaptive refinement of the embedding mesh (static scenes)."""
+
+    strategy: str = "estimator"
+    fraction: float = 0.5
+    max_levels: int = 4
+    target_error: float | None = None
+    front_distance: float = 1.0
+    refinement: str = "bisect"
+    bisections: int = 3
+
+
+@dataclass(frozen=True)
 class SceneSpec:
     """A validated scene with every default filled in."""
 
@@ -213,6 +226,7 @@ class SceneSpec:
     time: TimeSpec | None = None
     probe: tuple[ProbeSpec, ...] = ()
     output: OutputSpec = OutputSpec()
+    adapt: AdaptSpec | None = None
     #: where the scene came from (file name or ``"<dict>"``); not part of the scene's value.
     source: str = field(default="<dict>", compare=False, metadata={"dump": False})
     #: directory against which relative file names were resolved.
