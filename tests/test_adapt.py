@@ -266,3 +266,26 @@ def test_adaptive_stops_on_request_and_on_the_dof_budget():
     assert [lv.level for lv in levels] == [0, 1] and levels[-1].marked is None
     levels = solve_adaptive(mesh, [dcb.CUT], dcb_problem, max_dofs=1, **kw)
     assert len(levels) == 1
+
+
+def test_docs_adapt_snippet_runs(tmp_path, monkeypatch):
+    """The Python block of docs/adapt.md as written (in a scratch directory: it writes files)."""
+    import contextlib
+    import io
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).parents[1] / "docs" / "adapt.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
+    assert len(blocks) == 1
+    monkeypatch.chdir(tmp_path)
+    ns: dict = {}
+    with contextlib.redirect_stdout(io.StringIO()):
+        exec(compile(blocks[0], "docs/adapt.md", "exec"), ns)           # noqa: S102 (our docs)
+    levels = ns["levels"]
+    assert [lv.level for lv in levels] == [0, 1, 2, 3]
+    assert np.all(np.diff([lv.estimate.relative for lv in levels]) < 0)
+    import meshio
+
+    vtu = meshio.read(tmp_path / "dcb.vtu")
+    np.testing.assert_allclose(vtu.cell_data["error_estimate"][0], ns["est"].element)

@@ -190,7 +190,7 @@ def run_uniform(study: CrackStudy, quick: bool, levels=None) -> None:
 
 
 #: DOF budget of an adaptive route (it stops at the first level above)
-MAX_DOFS = 120_000
+MAX_DOFS = 50_000
 
 
 def run_adaptive(study: CrackStudy, route: str, max_levels: int,
