@@ -268,6 +268,7 @@ def test_adaptive_stops_on_request_and_on_the_dof_budget():
     assert len(levels) == 1
 
 
+@pytest.mark.slow
 def test_docs_adapt_snippet_runs(tmp_path, monkeypatch):
     """The Python block of docs/adapt.md as written (in a scratch directory: it writes files)."""
     import contextlib
