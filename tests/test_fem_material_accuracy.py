@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from cutfem.fem.materials import Deformation, NeoHookean, log1pmx
-from validation.material_accuracy import (
+from cutfem.validation.material_accuracy import (
     MATERIALS,
     STRAINS,
     random_gradients,

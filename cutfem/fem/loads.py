@@ -31,8 +31,6 @@ class Term:
     """A compiled energy term."""
 
     name = "term"
-    #: scaled by the load factor of load stepping
-    is_load = True
 
     def energy(self, u: np.ndarray, s: float = 1.0) -> float:
         raise NotImplementedError  # pragma: no cover
@@ -62,8 +60,6 @@ class LoadTerm(Term):
 
 class SpringTerm(Term):
     """Zero-rest-length springs: ``1/2 sum_j k_j |x(p_j) - x(q_j)|^2``, x = X + u."""
-
-    is_load = False
 
     def __init__(self, name: str, D: sp.csr_matrix, d0: np.ndarray, k: np.ndarray):
         self.name = name
@@ -208,8 +204,6 @@ class RestLengthSpringTerm(Term):
     Not a :class:`SpringTerm`: it is nonlinear in ``u``, so a problem with it is solved by
     Newton's method (``Problem.is_linear`` is False).
     """
-
-    is_load = False
 
     def __init__(self, name: str, D: sp.csr_matrix, d0: np.ndarray, k: np.ndarray,
                  L: np.ndarray):
