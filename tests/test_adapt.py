@@ -28,9 +28,9 @@ from cutfem.refine import (
     mesh_min_dihedral,
     tet_front_distance,
 )
-from validation.cases import _common as c
-from validation.cases import dcb
-from validation.remeshing import extreme_eigenvalues
+from cutfem.validation.cases import _common as c
+from cutfem.validation.cases import dcb
+from cutfem.validation.remeshing import extreme_eigenvalues
 
 MAT = LinearElastic.from_E_nu(70000.0, 0.0)
 

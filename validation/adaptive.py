@@ -47,6 +47,7 @@ from cutfem.refine import LayeredMesh, mesh_min_dihedral
 from .cases import _common as c
 from .cases import dcb, edge_crack
 from .remeshing import grid_plc, split_along_facets, tetgen_mesh
+from .report_format import finish_plot, html_table, md_table, png_base64, pyplot
 
 #: Relative accuracy of the references' work ``W``: below ``ASSESS_FACTOR`` times this the exact
 #: energy error is not known well enough for an effectivity index.
@@ -363,11 +364,7 @@ STYLE = {UNIFORM: ("#d62728", "s", "-"), EST: ("#2ca02c", "o", "-"),
 
 def plots(study: CrackStudy, out: Path) -> dict:
     """Accuracy against time (all routes, 1 % and 0.5 % lines) and against DOFs."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     files = {}
     for key, x_of, xlabel in (("time", lambda s: s.elapsed, "wall time from the geometry [s]"),
                               ("dofs", lambda s: s.dofs, "DOFs")):
@@ -380,25 +377,15 @@ def plots(study: CrackStudy, out: Path) -> dict:
                           color=col, ls=ls, label=r)
         for t in TARGETS:
             ax.axhline(t, color="grey", ls=":", lw=0.8)
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel("|relative error|")
-        ax.set_title(f"{study.case.name}: accuracy against {key}", fontsize=10)
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        path = out / f"adaptive_{study.case.name}_{key}.png"
-        fig.savefig(path, dpi=90)
-        plt.close(fig)
-        files[key] = path
+        files[key] = finish_plot(plt, fig, ax, out / f"adaptive_{study.case.name}_{key}.png",
+                                 xlabel, f"{study.case.name}: accuracy against {key}",
+                                 ylabel="|relative error|")
     return files
 
 
 def adaptive_section(out: str | Path, quick: bool) -> tuple[str, str]:
     """(html, markdown) of the section; plots in ``out/adaptive/``."""
-    import base64
     import html as H
-
-    from .report import html_table, md_table
 
     out = Path(out) / "adaptive"
     out.mkdir(parents=True, exist_ok=True)
@@ -409,8 +396,8 @@ def adaptive_section(out: str | Path, quick: bool) -> tuple[str, str]:
         files = plots(study, out)
         title = f"{case.module.TITLE} ({case.name})"
         hs += [f"<h3>{H.escape(title)}</h3>", "<div class='row'>"]
-        hs += [f"<img src='data:image/png;base64,{base64.b64encode(f.read_bytes()).decode()}' "
-               f"alt='{k}'>" for k, f in files.items()]
+        hs += [f"<img src='data:image/png;base64,{png_base64(f)}' alt='{k}'>"
+               for k, f in files.items()]
         hs += ["</div>", html_table(SUMMARY_HEAD, summary_rows(study)),
                html_table(LEVEL_HEAD, level_rows(study))]
         ms += [f"### {title}", ""]

@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from _results import write  # noqa: E402
 
-from validation import adaptive as A  # noqa: E402
+from cutfem.validation import adaptive as A  # noqa: E402
 
 #: uniform levels (cells through the depth) around 1 % and 0.5 % in the report's sequences
 BRACKETS = {"dcb": {0.01: (13, 17), 0.005: (25, 33)},
