@@ -204,7 +204,10 @@ def run_toml(text: str, where: Path) -> None:
         Scene(validate_scene_dict(data, source="snippet", base_dir=where)).run(
             progress="quiet")
         return
-    validate_scene_dict({**copy.deepcopy(BASE), **data}, source="snippet", base_dir=where)
+    base = copy.deepcopy(BASE)
+    if "adapt" in data:                                # adaptive refinement is static
+        del base["time"]
+    validate_scene_dict({**base, **data}, source="snippet", base_dir=where)
 
 
 def cutfem_command(line: str) -> tuple[int, str]:
@@ -344,7 +347,7 @@ def _schema_table(context: str):
     names = {"mesh": ("mesh",), "mesh.box": ("mesh", "box"), "material": ("material",),
              "discretization": ("discretization",), "cut": ("cut",), "region": None,
              "boundary": ("boundary",), "solver": ("solver",), "time": ("time",),
-             "probe": ("probe",), "output": ("output",)}
+             "probe": ("probe",), "output": ("output",), "adapt": ("adapt",)}
     if context == "region":
         return cutfem.scene.schema.REGION
     t = SCENE_SCHEMA

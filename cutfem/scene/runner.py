@@ -18,7 +18,6 @@ leaves no half-written directory.
 from __future__ import annotations
 
 import contextlib
-import math
 import os
 import time
 import warnings
@@ -38,9 +37,7 @@ from ..errors import (
     SingularSystemError,
     SolverError,
 )
-from ..fem import transfer_dofs
 from ..fem.newton import Timings
-from ..fem.stepping import solver_timings
 from ..io import atomic_output_dir, write_summary
 from ..progress import Progress, as_progress
 from .adapt import run_levels
@@ -51,6 +48,7 @@ from .diagnose import (
     explain_solver_failure,
     idle_boundary_warnings,
 )
+from .dynamic_run import DynamicRun
 from .frames import FrameWriter
 from .schema import load_scene, validate_scene_dict
 from .specs import SceneSpec
@@ -186,7 +184,10 @@ class _Stages:
             self.seconds[stage] += time.perf_counter() - t0
 
 
-class _Run:
+class _Run(DynamicRun):
+    """One run of a scene: its state between the stages, and the static and adaptive solves
+    (dynamic runs: :class:`cutfem.scene.dynamic_run.DynamicRun`)."""
+
     def __init__(self, spec: SceneSpec, progress: Progress, path: Path | None):
         self.spec = spec
         self.progress = progress
@@ -391,118 +392,11 @@ class _Run:
                             "residuals": [float(r) for r in st.residuals],
                             "converged": bool(st.converged), "linear": linear})
 
-    # ------------------------------------------------------------------ dynamics
-    def _dynamic(self) -> None:
-        spec = self.spec
-        ts = spec.time
-        n_est = max(1, math.ceil(ts.t_end / ts.dt - 1e-9))
-        for text in self.idle:
-            self._warn(text)
-        self.dyn = self._make_dynamics(self.problem, None, None, None, 0.0)
-        eps = 1e-9 * ts.dt
-        k = 0
-        with self.progress.bar(n_est, "time steps", unit="step") as bar:
-            while self.dyn.state.t < ts.t_end - eps:
-                self._progressive_cuts(self.dyn.state.t + eps)
-                t = self.dyn.state.t
-                # steps on the grid k dt, landing also on t_end and on the cut times
-                grid = (math.floor((t + eps) / ts.dt) + 1) * ts.dt        # the k dt grid
-                targets = [ts.t_end, grid] + [spec.cut[i].time for i in self.pending
-                                              if spec.cut[i].time > t + eps]
-                dt = min(targets) - t
-                if ts.t_end - (t + dt) <= eps:
-                    dt = ts.t_end - t
-                k += 1
-                st = self._time_step(k, t, dt)
-                res = self.dyn.log.residuals[-1]
-                its = self.dyn.log.iterations[-1]
-                self.newton.append({"step": k, "time": float(st.t), "iterations": int(its),
-                                    "residuals": [float(r) for r in res], "converged": True,
-                                    "linear": False})
-                bar.update()
-                bar.set_postfix_str(f"t={st.t:.4g} newton {its}")
-                self.progress.message(f"time step {k}: t = {st.t:.6g}, dt = {dt:.4g}, {its} "
-                                      "Newton iterations")
-                last = st.t >= ts.t_end - eps
-                if last:
-                    self._progressive_cuts(ts.t_end + eps)        # cuts at t_end
-                self._frame(self.dyn.state.t, self.dyn.state.u, self.dyn.state.v,
-                            last=last, step=k)
-        st = self.dyn.state
-        self._add_dynamics_timings()
-        t = solver_timings(self.dyn_timings, spec.solver.linear)
-        t["setup"] = self.setup_seconds
-        t["total"] = self.setup_seconds + self.step_seconds
-        self.solver_timings = t
-        self.result = SceneResult(spec, self.emb, self.problem, st.u, st.v,
-                                  self.problem.disc.node_displacements(st.u).copy(),
-                                  self._fields(self.problem, st.u), {})
-
-    def _time_step(self, k: int, t: float, dt: float):
-        """One time step of the current integrator, timed and with failures explained."""
-        t0 = time.perf_counter()
-        try:
-            with self.stages("solve"):
-                return self.dyn.step(dt)
-        except ConvergenceError as exc:
-            text = explain_convergence(self.spec, f"time step {k} (t = {t + dt:g}): {exc}",
-                                       dynamic=True)
-            raise ConvergenceError(text, history=exc.history) from None
-        except SolverError as exc:
-            raise SolverError(explain_solver_failure(self.spec, f"time step {k} (t = "
-                                                     f"{t + dt:g}): {exc}", dynamic=True)) \
-                from None
-        finally:
-            self.step_seconds += time.perf_counter() - t0
-
-    def _add_dynamics_timings(self) -> None:
-        """Add the solver timings of the current integrator to the run's (one per mesh)."""
-        for key, value in self.dyn.log.timings.as_dict().items():
-            setattr(self.dyn_timings, key, getattr(self.dyn_timings, key) + value)
-
-    def _make_dynamics(self, prob, u0, v0, a0, t: float):
-        from ..fem import Dynamics
-
-        sv = self.spec.solver
-        if self.dyn is not None:
-            self._add_dynamics_timings()
-        with self.stages("assemble"):
-            dyn = Dynamics(prob, scheme=self.spec.time.scheme, u0=u0, v0=v0,
-                           solver=sv.linear, rtol=sv.newton_tol, max_iterations=sv.max_newton)
-        dyn.opts.linear_rtol = sv.rtol
-        self.setup_seconds += prob.setup_time
-        self.log.add("mass")
-        self.progress.message(f"built mass (lumped, {prob.n_dofs} DOFs) and newton "
-                              f"({self.spec.time.scheme} time steps)")
-        self.log.counts["newton"] = 1
-        if a0 is not None:
-            a = np.array(a0, float)
-            a[dyn.fixed] = 0.0
-            dyn.state.a = a
-        dyn.state.t = float(t)
-        return dyn
-
-    def _progressive_cuts(self, t_now: float) -> None:
-        due = [i for i in self.pending if self.spec.cut[i].time <= t_now]
-        if not due:
-            return
-        st = self.dyn.state
-        emb, order = self.emb, self.problem.disc.order
-        disp = self.problem.disc.node_displacements(st.u)
-        positions = emb.mesh.p.T + disp if np.any(disp) else None
-        fields = [st.u, st.v, st.a]
-        for i in due:
-            self.pending.remove(i)
-            new = self._apply_cut(emb, i, positions, st.t)
-            fields = [transfer_dofs(emb, new, f, order) for f in fields]
-            if positions is not None:
-                positions = new.transfer(positions)
-            emb = new
-        self.emb = emb
-        with self.stages("assemble"):
-            self.problem = build_problem(self.spec, emb, BuildLog())
-        self.dyn = self._make_dynamics(self.problem, fields[0], fields[1], fields[2], st.t)
-        self._probe_op = None
+    def _result(self, u, v) -> SceneResult:
+        """The result of the run on the current mesh and problem."""
+        return SceneResult(self.spec, self.emb, self.problem, u, v,
+                           self.problem.disc.node_displacements(u).copy(),
+                           self._fields(self.problem, u), {})
 
     # ------------------------------------------------------------------ output
     def _fields(self, prob, u) -> dict:
