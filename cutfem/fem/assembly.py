@@ -19,6 +19,7 @@ import scipy.sparse as sp
 import skfem
 
 from ..errors import SolverError
+from ..resources import building, format_count
 from .materials import Deformation, Material
 from .quadrature import QuadratureSet, element_geometry, shape_functions
 
@@ -73,7 +74,8 @@ class Discretization:
     def pattern(self) -> CSRPattern:
         """The CSR pattern of the stiffness matrix (built on first use, then cached)."""
         if self._pattern is None:
-            self._pattern = CSRPattern(self.element_dofs, self.n_scalar)
+            with building(f"the stiffness pattern of {format_count(self.n_elements)} elements"):
+                self._pattern = CSRPattern(self.element_dofs, self.n_scalar)
         return self._pattern
 
     def node_displacements(self, u: np.ndarray) -> np.ndarray:
@@ -276,6 +278,14 @@ class ElasticAssembler:
         for _e0, _e1, q0, q1, d in self._deformations(u):
             total += float(np.dot(self.quad.w[q0:q1], self.material.energy(d)))
         return total
+
+    def element_energies(self, u: np.ndarray) -> np.ndarray:
+        """Elastic energy of every element (``inf`` where det F <= 0 for a material that
+        needs J > 0)."""
+        out = np.zeros(self.disc.n_elements)
+        for e0, e1, q0, q1, d in self._deformations(u):
+            out[e0:e1] = self._reduce(self.quad.w[q0:q1] * self.material.energy(d), e0, e1, q0)
+        return out
 
     def evaluate(self, u: np.ndarray, tangent: bool = False) -> Evaluation:
         """Energy, gradient (n_dofs,), their round-off scales and optionally the tangent.

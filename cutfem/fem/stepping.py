@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ConvergenceError, CutfemError, SolverError
-from .linsolve import solve_linear
+from .linsolve import AUTO_DIRECT_LIMIT, solve_linear
 from .newton import (
     NewtonOptions,
     NewtonStats,
@@ -32,6 +32,29 @@ from .newton import (
     residual_floor,
     rounding_sensitivity,
 )
+
+#: The keys of :func:`solver_timings`, in order.
+TIMING_KEYS = ("assembly", "amg_setup", "factorization", "solve", "line_search", "setup",
+               "total")
+
+
+def solver_timings(timings: Timings, method: str, n_free: int = 0) -> dict:
+    """Seconds per solver stage, with the direct solver's factorization apart from AMG setup.
+
+    The Newton loop adds every linear solve's setup to ``amg_setup``; with ``method``
+    ``"direct"`` (or ``"auto"`` below the direct limit, for ``n_free`` unknowns) that setup is
+    the LU factorization and is reported as ``factorization``. Keys: :data:`TIMING_KEYS`:
+    ``assembly`` (energy, residual and tangent evaluations), ``amg_setup``, ``factorization``,
+    ``solve`` (Krylov iterations or triangular solves), ``line_search``, ``setup`` (building the
+    problem: quadrature and element kernels) and ``total`` (``setup`` plus the wall-clock time
+    of the steps; the other stages are parts of it).
+    """
+    t = timings.as_dict()
+    direct = method == "direct" or (method == "auto" and n_free < AUTO_DIRECT_LIMIT)
+    out = {k: float(t.get(k, 0.0)) for k in TIMING_KEYS}
+    if direct:
+        out["factorization"], out["amg_setup"] = out["amg_setup"], 0.0
+    return out
 
 
 @dataclass
@@ -50,6 +73,8 @@ class DofPartition:
         True when every node has all three or none of its components free (3x3 blocks).
     dropped_pieces : list[int]
         Pieces without support fixed at zero (``free_pieces="drop"``).
+    idle_conditions : list[int]
+        Dirichlet conditions (indices into ``Problem.dirichlet``) that hold no material.
     """
 
     fixed: np.ndarray
@@ -57,6 +82,7 @@ class DofPartition:
     free: np.ndarray
     blocks: bool
     dropped_pieces: list = field(default_factory=list)
+    idle_conditions: list = field(default_factory=list)
 
 
 @dataclass
@@ -105,9 +131,10 @@ class LoadSteps:
         True when the problem takes one linear solve.
     options : NewtonOptions
     timings : Timings
-        Seconds per solver stage, accumulated over the steps taken so far (``setup`` is the
-        problem's setup, ``total`` the setup plus the time from the creation of this object to
-        the end of the last step taken).
+        Seconds per solver stage, accumulated over the steps taken so far, as the Newton loop
+        records them (``setup`` is the problem's setup, ``total`` the setup plus the time from
+        the creation of this object to the end of the last step taken);
+        :attr:`solver_timings` is the same with the factorization reported apart.
     u : ndarray
         The current displacement (the start value before the first step).
     """
@@ -129,6 +156,12 @@ class LoadSteps:
         self.count = 1 if self.linear else int(n)
 
     @property
+    def solver_timings(self) -> dict:
+        """:attr:`timings` as :func:`solver_timings` reports them."""
+        return solver_timings(self.timings, self.options.linear_solver,
+                              len(self.partition.free))
+
+    @property
     def dropped_pieces(self) -> list:
         """Pieces without support fixed at zero (``free_pieces="drop"``)."""
         return list(self.partition.dropped_pieces)
@@ -140,33 +173,49 @@ class LoadSteps:
         s_prev = 0.0
         for k in range(1, self.count + 1):
             s = k / self.count
-            try:
-                u = self._predict(self.u, s_prev, s)
-                u, st = newton(self.problem, u, self.partition.free, s, self.options,
-                               self.timings, null_space=self.problem.null_space,
-                               blocks=self.partition.blocks)
-            except ConvergenceError as exc:
-                raise ConvergenceError(f"load step {k}/{self.count}: {exc}",
-                                       history=exc.history) from None
-            self.u = u
-            yield self._finish(LoadStep(k, self.count, s, u, st, linear=False))
+            yield self.solve_step(s, s_prev, k)
             s_prev = s
+
+    def solve_step(self, s: float, s_prev: float, index: int = 1) -> LoadStep:
+        """Equilibrium at load factor ``s`` from the current ``u`` (which holds load factor
+        ``s_prev``): the step :meth:`__iter__` takes, for a caller that chooses the load
+        factors itself (for example one that solves a load step again on a cut mesh, with
+        ``s_prev == s``). A linear problem takes its one linear solve at ``s``.
+
+        Raises
+        ------
+        ConvergenceError
+            Naming the step (``index`` of ``count``).
+        """
+        if self.linear:
+            return self._finish(LoadStep(index, self.count, s, *self._linear_solve(s),
+                                         linear=True))
+        try:
+            u = self._predict(self.u, s_prev, s)
+            u, st = newton(self.problem, u, self.partition.free, s, self.options,
+                           self.timings, null_space=self.problem.null_space,
+                           blocks=self.partition.blocks)
+        except ConvergenceError as exc:
+            raise ConvergenceError(f"load step {index}/{self.count}: {exc}",
+                                   history=exc.history) from None
+        self.u = u
+        return self._finish(LoadStep(index, self.count, s, u, st, linear=False))
 
     def _finish(self, step: LoadStep) -> LoadStep:
         self.timings.total = time.perf_counter() - self._start + self.timings.setup
         return step
 
-    def _linear_solve(self) -> tuple[np.ndarray, NewtonStats]:
+    def _linear_solve(self, s: float = 1.0) -> tuple[np.ndarray, NewtonStats]:
         prob, part, timings = self.problem, self.partition, self.timings
         opts = self.options
         u, free = self.u.copy(), part.free
-        u[part.fixed] = part.values
+        u[part.fixed] = s * part.values
         t0 = time.perf_counter()
-        ev = prob.evaluation(u, 1.0, tangent=True)
+        ev = prob.evaluation(u, s, tangent=True)
         timings.assembly += time.perf_counter() - t0
         g = ev.gradient
         r0 = float(np.linalg.norm(g[free]))
-        reference = max(prob.load_norm(1.0, free), r0)
+        reference = max(prob.load_norm(s, free), r0)
         # the one solve is the whole Newton iteration: it runs to the Newton tolerance
         rtol = min(opts.linear_rtol, opts.rtol * reference / r0) if r0 > 0 else opts.linear_rtol
         du, info = solve_linear(ev.tangent[free][:, free], -g[free], opts.linear_solver,
@@ -175,7 +224,7 @@ class LoadSteps:
         timings.solve += info.solve_time
         u[free] += du
         t0 = time.perf_counter()
-        ev2 = prob.evaluation(u, 1.0)
+        ev2 = prob.evaluation(u, s)
         timings.assembly += time.perf_counter() - t0
         st = NewtonStats(residuals=[r0, float(np.linalg.norm(ev2.gradient[free]))],
                          steps=[1.0], linear_iterations=[info.iterations],

@@ -18,9 +18,9 @@ leaves no half-written directory.
 from __future__ import annotations
 
 import contextlib
-import math
 import os
 import time
+import warnings
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,14 +28,31 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConvergenceError, CutfemError, SceneError
-from ..fem import transfer_dofs
+from ..errors import (
+    ConvergenceError,
+    CutfemError,
+    CutfemWarning,
+    ResourceError,
+    SceneError,
+    SingularSystemError,
+    SolverError,
+)
+from ..fem.newton import Timings
 from ..io import atomic_output_dir, write_summary
 from ..progress import Progress, as_progress
+from .adapt import run_levels
 from .build import BuildLog, build_mesh, build_problem, cut_surface
+from .diagnose import (
+    explain_convergence,
+    explain_singular,
+    explain_solver_failure,
+    idle_boundary_warnings,
+)
+from .dynamic_run import DynamicRun
 from .frames import FrameWriter
 from .schema import load_scene, validate_scene_dict
-from .specs import SceneSpec, scene_to_dict
+from .specs import SceneSpec
+from .summary import run_summary
 
 STAGES = ("mesh", "cut", "assemble", "solve", "output")
 
@@ -167,7 +184,10 @@ class _Stages:
             self.seconds[stage] += time.perf_counter() - t0
 
 
-class _Run:
+class _Run(DynamicRun):
+    """One run of a scene: its state between the stages, and the static and adaptive solves
+    (dynamic runs: :class:`cutfem.scene.dynamic_run.DynamicRun`)."""
+
     def __init__(self, spec: SceneSpec, progress: Progress, path: Path | None):
         self.spec = spec
         self.progress = progress
@@ -180,7 +200,15 @@ class _Run:
         self.dropped: list[int] = []
         self.solver_timings: dict[str, float] = {}
         self.frames: FrameWriter | None = None
+        self.history: list[tuple] = []              # (cut index, mesh before, mesh after)
+        self.dyn = None
+        self.dyn_timings = Timings()                # solver timings of every integrator
+        self.setup_seconds = 0.0                    # problem setups of a dynamic run
+        self.step_seconds = 0.0                     # wall clock of its time steps
+        self.warnings: list[str] = []
+        self.idle: list[str] = []                   # [[boundary]] entries that hold nothing
         self._probe_op = None
+        self.estimate, self.adapt_levels, self._estimated = None, [], None
 
     # ------------------------------------------------------------------ driver
     def execute(self, out) -> SceneResult:
@@ -196,7 +224,8 @@ class _Run:
             if self.frames is not None:
                 with self.stages("output"):
                     self.frames.write_series()
-            summary = self._summary(time.perf_counter() - t_start)
+            self.progress.message(f"effects built: {', '.join(self.log.built)}")
+            summary = run_summary(self, time.perf_counter() - t_start)
             if tmp is not None:
                 write_summary(Path(tmp) / "summary.json", summary)
         self.result.summary = summary
@@ -225,9 +254,17 @@ class _Run:
         self.emb = emb
         with self.stages("assemble"):
             self.problem = build_problem(spec, emb, self.log)
+        msg(f"problem: {self.problem.n_dofs} DOFs, built {', '.join(self.log.built)}")
         if spec.probe:
+            self._probes(self.problem)                 # a probe outside fails before the solve
             self.log.add("probe", len(spec.probe))
-        msg(f"problem: {self.problem.n_dofs} DOFs, effects {self.log.built}")
+            msg(f"built probe ({len(spec.probe)} point(s))")
+        self.idle = idle_boundary_warnings(spec, self.problem, self.bounds)
+
+    def _warn(self, text: str) -> None:
+        """A warning of the run: in the output (unless quiet) and in ``summary.json``."""
+        self.warnings.append(text)
+        self.progress.warning(text)
 
     def _apply_cut(self, emb, i: int, positions, t: float):
         spec = self.spec
@@ -240,13 +277,14 @@ class _Run:
                     new = emb.carve((pts, tris))
                 else:
                     new = emb.cut((pts, tris), positions=positions)
-            except SceneError:
+            except (SceneError, ResourceError):
                 raise
             except CutfemError as exc:
                 raise SceneError(f"{spec.source}: cut[{i}]: {exc}") from None
             elapsed = time.perf_counter() - t0
         kind = "carve" if c.carve else ("progressive_cut" if c.time is not None else "cut")
         self.log.add(kind)
+        self.history.append((i, emb, new))
         self.cuts.append({"index": i, "kind": kind, "time": c.time, "applied_at": float(t),
                           "deformed": positions is not None, "triangles": int(len(tris)),
                           "seconds": elapsed, "elements": int(new.n_elements),
@@ -258,132 +296,120 @@ class _Run:
     # ------------------------------------------------------------------ static
     def _static(self) -> None:
         """The load steps of :meth:`Problem.load_steps`, one frame per step."""
+        if self.spec.adapt is not None:
+            return self._adaptive()
         spec, prob = self.spec, self.problem
         sv = spec.solver
-        with self.stages("solve"):
-            steps = prob.load_steps(sv.load_steps, solver=sv.linear, free_pieces=sv.free_pieces,
-                                    rtol=sv.newton_tol, max_iterations=sv.max_newton,
-                                    linear_rtol=sv.rtol)
+        try:
+            with self.stages("solve"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", CutfemWarning)   # said below, with the entry
+                steps = prob.load_steps(sv.load_steps, solver=sv.linear,
+                                        free_pieces=sv.free_pieces, rtol=sv.newton_tol,
+                                        max_iterations=sv.max_newton, linear_rtol=sv.rtol)
+        except SingularSystemError as exc:
+            raise SingularSystemError(explain_singular(spec, exc, prob, self.history,
+                                                       self.bounds),
+                                      pieces=exc.pieces, free_modes=exc.free_modes,
+                                      idle_conditions=exc.idle_conditions) from None
+        for text in self.idle:
+            self._warn(text)
         self.dropped = steps.dropped_pieces
-        if not steps.linear:
+        if steps.linear:
+            self.progress.message("solve: linear (one linear solve, no Newton loop)")
+        else:
             self.log.add("newton")
-        it = iter(steps)
+            self.progress.message(f"built newton ({steps.count} load step(s))")
         with self.progress.bar(steps.count, "load steps", unit="step") as bar:
-            while True:
-                with self.stages("solve"):
-                    step = next(it, None)
-                if step is None:
-                    break
+            for step in self._timed_steps(steps):
                 st = step.stats
                 self._record_newton(step.index, step.load_factor, st, linear=step.linear)
                 bar.update()
                 bar.set_postfix_str(f"newton {st.iterations}")
-                if not step.linear:
-                    self.progress.message(f"load step {step.index}/{step.count}: "
-                                          f"{st.iterations} Newton iterations, residual "
-                                          f"{st.residuals[-1]:.3e}")
+                what = ("linear solve, " if step.linear else
+                        f"{st.iterations} Newton iterations, ")
+                self.progress.message(f"load step {step.index}/{step.count}: {what}"
+                                      f"{sum(st.linear_iterations)} linear iterations, "
+                                      f"residual {st.residuals[-1]:.3e}")
                 self._frame(step.load_factor, step.u, None, last=step.last, step=step.index)
-        self.solver_timings = steps.timings.as_dict()
+        self.solver_timings = steps.solver_timings
         u = steps.u
         self.result = SceneResult(spec, self.emb, prob, u, None,
                                   prob.disc.node_displacements(u).copy(),
                                   self._fields(prob, u), {})
+
+    def _timed_steps(self, steps) -> Iterator:
+        """The steps of ``steps``, each solved inside the ``solve`` stage; failures named in
+        the scene's terms."""
+        it = iter(steps)
+        while True:
+            try:
+                with self.stages("solve"):
+                    step = next(it, None)
+            except ConvergenceError as exc:
+                raise ConvergenceError(explain_convergence(self.spec, exc, dynamic=False),
+                                       history=exc.history) from None
+            except SolverError as exc:
+                raise SolverError(explain_solver_failure(self.spec, exc, dynamic=False)) \
+                    from None
+            if step is None:
+                return
+            yield step
+
+    def _adaptive(self) -> None:
+        """``[adapt]``: levels of refined embedding meshes, each cut again with the scene's
+        cuts (:mod:`cutfem.scene.adapt`); the last level's solution is the result (one frame)."""
+        from ..cutting.embedded import EmbeddedMesh
+
+        spec = self.spec
+
+        def embed(mesh):                      # the cuts in order; the log of the last level
+            self.log, self.cuts = BuildLog(), []
+            emb = EmbeddedMesh(mesh)
+            for i in (i for i, c in enumerate(spec.cut) if c.time is None):
+                emb = self._apply_cut(emb, i, None, 0.0)
+            return emb
+
+        with self.stages("solve"):
+            levels, self.adapt_levels = run_levels(
+                spec, self.base_mesh, self.bounds, embed,
+                lambda emb: build_problem(spec, emb, self.log))
+        last, res = levels[-1], levels[-1].result
+        for name, n in (("refinement", len(levels) - 1), ("error_estimate", len(levels)),
+                        ("probe", len(spec.probe)), ("newton", not last.problem.is_linear)):
+            if n:
+                self.log.add(name, n)
+        self.emb, self.problem, self.estimate = last.emb, last.problem, last.estimate
+        self.base_mesh, self._probe_op, self.dropped = last.background, None, res.dropped_pieces
+        for k, st in enumerate(res.steps, start=1):
+            self._record_newton(k, k / len(res.steps), st, linear=self.problem.is_linear)
+        self.solver_timings = dict(res.timings)
+        self._frame(1.0, res.u, None, last=True, step=1)
+        self.result = SceneResult(spec, self.emb, self.problem, res.u, None,
+                                  res.displacement, self._fields(self.problem, res.u), {})
 
     def _record_newton(self, step: int, t: float, st, linear: bool = False) -> None:
         self.newton.append({"step": step, "time": float(t), "iterations": int(st.iterations),
                             "residuals": [float(r) for r in st.residuals],
                             "converged": bool(st.converged), "linear": linear})
 
-    # ------------------------------------------------------------------ dynamics
-    def _dynamic(self) -> None:
-        spec = self.spec
-        ts = spec.time
-        n_est = max(1, math.ceil(ts.t_end / ts.dt - 1e-9))
-        self.dyn = self._make_dynamics(self.problem, None, None, None, 0.0)
-        eps = 1e-9 * ts.dt
-        k = 0
-        with self.progress.bar(n_est, "time steps", unit="step") as bar:
-            while self.dyn.state.t < ts.t_end - eps:
-                self._progressive_cuts(self.dyn.state.t + eps)
-                t = self.dyn.state.t
-                # steps on the grid k dt, landing also on t_end and on the cut times
-                grid = (math.floor((t + eps) / ts.dt) + 1) * ts.dt        # the k dt grid
-                targets = [ts.t_end, grid] + [spec.cut[i].time for i in self.pending
-                                              if spec.cut[i].time > t + eps]
-                dt = min(targets) - t
-                if ts.t_end - (t + dt) <= eps:
-                    dt = ts.t_end - t
-                k += 1
-                with self.stages("solve"):
-                    try:
-                        st = self.dyn.step(dt)
-                    except ConvergenceError as exc:
-                        raise ConvergenceError(f"time step {k} (t = {t + dt:g}): {exc}",
-                                               history=exc.history) from None
-                res = self.dyn.log.residuals[-1]
-                its = self.dyn.log.iterations[-1]
-                self.newton.append({"step": k, "time": float(st.t), "iterations": int(its),
-                                    "residuals": [float(r) for r in res], "converged": True,
-                                    "linear": False})
-                bar.update()
-                bar.set_postfix_str(f"t={st.t:.4g} newton {its}")
-                self.progress.message(f"time step {k}: t = {st.t:.6g}, dt = {dt:.4g}, {its} "
-                                      "Newton iterations")
-                last = st.t >= ts.t_end - eps
-                if last:
-                    self._progressive_cuts(ts.t_end + eps)        # cuts at t_end
-                self._frame(self.dyn.state.t, self.dyn.state.u, self.dyn.state.v,
-                            last=last, step=k)
-        st = self.dyn.state
-        self.solver_timings = self.dyn.log.timings.as_dict()
-        self.result = SceneResult(spec, self.emb, self.problem, st.u, st.v,
-                                  self.problem.disc.node_displacements(st.u).copy(),
-                                  self._fields(self.problem, st.u), {})
-
-    def _make_dynamics(self, prob, u0, v0, a0, t: float):
-        from ..fem import Dynamics
-
-        sv = self.spec.solver
-        with self.stages("assemble"):
-            dyn = Dynamics(prob, scheme=self.spec.time.scheme, u0=u0, v0=v0,
-                           solver=sv.linear, rtol=sv.newton_tol, max_iterations=sv.max_newton)
-        dyn.opts.linear_rtol = sv.rtol
-        self.log.add("mass")
-        self.log.counts["newton"] = 1
-        if a0 is not None:
-            a = np.array(a0, float)
-            a[dyn.fixed] = 0.0
-            dyn.state.a = a
-        dyn.state.t = float(t)
-        return dyn
-
-    def _progressive_cuts(self, t_now: float) -> None:
-        due = [i for i in self.pending if self.spec.cut[i].time <= t_now]
-        if not due:
-            return
-        st = self.dyn.state
-        emb, order = self.emb, self.problem.disc.order
-        disp = self.problem.disc.node_displacements(st.u)
-        positions = emb.mesh.p.T + disp if np.any(disp) else None
-        fields = [st.u, st.v, st.a]
-        for i in due:
-            self.pending.remove(i)
-            new = self._apply_cut(emb, i, positions, st.t)
-            fields = [transfer_dofs(emb, new, f, order) for f in fields]
-            if positions is not None:
-                positions = new.transfer(positions)
-            emb = new
-        self.emb = emb
-        with self.stages("assemble"):
-            self.problem = build_problem(self.spec, emb, BuildLog())
-        self.dyn = self._make_dynamics(self.problem, fields[0], fields[1], fields[2], st.t)
-        self._probe_op = None
+    def _result(self, u, v) -> SceneResult:
+        """The result of the run on the current mesh and problem."""
+        return SceneResult(self.spec, self.emb, self.problem, u, v,
+                           self.problem.disc.node_displacements(u).copy(),
+                           self._fields(self.problem, u), {})
 
     # ------------------------------------------------------------------ output
     def _fields(self, prob, u) -> dict:
         from ..fem.postprocess import element_fields
 
-        return element_fields(prob, u)
+        fields = element_fields(prob, u)
+        if "error_estimate" in self.spec.output.fields:      # on demand: a recovery pass
+            from ..fem import estimate_error
+            if self.spec.adapt is None and self._estimated != (id(prob), id(u)):
+                self._estimated, self.estimate = (id(prob), id(u)), estimate_error(prob, u)
+                self.log.add("error_estimate")
+            fields["error_estimate"] = self.estimate.element
+        return fields
 
     def _frame(self, t: float, u, v, last: bool, step: int) -> None:
         """Record probes and (if due) write one frame."""
@@ -409,44 +435,3 @@ class _Run:
             el, bary = self.emb.locate([p.point for p in self.spec.probe])
             self._probe_op = prob.disc.point_operator(el, bary)
         return self._probe_op
-
-    # ------------------------------------------------------------------ summary
-    def _summary(self, total: float) -> dict:
-        from ..version import __version__
-
-        spec, emb, prob = self.spec, self.emb, self.problem
-        probes = {}
-        for p in spec.probe:
-            h = self.probe_history[p.name]
-            probes[p.name] = {"point": list(p.point), "displacement": h[-1][1:] if h else None,
-                              "history": h}
-        kind = "dynamic" if spec.dynamic else ("linear" if prob.is_linear else "newton")
-        timings = {k: float(v) for k, v in self.stages.seconds.items()}
-        timings["total"] = float(total)
-        summary = {
-            "cutfem_version": __version__,
-            "scene": scene_to_dict(spec),
-            "counts": {"elements": int(emb.n_elements), "nodes": int(emb.n_nodes),
-                       "pieces": int(emb.n_pieces),
-                       "original_elements": int(self.base_mesh.t.shape[1]),
-                       "original_nodes": int(self.base_mesh.p.shape[1]),
-                       "cut_elements": len(emb.cut_tetrahedra()), "dofs": int(prob.n_dofs),
-                       "dropped_pieces": [int(d) for d in self.dropped]},
-            "volume": {"material": float(np.sum(emb.material_volume)),
-                       "pieces": np.bincount(emb.pieces, weights=emb.material_volume,
-                                             minlength=emb.n_pieces).tolist()},
-            "effects": self.log.as_dict(),
-            "solve": {"kind": kind, "mass_matrix": bool(self.log.counts.get("mass")),
-                      "newton_loop": bool(self.log.counts.get("newton")),
-                      "steps": len(self.newton),
-                      "converged": all(n["converged"] for n in self.newton),
-                      "solver_timings": {k: float(v) for k, v in self.solver_timings.items()}},
-            "cuts": self.cuts,
-            "newton": self.newton,
-            "timings": timings,
-            "probes": probes,
-            "frames": [] if self.frames is None else self.frames.entries,
-        }
-        if self.path is not None:
-            summary["scene_file"] = str(self.path)
-        return summary
