@@ -12,7 +12,6 @@ reference path, the checks, fragments, state files); :func:`layout` does the con
 
 from __future__ import annotations
 
-from bisect import bisect_right
 from itertools import combinations
 
 import numpy as np
@@ -54,10 +53,10 @@ class Arrays:
 class FlatState:
     """One tetrahedron's pieces in flat form (``blob``), naming planes of ``table``."""
 
-    __slots__ = ("blob", "table", "_arrays")
+    __slots__ = ("blob", "table", "_arrays", "_by_plane")
 
     def __init__(self, blob: bytes, table: PlaneTable):
-        self.blob, self.table, self._arrays = blob, table, None
+        self.blob, self.table, self._arrays, self._by_plane = blob, table, None, None
 
     def arrays(self) -> Arrays:
         if self._arrays is None:
@@ -72,19 +71,29 @@ class FlatState:
         """The cell of every piece."""
         return tuple(self.arrays().PC[:, 2].tolist())
 
+    def _faces(self) -> tuple[dict, list, list, list]:
+        """An index of the facets by plane id, ``{plane: [(piece, facet), ...]}``, with the
+        rows the face queries read as lists (made once per state, in one pass)."""
+        if self._by_plane is None:
+            a = self.arrays()
+            pl, pc, fa = a.PL.tolist(), a.PC.tolist(), a.FA.tolist()
+            starts = [r[1] for r in pc] + [a.nf]
+            by_plane: dict = {}
+            for p in range(a.npc):
+                for f in range(starts[p], starts[p + 1]):
+                    by_plane.setdefault(pl[fa[f][0]], []).append((p, f))
+            vt = [(pl[x], pl[y], pl[z]) for x, y, z, _ in a.VT.tolist()]
+            self._by_plane = (by_plane, pc, fa, vt)
+        return self._by_plane
+
     def facets_on(self, key) -> list[tuple[int, bool]]:
         """``(cell, covered)`` of every piece with a facet on the plane ``key``, in piece
         order, read from the arrays (no piece is made)."""
         gid = self.table.index.get(key)
         if gid is None:
             return []
-        a = self.arrays()
-        local = np.flatnonzero(a.PL == gid)
-        if len(local) == 0:
-            return []
-        rows = np.flatnonzero(a.FA[:, 0] == local[0])
-        piece = np.searchsorted(a.PC[:, 1], rows, side="right") - 1
-        return list(zip(a.PC[piece, 2].tolist(), (a.FA[rows, 2] != 0).tolist(), strict=True))
+        by_plane, pc, fa, _ = self._faces()
+        return [(pc[p][2], bool(fa[f][2])) for p, f in by_plane.get(gid, ())]
 
     def face_facets(self, key) -> list[tuple[int, int, bool, frozenset]]:
         """``(piece, cell, covered, exact vertices)`` of every facet on the plane ``key``, in
@@ -92,21 +101,12 @@ class FlatState:
         gid = self.table.index.get(key)
         if gid is None:
             return []
-        a = self.arrays()
-        local = np.flatnonzero(a.PL == gid)
-        if len(local) == 0:
-            return []
-        rows = np.flatnonzero(a.FA[:, 0] == local[0]).tolist()
-        fstart, vstart = a.PC[:, 1].tolist(), a.PC[:, 0].tolist()
-        ring_at = a.FA[:, 3].tolist() + [a.nr]
-        pl, point = a.PL.tolist(), self.table.point
-        out = []
-        for f in rows:
-            p = bisect_right(fstart, f) - 1
-            slots = a.SV[vstart[p] + a.RG[ring_at[f]:ring_at[f + 1]]]
-            verts = frozenset(point((pl[x], pl[y], pl[z]))
-                              for x, y, z in a.VT[slots, :3].tolist())
-            out.append((p, int(a.PC[p, 2]), bool(a.FA[f, 2]), verts))
+        by_plane, pc, fa, vt = self._faces()
+        a, point, out = self.arrays(), self.table.point, []
+        for p, f in by_plane.get(gid, ()):
+            r0, r1 = fa[f][3], fa[f + 1][3] if f + 1 < len(fa) else a.nr
+            slots = (a.SV[pc[p][0] + a.RG[r0:r1]]).tolist()
+            out.append((p, pc[p][2], bool(fa[f][2]), frozenset(point(vt[v]) for v in slots)))
         return out
 
     def pieces(self) -> tuple[ConvexPiece, ...]:
