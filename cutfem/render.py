@@ -97,7 +97,7 @@ def quiet_vtk() -> None:
 
 def render(directory: str | os.PathLike, out: str | os.PathLike, color: str = "piece",
            frame: int = -1, size: Sequence[int] = (1024, 768),
-           view: Sequence[float] | None = None) -> Path:
+           view: Sequence[float] | None = None, up: Sequence[float] = (0.0, 0.0, 1.0)) -> Path:
     """Draw the deformed material surface of a run's frame into a picture file.
 
     Parameters
@@ -115,6 +115,8 @@ def render(directory: str | os.PathLike, out: str | os.PathLike, color: str = "p
         Picture width and height in pixels.
     view
         Direction from which the camera looks at the object (default: an isometric view).
+    up
+        The direction that is up in the picture (with ``view``).
 
     Returns
     -------
@@ -158,7 +160,7 @@ def render(directory: str | os.PathLike, out: str | os.PathLike, color: str = "p
         dist = 2.5 * max(mesh.length, 1e-300)
         v = np.asarray(view, float)
         plotter.camera_position = [tuple(c + dist * v / np.linalg.norm(v)), tuple(c),
-                                   (0.0, 0.0, 1.0)]
+                                   tuple(float(x) for x in up)]
     plotter.reset_camera()
     out = Path(out)
     out.absolute().parent.mkdir(parents=True, exist_ok=True)

@@ -276,14 +276,16 @@ PLATE = (20.0, 10.5, 0.5)                    # mm; 40 x 21 x 1 cubes of 6 tetrah
 H_EL = 0.5
 
 
-def _plate_run(shear: bool, d: float, steps: int, rounds: int, cap: int):
+def _plate_run(shear: bool, d: float, steps: int, rounds: int, cap: int,
+               direction: str = "principal"):
     """An aluminium plate with an edge crack along y = 5.25 from x = 0 to 5 (seeded: half way
     between two node layers, so the mesh is the same on both faces up to its diagonals),
     gripped on y = 0 and y = 10.5: pulled apart (mode I) or sheared (mode II)."""
     W, H, T = PLATE
     mesh = cutfem.box_mesh(PLATE, (40, 21, 1), "6tet")
     emb = cutfem.EmbeddedMesh(mesh)
-    fr = Fracture(strength=STRENGTH, max_cracks_per_step=cap, max_initiations_per_step=0)
+    fr = Fracture(strength=STRENGTH, max_cracks_per_step=cap, max_initiations_per_step=0,
+                  direction=direction)
     emb, seed = fr.seed(emb, [0, H / 2, 0], [0, 1, 0], box=([0, 0, 0], [5.0, H, T]))
 
     def make(e):
@@ -310,11 +312,13 @@ def _polygon_normal_angle(cs, tet) -> float:
 
 
 @pytest.mark.slow
-def test_mode_one_crack_runs_straight_ahead():
+@pytest.mark.parametrize("direction", ["principal", "mts"])
+def test_mode_one_crack_runs_straight_ahead(direction):
     """Pulled apart, the edge crack grows (re-solved after each evaluation) straight along
     its plane: over at least ten elements of growth no crack vertex leaves y = 5.25 by an
-    element size."""
-    cs, grown, res = _plate_run(shear=False, d=0.02, steps=3, rounds=8, cap=12)
+    element size, orienting it by the principal direction or by the kink angle."""
+    cs, grown, res = _plate_run(shear=False, d=0.02, steps=3, rounds=8, cap=12,
+                                direction=direction)
     tip = max(cs.X[cs.T[e.tet]].mean(axis=0)[0] for e in grown)
     assert tip - 5.0 >= 10 * H_EL
     ys = np.array([cs.points[v][1] for e in grown for v in cs.cells[e.tet].vertices])
@@ -327,7 +331,7 @@ def test_mode_two_crack_kinks_by_the_maximum_tangential_stress_angle():
     maximum-tangential-stress angle: -70.5 degrees for pure mode II (K_II > 0 for the upper
     face sliding forward: the kink goes towards -y), within 10 degrees, both as computed from
     the fitted stress intensities and as the polygon's actual orientation."""
-    cs, grown, _ = _plate_run(shear=True, d=0.05, steps=2, rounds=1, cap=1)
+    cs, grown, _ = _plate_run(shear=True, d=0.05, steps=2, rounds=1, cap=1, direction="mts")
     first = grown[0]
     assert np.degrees(first.kink) == pytest.approx(-70.5, abs=10.0)
     assert _polygon_normal_angle(cs, first.tet) == pytest.approx(-70.5, abs=10.0)

@@ -272,6 +272,13 @@ def _may_meet(emb, pts: np.ndarray, positions) -> bool:
                 and np.all(pts.min(axis=0) <= x.max(axis=0)))
 
 
+#: Default width of the stitch that joins the strips of two steps on a moving body, relative to
+#: the element size: enough for the mismatch of a deforming body (measured: a block sagging by
+#: a quarter of an element per step needs about 1 %), small enough that the flaps it leaves
+#: are not seen.
+STITCH = 0.03
+
+
 class BladeTrack:
     """A blade cutting a body that moves: successive sweeps joined in the material.
 
@@ -296,14 +303,15 @@ class BladeTrack:
     blade : Blade
     stitch : float
         Width of the stitch (and the offset of its ends from the previous strip) relative to the
-        blade's length.
+        element size.
     """
 
-    def __init__(self, blade: Blade, stitch: float = 1e-6):
+    def __init__(self, blade: Blade, stitch: float = STITCH):
         self.blade = blade
         self.stitch = float(stitch)
         self._front: dict | None = None      # the last row cut, and where the nodes were
         self._counts: np.ndarray | None = None  # resampling of the edge, once the body moved
+        self._h: float | None = None             # element size of the mesh
 
     def step(self, emb, t0: float, t1: float, positions: np.ndarray | None = None):
         """Cut the sweep from ``t0`` to ``t1``; returns ``(new_emb, BladeStep)`` as
@@ -314,7 +322,8 @@ class BladeTrack:
         t_start = time.perf_counter()
         rows = [self.blade.position(t) for t in self.blade.breakpoints(t0, t1)]
         if moved and self._counts is None:
-            self._counts = _subdivisions(self._extent(), _element_size(emb))
+            self._h = _element_size(emb)
+            self._counts = _subdivisions(self._extent(), self._h)
         if self._counts is not None:
             rows = [_resample(r, self._counts) for r in rows]
         if moved:
@@ -367,8 +376,7 @@ class BladeTrack:
         idx = np.flatnonzero(inside)
         nearest = idx[np.argmin(np.abs(np.arange(len(world))[:, None] - idx[None, :]), axis=1)]
         xc = world + disp[nearest]
-        length = float(np.sum(np.linalg.norm(np.diff(world, axis=0), axis=1)))
-        h = self.stitch * max(length, 1e-300)
+        h = self.stitch * self._h
         s = world - prev
         n = np.cross(np.gradient(world, axis=0), s)
         ns = np.linalg.norm(s, axis=1, keepdims=True)
@@ -474,5 +482,5 @@ def _barycentric(tet: np.ndarray, p: np.ndarray) -> np.ndarray | None:
         return None
 
 
-__all__ = ["Blade", "BladeStep", "BladeTrack", "changed_tetrahedra", "current_positions",
+__all__ = ["STITCH", "Blade", "BladeStep", "BladeTrack", "changed_tetrahedra", "current_positions",
            "cut_sweep", "material_points", "nondegenerate_triangles", "strip_triangles"]

@@ -26,18 +26,18 @@ Orientation
 -----------
 A crack that starts is normal to the principal direction of the largest principal stress (mapped
 to the rest configuration, ``N ~ F^T n``) and passes through the tetrahedron's centroid. A crack
-that grows from a front keeps the front segment it starts from (the surface stays connected) and
-turns about it by the maximum-tangential-stress angle (Erdogan and Sih)
-``theta = 2 atan((K_I - sqrt(K_I^2 + 8 K_II^2)) / (4 K_II))``, with the ratio ``K_II / K_I``
-taken from the sliding and opening displacements of the two crack faces behind the front
-(displacement correlation: both are proportional to ``sqrt(r)`` with the same factor), fitted
-over the cracked tetrahedra up to ``JUMP_WINDOW`` element sizes behind it. With
-``direction="principal"`` a growing crack is normal to the principal direction of the
-tetrahedron it enters instead.
+that grows from a front keeps the front segment it starts from (the surface stays connected);
+with ``direction="principal"`` (the default) its plane through that segment is as close as it
+can be to normal to the principal direction of the tetrahedron it enters. With
+``direction="mts"`` it turns about the segment by the maximum-tangential-stress angle (Erdogan
+and Sih) ``theta = 2 atan((K_I - sqrt(K_I^2 + 8 K_II^2)) / (4 K_II))``, with ``K_I`` and
+``K_II`` fitted to the stresses of the tetrahedra around the tip
+(:mod:`cutfem.fem.crack_tip`). A front this evaluation made goes straight on (the solved
+stress field knows nothing of it yet).
 
 A pure stress criterion is mesh dependent: the stress at a crack front grows without bound as
 the elements shrink (``~ 1 / sqrt(h)``), so the load at which a crack grows, and how far it runs
-per load step, depend on the element size. See ``docs/fracture.md``.
+per load step, depend on the element size. See ``docs/blade-fracture.md``.
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ CRITERIA = ("max-principal-stress", "energy-release-rate")
 #: rounding of a crack vertex next to its edge can cut slivers of ~1e-50 of a tetrahedron off
 #: (exact cells of the given triangles), whose stress says nothing about the material.
 SLIVER = 1e-9
-DIRECTIONS = ("mts", "principal")
+DIRECTIONS = ("principal", "mts")
 
 
 @dataclass
@@ -142,8 +142,11 @@ class Fracture:
         field.
     max_initiations_per_step : int
         New cracks started per evaluation (where no front tetrahedron exceeds the criterion).
-    direction : ``"mts"`` or ``"principal"``
-        How a growing crack is oriented (see the module docstring).
+    direction : ``"principal"`` or ``"mts"``
+        How a growing crack is oriented (see the module docstring): normal to the principal
+        direction of the tetrahedron it enters (robust on any mesh), or turned by the
+        maximum-tangential-stress angle fitted around the tip (a crack that kinks under mixed
+        loading; the fit needs a few elements around the tip on each side).
     ring : float
         Width of the ring that guarantees a cracked tetrahedron is cut through, relative to its
         polygon (:mod:`cutfem.cutting.crack`).
@@ -156,7 +159,7 @@ class Fracture:
 
     def __init__(self, strength: float | None = None, criterion: str = "max-principal-stress",
                  toughness: float | None = None, max_cracks_per_step: int = 16,
-                 max_initiations_per_step: int = 1, direction: str = "mts",
+                 max_initiations_per_step: int = 1, direction: str = "principal",
                  ring: float = RING):
         if criterion not in CRITERIA:
             raise CutfemError(f"fracture criterion must be one of {CRITERIA}, got {criterion!r}")
@@ -255,7 +258,8 @@ class Fracture:
         u : ndarray (n_dofs,)
         solve : callable, optional
             ``solve(new_emb) -> (problem, u)``: the static solve at the current load on a cut
-            mesh (energy-release-rate only).
+            mesh (energy-release-rate only); ``u`` may be a DOF vector or an object with one
+            as ``.u`` (a load step), handed back in ``FractureStep.solved``.
 
         Returns
         -------
@@ -377,12 +381,13 @@ class Fracture:
                 continue
             rec.stress_seconds = time.perf_counter() - t0
             new, rec_try = self._cut(emb, events, FractureStep(events=events))
-            prob2, u2 = solve(new)
+            prob2, solved = solve(new)
+            u2 = getattr(solved, "u", solved)
             area = sum(e.area for e in events)
             G = (energy - prob2.energy(u2, s)) / area
             rec.release_rate = float(G)
             if G >= self.toughness:
-                rec_try.release_rate, rec_try.solved = float(G), (prob2, u2)
+                rec_try.release_rate, rec_try.solved = float(G), (prob2, solved)
                 rec_try.stress_seconds = rec.stress_seconds
                 return new, rec_try
             rec.rejected += len(events)

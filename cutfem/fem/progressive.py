@@ -58,6 +58,11 @@ class StepRecord:
     round : int
         Static runs: 0 for the load step's first solve, k for its re-solve after k fracture
         rounds.
+    final : bool
+        Static runs: True for the load step's last solve (after it nothing more cracked, or
+        the rounds ran out); dynamics: always True.
+    stats : NewtonStats or None
+        Static runs: the solve's Newton history.
     """
 
     index: int
@@ -69,6 +74,8 @@ class StepRecord:
     a: np.ndarray | None = None
     mass: np.ndarray | None = None
     round: int = 0
+    final: bool = True
+    stats: object = None
 
 
 @dataclass
@@ -89,6 +96,8 @@ class ProgressiveResult:
     seconds : dict
         ``blade`` (sweeping and cutting), ``fracture`` (criterion and cuts), ``stress`` (the
         criterion alone), ``rebuild`` (problems rebuilt after cuts), ``solve``.
+    dropped_pieces : list
+        Static runs: pieces of the final mesh fixed at zero for lack of support.
     """
 
     emb: object
@@ -101,6 +110,7 @@ class ProgressiveResult:
     fracture_steps: list = field(default_factory=list)
     seconds: dict = field(default_factory=lambda: dict.fromkeys(
         ("blade", "fracture", "stress", "rebuild", "solve"), 0.0))
+    dropped_pieces: list = field(default_factory=list)
 
     @property
     def counts(self) -> dict:
@@ -111,8 +121,12 @@ class ProgressiveResult:
                 "fracture_steps": len(self.fracture_steps)}
 
 
-class _Cutter:
-    """The cuts after a step: fracture on the solved state, then the blades' sweeps."""
+class StepCuts:
+    """The cuts after a step: fracture on the solved state, then the blades' sweeps.
+
+    The one implementation of what happens between two steps, shared by :func:`run_dynamic`,
+    :func:`run_static` and the scene runner; ``result`` collects the records and timings.
+    """
 
     def __init__(self, blades: Sequence[Blade], fracture: Fracture | None,
                  result: ProgressiveResult):
@@ -210,7 +224,7 @@ def run_dynamic(emb, make_problem: Callable, t_end: float, dt: float, scheme: st
                           "steps (run_static); use max-principal-stress in dynamics")
     opts = dict(dynamics_options or {})
     res = ProgressiveResult(emb, None, None, None, None, 0.0)
-    cutter = _Cutter(blades, fracture, res)
+    cutter = StepCuts(blades, fracture, res)
     t0 = time.perf_counter()
     problem = make_problem(emb)
     dyn = Dynamics(problem, scheme=scheme, u0=u0, v0=v0, **opts)
@@ -239,7 +253,7 @@ def run_dynamic(emb, make_problem: Callable, t_end: float, dt: float, scheme: st
         u, v, a = (carry(chain, f, order) for f in (st.u, st.v, st.a))
         emb, problem = new, make_problem(new)
         dyn = Dynamics(problem, scheme=scheme, u0=u, v0=v, **opts)
-        dyn.state.a = _start_acceleration(dyn, a, new, scheme)
+        dyn.state.a = start_acceleration(dyn, a, new, scheme)
         dyn.state.t = st.t
         res.seconds["rebuild"] += time.perf_counter() - c0
     st = dyn.state
@@ -247,7 +261,7 @@ def run_dynamic(emb, make_problem: Callable, t_end: float, dt: float, scheme: st
     return res
 
 
-def _start_acceleration(dyn, carried: np.ndarray, emb, scheme: str) -> np.ndarray:
+def start_acceleration(dyn, carried: np.ndarray, emb, scheme: str) -> np.ndarray:
     """The acceleration a time step starts from after a cut.
 
     Newmark conserves energy only from an acceleration in equilibrium with the state
@@ -295,12 +309,12 @@ def _load_steps(problem, n: int, u, opts: dict):
 
 
 def _advance(steps, s_prev: float, s: float, index: int, halvings: int = 6) -> np.ndarray:
-    """Equilibrium at load factor ``s`` from ``steps.u`` (at ``s_prev``). A step that does not
-    converge is cut back: the increment is halved (at most ``halvings`` times) and taken in
-    two."""
+    """Equilibrium at load factor ``s`` from ``steps.u`` (at ``s_prev``); returns the
+    :class:`~cutfem.fem.stepping.LoadStep`. A step that does not converge is cut back: the
+    increment is halved (at most ``halvings`` times) and taken in two."""
     start = steps.u.copy()
     try:
-        return steps.solve_step(s, s_prev, index).u
+        return steps.solve_step(s, s_prev, index)
     except (ConvergenceError, SolverError) as exc:
         if halvings == 0 or s == s_prev or steps.linear:
             raise ConvergenceError(f"{exc}; cutting the step back (to {s - s_prev:.3g} of the "
@@ -315,7 +329,8 @@ def _advance(steps, s_prev: float, s: float, index: int, halvings: int = 6) -> n
 def run_static(emb, make_problem: Callable, load_steps: int, fracture: Fracture | None = None,
                blades: Sequence[Blade] = (), solver: str = "auto", rtol: float = 1e-8,
                max_iterations: int = 30, linear_rtol: float = 1e-8, max_rounds: int = 100,
-               callback: Callable[[StepRecord], None] | None = None) -> ProgressiveResult:
+               callback: Callable[[StepRecord], None] | None = None,
+               problem=None, free_pieces: str = "error") -> ProgressiveResult:
     """Static load steps with fracture (and blades, whose time is the load factor) cutting the
     mesh between them.
 
@@ -337,8 +352,16 @@ def run_static(emb, make_problem: Callable, load_steps: int, fracture: Fracture 
     solver, rtol, max_iterations, linear_rtol
         Linear solver and Newton options (see :meth:`Problem.solve`).
     max_rounds : int
+        Fracture evaluations per load step (each that cracks something is followed by a
+        re-solve).
     callback : callable, optional
-        Called with a :class:`StepRecord` after every solve (``round`` counts the re-solves).
+        Called with a :class:`StepRecord` after every solve and the fracture evaluation that
+        follows it (``round`` counts the re-solves; ``final`` marks a load step's last state).
+    problem : Problem, optional
+        ``make_problem(emb)`` when the caller has built it already.
+    free_pieces : ``"error"`` or ``"drop"``
+        A piece without support (see :meth:`Problem.solve`); slivers cut off by the rounding of
+        crack vertices are held in place either way.
 
     Returns
     -------
@@ -348,11 +371,11 @@ def run_static(emb, make_problem: Callable, load_steps: int, fracture: Fracture 
     if n < 1:
         raise CutfemError(f"run_static: load_steps must be >= 1, got {load_steps}")
     res = ProgressiveResult(emb, None, None, None, None, 0.0)
-    cutter = _Cutter(blades, fracture, res)
+    cutter = StepCuts(blades, fracture, res)
     opts = dict(solver=solver, rtol=rtol, max_iterations=max_iterations,
-                linear_rtol=linear_rtol)
+                linear_rtol=linear_rtol, free_pieces=free_pieces)
     c0 = time.perf_counter()
-    problem = make_problem(emb)
+    problem = make_problem(emb) if problem is None else problem
     steps = _load_steps(problem, n, None, opts)
     res.seconds["rebuild"] += time.perf_counter() - c0
     u = steps.u
@@ -360,13 +383,14 @@ def run_static(emb, make_problem: Callable, load_steps: int, fracture: Fracture 
     for k in range(1, n + 1):
         s = k / n
         c0 = time.perf_counter()
-        u = _advance(steps, s_prev, s, k)
+        step = _advance(steps, s_prev, s, k)
+        u = step.u
         res.seconds["solve"] += time.perf_counter() - c0
         _check_finite(u, "displacement", k)
         for rnd in range(max_rounds + 1):
-            if callback is not None:
-                callback(StepRecord(k, s, emb, problem, u, round=rnd))
             if rnd == max_rounds:
+                if callback is not None:
+                    callback(StepRecord(k, s, emb, problem, u, round=rnd, stats=step.stats))
                 break
 
             def solve(trial_emb, s=s, u=u, emb=emb, problem=problem, k=k):
@@ -376,25 +400,30 @@ def run_static(emb, make_problem: Callable, load_steps: int, fracture: Fracture 
 
             chain, solved = cutter.after_step(k, emb, problem, u, s_prev, s, blades=rnd == 0,
                                               solve=solve, load_factor=s)
+            if callback is not None:
+                callback(StepRecord(k, s, emb, problem, u, round=rnd, final=len(chain) == 1,
+                                    stats=step.stats))
             if len(chain) == 1:
                 break
             c0 = time.perf_counter()
             if solved is not None:
-                problem, u = solved
-                steps = _load_steps(problem, n, u, opts)
+                problem, step = solved
+                steps = _load_steps(problem, n, step.u, opts)
             else:
-                u = carry(chain, u, problem.disc.order)
                 problem = make_problem(chain[-1])
-                steps = _load_steps(problem, n, u, opts)
+                steps = _load_steps(problem, n, carry(chain, u, problem.disc.order), opts)
                 res.seconds["rebuild"] += time.perf_counter() - c0
                 c0 = time.perf_counter()
-                u = _advance(steps, s, s, k)
+                step = _advance(steps, s, s, k)
                 res.seconds["solve"] += time.perf_counter() - c0
+            u = step.u
             emb = chain[-1]
             _check_finite(u, "displacement", k)
         s_prev = s
     res.emb, res.problem, res.u, res.time = emb, problem, u, 1.0
+    res.dropped_pieces = steps.dropped_pieces
     return res
 
 
-__all__ = ["ProgressiveResult", "StepRecord", "carry", "run_dynamic", "run_static"]
+__all__ = ["MASS_SHARE", "ProgressiveResult", "StepCuts", "StepRecord", "carry", "run_dynamic",
+           "run_static", "start_acceleration"]

@@ -25,7 +25,7 @@ from .specs import CutSpec, RegionSpec, SceneSpec, SpringLoad, scene_to_dict
 
 #: Names of every effect a scene can build, in the order ``summary.json`` lists them.
 EFFECTS = ("elasticity", "dirichlet", "gravity", "traction", "point_load", "spring", "mass",
-           "newton", "cut", "carve", "progressive_cut", "probe")
+           "newton", "cut", "carve", "progressive_cut", "probe", "blade", "fracture")
 
 
 @dataclass
@@ -227,3 +227,43 @@ def _check_inside(emb, points: Sequence, key: str) -> None:
         emb.locate(points)
     except CutfemError:
         raise SceneError(f"{key}: {list(points[0])} lies outside the mesh") from None
+
+
+# --------------------------------------------------------------------------- blades and fracture
+
+
+def build_blades(spec: SceneSpec, log: BuildLog) -> list:
+    """The :class:`~cutfem.cutting.blade.Blade` of every ``[[blade]]``."""
+    from ..cutting.blade import Blade
+
+    blades = [Blade(edge=b.edge, velocity=b.velocity, path=b.path, start=b.start, stop=b.stop,
+                    name=f"blade[{i}]") for i, b in enumerate(spec.blade)]
+    if blades:
+        log.add("blade", len(blades))
+    return blades
+
+
+def build_fracture(spec: SceneSpec, emb, log: BuildLog):
+    """The :class:`~cutfem.fem.fracture.Fracture` of ``[fracture]`` (None without one) and the
+    mesh with its initial cracks cut in; returns ``(fracture, emb, seed steps)``."""
+    from ..fem.fracture import Fracture
+
+    f = spec.fracture
+    if f is None:
+        return None, emb, []
+    fr = Fracture(strength=f.strength, criterion=f.criterion, toughness=f.toughness,
+                  max_cracks_per_step=f.max_cracks_per_step,
+                  max_initiations_per_step=f.max_initiations_per_step, direction=f.direction)
+    log.add("fracture")
+    seeds = []
+    for i, c in enumerate(f.initial):
+        box = None if c.box is None else (c.box.min, c.box.max)
+        try:
+            emb, rec = fr.seed(emb, c.point, c.normal, box=box)
+        except CutfemError as exc:
+            raise SceneError(f"{spec.source}: fracture.initial[{i}]: {exc}") from None
+        if not rec.events:
+            raise SceneError(f"{spec.source}: fracture.initial[{i}]: the plane crosses no "
+                             "tetrahedron (in the box)")
+        seeds.append(rec)
+    return fr, emb, seeds

@@ -34,6 +34,7 @@ class FrameWriter:
         self.output = output
         self.tmp = Path(tmp)
         self.entries: list[dict] = []
+        self.blade_entries: list[tuple[float, str]] = []
         self._surface = None                 # (problem, surface, point operator)
 
     def write(self, t: float, emb, prob, u: np.ndarray, v: np.ndarray | None,
@@ -46,12 +47,33 @@ class FrameWriter:
         self.entries.append({"index": index, "time": float(t), "volume": vname,
                              "surface": sname})
 
+    def write_blades(self, t: float, strips: list) -> None:
+        """``blade_NNNN.vtp`` for the frame just written: the triangles the blades swept since
+        the previous frame, in world coordinates where they were cut (cell data ``blade``, the
+        index of the ``[[blade]]``, and ``step``, the time step)."""
+        index = len(self.blade_entries)
+        pts, tris, blade, step, n = [], [], [], [], 0
+        for b, k, rec in strips:
+            pts.append(rec.points)
+            tris.append(np.asarray(rec.tris) + n)
+            n += len(rec.points)
+            blade += [b] * len(rec.tris)
+            step += [k] * len(rec.tris)
+        P = np.vstack(pts) if pts else np.zeros((0, 3))
+        T = np.vstack(tris) if tris else np.zeros((0, 3), dtype=np.int64)
+        name = frame_name("blade", index, "vtp")
+        write_surface(self.tmp / name, P, T, cell_data={"blade": np.array(blade, np.int64),
+                                                        "step": np.array(step, np.int64)})
+        self.blade_entries.append((float(t), name))
+
     def write_series(self) -> None:
         """The ``.pvd`` collections of the frames written."""
         e = self.entries
         write_pvd(self.tmp / "volume.pvd", [(f["time"], f["volume"]) for f in e])
         if self.output.surface:
             write_pvd(self.tmp / "surface.pvd", [(f["time"], f["surface"]) for f in e])
+        if self.blade_entries:
+            write_pvd(self.tmp / "blade.pvd", self.blade_entries)
 
     def _write_volume(self, index: int, emb, prob, u, v, fields: dict) -> str:
         out, disc = self.output, prob.disc

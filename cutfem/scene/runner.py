@@ -29,10 +29,16 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConvergenceError, CutfemError, SceneError
-from ..fem import transfer_dofs
 from ..io import atomic_output_dir, write_summary
 from ..progress import Progress, as_progress
-from .build import BuildLog, build_mesh, build_problem, cut_surface
+from .build import (
+    BuildLog,
+    build_blades,
+    build_fracture,
+    build_mesh,
+    build_problem,
+    cut_surface,
+)
 from .frames import FrameWriter
 from .schema import load_scene, validate_scene_dict
 from .specs import SceneSpec, scene_to_dict
@@ -181,6 +187,9 @@ class _Run:
         self.solver_timings: dict[str, float] = {}
         self.frames: FrameWriter | None = None
         self._probe_op = None
+        self.cut_runs = None                 # blades and fracture: a ProgressiveResult
+        self.seeds: list = []
+        self._blade_done = 0                 # blade steps already written to blade frames
 
     # ------------------------------------------------------------------ driver
     def execute(self, out) -> SceneResult:
@@ -222,6 +231,12 @@ class _Run:
                 for i in initial:
                     emb = self._apply_cut(emb, i, None, 0.0)
                     bar.update()
+        with self.stages("cut"):
+            self.blades = build_blades(spec, self.log)
+            self.fracture, emb, self.seeds = build_fracture(spec, emb, self.log)
+        if self.seeds:
+            msg(f"fracture: {sum(len(s.events) for s in self.seeds)} tetrahedra cracked by "
+                "the initial cracks")
         self.emb = emb
         with self.stages("assemble"):
             self.problem = build_problem(spec, emb, self.log)
@@ -258,6 +273,8 @@ class _Run:
     # ------------------------------------------------------------------ static
     def _static(self) -> None:
         """The load steps of :meth:`Problem.load_steps`, one frame per step."""
+        if self.fracture is not None:
+            return self._static_fracture()
         spec, prob = self.spec, self.problem
         sv = spec.solver
         with self.stages("solve"):
@@ -289,6 +306,41 @@ class _Run:
                                   prob.disc.node_displacements(u).copy(),
                                   self._fields(prob, u), {})
 
+    def _static_fracture(self) -> None:
+        """Load steps with fracture (:func:`cutfem.fem.progressive.run_static`): every load
+        step is solved again after each evaluation that cracked something; one frame per load
+        step, of its final state."""
+        from ..fem.progressive import run_static
+
+        spec, sv = self.spec, self.spec.solver
+
+        def make_problem(emb):
+            with self.stages("assemble"):
+                return build_problem(spec, emb, BuildLog())
+
+        def record(r):
+            self._record_newton(r.index, r.time, r.stats, linear=r.problem.is_linear)
+            if not r.problem.is_linear:
+                self.log.counts["newton"] = 1
+            if r.final:
+                self.emb, self.problem = r.emb, r.problem
+                self._probe_op = None
+                self._frame(r.time, r.u, None, last=r.index == sv.load_steps, step=r.index)
+
+        with self.stages("solve"):
+            res = run_static(self.emb, make_problem, sv.load_steps, fracture=self.fracture,
+                             solver=sv.linear, rtol=sv.newton_tol, max_iterations=sv.max_newton,
+                             linear_rtol=sv.rtol, max_rounds=spec.fracture.max_rounds,
+                             callback=record, problem=self.problem,
+                             free_pieces=sv.free_pieces)
+        self.cut_runs = res
+        self.dropped = list(res.dropped_pieces)
+        self.emb, self.problem = res.emb, res.problem
+        u = res.u
+        self.result = SceneResult(spec, self.emb, self.problem, u, None,
+                                  self.problem.disc.node_displacements(u).copy(),
+                                  self._fields(self.problem, u), {})
+
     def _record_newton(self, step: int, t: float, st, linear: bool = False) -> None:
         self.newton.append({"step": step, "time": float(t), "iterations": int(st.iterations),
                             "residuals": [float(r) for r in st.residuals],
@@ -302,6 +354,12 @@ class _Run:
         self.dyn = self._make_dynamics(self.problem, None, None, None, 0.0)
         eps = 1e-9 * ts.dt
         k = 0
+        cuts = None
+        if self.blades or self.fracture is not None:
+            from ..fem.progressive import ProgressiveResult, StepCuts
+
+            self.cut_runs = ProgressiveResult(self.emb, None, None, None, None, 0.0)
+            cuts = StepCuts(self.blades, self.fracture, self.cut_runs)
         with self.progress.bar(n_est, "time steps", unit="step") as bar:
             while self.dyn.state.t < ts.t_end - eps:
                 self._progressive_cuts(self.dyn.state.t + eps)
@@ -330,6 +388,11 @@ class _Run:
                 self.progress.message(f"time step {k}: t = {st.t:.6g}, dt = {dt:.4g}, {its} "
                                       "Newton iterations")
                 last = st.t >= ts.t_end - eps
+                if cuts is not None:
+                    with self.stages("cut"):
+                        chain, _ = cuts.after_step(k, self.emb, self.problem, st.u, t, st.t)
+                    if len(chain) > 1:
+                        self._replace_mesh(chain)
                 if last:
                     self._progressive_cuts(ts.t_end + eps)        # cuts at t_end
                 self._frame(self.dyn.state.t, self.dyn.state.u, self.dyn.state.v,
@@ -362,21 +425,29 @@ class _Run:
         if not due:
             return
         st = self.dyn.state
-        emb, order = self.emb, self.problem.disc.order
+        chain = [self.emb]
         disp = self.problem.disc.node_displacements(st.u)
-        positions = emb.mesh.p.T + disp if np.any(disp) else None
-        fields = [st.u, st.v, st.a]
+        positions = self.emb.mesh.p.T + disp if np.any(disp) else None
         for i in due:
             self.pending.remove(i)
-            new = self._apply_cut(emb, i, positions, st.t)
-            fields = [transfer_dofs(emb, new, f, order) for f in fields]
+            chain.append(self._apply_cut(chain[-1], i, positions, st.t))
             if positions is not None:
-                positions = new.transfer(positions)
-            emb = new
-        self.emb = emb
+                positions = chain[-1].transfer(positions)
+        self._replace_mesh(chain)
+
+    def _replace_mesh(self, chain: list) -> None:
+        """Continue the dynamics on ``chain[-1]`` (cut from ``self.emb`` through ``chain``):
+        u and v carried node by node, the problem rebuilt, and the acceleration of
+        :func:`cutfem.fem.progressive.start_acceleration`."""
+        from ..fem.progressive import carry, start_acceleration
+
+        st, order = self.dyn.state, self.problem.disc.order
+        u, v, a = (carry(chain, f, order) for f in (st.u, st.v, st.a))
+        self.emb = chain[-1]
         with self.stages("assemble"):
-            self.problem = build_problem(self.spec, emb, BuildLog())
-        self.dyn = self._make_dynamics(self.problem, fields[0], fields[1], fields[2], st.t)
+            self.problem = build_problem(self.spec, self.emb, BuildLog())
+        self.dyn = self._make_dynamics(self.problem, u, v, None, st.t)
+        self.dyn.state.a = start_acceleration(self.dyn, a, self.emb, self.spec.time.scheme)
         self._probe_op = None
 
     # ------------------------------------------------------------------ output
@@ -397,6 +468,17 @@ class _Run:
             return
         with self.stages("output"):
             self.frames.write(t, self.emb, prob, u, v, self._fields(prob, u))
+            if self.blades:
+                self._blade_frame(t)
+
+    def _blade_frame(self, t: float) -> None:
+        """The blade triangles swept since the previous frame (``blade.pvd``)."""
+        steps = [] if self.cut_runs is None else self.cut_runs.blade_steps
+        done, n = self._blade_done, len(self.blades)
+        strips = [(j % n, k, rec) for j, (k, rec) in enumerate(steps[done:], start=done)
+                  if len(rec.tris)]
+        self._blade_done = len(steps)
+        self.frames.write_blades(t, strips)
 
     def _probes(self, prob):
         if self._probe_op is None:
@@ -411,6 +493,31 @@ class _Run:
         return self._probe_op
 
     # ------------------------------------------------------------------ summary
+    def _cut_effects(self) -> dict:
+        """``effects.blade`` and ``effects.fracture`` of ``summary.json``, only when the scene
+        has them: what they did and what it cost."""
+        out, res = {}, self.cut_runs
+        if self.blades:
+            steps = [] if res is None else res.blade_steps
+            out["blade"] = {
+                "blades": len(self.blades), "steps": len(steps),
+                "triangles_swept": int(sum(b.triangles for _, b in steps)),
+                "tetrahedra_recut": int(sum(b.changed for _, b in steps)),
+                "seconds": float(0.0 if res is None else res.seconds["blade"])}
+        if self.fracture is not None:
+            evals = [] if res is None else res.fracture_steps
+            cs = self.fracture.crack
+            out["fracture"] = {
+                "criterion": self.fracture.criterion,
+                "initial_tetrahedra": int(sum(len(s.events) for s in self.seeds)),
+                "events": int(sum(len(f.events) for _, f in evals)),
+                "evaluations_that_cracked": len(evals),
+                "cracked_tetrahedra": 0 if cs is None else len(cs.cells),
+                "history": [[int(k), len(f.events)] for k, f in evals],
+                "seconds": float(0.0 if res is None else res.seconds["fracture"]),
+                "stress_seconds": float(0.0 if res is None else res.seconds["stress"])}
+        return out
+
     def _summary(self, total: float) -> dict:
         from ..version import __version__
 
@@ -435,7 +542,7 @@ class _Run:
             "volume": {"material": float(np.sum(emb.material_volume)),
                        "pieces": np.bincount(emb.pieces, weights=emb.material_volume,
                                              minlength=emb.n_pieces).tolist()},
-            "effects": self.log.as_dict(),
+            "effects": {**self.log.as_dict(), **self._cut_effects()},
             "solve": {"kind": kind, "mass_matrix": bool(self.log.counts.get("mass")),
                       "newton_loop": bool(self.log.counts.get("newton")),
                       "steps": len(self.newton),

@@ -23,23 +23,29 @@ import dataclasses
 import os
 import tomllib
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..cutting.blade import Blade
 from ..cutting.soup import check_closed
-from ..errors import SceneError, SurfaceError
+from ..errors import CutfemError, SceneError, SurfaceError
+from ..fem.fracture import CRITERIA, DIRECTIONS, Fracture
 from ..fem.materials import MATERIALS, LinearElastic, lame_from_E_nu
 from ..fem.problem import DEFAULT_MIN_FRACTION
 from ..fem.regions import REGION_KINDS, SIDES
 from .specs import (
+    BladeSpec,
     BoundarySpec,
     BoxMeshSpec,
     BoxRegionSpec,
     CutSpec,
     DiscretizationSpec,
+    FractureSpec,
     GravityLoad,
+    InitialCrackSpec,
     LoadSpec,
     MaterialSpec,
     MeshSpec,
@@ -58,6 +64,7 @@ from .specs import (
     scene_to_dict,
 )
 from .validator import (
+    INVALID,
     Boolean,
     Context,
     FilePath,
@@ -69,13 +76,15 @@ from .validator import (
     Table,
     Tables,
     Tagged,
+    Type,
     check_document,
     join_path,
     vec3,
 )
 
 __all__ = [
-    "MODELS", "MODEL_ALIASES", "OUTPUT_FIELDS", "SCENE_SCHEMA", "SIDES", "BoundarySpec",
+    "MODELS", "MODEL_ALIASES", "OUTPUT_FIELDS", "SCENE_SCHEMA", "SIDES", "BladeSpec",
+    "BoundarySpec", "FractureSpec", "InitialCrackSpec",
     "BoxMeshSpec", "BoxRegionSpec", "CutSpec", "DiscretizationSpec", "GravityLoad", "Key",
     "LoadSpec", "MaterialSpec", "MeshSpec", "OutputSpec", "PlaneCutSpec", "PlaneRegionSpec",
     "PointLoadSpec", "ProbeSpec", "RegionSpec", "SceneSpec", "SolverSpec", "SpringLoad", "Table",
@@ -171,8 +180,42 @@ def _finish_time(v: dict, path: str, ctx: Context) -> dict:
     return v
 
 
+def _finish_blade(v: dict, path: str, ctx: Context) -> dict:
+    if v["path"] is not None and (v["edge"] is not None or v["velocity"] is not None):
+        return ctx.error(path, "give either path (keyframes) or edge with velocity, not both")
+    if v["path"] is None and (v["edge"] is None or v["velocity"] is None):
+        return ctx.error(path, "missing motion: give path (keyframes), or edge and velocity")
+    if v["path"] is not None and (v["start"] != 0.0 or v["stop"] is not None):
+        return ctx.error(path, "start and stop apply to a constant velocity, not to a path")
+    try:                                          # the blade's own checks (one source of truth)
+        Blade(edge=v["edge"], velocity=v["velocity"], path=v["path"], start=v["start"],
+              stop=v["stop"], name=path)
+    except CutfemError as exc:
+        return ctx.error(path, str(exc).removeprefix(f"{path}: "))
+    return v
+
+
+def _finish_fracture(v: dict, path: str, ctx: Context) -> dict:
+    try:
+        Fracture(strength=v["strength"], criterion=v["criterion"], toughness=v["toughness"],
+                 max_cracks_per_step=v["max_cracks_per_step"],
+                 max_initiations_per_step=v["max_initiations_per_step"],
+                 direction=v["direction"])
+    except CutfemError as exc:
+        return ctx.error(path, str(exc).removeprefix("fracture: "))
+    return v
+
+
 def _finish_scene(v: dict, path: str, ctx: Context) -> dict:
     time, material = v["time"], v["material"]
+    for i, _ in enumerate(v["blade"]):
+        if time is None:
+            ctx.error(f"blade[{i}]", "a blade moves in time: it needs a [time] section "
+                      "(dynamics)")
+    fr = v["fracture"]
+    if fr is not None and fr.criterion == "energy-release-rate" and time is not None:
+        ctx.error("fracture.criterion", "energy-release-rate compares static solves of the cut "
+                  "and the uncut mesh: it needs a static scene (no [time])")
     for i, cut in enumerate(v["cut"]):
         if cut.time is not None and time is None:
             ctx.error(f"cut[{i}].time", "a cut time needs a [time] section (dynamics)")
@@ -354,6 +397,60 @@ OUTPUT = Table({
     "surface": Key(Boolean(), default=True, doc="write the material surface series"),
 }, cls=OutputSpec)
 
+
+@dataclass(frozen=True)
+class _Keyframe(Type):
+    """``[t, [[x, y, z], ...]]``: a time and the blade edge's points then."""
+
+    name = "keyframe [t, [[x, y, z], ...]]"
+
+    def check(self, value, path, ctx):
+        if not isinstance(value, list | tuple) or len(value) != 2:
+            return ctx.error(path, "expected a keyframe [t, [[x, y, z], ...]] (a time and the "
+                             "edge's points)")
+        t = Number(min=0.0).check(value[0], f"{path}[0]", ctx)
+        pts = List(vec3(), min_length=2, noun="points [x, y, z]").check(value[1],
+                                                                        f"{path}[1]", ctx)
+        return INVALID if t is INVALID or pts is INVALID else (t, pts)
+
+
+BLADE = Table({
+    "edge": Key(List(vec3(), min_length=2, noun="points [x, y, z]"),
+                doc="the cutting edge at time start: two points, or a polyline"),
+    "velocity": Key(vec3(), doc="constant velocity of the edge (with edge)"),
+    "path": Key(List(_Keyframe(), min_length=1, noun="keyframes"),
+                doc="keyframes [t, points]: the edge's points at increasing times"),
+    "start": Key(Number(min=0.0), default=0.0, doc="when a constant-velocity blade starts"),
+    "stop": Key(Number(min=0.0), doc="when it stops (default: never)"),
+}, cls=BladeSpec, finish=_finish_blade)
+
+INITIAL_CRACK = Table({
+    "point": Key(vec3(), required=True, doc="a point of the crack plane"),
+    "normal": Key(vec3(nonzero=True), required=True, doc="the crack plane's normal"),
+    "box": Key(Table({
+        "min": Key(vec3(), required=True, doc="lower corner"),
+        "max": Key(vec3(), required=True, doc="upper corner"),
+    }, cls=BoxRegionSpec, finish=_finish_box_region),
+        doc="crack only the tetrahedra whose centroid lies in this box (default: all the plane "
+            "crosses)"),
+}, cls=InitialCrackSpec)
+
+FRACTURE = Table({
+    "criterion": Key(String(CRITERIA), default="max-principal-stress",
+                     doc="when a tetrahedron cracks"),
+    "strength": Key(_POSITIVE, doc="largest principal stress at which it cracks"),
+    "toughness": Key(_POSITIVE, doc="critical energy release rate (energy per crack area)"),
+    "max_cracks_per_step": Key(Integer(min=1), default=16,
+                               doc="tetrahedra that may crack per evaluation"),
+    "max_initiations_per_step": Key(Integer(min=0), default=1,
+                                    doc="new cracks that may start per evaluation"),
+    "direction": Key(String(DIRECTIONS), default="principal",
+                     doc="orientation of a growing crack"),
+    "max_rounds": Key(Integer(min=1), default=100,
+                      doc="static runs: evaluations (each followed by a re-solve) per load step"),
+    "initial": Key(Tables(INITIAL_CRACK), default=(), doc="cracks seeded before the run"),
+}, cls=FractureSpec, finish=_finish_fracture)
+
 #: The whole scene schema. ``docs/scene.md`` documents every key in it.
 SCENE_SCHEMA = Table({
     "mesh": Key(MESH, required=True, doc="the tetrahedral mesh"),
@@ -366,6 +463,8 @@ SCENE_SCHEMA = Table({
     "time": Key(TIME, doc="time stepping; present only for dynamics"),
     "probe": Key(Tables(PROBE), default=(), doc="probe points"),
     "output": Key(OUTPUT, fill=True, doc="output files"),
+    "blade": Key(Tables(BLADE), default=(), doc="blades cutting during the run"),
+    "fracture": Key(FRACTURE, doc="the fracture criterion; absent: nothing fractures"),
 }, cls=None, finish=_finish_scene)
 
 

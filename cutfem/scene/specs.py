@@ -200,6 +200,41 @@ class OutputSpec:
 
 
 @dataclass(frozen=True)
+class BladeSpec:
+    """``[[blade]]``: a cutting edge with a motion (:class:`cutfem.cutting.blade.Blade`).
+    Either ``path`` (keyframes ``(t, points)``) or ``edge`` with ``velocity``."""
+
+    edge: tuple[tuple[float, float, float], ...] | None = None
+    velocity: tuple[float, float, float] | None = None
+    path: tuple[tuple[float, tuple[tuple[float, float, float], ...]], ...] | None = None
+    start: float = 0.0
+    stop: float | None = None
+
+
+@dataclass(frozen=True)
+class InitialCrackSpec:
+    """``[[fracture.initial]]``: a crack seeded before the run (:meth:`Fracture.seed`)."""
+
+    point: tuple[float, float, float]
+    normal: tuple[float, float, float]
+    box: BoxRegionSpec | None = None
+
+
+@dataclass(frozen=True)
+class FractureSpec:
+    """``[fracture]``: the fracture criterion (:class:`cutfem.fem.fracture.Fracture`)."""
+
+    criterion: str = "max-principal-stress"
+    strength: float | None = None
+    toughness: float | None = None
+    max_cracks_per_step: int = 16
+    max_initiations_per_step: int = 1
+    direction: str = "principal"
+    max_rounds: int = 100
+    initial: tuple[InitialCrackSpec, ...] = ()
+
+
+@dataclass(frozen=True)
 class SceneSpec:
     """A validated scene with every default filled in."""
 
@@ -213,6 +248,8 @@ class SceneSpec:
     time: TimeSpec | None = None
     probe: tuple[ProbeSpec, ...] = ()
     output: OutputSpec = OutputSpec()
+    blade: tuple[BladeSpec, ...] = ()
+    fracture: FractureSpec | None = None
     #: where the scene came from (file name or ``"<dict>"``); not part of the scene's value.
     source: str = field(default="<dict>", compare=False, metadata={"dump": False})
     #: directory against which relative file names were resolved.

@@ -6,7 +6,9 @@ identically (every random choice is seeded).
 
 Files written next to this script:
 
-* ``fig2_triangles.obj``: 50 random triangles around the unit tetrahedron (paper, Fig. 2);
+* ``fig2_triangles.obj``: 50 random triangles through the unit tetrahedron, 11 large enough to
+  cross it and 39 small ones that end inside it (paper, Fig. 2: "over a thousand pieces by fifty
+  cutting triangles, many of which only partially intersect the tetrahedron");
 * ``fig3_tet.vtu``: a single tetrahedron (paper, Fig. 3);
 * ``fig4_planes.obj``: 32 planar squares, 16 normal to x and 16 normal to y (paper, Fig. 4);
 * ``fig5_star_cups.obj``: six star-shaped cookie cutters, one pressed into each face of the unit
@@ -54,15 +56,32 @@ def merge(parts):
     return merge_surfaces(*parts)
 
 
+#: fig2: triangles crossing the tetrahedron, triangles ending in it, and their sizes
+FIG2 = dict(crossing=11, partial=39, spread=0.12, crossing_radius=2.0, partial_radius=(0.1, 0.3),
+            seed=7)
+
+
 def fig2():
-    rng = np.random.default_rng(2007)
+    """Equilateral triangles in random planes through points near the tetrahedron's centroid:
+    the first ``crossing`` with circumradius 2 (they cross the whole tetrahedron), the others
+    small (they end inside it)."""
+    f = FIG2
+    rng = np.random.default_rng(f["seed"])
     tet = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
     centre = tet.mean(axis=0)
+    n = f["crossing"] + f["partial"]
     pts = []
-    for _ in range(50):
-        c = centre + rng.uniform(-0.2, 0.2, 3)
-        pts.extend(c + rng.normal(size=(3, 3)) * 0.45)
-    write("fig2_triangles.obj", np.array(pts), np.arange(150).reshape(50, 3))
+    for i in range(n):
+        c = centre + rng.uniform(-f["spread"], f["spread"], 3)
+        normal = rng.normal(size=3)
+        normal /= np.linalg.norm(normal)
+        u = np.cross(normal, rng.normal(size=3))
+        u /= np.linalg.norm(u)
+        v = np.cross(normal, u)
+        r = f["crossing_radius"] if i < f["crossing"] else rng.uniform(*f["partial_radius"])
+        angles = rng.uniform(0, 2 * np.pi) + np.array([0, 2 * np.pi / 3, 4 * np.pi / 3])
+        pts.extend(c + r * (np.cos(a) * u + np.sin(a) * v) for a in angles)
+    write("fig2_triangles.obj", np.array(pts), np.arange(3 * n).reshape(n, 3))
 
 
 def fig3():
@@ -136,13 +155,15 @@ def cylinder_ring(r_out, r_in, z0, z1, n, centre=(0.5, 0.5)):
     return pts, np.array(tris)
 
 
-#: slinky: tube radii, heights, helix pitch and turns, segments per turn
-SLINKY = dict(r_out=0.42, r_in=0.22, z0=0.08, z1=0.92, n=16, pitch=0.21, parts=3)
+#: slinky: tube radii, heights (the top cap on the block's top face z = 1, where the slinky is
+#: held), the height the helix climbs to (below it a ring stays whole), helix pitch, segments
+#: per turn and the parts the helix is cut in
+SLINKY = dict(r_out=0.42, r_in=0.22, z0=0.08, z1=1.0, z_helix=0.83, n=16, pitch=0.21, parts=3)
 
 
 def helix_part(k: int):
     s = SLINKY
-    turns = (s["z1"] - s["z0"]) / s["pitch"]
+    turns = (s["z_helix"] - s["z0"]) / s["pitch"]
     per = s["n"]
     total = int(round(turns * per))
     lo, hi = k * total // s["parts"], (k + 1) * total // s["parts"]
