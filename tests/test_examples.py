@@ -1,8 +1,8 @@
 """The example scenes of docs/examples/ (the paper's figures at small size) and their numbers.
 
 Every scene is run through ``cutfem run`` (in process); the outputs must load in pyvista with
-the documented arrays. The slow ones (fig4, fig8, and the fig10 variant without springs; about
-a minute each) run with ``pytest -m slow``.
+the documented arrays, and each test checks the physics the scene's comment claims. The slow
+ones (fig2, fig4, fig8; about a minute each) run with ``pytest -m slow``.
 """
 
 from __future__ import annotations
@@ -52,19 +52,27 @@ def run(name: str, tmp_path: Path) -> dict:
 
 def test_every_example_is_a_valid_scene():
     names = sorted(p.stem for p in EXAMPLES.glob("*.toml"))
-    assert names == ["fig10_head", "fig2_tetrahedron", "fig3_progressive", "fig4_sticks",
-                     "fig5_cookie_cutter", "fig8_slinky"]
+    assert names == ["bar_breaks", "blade_incision", "fig10_head", "fig2_tetrahedron",
+                     "fig3_progressive", "fig4_sticks", "fig5_cookie_cutter", "fig8_slinky",
+                     "notched_beam"]
     for n in names:
         s = Scene.from_toml(EXAMPLES / f"{n}.toml").spec
         assert validate_scene_dict(scene_to_dict(s), base_dir=EXAMPLES) == s
 
 
-def test_fig2_one_tetrahedron_many_fragments(tmp_path):
+@pytest.mark.slow
+def test_fig2_one_tetrahedron_over_a_thousand_fragments_falling(tmp_path):
     s = run("fig2_tetrahedron", tmp_path)
     assert s["counts"]["original_elements"] == 1
-    assert s["counts"]["pieces"] == s["counts"]["elements"] == 31   # one copy per fragment
+    assert s["counts"]["pieces"] == s["counts"]["elements"] > 1000   # one copy per fragment
     assert np.isclose(s["volume"]["material"], 1 / 6, rtol=1e-12)
     assert s["solve"]["kind"] == "dynamic"
+    # every fragment falls freely: Newmark's fall is exact, u_z = -g t^2 / 2 at every node
+    vol = pv.read(tmp_path / "fig2_tetrahedron" / s["frames"][-1]["volume"])
+    t = s["frames"][-1]["time"]
+    u = np.asarray(vol.point_data["displacement"])
+    assert np.allclose(u[:, 2], -0.5 * 9.81 * t ** 2, rtol=1e-9)
+    assert np.allclose(u[:, :2], 0.0, atol=1e-12)
 
 
 def test_fig3_progressive_cuts_in_the_deformed_configuration(tmp_path):
@@ -95,7 +103,15 @@ def test_fig5_cookie_cutter_cuts_six_star_plugs(tmp_path):
     assert s["solve"]["kind"] == "linear" and "mass" in s["effects"]["not_built"]
 
 
-def test_fig10_carve_incision_springs(tmp_path):
+def _lip_opening(summary: dict) -> float:
+    p = summary["probes"]
+    return p["upper-lip"]["displacement"][1] - p["lower-lip"]["displacement"][1]
+
+
+def test_fig10_incision_gapes_and_springs_close_it(tmp_path):
+    """The lips, pulled apart by +-30, open by about 0.12 on a head 0.66 wide without the
+    springs across the incision and stay within 0.01 of each other with them (the opening is
+    the y-distance the two lip probes move apart)."""
     s = run("fig10_head", tmp_path)
     c = s["counts"]
     assert c["original_elements"] == 432 and c["pieces"] == 1
@@ -106,25 +122,13 @@ def test_fig10_carve_incision_springs(tmp_path):
     assert 0.95 * smooth < s["volume"]["material"] < smooth
     assert s["solve"]["kind"] == "newton" and "spring" in s["effects"]["built"]
     assert s["effects"]["counts"]["spring"] == 3
-    p = s["probes"]
-    gap = p["upper-lip"]["displacement"][1] - p["lower-lip"]["displacement"][1]
-    assert 0 < gap < 0.01
-
-
-@pytest.mark.slow
-def test_fig10_without_springs_gapes_wider(tmp_path):
-    spec = Scene.from_toml(EXAMPLES / "fig10_head.toml").spec
-    d = scene_to_dict(spec)
+    d = copy.deepcopy(s["scene"])
     d["load"] = [ld for ld in d["load"] if ld["kind"] != "spring"]
-    with_springs = run("fig10_head", tmp_path)
-    s = Scene(copy.deepcopy(d)).run(progress="quiet").summary
-    assert "spring" in s["effects"]["not_built"] and s["solve"]["kind"] == "linear"
-
-    def gap(x):
-        return (x["probes"]["upper-lip"]["displacement"][1]
-                - x["probes"]["lower-lip"]["displacement"][1])
-
-    assert gap(s) > 1.5 * gap(with_springs)
+    open_ = Scene(d).run(progress="quiet").summary
+    assert "spring" in open_["effects"]["not_built"] and open_["solve"]["kind"] == "linear"
+    closed, gaping = _lip_opening(s), _lip_opening(open_)
+    assert gaping > 0.1 and 0 < closed < 0.01
+    assert gaping > 10 * closed
 
 
 @pytest.mark.slow
@@ -141,6 +145,9 @@ def test_fig4_289_sticks(tmp_path):
 
 @pytest.mark.slow
 def test_fig8_slinky_is_carved_and_cut_while_it_hangs(tmp_path):
+    """Held at its top (the tube's top cap lies on the block's top face, z+), the coil
+    stretches under its weight and oscillates (Newmark): its top stays put, its bottom sinks
+    and comes back up, nothing like a free fall."""
     s = run("fig8_slinky", tmp_path)
     kinds = [c["kind"] for c in s["cuts"]]
     assert kinds == ["carve", "progressive_cut", "progressive_cut", "progressive_cut"]
@@ -153,5 +160,77 @@ def test_fig8_slinky_is_carved_and_cut_while_it_hangs(tmp_path):
     assert np.isclose(s["volume"]["material"], area * (sl["z1"] - sl["z0"]), rtol=1e-9)
     elements = [c["elements"] for c in s["cuts"]]
     assert elements == sorted(elements)               # every helix part adds copies
-    h = np.array(s["probes"]["bottom"]["history"])
-    assert h[-1, 3] < -0.05                           # the coil stretches under its weight
+    top = np.array(s["probes"]["top"]["history"])
+    bottom = np.array(s["probes"]["bottom"]["history"])
+    assert np.abs(top[:, 1:]).max() < 0.005           # held: within the (zero) boundary value
+    t, uz = bottom[:, 0], bottom[:, 3]
+    assert uz.min() < -0.1                            # the coil stretches under its weight
+    assert np.all(np.abs(uz[t >= 0.2]) < 0.2 * 0.5 * 9.81 * t[t >= 0.2] ** 2)   # not falling
+    k = int(np.argmin(uz[: len(uz) // 2 + 1]))
+    assert uz[k:].max() - uz[k] > 0.05                # and springs back up: it oscillates
+
+
+# ------------------------------------------------------------------ cuts the run makes
+
+
+def test_bar_breaks_where_the_stress_reaches_the_strength(tmp_path):
+    """Step 6 takes the uniform stress E d / L from 262.5 to 315 MPa, past the 300 MPa
+    strength: the bar breaks in that step (all its cracks are cut there) and is in two pieces;
+    before, the stress is E d / L everywhere, after the break it is zero (no reaction)."""
+    s = run("bar_breaks", tmp_path)
+    f = s["effects"]["fracture"]
+    assert {k for k, _ in f["history"]} == {6} and f["events"] >= 24
+    assert s["counts"]["pieces"] == 2 and "blade" not in s["effects"]
+    out = tmp_path / "bar_breaks"
+    for frame in s["frames"]:
+        sxx = np.asarray(pv.read(out / frame["volume"]).cell_data["stress"])[:, 0]
+        step = frame["index"] + 1
+        if step < 6:
+            assert np.allclose(sxx, 70000.0 * 0.03 * step / 40.0, rtol=1e-9)
+        else:
+            assert np.abs(sxx).max() < 1e-6 * 315.0
+
+
+def test_notched_beam_cracks_from_its_notch(tmp_path):
+    """The crack grows from the notch tip (z = 5) up the mid-span section as the press goes
+    down: every cracked tetrahedron lies within two cubes of x = 50, above the notch its tip
+    climbs, and no other crack starts."""
+    s = run("notched_beam", tmp_path)
+    f = s["effects"]["fracture"]
+    assert f["initial_tetrahedra"] == 12 and f["events"] > 0
+    assert f["cracked_tetrahedra"] == f["initial_tetrahedra"] + f["events"]
+    steps = [k for k, _ in f["history"]]
+    assert steps == sorted(steps)
+    # the cracked tetrahedra are the split ones: several copies of one parent holding material
+    # (slivers a crack vertex's rounding cuts off a neighbour do not count)
+    vol = pv.read(tmp_path / "notched_beam" / s["frames"][-1]["volume"])
+    parent = np.asarray(vol.cell_data["parent"])
+    real = np.asarray(vol.cell_data["material_fraction"]) > 1e-9
+    split = np.flatnonzero(real & (np.bincount(parent[real], minlength=len(parent))[parent] > 1))
+    cells = np.asarray(vol.cells_dict[pv.CellType.TETRA])[split]
+    cut = np.asarray(vol.points)[cells].mean(axis=1)
+    assert len(np.unique(parent[split])) == f["cracked_tetrahedra"]
+    assert np.all(np.abs(cut[:, 0] - 50.0) < 2 * 100.0 / 21)
+    assert cut[:, 2].max() > 10.0                     # past half the height
+
+
+def test_blade_incision_gapes_in_a_hanging_block(tmp_path):
+    """A blade draws an incision into a block hanging under gravity, strip by strip in the
+    deformed configuration: the lips at the entry face open wide (the lower part hangs from
+    what is left), blade.pvd holds the swept triangles, and the run reports the blade's work."""
+    s = run("blade_incision", tmp_path)
+    b = s["effects"]["blade"]
+    assert b["blades"] == 1 and b["steps"] == 10 and b["triangles_swept"] > 20
+    assert "fracture" not in s["effects"] and "blade" in s["effects"]["built"]
+    up = np.array(s["probes"]["upper-lip"]["history"])
+    low = np.array(s["probes"]["lower-lip"]["history"])
+    gap = up[:, 3] - low[:, 3]
+    assert gap[-1] > 0.03 and gap[-1] > 10 * gap[0]        # gaping, wider and wider
+    vol = np.array(s["volume"]["pieces"])
+    assert (vol > 1e-9 * vol.sum()).sum() == 1                # still hanging in one piece
+    out = tmp_path / "blade_incision"
+    strips = [pv.read(out / f"blade_{k:04d}.vtp") for k in range(len(s["frames"]))]
+    assert sum(st.n_cells for st in strips) == b["triangles_swept"]
+    assert (out / "blade.pvd").is_file()
+
+
