@@ -14,7 +14,7 @@ import pytest
 
 import cutfem
 from cutfem import merge_surfaces
-from cutfem.cutting.blade import Blade, BladeTrack, cut_sweep, strip_triangles
+from cutfem.cutting.blade import STITCH, Blade, BladeTrack, cut_sweep, strip_triangles
 from cutfem.cutting.checks import check_invariants
 from cutfem.errors import CutError
 from cutfem.fem import LinearElastic, Problem
@@ -198,7 +198,7 @@ def test_sweep_in_a_translated_configuration_cuts_the_material_it_meets():
 # ------------------------------------------------------------------ a moving body
 
 
-def _falling_block_run(cells: int, dt: float, t_end: float, x0: float):
+def _falling_block_run(cells: int, dt: float, t_end: float, x0: float, stitch: float = STITCH):
     g, zb = 0.2, 0.6
     emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (cells, cells, cells), "6tet"))
 
@@ -209,7 +209,7 @@ def _falling_block_run(cells: int, dt: float, t_end: float, x0: float):
 
     blade = Blade(edge=[[x0, -0.2, zb], [x0, 1.2, zb]], velocity=[1, 0, 0])
     res = run_dynamic(emb, make, t_end, dt, blades=[blade],
-                      dynamics_options=dict(solver="direct"))
+                      dynamics_options=dict(solver="direct"), stitch=stitch)
     return res, g, zb, x0
 
 
@@ -239,13 +239,17 @@ def test_blade_cuts_a_falling_block_where_its_material_is():
     """A blade fixed in height sweeps across a block in free fall (Newmark: an exact fall).
     In the block's rest frame the incision climbs as the block falls, strip by strip joined
     to the material line the edge left behind; the block comes apart in two, the upper part
-    of the analytic volume (the stitches that join the strips shift it by ~1e-6)."""
-    res, g, zb, x0 = _falling_block_run(cells=3, dt=0.2, t_end=1.6, x0=-0.23)
+    of the analytic volume. Each strip after the first starts from a stitch ``stitch * h``
+    off the previous strip, which moves the incision by at most that much over the block's
+    unit width: the volume is the analytic one within ``stitch * h``."""
+    stitch, h = 1e-5, 1 / 3
+    res, g, zb, x0 = _falling_block_run(cells=3, dt=0.2, t_end=1.6, x0=-0.23, stitch=stitch)
     e = res.emb
     assert e.n_pieces == 2
     vol = np.sort(np.bincount(e.pieces, weights=e.material_volume))
-    assert vol[0] == pytest.approx(_ramp_volume(res.blade_steps, g, zb, x0), abs=2e-5)
+    assert vol[0] == pytest.approx(_ramp_volume(res.blade_steps, g, zb, x0), abs=stitch * h)
     assert vol.sum() == pytest.approx(1.0, rel=1e-12)
+    assert check_invariants(e) == []
     uz = res.u[2::3]
     assert np.allclose(uz, -0.5 * g * res.time ** 2, rtol=1e-12)   # still falling freely
     assert res.counts["blade_steps"] == 8 and res.counts["triangles_swept"] > 16
@@ -253,9 +257,22 @@ def test_blade_cuts_a_falling_block_where_its_material_is():
 
 @pytest.mark.slow
 def test_blade_cuts_a_falling_block_fine():
+    stitch, h = 1e-5, 1 / 4
+    res, g, zb, x0 = _falling_block_run(cells=4, dt=0.1, t_end=1.3, x0=-0.23, stitch=stitch)
+    e = res.emb
+    assert e.n_pieces == 2
+    vol = np.sort(np.bincount(e.pieces, weights=e.material_volume))
+    assert vol[0] == pytest.approx(_ramp_volume(res.blade_steps, g, zb, x0), abs=stitch * h)
+    assert check_invariants(e) == []
+
+
+@pytest.mark.slow
+def test_blade_with_the_default_stitch_leaves_a_closed_surface_on_a_falling_block():
+    """The default stitch (3 % of the element size) on the fine falling block: the incision
+    moves by at most the stitch, and the material surface stays closed."""
     res, g, zb, x0 = _falling_block_run(cells=4, dt=0.1, t_end=1.3, x0=-0.23)
     e = res.emb
     assert e.n_pieces == 2
     vol = np.sort(np.bincount(e.pieces, weights=e.material_volume))
-    assert vol[0] == pytest.approx(_ramp_volume(res.blade_steps, g, zb, x0), abs=2e-5)
+    assert vol[0] == pytest.approx(_ramp_volume(res.blade_steps, g, zb, x0), abs=STITCH / 4)
     assert check_invariants(e) == []

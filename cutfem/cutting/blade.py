@@ -289,8 +289,8 @@ class BladeTrack:
     strip was cut, at their current positions), so that the incision is the set of material
     points the edge passed through. Those positions are floats, within rounding of the previous
     strip's front, not on it; a gap of that size would leave the two strips joined by a
-    ligament, so the new strip starts with a *stitch*: a narrow band, ``stitch`` times the blade's
-    length wide, that begins behind the front on one side of the previous strip and crosses it
+    ligament, so the new strip starts with a *stitch*: a narrow band, ``stitch`` times the element
+    size wide, that begins behind the front on one side of the previous strip and crosses it
     to the other side, where the strip proper begins. The two strips cross each other instead
     of meeting edge to edge, which holds however the rounding fell.
 

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..cutting.blade import Blade, BladeTrack
+from ..cutting.blade import STITCH, Blade, BladeTrack
 from ..errors import ConvergenceError, CutfemError, SingularSystemError, SolverError
 from .dynamics import Dynamics
 from .fracture import SLIVER, Fracture
@@ -129,8 +129,8 @@ class StepCuts:
     """
 
     def __init__(self, blades: Sequence[Blade], fracture: Fracture | None,
-                 result: ProgressiveResult):
-        self.tracks = [BladeTrack(b) for b in blades]
+                 result: ProgressiveResult, stitch: float = STITCH):
+        self.tracks = [BladeTrack(b, stitch=stitch) for b in blades]
         self.fracture = fracture
         self.result = result
 
@@ -187,7 +187,8 @@ def _check_finite(u, what: str, step: int) -> None:
 def run_dynamic(emb, make_problem: Callable, t_end: float, dt: float, scheme: str = "newmark",
                 blades: Sequence[Blade] = (), fracture: Fracture | None = None,
                 u0=None, v0=None, dynamics_options: dict | None = None,
-                callback: Callable[[StepRecord], None] | None = None) -> ProgressiveResult:
+                callback: Callable[[StepRecord], None] | None = None,
+                stitch: float = STITCH) -> ProgressiveResult:
     """Implicit dynamics with blades and fracture cutting the mesh between time steps.
 
     Parameters
@@ -212,6 +213,9 @@ def run_dynamic(emb, make_problem: Callable, t_end: float, dt: float, scheme: st
         Keyword arguments of :class:`Dynamics` (solver, rtol, max_iterations, ...).
     callback : callable, optional
         Called with a :class:`StepRecord` after every step.
+    stitch : float
+        Width of the stitch that joins the strips of two steps on a moving body, relative to
+        the element size (:class:`~cutfem.cutting.blade.BladeTrack`).
 
     Returns
     -------
@@ -224,7 +228,7 @@ def run_dynamic(emb, make_problem: Callable, t_end: float, dt: float, scheme: st
                           "steps (run_static); use max-principal-stress in dynamics")
     opts = dict(dynamics_options or {})
     res = ProgressiveResult(emb, None, None, None, None, 0.0)
-    cutter = StepCuts(blades, fracture, res)
+    cutter = StepCuts(blades, fracture, res, stitch=stitch)
     t0 = time.perf_counter()
     problem = make_problem(emb)
     dyn = Dynamics(problem, scheme=scheme, u0=u0, v0=v0, **opts)
@@ -330,7 +334,8 @@ def run_static(emb, make_problem: Callable, load_steps: int, fracture: Fracture 
                blades: Sequence[Blade] = (), solver: str = "auto", rtol: float = 1e-8,
                max_iterations: int = 30, linear_rtol: float = 1e-8, max_rounds: int = 100,
                callback: Callable[[StepRecord], None] | None = None,
-               problem=None, free_pieces: str = "error") -> ProgressiveResult:
+               problem=None, free_pieces: str = "error",
+               stitch: float = STITCH) -> ProgressiveResult:
     """Static load steps with fracture (and blades, whose time is the load factor) cutting the
     mesh between them.
 
@@ -362,6 +367,8 @@ def run_static(emb, make_problem: Callable, load_steps: int, fracture: Fracture 
     free_pieces : ``"error"`` or ``"drop"``
         A piece without support (see :meth:`Problem.solve`); slivers cut off by the rounding of
         crack vertices are held in place either way.
+    stitch : float
+        The blades' stitch (see :func:`run_dynamic`).
 
     Returns
     -------
@@ -371,7 +378,7 @@ def run_static(emb, make_problem: Callable, load_steps: int, fracture: Fracture 
     if n < 1:
         raise CutfemError(f"run_static: load_steps must be >= 1, got {load_steps}")
     res = ProgressiveResult(emb, None, None, None, None, 0.0)
-    cutter = StepCuts(blades, fracture, res)
+    cutter = StepCuts(blades, fracture, res, stitch=stitch)
     opts = dict(solver=solver, rtol=rtol, max_iterations=max_iterations,
                 linear_rtol=linear_rtol, free_pieces=free_pieces)
     c0 = time.perf_counter()
