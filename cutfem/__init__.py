@@ -5,6 +5,7 @@ The cutting algorithm is that of Sifakis, Der and Fedkiw, "Arbitrary cutting of 
 tetrahedralized objects" (SCA 2007), with every topological decision made in exact arithmetic.
 """
 
+from . import study as study  # callable: cutfem.study(...) runs a study
 from .box_meshes import box_mesh
 from .cutting.embedded import EmbeddedMesh
 from .cutting.embedded2d import EmbeddedMesh2D
@@ -15,9 +16,11 @@ from .errors import (
     ConvergenceError,
     CutError,
     CutfemError,
+    CutfemWarning,
     InputError,
     MeshError,
     RegionError,
+    ResourceError,
     SceneError,
     SingularSystemError,
     SolverError,
@@ -37,9 +40,10 @@ from .scene import Scene
 from .version import __version__
 
 __all__ = [
-    "ConvergenceError", "CutError", "CutfemError", "InputError", "MeshError", "RegionError",
-    "SceneError", "SingularSystemError", "EmbeddedMesh", "EmbeddedMesh2D", "SolverError",
-    "SurfaceError", "as_tet_mesh", "as_tri_mesh", "box_mesh", "merge_surfaces",
+    "ConvergenceError", "CutError", "CutfemError", "CutfemWarning", "InputError", "MeshError",
+    "RegionError", "ResourceError", "SceneError", "SingularSystemError", "EmbeddedMesh",
+    "EmbeddedMesh2D",
+    "SolverError", "SurfaceError", "as_tet_mesh", "as_tri_mesh", "box_mesh", "merge_surfaces",
     "check_tet_mesh", "check_tri_mesh", "polyline", "read_mesh", "read_surface",
     "Dynamics", "LinearElastic", "NeoHookean", "Problem", "StVenantKirchhoff", "locate",
     "Scene", "make_material", "solve_dynamic", "__version__",

@@ -37,6 +37,33 @@ class SceneError(InputError):
     """A scene file or scene description is invalid; the message names the key path."""
 
 
+class ResourceError(CutfemError, MemoryError):
+    """A step would need more memory than is available (see :mod:`cutfem.resources`).
+
+    Raised before the allocation, from an estimate, or when a ``MemoryError`` happens anyway;
+    the message says what was being built, the estimate and the available memory.
+
+    Attributes
+    ----------
+    needed, available : int or None
+        The estimate and the available memory, in bytes (None where not known).
+    what : str
+        What was being built.
+    """
+
+    def __init__(self, message: str, needed: int | None = None, available: int | None = None,
+                 what: str = ""):
+        super().__init__(message)
+        self.needed = needed
+        self.available = available
+        self.what = what
+
+
+class StudyError(SceneError):
+    """A study file or study description is invalid, or a study cannot run (for example its
+    scheduler cannot be reached); the message names the file and the key path."""
+
+
 class SolverError(CutfemError, RuntimeError):
     """A linear or nonlinear solve failed."""
 
@@ -48,11 +75,23 @@ class SingularSystemError(SolverError):
     ----------
     pieces : list[int]
         Labels of the pieces that float freely.
+    free_modes : dict[int, int]
+        Number of free rigid modes of each of those pieces.
+    idle_conditions : list[int]
+        Dirichlet conditions (indices into ``Problem.dirichlet``) that hold no material.
     """
 
-    def __init__(self, message: str, pieces: list[int] | None = None):
+    def __init__(self, message: str, pieces: list[int] | None = None,
+                 free_modes: dict[int, int] | None = None,
+                 idle_conditions: list[int] | None = None):
         super().__init__(message)
         self.pieces = list(pieces or [])
+        self.free_modes = dict(free_modes or {})
+        self.idle_conditions = list(idle_conditions or [])
+
+
+class CutfemWarning(UserWarning):
+    """A questionable but solvable input, e.g. a boundary condition that holds no material."""
 
 
 class ConvergenceError(SolverError):

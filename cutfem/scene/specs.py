@@ -32,6 +32,7 @@ class MeshSpec:
 
     box: BoxMeshSpec | None = None
     file: Path | None = None
+    orient: bool = False
 
 
 @dataclass(frozen=True)
@@ -197,6 +198,7 @@ class OutputSpec:
     fields: tuple[str, ...] = ()
     p2_output: bool = False
     surface: bool = True
+    format: str = "vtk"
 
 
 @dataclass(frozen=True)
