@@ -5,11 +5,15 @@ iterator), :class:`Dynamics` / :func:`solve_dynamic` (implicit dynamics), :func:
 (P1/P2 fields onto a mesh cut from the problem's), the materials :class:`LinearElastic`,
 :class:`StVenantKirchhoff`, :class:`NeoHookean`, the regions :class:`Box`, :class:`Plane`,
 :class:`Side`, and the scikit-fem plug-in bases :func:`cell_basis` and :func:`surface_basis`
-(``docs/plugin.md``). Points are located in the mesh by :meth:`cutfem.EmbeddedMesh.locate`.
+(``docs/plugin.md``), the error estimate :func:`estimate_error` and the adaptive loop
+:func:`solve_adaptive` (``docs/adapt.md``). Points are located in the mesh by
+:meth:`cutfem.EmbeddedMesh.locate`.
 """
 
+from .adaptive import AdaptiveLevel, doerfler, solve_adaptive
 from .assembly import CSRPattern, Discretization, ElasticAssembler
 from .dynamics import Dynamics, DynamicState, solve_dynamic
+from .estimate import ErrorEstimate, estimate_error
 from .linsolve import LinearSolveInfo, solve_linear
 from .loads import Gravity, PointLoad, Spring, Traction
 from .materials import (
@@ -56,4 +60,5 @@ __all__ = [
     "piece_labels", "rigid_modes", "select_points", "solve_dynamic", "solve_linear",
     "stiffness_quadrature", "transfer_dofs", "SurfaceBasis", "cell_basis",
     "material_quadrature", "surface_basis",
+    "AdaptiveLevel", "ErrorEstimate", "doerfler", "estimate_error", "solve_adaptive",
 ]

@@ -23,20 +23,19 @@ import dataclasses
 import os
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..cutting.blade import Blade
 from ..cutting.soup import check_closed
-from ..errors import CutfemError, SceneError, SurfaceError
-from ..fem.fracture import CRITERIA, DIRECTIONS, Fracture
+from ..errors import SceneError, SurfaceError
 from ..fem.materials import MATERIALS, LinearElastic, lame_from_E_nu
 from ..fem.problem import DEFAULT_MIN_FRACTION
 from ..fem.regions import REGION_KINDS, SIDES
+from .schema_cuts import BLADE, FRACTURE, finish_box_region
 from .specs import (
+    AdaptSpec,
     BladeSpec,
     BoundarySpec,
     BoxMeshSpec,
@@ -64,7 +63,6 @@ from .specs import (
     scene_to_dict,
 )
 from .validator import (
-    INVALID,
     Boolean,
     Context,
     FilePath,
@@ -76,17 +74,16 @@ from .validator import (
     Table,
     Tables,
     Tagged,
-    Type,
     check_document,
     join_path,
     vec3,
 )
 
 __all__ = [
-    "MODELS", "MODEL_ALIASES", "OUTPUT_FIELDS", "SCENE_SCHEMA", "SIDES", "BladeSpec",
-    "BoundarySpec", "FractureSpec", "InitialCrackSpec",
-    "BoxMeshSpec", "BoxRegionSpec", "CutSpec", "DiscretizationSpec", "GravityLoad", "Key",
-    "LoadSpec", "MaterialSpec", "MeshSpec", "OutputSpec", "PlaneCutSpec", "PlaneRegionSpec",
+    "MODELS", "MODEL_ALIASES", "OUTPUT_FIELDS", "SCENE_SCHEMA", "SIDES", "AdaptSpec",
+    "BladeSpec", "BoundarySpec", "BoxMeshSpec", "BoxRegionSpec", "CutSpec",
+    "DiscretizationSpec", "FractureSpec", "GravityLoad", "InitialCrackSpec", "Key", "LoadSpec",
+    "MaterialSpec", "MeshSpec", "OutputSpec", "PlaneCutSpec", "PlaneRegionSpec",
     "PointLoadSpec", "ProbeSpec", "RegionSpec", "SceneSpec", "SolverSpec", "SpringLoad", "Table",
     "Tables", "Tagged", "TimeSpec", "TractionLoad", "TrianglesSpec", "load_scene",
     "scene_to_dict", "validate_scene_dict",
@@ -174,42 +171,9 @@ def _check_closed(tri: TrianglesSpec, path: str, ctx: Context) -> None:
         ctx.error(path, str(exc))
 
 
-def _finish_box_region(v: dict, path: str, ctx: Context) -> dict:
-    if any(a > b for a, b in zip(v["min"], v["max"], strict=True)):
-        ctx.error(path, f"expected min <= max in every component, got min = {list(v['min'])}, "
-                  f"max = {list(v['max'])}")
-    return v
-
-
 def _finish_time(v: dict, path: str, ctx: Context) -> dict:
     if v["dt"] > v["t_end"]:
         ctx.error(join_path(path, "dt"), f"dt = {v['dt']:g} is larger than t_end = {v['t_end']:g}")
-    return v
-
-
-def _finish_blade(v: dict, path: str, ctx: Context) -> dict:
-    if v["path"] is not None and (v["edge"] is not None or v["velocity"] is not None):
-        return ctx.error(path, "give either path (keyframes) or edge with velocity, not both")
-    if v["path"] is None and (v["edge"] is None or v["velocity"] is None):
-        return ctx.error(path, "missing motion: give path (keyframes), or edge and velocity")
-    if v["path"] is not None and (v["start"] != 0.0 or v["stop"] is not None):
-        return ctx.error(path, "start and stop apply to a constant velocity, not to a path")
-    try:                                          # the blade's own checks (one source of truth)
-        Blade(edge=v["edge"], velocity=v["velocity"], path=v["path"], start=v["start"],
-              stop=v["stop"], name=path)
-    except CutfemError as exc:
-        return ctx.error(path, str(exc).removeprefix(f"{path}: "))
-    return v
-
-
-def _finish_fracture(v: dict, path: str, ctx: Context) -> dict:
-    try:
-        Fracture(strength=v["strength"], criterion=v["criterion"], toughness=v["toughness"],
-                 max_cracks_per_step=v["max_cracks_per_step"],
-                 max_initiations_per_step=v["max_initiations_per_step"],
-                 direction=v["direction"])
-    except CutfemError as exc:
-        return ctx.error(path, str(exc).removeprefix("fracture: "))
     return v
 
 
@@ -237,6 +201,18 @@ def _finish_scene(v: dict, path: str, ctx: Context) -> dict:
     for i, name in enumerate(names):
         if name in names[:i]:
             ctx.error(f"probe[{i}].name", f"duplicate probe name {name!r}")
+    adapt = v["adapt"]
+    if adapt is not None:
+        if time is not None:
+            ctx.error("adapt", "adaptive refinement is for static scenes (no [time] section)")
+        if v["fracture"] is not None:
+            ctx.error("adapt", "adaptive refinement refines a fixed set of cuts; it cannot be "
+                      "combined with [fracture] (cracks that the run makes)")
+        if adapt.refinement == "layers" and v["mesh"].box is None:
+            ctx.error("adapt.refinement", "\"layers\" refines a [mesh] box in its x-y plane; "
+                      "a mesh file needs \"bisect\"")
+        if adapt.strategy == "fronts" and not any(not c.carve for c in v["cut"]):
+            ctx.error("adapt.strategy", "\"fronts\" needs a [[cut]] (its fronts are refined)")
     v["output"] = _finish_output(v["output"], v, ctx)
     return v
 
@@ -250,15 +226,25 @@ def _finish_output(out: OutputSpec, v: dict, ctx: Context) -> OutputSpec:
     if out.fields is not None and not out.fields:
         ctx.error("output.fields", "an empty list would write no fields; leave the key out to "
                   "write all of them, or name at least one of " + ", ".join(OUTPUT_FIELDS))
+    if "error_estimate" in (out.fields or ()) and dynamic:
+        ctx.error("output.fields", "error_estimate is only available in a static scene")
     if out.fields is None:
-        fields = tuple(f for f in OUTPUT_FIELDS if dynamic or f != "velocity")
+        # the estimate costs a recovery pass: by default only where [adapt] computes it anyway
+        fields = tuple(f for f in OUTPUT_FIELDS if (dynamic or f != "velocity") and (
+            f != "error_estimate" or v["adapt"] is not None))
         out = dataclasses.replace(out, fields=fields)
     return out
 
 
+def _finish_adapt(v: dict, path: str, ctx: Context) -> dict:
+    if v["strategy"] == "fronts" and v["target_error"] is not None:
+        ctx.error(join_path(path, "target_error"), "needs strategy = \"estimator\"")
+    return v
+
+
 
 OUTPUT_FIELDS = ("displacement", "velocity", "piece", "parent", "material_fraction", "stress",
-                 "von_mises", "strain_energy_density")
+                 "von_mises", "strain_energy_density", "error_estimate")
 
 
 def _model_names() -> tuple[tuple[str, ...], tuple[tuple[str, str], ...]]:
@@ -281,7 +267,7 @@ REGION = Table({
     "box": Key(Table({
         "min": Key(vec3(), required=True, doc="lower corner"),
         "max": Key(vec3(), required=True, doc="upper corner"),
-    }, cls=BoxRegionSpec, finish=_finish_box_region), doc="the nodes inside an axis-aligned box"),
+    }, cls=BoxRegionSpec, finish=finish_box_region), doc="the nodes inside an axis-aligned box"),
     "plane": Key(Table({
         "point": Key(vec3(), required=True, doc="a point on the plane"),
         "normal": Key(vec3(nonzero=True), required=True, doc="the plane's normal (any length)"),
@@ -411,59 +397,19 @@ OUTPUT = Table({
                   "and a PVD collection, or one XDMF file with its HDF5 data"),
 }, cls=OutputSpec)
 
-
-@dataclass(frozen=True)
-class _Keyframe(Type):
-    """``[t, [[x, y, z], ...]]``: a time and the blade edge's points then."""
-
-    name = "keyframe [t, [[x, y, z], ...]]"
-
-    def check(self, value, path, ctx):
-        if not isinstance(value, list | tuple) or len(value) != 2:
-            return ctx.error(path, "expected a keyframe [t, [[x, y, z], ...]] (a time and the "
-                             "edge's points)")
-        t = Number(min=0.0).check(value[0], f"{path}[0]", ctx)
-        pts = List(vec3(), min_length=2, noun="points [x, y, z]").check(value[1],
-                                                                        f"{path}[1]", ctx)
-        return INVALID if t is INVALID or pts is INVALID else (t, pts)
-
-
-BLADE = Table({
-    "edge": Key(List(vec3(), min_length=2, noun="points [x, y, z]"),
-                doc="the cutting edge at time start: two points, or a polyline"),
-    "velocity": Key(vec3(), doc="constant velocity of the edge (with edge)"),
-    "path": Key(List(_Keyframe(), min_length=1, noun="keyframes"),
-                doc="keyframes [t, points]: the edge's points at increasing times"),
-    "start": Key(Number(min=0.0), default=0.0, doc="when a constant-velocity blade starts"),
-    "stop": Key(Number(min=0.0), doc="when it stops (default: never)"),
-}, cls=BladeSpec, finish=_finish_blade)
-
-INITIAL_CRACK = Table({
-    "point": Key(vec3(), required=True, doc="a point of the crack plane"),
-    "normal": Key(vec3(nonzero=True), required=True, doc="the crack plane's normal"),
-    "box": Key(Table({
-        "min": Key(vec3(), required=True, doc="lower corner"),
-        "max": Key(vec3(), required=True, doc="upper corner"),
-    }, cls=BoxRegionSpec, finish=_finish_box_region),
-        doc="crack only the tetrahedra whose centroid lies in this box (default: all the plane "
-            "crosses)"),
-}, cls=InitialCrackSpec)
-
-FRACTURE = Table({
-    "criterion": Key(String(CRITERIA), default="max-principal-stress",
-                     doc="when a tetrahedron cracks"),
-    "strength": Key(_POSITIVE, doc="largest principal stress at which it cracks"),
-    "toughness": Key(_POSITIVE, doc="critical energy release rate (energy per crack area)"),
-    "max_cracks_per_step": Key(Integer(min=1), default=16,
-                               doc="tetrahedra that may crack per evaluation"),
-    "max_initiations_per_step": Key(Integer(min=0), default=1,
-                                    doc="new cracks that may start per evaluation"),
-    "direction": Key(String(DIRECTIONS), default="principal",
-                     doc="orientation of a growing crack"),
-    "max_rounds": Key(Integer(min=1), default=100,
-                      doc="static runs: evaluations (each followed by a re-solve) per load step"),
-    "initial": Key(Tables(INITIAL_CRACK), default=(), doc="cracks seeded before the run"),
-}, cls=FractureSpec, finish=_finish_fracture)
+ADAPT = Table({
+    "strategy": Key(String(("estimator", "fronts")), default="estimator",
+                    doc="what marks the tetrahedra to refine"),
+    "fraction": Key(Number(min=0.0, max=1.0, min_open=True), default=0.5,
+                    doc="Doerfler fraction of the estimated squared error (estimator)"),
+    "max_levels": Key(Integer(min=0), default=4, doc="refinements at most"),
+    "target_error": Key(_POSITIVE, doc="stop at this estimated relative energy error"),
+    "front_distance": Key(_POSITIVE, default=1.0,
+                          doc="fronts: refine within this many element sizes of a front"),
+    "refinement": Key(String(("bisect", "layers")), default="bisect",
+                      doc="tetrahedral bisection, or the x-y plane of a box mesh's layers"),
+    "bisections": Key(Integer(min=1), default=3, doc="bisections per level (bisect)"),
+}, cls=AdaptSpec, finish=_finish_adapt)
 
 #: The whole scene schema. ``docs/scene.md`` documents every key in it.
 SCENE_SCHEMA = Table({
@@ -479,6 +425,7 @@ SCENE_SCHEMA = Table({
     "output": Key(OUTPUT, fill=True, doc="output files"),
     "blade": Key(Tables(BLADE), default=(), doc="blades cutting during the run"),
     "fracture": Key(FRACTURE, doc="the fracture criterion; absent: nothing fractures"),
+    "adapt": Key(ADAPT, doc="adaptive refinement of the embedding mesh; static scenes only"),
 }, cls=None, finish=_finish_scene)
 
 

@@ -52,6 +52,10 @@ def run_summary(run, total: float) -> dict:
         "frames": [] if run.frames is None else run.frames.entries,
         "warnings": list(run.warnings),
     }
+    if run.estimate is not None:
+        summary["error_estimate"] = run.estimate.summary()
+    if run.adapt_levels:
+        summary["adapt"] = {"levels": run.adapt_levels}
     if run.path is not None:
         summary["scene_file"] = str(run.path)
     return summary
