@@ -129,10 +129,18 @@ def run_before(cells, tree: Path) -> dict | None:
     with tempfile.TemporaryDirectory() as tmp:
         scene = Path(tmp) / "scene.toml"
         scene.write_text(_scene(cells))
-        env = dict(os.environ, PYTHONPATH=str(tree))
+        # run in the tree: ``python -m`` puts the working directory first on sys.path, so a
+        # run from a checkout would import that checkout's cutfem whatever PYTHONPATH says
+        env, where = dict(os.environ, PYTHONPATH=str(tree)), str(tree)
+        imported = subprocess.run([sys.executable, "-c", "import cutfem; print(cutfem.__file__)"],
+                                  check=True, env=env, cwd=where, capture_output=True,
+                                  text=True).stdout.strip()
+        if not Path(imported).resolve().is_relative_to(tree.resolve()):
+            raise RuntimeError(f"--before {tree}: cutfem imports from {imported}")
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-m", "cutfem.cli", "run", str(scene), "--out",
-                        str(Path(tmp) / "out")], check=True, env=env, capture_output=True)
+                        str(Path(tmp) / "out")], check=True, env=env, cwd=where,
+                       capture_output=True)
         seconds = time.perf_counter() - t0
         summary = json.loads((Path(tmp) / "out" / "summary.json").read_text())
     return {"iterations": [n["iterations"] for n in summary["newton"]], "seconds": seconds,
