@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+DEFAULT_CELLS = "150x15x15"
 E, NU, TRACTION, STEPS, CG_RTOL, NEWTON_RTOL = 1e4, 0.3, -5.0, 4, 1e-6, 1e-8
 
 
@@ -155,7 +156,9 @@ def _child(which: str, cells) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cells", default="150x15x15")
+    ap.add_argument("--cells", default=DEFAULT_CELLS,
+                    help="cubes per direction (another size than the issue's is printed, "
+                    "not written to bench_line_search.json)")
     ap.add_argument("--before", default="/work/wt/baseline",
                     help="checkout of the baseline commit ('' to skip)")
     ap.add_argument("--child", default="", help=argparse.SUPPRESS)
@@ -179,6 +182,8 @@ def main() -> None:
         print(f"{which:8s} iterations {rows[-1]['iterations']:14s} (total "
               f"{rows[-1]['total_iterations']:2d})  {got['seconds']:8.1f} s  tip "
               f"{got['tip']:.6f}", flush=True)
+    if args.cells != DEFAULT_CELLS:
+        return
     from _results import write  # noqa: PLC0415 (the benchmark helper beside this script)
 
     ours = next(r for r in rows if r["run"] == "cutfem")
