@@ -347,7 +347,8 @@ def _schema_table(context: str):
     names = {"mesh": ("mesh",), "mesh.box": ("mesh", "box"), "material": ("material",),
              "discretization": ("discretization",), "cut": ("cut",), "region": None,
              "boundary": ("boundary",), "solver": ("solver",), "time": ("time",),
-             "probe": ("probe",), "output": ("output",), "adapt": ("adapt",)}
+             "probe": ("probe",), "output": ("output",), "adapt": ("adapt",),
+             "blade": ("blade",), "fracture": ("fracture",)}
     if context == "region":
         return cutfem.scene.schema.REGION
     t = SCENE_SCHEMA

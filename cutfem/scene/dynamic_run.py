@@ -1,6 +1,7 @@
 """The dynamic part of a scene run: time steps on the k dt grid, cuts that arrive during the
 run (applied in the deformed configuration, the state carried to the new mesh: paper, Figs. 3
-and 8), one integrator per mesh with its solver timings summed.
+and 8), the cuts of blades and fracture after every step (:mod:`cutfem.scene.cut_run`), one
+integrator per mesh with its solver timings summed.
 
 :class:`DynamicRun` is a part of :class:`cutfem.scene.runner._Run` (the run's state, the cuts,
 the frames and the probes live there).
@@ -14,7 +15,6 @@ import time
 import numpy as np
 
 from ..errors import ConvergenceError, SolverError
-from ..fem import transfer_dofs
 from ..fem.stepping import solver_timings
 from .build import BuildLog, build_problem
 from .diagnose import explain_convergence, explain_solver_failure
@@ -32,6 +32,7 @@ class DynamicRun:
         self.dyn = self._make_dynamics(self.problem, None, None, None, 0.0)
         eps = 1e-9 * ts.dt
         k = 0
+        cuts = self._step_cuts()                     # blades and fracture (or None)
         with self.progress.bar(n_est, "time steps", unit="step") as bar:
             while self.dyn.state.t < ts.t_end - eps:
                 self._progressive_cuts(self.dyn.state.t + eps)
@@ -55,6 +56,11 @@ class DynamicRun:
                 self.progress.message(f"time step {k}: t = {st.t:.6g}, dt = {dt:.4g}, {its} "
                                       "Newton iterations")
                 last = st.t >= ts.t_end - eps
+                if cuts is not None:
+                    with self.stages("cut"):
+                        chain, _ = cuts.after_step(k, self.emb, self.problem, st.u, t, st.t)
+                    if len(chain) > 1:
+                        self._replace_mesh(chain)
                 if last:
                     self._progressive_cuts(ts.t_end + eps)        # cuts at t_end
                 self._frame(self.dyn.state.t, self.dyn.state.u, self.dyn.state.v,
@@ -116,19 +122,27 @@ class DynamicRun:
         if not due:
             return
         st = self.dyn.state
-        emb, order = self.emb, self.problem.disc.order
+        chain = [self.emb]
         disp = self.problem.disc.node_displacements(st.u)
-        positions = emb.mesh.p.T + disp if np.any(disp) else None
-        fields = [st.u, st.v, st.a]
+        positions = self.emb.mesh.p.T + disp if np.any(disp) else None
         for i in due:
             self.pending.remove(i)
-            new = self._apply_cut(emb, i, positions, st.t)
-            fields = [transfer_dofs(emb, new, f, order) for f in fields]
+            chain.append(self._apply_cut(chain[-1], i, positions, st.t))
             if positions is not None:
-                positions = new.transfer(positions)
-            emb = new
-        self.emb = emb
+                positions = chain[-1].transfer(positions)
+        self._replace_mesh(chain)
+
+    def _replace_mesh(self, chain: list) -> None:
+        """Continue the dynamics on ``chain[-1]`` (cut from ``self.emb`` through ``chain``):
+        u and v carried node by node, the problem rebuilt, and the acceleration of
+        :func:`cutfem.fem.progressive.start_acceleration`."""
+        from ..fem.progressive import carry, start_acceleration
+
+        st, order = self.dyn.state, self.problem.disc.order
+        u, v, a = (carry(chain, f, order) for f in (st.u, st.v, st.a))
+        self.emb = chain[-1]
         with self.stages("assemble"):
-            self.problem = build_problem(self.spec, emb, BuildLog())
-        self.dyn = self._make_dynamics(self.problem, fields[0], fields[1], fields[2], st.t)
+            self.problem = build_problem(self.spec, self.emb, BuildLog())
+        self.dyn = self._make_dynamics(self.problem, u, v, None, st.t)
+        self.dyn.state.a = start_acceleration(self.dyn, a, self.emb, self.spec.time.scheme)
         self._probe_op = None

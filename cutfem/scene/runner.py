@@ -41,7 +41,15 @@ from ..fem.newton import Timings
 from ..io import atomic_output_dir, write_summary
 from ..progress import Progress, as_progress
 from .adapt import run_levels
-from .build import BuildLog, build_mesh, build_problem, cut_surface
+from .build import (
+    BuildLog,
+    build_blades,
+    build_fracture,
+    build_mesh,
+    build_problem,
+    cut_surface,
+)
+from .cut_run import CutRun
 from .diagnose import (
     explain_convergence,
     explain_singular,
@@ -184,7 +192,7 @@ class _Stages:
             self.seconds[stage] += time.perf_counter() - t0
 
 
-class _Run(DynamicRun):
+class _Run(DynamicRun, CutRun):
     """One run of a scene: its state between the stages, and the static and adaptive solves
     (dynamic runs: :class:`cutfem.scene.dynamic_run.DynamicRun`)."""
 
@@ -208,6 +216,9 @@ class _Run(DynamicRun):
         self.warnings: list[str] = []
         self.idle: list[str] = []                   # [[boundary]] entries that hold nothing
         self._probe_op = None
+        self.cut_runs = None                 # blades and fracture: a ProgressiveResult
+        self.seeds: list = []
+        self._blade_done = 0                 # blade steps already written to blade frames
         self.estimate, self.adapt_levels, self._estimated = None, [], None
 
     # ------------------------------------------------------------------ driver
@@ -251,6 +262,12 @@ class _Run(DynamicRun):
                 for i in initial:
                     emb = self._apply_cut(emb, i, None, 0.0)
                     bar.update()
+        with self.stages("cut"):
+            self.blades = build_blades(spec, self.log)
+            self.fracture, emb, self.seeds = build_fracture(spec, emb, self.log)
+        if self.seeds:
+            msg(f"fracture: {sum(len(s.events) for s in self.seeds)} tetrahedra cracked by "
+                "the initial cracks")
         self.emb = emb
         with self.stages("assemble"):
             self.problem = build_problem(spec, emb, self.log)
@@ -298,6 +315,8 @@ class _Run(DynamicRun):
         """The load steps of :meth:`Problem.load_steps`, one frame per step."""
         if self.spec.adapt is not None:
             return self._adaptive()
+        if self.fracture is not None:
+            return self._static_fracture()
         spec, prob = self.spec, self.problem
         sv = spec.solver
         try:
@@ -423,6 +442,8 @@ class _Run(DynamicRun):
             return
         with self.stages("output"):
             self.frames.write(t, self.emb, prob, u, v, self._fields(prob, u))
+            if self.blades:
+                self._blade_frame(t)
 
     def _probes(self, prob):
         if self._probe_op is None:

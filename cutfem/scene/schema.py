@@ -33,14 +33,18 @@ from ..errors import SceneError, SurfaceError
 from ..fem.materials import MATERIALS, LinearElastic, lame_from_E_nu
 from ..fem.problem import DEFAULT_MIN_FRACTION
 from ..fem.regions import REGION_KINDS, SIDES
+from .schema_cuts import BLADE, FRACTURE, finish_box_region
 from .specs import (
     AdaptSpec,
+    BladeSpec,
     BoundarySpec,
     BoxMeshSpec,
     BoxRegionSpec,
     CutSpec,
     DiscretizationSpec,
+    FractureSpec,
     GravityLoad,
+    InitialCrackSpec,
     LoadSpec,
     MaterialSpec,
     MeshSpec,
@@ -77,9 +81,9 @@ from .validator import (
 
 __all__ = [
     "MODELS", "MODEL_ALIASES", "OUTPUT_FIELDS", "SCENE_SCHEMA", "SIDES", "AdaptSpec",
-    "BoundarySpec",
-    "BoxMeshSpec", "BoxRegionSpec", "CutSpec", "DiscretizationSpec", "GravityLoad", "Key",
-    "LoadSpec", "MaterialSpec", "MeshSpec", "OutputSpec", "PlaneCutSpec", "PlaneRegionSpec",
+    "BladeSpec", "BoundarySpec", "BoxMeshSpec", "BoxRegionSpec", "CutSpec",
+    "DiscretizationSpec", "FractureSpec", "GravityLoad", "InitialCrackSpec", "Key", "LoadSpec",
+    "MaterialSpec", "MeshSpec", "OutputSpec", "PlaneCutSpec", "PlaneRegionSpec",
     "PointLoadSpec", "ProbeSpec", "RegionSpec", "SceneSpec", "SolverSpec", "SpringLoad", "Table",
     "Tables", "Tagged", "TimeSpec", "TractionLoad", "TrianglesSpec", "load_scene",
     "scene_to_dict", "validate_scene_dict",
@@ -167,13 +171,6 @@ def _check_closed(tri: TrianglesSpec, path: str, ctx: Context) -> None:
         ctx.error(path, str(exc))
 
 
-def _finish_box_region(v: dict, path: str, ctx: Context) -> dict:
-    if any(a > b for a, b in zip(v["min"], v["max"], strict=True)):
-        ctx.error(path, f"expected min <= max in every component, got min = {list(v['min'])}, "
-                  f"max = {list(v['max'])}")
-    return v
-
-
 def _finish_time(v: dict, path: str, ctx: Context) -> dict:
     if v["dt"] > v["t_end"]:
         ctx.error(join_path(path, "dt"), f"dt = {v['dt']:g} is larger than t_end = {v['t_end']:g}")
@@ -182,6 +179,14 @@ def _finish_time(v: dict, path: str, ctx: Context) -> dict:
 
 def _finish_scene(v: dict, path: str, ctx: Context) -> dict:
     time, material = v["time"], v["material"]
+    for i, _ in enumerate(v["blade"]):
+        if time is None:
+            ctx.error(f"blade[{i}]", "a blade moves in time: it needs a [time] section "
+                      "(dynamics)")
+    fr = v["fracture"]
+    if fr is not None and fr.criterion == "energy-release-rate" and time is not None:
+        ctx.error("fracture.criterion", "energy-release-rate compares static solves of the cut "
+                  "and the uncut mesh: it needs a static scene (no [time])")
     for i, cut in enumerate(v["cut"]):
         if cut.time is not None and time is None:
             ctx.error(f"cut[{i}].time", "a cut time needs a [time] section (dynamics)")
@@ -200,6 +205,9 @@ def _finish_scene(v: dict, path: str, ctx: Context) -> dict:
     if adapt is not None:
         if time is not None:
             ctx.error("adapt", "adaptive refinement is for static scenes (no [time] section)")
+        if v["fracture"] is not None:
+            ctx.error("adapt", "adaptive refinement refines a fixed set of cuts; it cannot be "
+                      "combined with [fracture] (cracks that the run makes)")
         if adapt.refinement == "layers" and v["mesh"].box is None:
             ctx.error("adapt.refinement", "\"layers\" refines a [mesh] box in its x-y plane; "
                       "a mesh file needs \"bisect\"")
@@ -259,7 +267,7 @@ REGION = Table({
     "box": Key(Table({
         "min": Key(vec3(), required=True, doc="lower corner"),
         "max": Key(vec3(), required=True, doc="upper corner"),
-    }, cls=BoxRegionSpec, finish=_finish_box_region), doc="the nodes inside an axis-aligned box"),
+    }, cls=BoxRegionSpec, finish=finish_box_region), doc="the nodes inside an axis-aligned box"),
     "plane": Key(Table({
         "point": Key(vec3(), required=True, doc="a point on the plane"),
         "normal": Key(vec3(nonzero=True), required=True, doc="the plane's normal (any length)"),
@@ -415,6 +423,8 @@ SCENE_SCHEMA = Table({
     "time": Key(TIME, doc="time stepping; present only for dynamics"),
     "probe": Key(Tables(PROBE), default=(), doc="probe points"),
     "output": Key(OUTPUT, fill=True, doc="output files"),
+    "blade": Key(Tables(BLADE), default=(), doc="blades cutting during the run"),
+    "fracture": Key(FRACTURE, doc="the fracture criterion; absent: nothing fractures"),
     "adapt": Key(ADAPT, doc="adaptive refinement of the embedding mesh; static scenes only"),
 }, cls=None, finish=_finish_scene)
 

@@ -3,7 +3,8 @@
 :func:`run_summary` collects what a run did from the run's state: the validated scene echoed
 back, the counts of the final mesh, the effects that were built, the solve with its Newton
 history and solver timings, the applied cuts, the stage timings, the probes, the frames written
-and the warnings.
+and the warnings. ``effects.blade`` and ``effects.fracture`` appear only when the scene has a
+``[[blade]]`` or a ``[fracture]`` (:func:`cut_effects`).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ def run_summary(run, total: float) -> dict:
         "volume": {"material": float(np.sum(emb.material_volume)),
                    "pieces": np.bincount(emb.pieces, weights=emb.material_volume,
                                          minlength=emb.n_pieces).tolist()},
-        "effects": run.log.as_dict(),
+        "effects": {**run.log.as_dict(), **cut_effects(run)},
         "solve": {"kind": kind, "mass_matrix": bool(run.log.counts.get("mass")),
                   "newton_loop": bool(run.log.counts.get("newton")),
                   "steps": len(run.newton),
@@ -58,3 +59,29 @@ def run_summary(run, total: float) -> dict:
     if run.path is not None:
         summary["scene_file"] = str(run.path)
     return summary
+
+
+def cut_effects(run) -> dict:
+    """``effects.blade`` and ``effects.fracture`` of ``summary.json``, only when the scene has
+    them: what they did and what it cost."""
+    out, res = {}, run.cut_runs
+    if run.blades:
+        steps = [] if res is None else res.blade_steps
+        out["blade"] = {
+            "blades": len(run.blades), "steps": len(steps),
+            "triangles_swept": int(sum(b.triangles for _, b in steps)),
+            "tetrahedra_recut": int(sum(b.changed for _, b in steps)),
+            "seconds": float(0.0 if res is None else res.seconds["blade"])}
+    if run.fracture is not None:
+        evals = [] if res is None else res.fracture_steps
+        cs = run.fracture.crack
+        out["fracture"] = {
+            "criterion": run.fracture.criterion,
+            "initial_tetrahedra": int(sum(len(s.events) for s in run.seeds)),
+            "events": int(sum(len(f.events) for _, f in evals)),
+            "evaluations_that_cracked": len(evals),
+            "cracked_tetrahedra": 0 if cs is None else len(cs.cells),
+            "history": [[int(k), len(f.events)] for k, f in evals],
+            "seconds": float(0.0 if res is None else res.seconds["fracture"]),
+            "stress_seconds": float(0.0 if res is None else res.seconds["stress"])}
+    return out

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+DEFAULT_CELLS = "150x15x15"
 E, NU, TRACTION, STEPS, CG_RTOL, NEWTON_RTOL = 1e4, 0.3, -5.0, 4, 1e-6, 1e-8
 
 
@@ -129,10 +130,18 @@ def run_before(cells, tree: Path) -> dict | None:
     with tempfile.TemporaryDirectory() as tmp:
         scene = Path(tmp) / "scene.toml"
         scene.write_text(_scene(cells))
-        env = dict(os.environ, PYTHONPATH=str(tree))
+        # run in the tree: ``python -m`` puts the working directory first on sys.path, so a
+        # run from a checkout would import that checkout's cutfem whatever PYTHONPATH says
+        env, where = dict(os.environ, PYTHONPATH=str(tree)), str(tree)
+        imported = subprocess.run([sys.executable, "-c", "import cutfem; print(cutfem.__file__)"],
+                                  check=True, env=env, cwd=where, capture_output=True,
+                                  text=True).stdout.strip()
+        if not Path(imported).resolve().is_relative_to(tree.resolve()):
+            raise RuntimeError(f"--before {tree}: cutfem imports from {imported}")
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-m", "cutfem.cli", "run", str(scene), "--out",
-                        str(Path(tmp) / "out")], check=True, env=env, capture_output=True)
+                        str(Path(tmp) / "out")], check=True, env=env, cwd=where,
+                       capture_output=True)
         seconds = time.perf_counter() - t0
         summary = json.loads((Path(tmp) / "out" / "summary.json").read_text())
     return {"iterations": [n["iterations"] for n in summary["newton"]], "seconds": seconds,
@@ -147,7 +156,9 @@ def _child(which: str, cells) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cells", default="150x15x15")
+    ap.add_argument("--cells", default=DEFAULT_CELLS,
+                    help="cubes per direction (another size than the issue's is printed, "
+                    "not written to bench_line_search.json)")
     ap.add_argument("--before", default="/work/wt/baseline",
                     help="checkout of the baseline commit ('' to skip)")
     ap.add_argument("--child", default="", help=argparse.SUPPRESS)
@@ -171,6 +182,8 @@ def main() -> None:
         print(f"{which:8s} iterations {rows[-1]['iterations']:14s} (total "
               f"{rows[-1]['total_iterations']:2d})  {got['seconds']:8.1f} s  tip "
               f"{got['tip']:.6f}", flush=True)
+    if args.cells != DEFAULT_CELLS:
+        return
     from _results import write  # noqa: PLC0415 (the benchmark helper beside this script)
 
     ours = next(r for r in rows if r["run"] == "cutfem")
