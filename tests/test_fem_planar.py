@@ -141,3 +141,25 @@ def test_out_of_plane_stretch_makes_s33_vanish(cls):
     if cls is LinearElastic:                # small strain: eps33 = lam3 - 1
         F3[:, 2, 2] = lam3
     assert np.allclose(m3.stress(F3)[:, 2, 2], 0.0, atol=1e-9 * E)
+
+
+@pytest.mark.parametrize("cls", [StVenantKirchhoff, NeoHookean])
+@pytest.mark.parametrize("model", ["plane-strain", "plane-stress", "membrane"])
+def test_small_strains_keep_their_digits(cls, model):
+    # at a strain of 1e-9 the energy is the linear one to ~1e-9 relative: no cancellation of
+    # the first-order terms (an F-based form would lose all digits)
+    from cutfem.fem.planar import PlanarDeformation
+
+    m = planar(cls.from_E_nu(E, NU), model)
+    lin = planar(LinearElastic.from_E_nu(E, NU), "plane-stress" if model == "membrane"
+                 else model)
+    rng = np.random.default_rng(5)
+    H2 = 1e-9 * rng.standard_normal((8, 2, 2))
+    d = 3 if model == "membrane" else 2
+    H = np.zeros((8, d, 2))
+    H[:, :2] = H2
+    psi = m.energy(PlanarDeformation(H))
+    psi_lin = lin.energy(PlanarDeformation(H2))
+    assert np.allclose(psi, psi_lin, rtol=1e-7)
+    P = m.stress(PlanarDeformation(H))[:, :2]
+    assert np.allclose(P, lin.stress(PlanarDeformation(H2)), rtol=1e-6, atol=1e-12 * E)

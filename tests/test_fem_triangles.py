@@ -8,7 +8,7 @@ import pytest
 import skfem
 from conftest2d import embed, soup, square_mesh
 
-from cutfem.fem.triangles import (
+from cutfem.fem.quadrature import (
     element_quadrature_tri,
     fragment_quadrature_tri,
     reference_rule_tri,
@@ -45,7 +45,7 @@ def test_fragment_quadrature_integrates_over_the_material_only():
     q = fragment_quadrature_tri(emb, 2)
     assert np.allclose(q.element_volume(), emb.material_volume, rtol=1e-12, atol=1e-15)
     # int x y over the whole square = 1/4, from the fragments of all copies
-    from cutfem.fem.triangles import element_geometry_tri
+    from cutfem.fem.quadrature import element_geometry_tri
 
     x0, J, _ = element_geometry_tri(emb.mesh)
     x = x0[q.element] + np.einsum("qij,qj->qi", J[q.element], q.X)

@@ -1,9 +1,11 @@
 """Vectorized assembly of hyperelastic energy, internal force and tangent on the embedded mesh.
 
-The degrees of freedom are scikit-fem's for ``ElementVector(ElementTetP1/P2)``: scalar DOFs are
-the mesh nodes (then, for P2, the edges, ``n_nodes + mesh.t2e``), and vector DOF ``3 s + c`` is
-component ``c`` of scalar DOF ``s``; local vector DOF ``3 a + c`` of an element is component
-``c`` of its local scalar function ``a``.
+The degrees of freedom are scikit-fem's for ``ElementVector(ElementTetP1/P2)`` (or
+``ElementTriP1/P2`` on a triangle mesh): scalar DOFs are the mesh nodes (then, for P2, the
+edges, ``n_nodes + mesh.t2e``; ``mesh.t2f`` for triangles), and vector DOF ``m s + c`` is
+component ``c`` of scalar DOF ``s``, ``m`` the number of components (3; 2 for a plate in its
+plane; 3 for a membrane on a triangle mesh); local vector DOF ``m a + c`` of an element is
+component ``c`` of its local scalar function ``a``.
 
 Element kernels run on batches of quadrature points in chunks of elements; element matrices are
 scattered into a CSR pattern built once from the connectivity (:class:`CSRPattern`), so the
@@ -24,30 +26,46 @@ from .quadrature import QuadratureSet, element_geometry, shape_functions
 
 
 class Discretization:
-    """DOF numbering of vector P1 or P2 on a (possibly duplicated-node) tetrahedral mesh.
+    """DOF numbering of vector P1 or P2 on a (possibly duplicated-node) tetrahedral or triangle
+    mesh.
 
     Parameters
     ----------
-    mesh : skfem.MeshTet
+    mesh : skfem.MeshTet or skfem.MeshTri
     order : 1 or 2
+    components : int, optional
+        Displacement components per scalar DOF: the mesh's dimension by default; 3 on a
+        triangle mesh for a membrane (a sheet moving in space).
+    thickness : float
+        The 2D problems are plates and sheets of this thickness: every integral over the rest
+        mesh (energy, loads, mass) is multiplied by it (1 in 3D).
 
     Attributes
     ----------
     element_dofs : ndarray (n_el, nloc)
         Scalar DOFs of every element (scikit-fem's numbering).
-    vector_dofs : ndarray (n_el, 3 nloc)
-        Vector DOFs of every element.
-    doflocs : ndarray (n_scalar, 3)
+    vector_dofs : ndarray (n_el, m nloc)
+        Vector DOFs of every element (``m = components``).
+    doflocs : ndarray (n_scalar, dim)
         Rest location of every scalar DOF.
     n_dofs : int
-        ``3 * n_scalar``.
+        ``m * n_scalar``.
     """
 
-    def __init__(self, mesh: skfem.MeshTet, order: int = 1):
+    def __init__(self, mesh: skfem.MeshTet, order: int = 1, components: int | None = None,
+                 thickness: float = 1.0):
         if order not in (1, 2):
             raise SolverError(f"order must be 1 or 2, got {order}")
+        if not (np.isfinite(thickness) and thickness > 0):
+            raise SolverError(f"thickness must be positive and finite, got {thickness}")
+        self.thickness = float(thickness)
         self.mesh = mesh
         self.order = order
+        self.dim = mesh.p.shape[0]
+        self.components = self.dim if components is None else int(components)
+        if self.components < self.dim or self.components > 3:
+            raise SolverError(f"{self.components} displacement components on a "
+                              f"{self.dim}D mesh")
         self.n_nodes = mesh.p.shape[1]
         t = mesh.t.T.astype(np.int64)
         p = mesh.p.T
@@ -55,14 +73,17 @@ class Discretization:
             self.element_dofs = t
             self.doflocs = p.copy()
         else:
-            edges = mesh.edges.T
-            self.element_dofs = np.hstack([t, self.n_nodes + mesh.t2e.T.astype(np.int64)])
+            # the P2 edge DOFs: scikit-fem's edges of a tetrahedral mesh, facets of a 2D one
+            edges, t2e = (mesh.edges, mesh.t2e) if self.dim == 3 else (mesh.facets, mesh.t2f)
+            edges = edges.T
+            self.element_dofs = np.hstack([t, self.n_nodes + t2e.T.astype(np.int64)])
             self.doflocs = np.vstack([p, 0.5 * (p[edges[:, 0]] + p[edges[:, 1]])])
         self.n_elements = t.shape[0]
         self.nloc = self.element_dofs.shape[1]
         self.n_scalar = self.doflocs.shape[0]
-        self.n_dofs = 3 * self.n_scalar
-        self.vector_dofs = (3 * self.element_dofs[:, :, None] + np.arange(3)).reshape(
+        m = self.components
+        self.n_dofs = m * self.n_scalar
+        self.vector_dofs = (m * self.element_dofs[:, :, None] + np.arange(m)).reshape(
             self.n_elements, -1)
         self.x0, self.J, vol = element_geometry(mesh)
         self.volume = np.abs(vol)
@@ -73,15 +94,15 @@ class Discretization:
     def pattern(self) -> CSRPattern:
         """The CSR pattern of the stiffness matrix (built on first use, then cached)."""
         if self._pattern is None:
-            self._pattern = CSRPattern(self.element_dofs, self.n_scalar)
+            self._pattern = CSRPattern(self.element_dofs, self.n_scalar, self.components)
         return self._pattern
 
     def node_displacements(self, u: np.ndarray) -> np.ndarray:
-        """Displacements of the mesh nodes, shape (n_nodes, 3)."""
-        return np.asarray(u).reshape(-1, 3)[: self.n_nodes]
+        """Displacements of the mesh nodes, shape (n_nodes, components)."""
+        return np.asarray(u).reshape(-1, self.components)[: self.n_nodes]
 
     def evaluate(self, elements: np.ndarray, bary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Shape functions at points given by (element, barycentric coordinates (n, 4)).
+        """Shape functions at points given by (element, barycentric coordinates (n, dim + 1)).
 
         Returns
         -------
@@ -90,34 +111,36 @@ class Discretization:
             Scalar DOFs the values refer to.
         """
         elements = np.asarray(elements, dtype=np.int64)
-        bary = np.asarray(bary, dtype=float).reshape(-1, 4)
+        bary = np.asarray(bary, dtype=float).reshape(-1, self.dim + 1)
         phi, _ = shape_functions(self.order, bary[:, 1:])
         return phi, self.element_dofs[elements]
 
     def point_operator(self, elements: np.ndarray, bary: np.ndarray) -> sp.csr_matrix:
-        """Sparse (3 n, n_dofs) matrix giving the displacement at n embedded points."""
+        """Sparse (m n, n_dofs) matrix giving the displacement at n embedded points."""
         phi, dofs = self.evaluate(elements, bary)
-        n = len(phi)
-        rows = (3 * np.arange(n)[:, None, None] + np.arange(3)[None, None, :]).repeat(
+        n, m = len(phi), self.components
+        rows = (m * np.arange(n)[:, None, None] + np.arange(m)[None, None, :]).repeat(
             self.nloc, axis=1)
-        cols = 3 * dofs[:, :, None] + np.arange(3)[None, None, :]
-        vals = np.repeat(phi[:, :, None], 3, axis=2)
+        cols = m * dofs[:, :, None] + np.arange(m)[None, None, :]
+        vals = np.repeat(phi[:, :, None], m, axis=2)
         return sp.csr_matrix((vals.ravel(), (rows.ravel(), cols.ravel())),
-                             shape=(3 * n, self.n_dofs))
+                             shape=(m * n, self.n_dofs))
 
     def physical_gradients(self, quad: QuadratureSet) -> np.ndarray:
-        """Gradients of the scalar shape functions at the points of ``quad``: (nq, nloc, 3)."""
+        """Gradients of the scalar shape functions at the points of ``quad``: (nq, nloc, dim)."""
         _, dref = shape_functions(self.order, quad.X)              # (nq, nloc, 3)
         return np.einsum("qar,qrj->qaj", dref, self.Jinv[quad.element])
 
     def load_vector(self, quad: QuadratureSet, density: np.ndarray) -> np.ndarray:
-        """``f[3 s + c] = sum_q w_q density_c(q) phi_s(X_q)`` for a force density (nq, 3)."""
+        """``f[m s + c] = t sum_q w_q density_c(q) phi_s(X_q)`` for a force density (nq, m)
+        (``t`` the thickness)."""
         phi, _ = shape_functions(self.order, quad.X)                # (nq, nloc)
         dofs = self.element_dofs[quad.element]                      # (nq, nloc)
-        f = np.zeros((self.n_scalar, 3))
-        wphi = (quad.w[:, None] * phi).ravel()
-        for c in range(3):
-            dens = np.repeat(np.broadcast_to(density, (len(quad.w), 3))[:, c], self.nloc)
+        m = self.components
+        f = np.zeros((self.n_scalar, m))
+        wphi = (self.thickness * quad.w[:, None] * phi).ravel()
+        for c in range(m):
+            dens = np.repeat(np.broadcast_to(density, (len(quad.w), m))[:, c], self.nloc)
             f[:, c] = np.bincount(dofs.ravel(), weights=wphi * dens, minlength=self.n_scalar)
         return f.ravel()
 
@@ -129,11 +152,13 @@ class CSRPattern:
     changes). ``assemble(values)`` turns element matrices (n_el, k, k) into a CSR matrix.
     """
 
-    def __init__(self, element_dofs: np.ndarray, n_scalar: int):
-        # scalar (node-level) pattern first, then expanded to 3x3 blocks: 9x fewer keys to sort
+    def __init__(self, element_dofs: np.ndarray, n_scalar: int, block: int = 3):
+        # scalar (node-level) pattern first, then expanded to b x b blocks (b components):
+        # b^2 times fewer keys to sort
         ne, m = element_dofs.shape
-        k = 3 * m
-        n = 3 * n_scalar
+        b = int(block)
+        k = b * m
+        n = b * n_scalar
         self.n, self.k, self.ne = n, k, ne
         srow = np.repeat(element_dofs, m, axis=1).ravel().astype(np.int64)
         scol = np.tile(element_dofs, (1, m)).ravel().astype(np.int64)
@@ -141,27 +166,27 @@ class CSRPattern:
         r, c = uniq // n_scalar, uniq % n_scalar
         sptr = np.searchsorted(r, np.arange(n_scalar + 1))
         deg = np.diff(sptr)
-        self.nnz = 9 * len(uniq)
-        # vector CSR: row 3s+i holds columns 3t+k (t in row s, sorted), k = 0..2
+        self.nnz = b * b * len(uniq)
+        # vector CSR: row b s + i holds columns b t + k (t in row s, sorted), k = 0..b-1
         indptr = np.empty(n + 1, dtype=np.int64)
-        indptr[:-1] = (9 * sptr[:-1, None] + 3 * deg[:, None] * np.arange(3)).ravel()
+        indptr[:-1] = (b * b * sptr[:-1, None] + b * deg[:, None] * np.arange(b)).ravel()
         indptr[-1] = self.nnz
         rank = np.arange(len(uniq)) - sptr[r]                      # position of t in row s
-        # indices: for each scalar entry (s, t) and i, k: at indptr[3s+i] + 3 rank + k
-        ii = np.arange(3)
-        loc = (indptr[:-1].reshape(-1, 3)[r][:, :, None] + 3 * rank[:, None, None]
+        # indices: for each scalar entry (s, t) and i, k: at indptr[b s + i] + b rank + k
+        ii = np.arange(b)
+        loc = (indptr[:-1].reshape(-1, b)[r][:, :, None] + b * rank[:, None, None]
                + ii[None, None, :])                                # (nnz_s, i, k)
         indices = np.empty(self.nnz, dtype=np.int64)
-        indices[loc.ravel()] = (3 * c[:, None, None] + ii[None, None, :]).repeat(3, axis=1
+        indices[loc.ravel()] = (b * c[:, None, None] + ii[None, None, :]).repeat(b, axis=1
                                                                             ).ravel()
         dtype = np.int32 if self.nnz < 2**31 - 1 else np.int64
-        # element entry (a, i, b, k) -> loc[spos(a, b), i, k]
-        #   = 9 sptr[s] + 3 rank + 3 deg[s] i + k, s = element_dofs[a] (written in place)
-        base = (9 * sptr[r] + 3 * rank).astype(dtype)
-        pos = np.empty((ne, m, 3, m, 3), dtype=dtype)
+        # element entry (a, i, b', k) -> loc[spos(a, b'), i, k]
+        #   = b^2 sptr[s] + b rank + b deg[s] i + k, s = element_dofs[a] (written in place)
+        base = (b * b * sptr[r] + b * rank).astype(dtype)
+        pos = np.empty((ne, m, b, m, b), dtype=dtype)
         pos[...] = base[spos.reshape(ne, m, m)][:, :, None, :, None]
-        stride = (3 * deg).astype(dtype)[element_dofs]              # (ne, a)
-        for i in (1, 2):
+        stride = (b * deg).astype(dtype)[element_dofs]              # (ne, a)
+        for i in range(1, b):
             pos[:, :, i] += (i * stride)[:, :, None, None]
         pos += ii.astype(dtype)
         self.pos = pos.reshape(ne, k * k)
@@ -234,27 +259,31 @@ class ElasticAssembler:
                  chunk: int | None = None):
         self.disc = disc
         self.material = material
-        self.quad = quad
+        # a plate or sheet: the energy per unit area is the thickness times the density's
+        self.quad = quad if disc.thickness == 1.0 else quad.scaled(
+            np.full(disc.n_elements, disc.thickness))
         self.dN = disc.physical_gradients(quad)                     # (nq, nloc, 3)
         self.starts = quad.starts
         nq_per = max(1, len(quad.w) // max(1, disc.n_elements))
-        self.chunk = chunk or max(64, 2000 // (nq_per * (disc.nloc // 4)))
+        self.chunk = chunk or max(64, 2000 // (nq_per * max(1, disc.nloc // 4)))
         self._K_linear = None
         # elements around each vector DOF: the Cauchy-Schwarz factor of gradient_scale
         valence = np.bincount(disc.vector_dofs.ravel(), minlength=disc.n_dofs)
         self._entry_valence = valence[disc.vector_dofs].astype(float)   # (n_el, 3 nloc)
 
     def displacement_gradient(self, u: np.ndarray) -> np.ndarray:
-        """``H = grad u`` at every quadrature point, (nq, 3, 3)."""
-        return np.concatenate([d.H for *_, d in self._deformations(u)] or
-                              [np.zeros((0, 3, 3))])
+        """``H = grad u`` at every quadrature point, (nq, components, dim)."""
+        d = self.disc
+        return np.concatenate([df.H for *_, df in self._deformations(u)] or
+                              [np.zeros((0, d.components, d.dim))])
 
     def deformation(self, u: np.ndarray) -> Deformation:
-        """The :class:`~cutfem.fem.materials.Deformation` at every quadrature point."""
-        return Deformation(self.displacement_gradient(u))
+        """The deformation (:class:`~cutfem.fem.materials.Deformation`, or the 2D model's) at
+        every quadrature point."""
+        return self.material.kinematics(self.displacement_gradient(u))
 
     def deformation_gradient(self, u: np.ndarray) -> np.ndarray:
-        """F at every quadrature point, (nq, 3, 3)."""
+        """F at every quadrature point, (nq, components, dim)."""
         return self.deformation(u).F
 
     def _chunks(self):
@@ -341,15 +370,15 @@ class ElasticAssembler:
 
     def _deformations(self, u: np.ndarray):
         """Per chunk of elements: ``(e0, e1, q0, q1, deformation at the chunk's points)``."""
-        U = np.asarray(u).reshape(-1, 3)
+        U = np.asarray(u).reshape(-1, self.disc.components)
+        kinematics = self.material.kinematics
         for e0, e1, q0, q1 in self._chunks():
-            Uq = U[self.disc.element_dofs[self.quad.element[q0:q1]]]      # (nq, nloc, 3)
+            Uq = U[self.disc.element_dofs[self.quad.element[q0:q1]]]      # (nq, nloc, m)
             # relative to the first node: the shape-function gradients sum to zero, and the
             # differences are exact for nearby values, so a translation adds no rounding
             Uq = Uq - Uq[:, :1]
             # batched matmul, not einsum: 4-5 times faster on these 3x3 / 4x3 batches
-            yield e0, e1, q0, q1, Deformation(np.matmul(Uq.transpose(0, 2, 1),
-                                                        self.dN[q0:q1]))
+            yield e0, e1, q0, q1, kinematics(np.matmul(Uq.transpose(0, 2, 1), self.dN[q0:q1]))
 
     def _tangent_accumulator(self):
         """A fresh accumulator, or None when a linear material's matrix is kept."""
@@ -358,14 +387,14 @@ class ElasticAssembler:
         return self.disc.pattern.accumulator()
 
     def _add_tangent(self, acc, d: Deformation, e0: int, e1: int, q0: int, q1: int) -> None:
-        mat, nloc = self.material, self.disc.nloc
+        mat, nloc, m = self.material, self.disc.nloc, self.disc.components
         dN, w = self.dN[q0:q1], self.quad.w[q0:q1]
         # a material with its own point-last kernel (the generic one only moves the axis)
         if type(mat).tangent_matrices_last is not Material.tangent_matrices_last:
             Kq = mat.tangent_matrices_last(d, dN, w).reshape(-1, len(w)).T
         else:
-            Kq = mat.tangent_matrices(d, dN, w)                    # (nq, nloc, 3, nloc, 3)
-        Ke = self._reduce(Kq.reshape(len(w), 3 * nloc, 3 * nloc), e0, e1, q0)
+            Kq = mat.tangent_matrices(d, dN, w)                    # (nq, nloc, m, nloc, m)
+        Ke = self._reduce(Kq.reshape(len(w), m * nloc, m * nloc), e0, e1, q0)
         acc.add(slice(e0, e1), Ke)
 
     def _tangent_matrix(self, acc) -> sp.csr_matrix:

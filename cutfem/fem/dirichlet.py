@@ -25,12 +25,13 @@ class DirichletCondition:
     ----------
     region
         Region or its dictionary form (see :mod:`cutfem.fem.regions`).
-    value : (3,)
-        Constant part of the displacement.
-    gradient : (3, 3), optional
-        Linear part: ``u(x) = value + gradient @ x``.
+    value : (m,)
+        Constant part of the displacement (``m`` components: 3, or 2 for a plate in its
+        plane).
+    gradient : (m, d), optional
+        Linear part: ``u(x) = value + gradient @ x`` (``d`` the mesh's dimension).
     components : sequence of int, optional
-        Components constrained (default all three).
+        Components constrained (default all).
     """
 
     region: object
@@ -38,18 +39,25 @@ class DirichletCondition:
     gradient: Sequence[Sequence[float]] | None = None
     components: Sequence[int] | None = None
 
-    def resolve(self, doflocs: np.ndarray, bounds,
-                touching=None) -> tuple[np.ndarray, np.ndarray]:
+    def resolve(self, doflocs: np.ndarray, bounds, touching=None,
+                n_components: int = 3) -> tuple[np.ndarray, np.ndarray]:
         """Vector DOFs and their prescribed values.
 
         ``touching(region) -> bool mask over doflocs`` restricts the selection to DOFs of copies
         whose material reaches the region (so a piece cut off a clamped element is not held by
         the virtual nodes it shares the element's position with).
         """
-        comps = (0, 1, 2) if self.components is None else tuple(int(c) for c in self.components)
-        if not comps or any(c not in (0, 1, 2) for c in comps) or len(set(comps)) != len(comps):
-            raise SceneError(f"dirichlet components must be distinct values in 0..2, got {comps}")
-        value = np.asarray(self.value, dtype=float).reshape(3)
+        m = int(n_components)
+        comps = tuple(range(m)) if self.components is None else tuple(
+            int(c) for c in self.components)
+        if not comps or any(c not in range(m) for c in comps) or len(set(comps)) != len(comps):
+            raise SceneError(f"dirichlet components must be distinct values in 0..{m - 1}, got "
+                             f"{comps}")
+        value = np.asarray(self.value, dtype=float).ravel()
+        if value.size == 3 and m == 2 and value[2] == 0:
+            value = value[:2]              # the 3D default (0, 0, 0) on a plate
+        if value.size != m:
+            raise SceneError(f"dirichlet value must have {m} components, got {value.size}")
         if not np.all(np.isfinite(value)):
             raise SceneError("dirichlet value is not finite")
         nodes = select_points(as_region(self.region), doflocs, bounds, what="DOFs (dirichlet)")
@@ -57,24 +65,28 @@ class DirichletCondition:
             nodes = nodes[touching(as_region(self.region))[nodes]]
         u = np.tile(value, (len(nodes), 1))
         if self.gradient is not None:
-            G = np.asarray(self.gradient, dtype=float).reshape(3, 3)
+            G = np.asarray(self.gradient, dtype=float)
+            if G.size != m * doflocs.shape[1]:
+                raise SceneError(f"dirichlet gradient must have shape ({m}, "
+                                 f"{doflocs.shape[1]}), got {G.shape}")
+            G = G.reshape(m, doflocs.shape[1])
             u = u + doflocs[nodes] @ G.T
         c = np.asarray(comps)
-        dofs = (3 * nodes[:, None] + c[None, :]).ravel()
+        dofs = (m * nodes[:, None] + c[None, :]).ravel()
         return dofs, u[:, c].ravel()
 
 
 def material_touching(emb, disc, bounds):
     """``region -> mask over DOF locations``: DOFs of copies whose material meets the region.
 
-    A copy meets a region when a vertex of its material (its fragment sub-tetrahedra) lies in
-    it. An uncut mesh has no virtual nodes, so every DOF qualifies.
+    A copy meets a region when a vertex of its material (its fragment simplices) lies in it. An
+    uncut mesh has no virtual nodes, so every DOF qualifies.
     """
     if not emb.cut_tetrahedra():
         return None
     elems, verts = emb.fragment_tets()
-    flat = verts.reshape(-1, 3)
-    owner = np.repeat(elems, 4)
+    flat = verts.reshape(-1, verts.shape[-1])
+    owner = np.repeat(elems, verts.shape[1])
 
     def touching(region) -> np.ndarray:
         inside = region.contains(flat, bounds)
@@ -87,13 +99,13 @@ def material_touching(emb, disc, bounds):
     return touching
 
 
-def combine(conditions, doflocs: np.ndarray, bounds,
-            touching=None) -> tuple[np.ndarray, np.ndarray]:
+def combine(conditions, doflocs: np.ndarray, bounds, touching=None,
+            n_components: int = 3) -> tuple[np.ndarray, np.ndarray]:
     """All constrained DOFs (sorted, unique) and their values; later conditions win."""
-    n = 3 * len(doflocs)
+    n = n_components * len(doflocs)
     values = np.full(n, np.nan)
     for cond in conditions:
-        d, v = cond.resolve(doflocs, bounds, touching)
+        d, v = cond.resolve(doflocs, bounds, touching, n_components)
         values[d] = v
     dofs = np.flatnonzero(~np.isnan(values))
     return dofs, values[dofs]

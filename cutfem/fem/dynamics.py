@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import CutfemError
 from .assembly import Evaluation
-from .effects import Gravity, LoadTerm
+from .effects import Gravity, LoadTerm, component_vector
 from .newton import NewtonOptions, Timings, newton
 from .problem import Problem
 
@@ -123,15 +123,16 @@ class Dynamics:
         is_free = np.ones(n, dtype=bool)
         is_free[fixed] = False
         self.free = np.flatnonzero(is_free)
-        self.blocks = bool(np.all(is_free.reshape(-1, 3).all(1) == is_free.reshape(-1, 3).any(1)))
+        self.blocks = problem.block_size(is_free)
         # gravity: consistent (in problem.terms) or lumped (M g, replacing it)
         self._gravity_correction = np.zeros(n)
         if lumped_gravity:
             for eff, term in zip(problem.effects, problem.terms, strict=True):
                 if isinstance(eff, Gravity) and isinstance(term, LoadTerm):
-                    g = np.asarray(eff.acceleration, float)
+                    m = problem.disc.components
+                    g = component_vector(eff.acceleration, m, "gravity: acceleration")
                     rho = problem.material.density if eff.density is None else eff.density
-                    lumped = self.mass * np.tile(g, n // 3) * (rho / problem.material.density
+                    lumped = self.mass * np.tile(g, n // m) * (rho / problem.material.density
                                                                if problem.material.density
                                                                else 1.0)
                     self._gravity_correction += lumped - term.f

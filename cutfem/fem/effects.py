@@ -19,8 +19,8 @@ from skfem.refdom import RefTri
 
 from ..errors import SceneError
 from .assembly import Discretization
-from .quadrature import fragment_quadrature
-from .regions import select_triangles
+from .quadrature import fragment_quadrature, segment_rule
+from .regions import select_segments, select_triangles
 
 
 class Term:
@@ -65,7 +65,7 @@ class SpringTerm(Term):
         self.name = name
         self.D = D.tocsr()
         self.d0 = d0
-        self.k3 = np.repeat(k, 3)
+        self.k3 = np.repeat(k, len(d0) // max(1, len(k)))        # k per component
         self.K = (self.D.T @ sp.diags(self.k3) @ self.D).tocsr()
 
     def energy(self, u, s=1.0):
@@ -90,7 +90,7 @@ class Gravity:
     density: float | None = None
 
     def compile(self, disc: Discretization, emb, material) -> Term:
-        g = np.asarray(self.acceleration, dtype=float).reshape(3)
+        g = component_vector(self.acceleration, disc.components, "gravity: acceleration")
         rho = material.density if self.density is None else float(self.density)
         q = fragment_quadrature(emb, disc.order)                   # exact for N (degree order)
         return LoadTerm("gravity", disc.load_vector(q, rho * g))
@@ -101,7 +101,9 @@ class Traction:
     """Dead traction (force per rest area) on material-surface triangles.
 
     ``t(x) = traction + gradient @ x`` on the triangles whose centroid lies in ``region`` (and
-    whose outward normal is ``normal``, if given).
+    whose outward normal is ``normal``, if given). On a 2D mesh the surface is the material
+    boundary's segments (``triangles`` then holds segment indices), and the force per rest area
+    acts over the segment's length times the thickness.
     """
 
     region: object
@@ -113,14 +115,63 @@ class Traction:
     def select(self, surface, bounds) -> np.ndarray:
         if self.triangles is not None:
             return np.asarray(self.triangles)
+        if hasattr(surface, "segments"):
+            return select_segments(surface, self.region, self.normal, bounds=bounds)
         return select_triangles(surface, self.region, self.normal, bounds=bounds)
 
     def compile(self, disc: Discretization, emb, material, surface=None, bounds=None) -> Term:
         surface = emb.material_surface() if surface is None else surface
-        tri_ids = self.select(surface, bounds)
-        t0 = np.asarray(self.traction, dtype=float).reshape(3)
-        G = None if self.gradient is None else np.asarray(self.gradient, float).reshape(3, 3)
-        return LoadTerm("traction", surface_load(disc, surface, tri_ids, t0, G))
+        ids = self.select(surface, bounds)
+        m = disc.components
+        t0 = component_vector(self.traction, m, "traction")
+        G = None
+        if self.gradient is not None:
+            G = np.asarray(self.gradient, float)
+            if G.size != m * disc.dim:
+                raise SceneError(f"traction: gradient must have shape ({m}, {disc.dim}), got "
+                                 f"{G.shape}")
+            G = G.reshape(m, disc.dim)
+        if hasattr(surface, "segments"):
+            return LoadTerm("traction", segment_load(disc, surface, ids, t0, G))
+        return LoadTerm("traction", surface_load(disc, surface, ids, t0, G))
+
+
+def component_vector(values, m: int, what: str) -> np.ndarray:
+    """A vector of ``m`` components (a 3D vector with zero z is accepted on a plate)."""
+    v = np.asarray(values, dtype=float).ravel()
+    if v.size == 3 and m == 2 and v[2] == 0:
+        v = v[:2]
+    if v.size != m:
+        raise SceneError(f"{what} must have {m} components, got {v.size}")
+    return v
+
+
+def segment_load(disc: Discretization, boundary, seg_ids, t0, G=None) -> np.ndarray:
+    """Load vector of the traction ``t0 + G x`` over material-boundary segments (2D), times
+    the thickness of the discretization."""
+    s, ws = segment_rule(4)
+    pts = np.asarray(boundary.points, float)
+    seg = np.asarray(boundary.segments)[seg_ids]
+    a, b = pts[seg[:, 0]], pts[seg[:, 1]]
+    length = np.linalg.norm(b - a, axis=1)
+    xi = np.column_stack([1 - s, s])                                  # (nq, 2)
+    bary = np.einsum("qv,tvk->tqk", xi, np.asarray(boundary.segment_bary)[seg_ids])
+    elems = np.repeat(np.asarray(boundary.segment_element)[seg_ids], len(ws))
+    w = disc.thickness * (length[:, None] * ws[None, :]).ravel()
+    x = np.einsum("qv,tvd->tqd", xi, pts[seg]).reshape(-1, pts.shape[1])
+    return _embedded_load(disc, elems, bary.reshape(-1, 3), w, t0, G, x)
+
+
+def _embedded_load(disc: Discretization, elems, bary, w, t0, G, x) -> np.ndarray:
+    """``f[m s + c] = sum_q w_q t_c(x_q) phi_s(q)`` over points embedded by (element, bary),
+    with ``t(x) = t0 + G x``."""
+    t = np.broadcast_to(t0, (len(x), len(t0))) if G is None else t0 + x @ G.T
+    phi, dofs = disc.evaluate(elems, bary)
+    f = np.zeros((disc.n_scalar, disc.components))
+    for comp in range(disc.components):
+        f[:, comp] = np.bincount(dofs.ravel(), weights=(phi * (w * t[:, comp])[:, None]).ravel(),
+                                 minlength=disc.n_scalar)
+    return f.ravel()
 
 
 def surface_load(disc: Discretization, surface, tri_ids, t0, G=None) -> np.ndarray:
@@ -135,13 +186,7 @@ def surface_load(disc: Discretization, surface, tri_ids, t0, G=None) -> np.ndarr
     elems = np.repeat(np.asarray(surface.triangle_element)[tri_ids], len(wr))
     w = (area2[:, None] * wr[None, :]).ravel()
     x = np.einsum("qv,tvd->tqd", xi, pts[tri]).reshape(-1, 3)
-    t = np.broadcast_to(t0, x.shape) if G is None else t0 + x @ G.T
-    phi, dofs = disc.evaluate(elems, bary.reshape(-1, 4))
-    f = np.zeros((disc.n_scalar, 3))
-    for comp in range(3):
-        f[:, comp] = np.bincount(dofs.ravel(), weights=(phi * (w * t[:, comp])[:, None]).ravel(),
-                                 minlength=disc.n_scalar)
-    return f.ravel()
+    return _embedded_load(disc, elems, bary.reshape(-1, 4), w, t0, G, x)
 
 
 @dataclass
@@ -153,7 +198,7 @@ class PointLoad:
 
     def compile(self, disc: Discretization, emb, material) -> Term:
         pts = np.atleast_2d(np.asarray(self.points, float))
-        frc = np.broadcast_to(np.asarray(self.forces, float), pts.shape)
+        frc = np.broadcast_to(np.asarray(self.forces, float), (len(pts), disc.components))
         el, bary = emb.locate(pts)
         D = disc.point_operator(el, bary)
         return LoadTerm("point", D.T @ frc.ravel())
@@ -182,6 +227,9 @@ class Spring:
         if np.any(~(k >= 0)):
             raise SceneError("spring: stiffness must be >= 0")
         D = disc.point_operator(ea, ba) - disc.point_operator(eb, bb)
-        term = SpringTerm("spring", D, (pa - pb).ravel(), k)
+        d0 = pa - pb
+        if d0.shape[1] < disc.components:      # a sheet in space: rest points have z = 0
+            d0 = np.column_stack([d0, np.zeros((len(d0), disc.components - d0.shape[1]))])
+        term = SpringTerm("spring", D, d0.ravel(), k)
         term.ends = (ea, ba, eb, bb)
         return term

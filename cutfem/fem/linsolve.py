@@ -84,8 +84,9 @@ class AMGPreconditioner:
     A : sparse matrix (n, n), symmetric positive definite
     near_null : ndarray (n, k), optional
         Near-null space (rigid-body modes).
-    blocks : bool
-        Build the hierarchy on 3x3 blocks (BSR); requires ``n % 3 == 0``.
+    blocks : bool or int
+        Build the hierarchy on blocks (BSR) of this size (``True``: 3, the 3D components; 2
+        for a plate in its plane); requires ``n % size == 0``. False or 0: no blocks.
     options : dict, optional
         Options of ``pyamg.smoothed_aggregation_solver`` (default :data:`AMG_OPTIONS`).
     smoother : ``"point"`` or ``"block"``
@@ -116,7 +117,8 @@ class AMGPreconditioner:
         if dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
             raise SolverError(f"AMG dtype must be float64 or float32, got {dtype}")
         t0 = time.perf_counter()
-        Ab = A.tobsr(blocksize=(3, 3)) if blocks else A.tocsr()
+        size = block_size(blocks)
+        Ab = A.tobsr(blocksize=(size, size)) if size > 1 else A.tocsr()
         B = None if near_null is None else np.ascontiguousarray(near_null, dtype=float)
         self.ml = pyamg.smoothed_aggregation_solver(Ab, B=B, **(options or AMG_OPTIONS))
         self.n = A.shape[0]
@@ -342,6 +344,14 @@ def _direct(A, b, nb):
     return x, res
 
 
+def block_size(blocks: bool | int) -> int:
+    """The AMG block size of a ``blocks`` argument: ``True`` is 3 (the 3D components), an
+    integer is itself, ``False`` is 1 (no blocks)."""
+    if isinstance(blocks, (bool, np.bool_)):
+        return 3 if blocks else 1
+    return max(1, int(blocks))
+
+
 def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
                  near_null: np.ndarray | None = None, rtol: float = 1e-8,
                  maxiter: int = 1000, blocks: bool = True, accept: float = 1e-5,
@@ -362,8 +372,9 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
         Relative tolerance of the Krylov method.
     maxiter : int
         Largest number of Krylov iterations.
-    blocks : bool
-        Use 3x3 blocks (BSR) in the AMG; requires ``n % 3 == 0`` and node-complete DOFs.
+    blocks : bool or int
+        Use blocks (BSR) in the AMG: ``True`` 3x3, an int that size; requires ``n`` to be a
+        multiple of it and node-complete DOFs.
     accept : float
         Largest true relative residual accepted after the fallbacks; beyond it SolverError.
     x0 : ndarray (n,), optional
@@ -419,7 +430,8 @@ def _blas_single_thread():
 def _iterative(A, b, nb, method, near_null, rtol, maxiter, blocks, accept, x0, cache, info):
     """The Krylov branch of :func:`solve_linear`."""
     n = A.shape[0]
-    blocks = bool(blocks and n % 3 == 0)
+    size = block_size(blocks)
+    blocks = size if size > 1 and n % size == 0 else 0
     krylov = {"amg": "cg", "cg": "cg", "gmres": "gmres", "minres": "minres"}[method]
     t_solve = 0.0
     if method == "cg":

@@ -211,6 +211,11 @@ class Material:
         """Poisson's ratio."""
         return self.lam / (2 * (self.lam + self.mu))
 
+    def kinematics(self, H: np.ndarray) -> Deformation:
+        """The deformation the methods below take, from displacement gradients ``H`` (the
+        assembler's input; a 2D model takes its own, see :mod:`cutfem.fem.planar`)."""
+        return Deformation(H)
+
     def energy(self, F) -> np.ndarray:  # pragma: no cover - abstract
         """Strain energy density per unit rest volume, shape ``F.shape[:-2]``.
 

@@ -23,13 +23,23 @@ import scipy.sparse as sp
 from ..errors import CutfemError, SingularSystemError, SolverError
 from .assembly import Discretization, ElasticAssembler, Evaluation
 from .dirichlet import DirichletCondition, combine, material_touching
-from .effects import Gravity, LoadTerm, PointLoad, Spring, SpringTerm, Traction, surface_load
+from .effects import (
+    Gravity,
+    LoadTerm,
+    PointLoad,
+    Spring,
+    SpringTerm,
+    Traction,
+    segment_load,
+    surface_load,
+)
 from .linsolve import solve_linear
 from .materials import Material
 from .newton import FLOOR, NewtonOptions, NewtonStats, Timings, newton
 from .pieces import check_support, near_null_space, piece_labels
+from .planar import PlanarMaterial
 from .quadrature import fragment_quadrature, shape_functions, stiffness_quadrature
-from .regions import mesh_bounds, select_triangles
+from .regions import mesh_bounds, select_segments, select_triangles
 
 _EPS = float(np.finfo(float).eps)
 
@@ -44,8 +54,8 @@ class StaticResult:
     ----------
     u : ndarray (n_dofs,)
         Displacement DOFs (interleaved x, y, z per scalar DOF).
-    displacement : ndarray (n_nodes, 3)
-        Displacement of the mesh nodes.
+    displacement : ndarray (n_nodes, components)
+        Displacement of the mesh nodes (3 components; 2 for a plate in its plane).
     converged : bool
     residuals : list[float]
         Residual norm (free DOFs) at every Newton iterate of every load step.
@@ -92,13 +102,30 @@ class Problem:
         tetrahedron's volume (default 1e-3; see docs/solver.md).
     chunk : int, optional
         Elements per batch of the element kernels.
+    thickness : float
+        A 2D mesh is a plate or a sheet of this thickness (see :mod:`cutfem.fem.planar`).
+
+    On a 2D mesh the material must be a 2D model, ``cutfem.fem.planar(material, model)`` with
+    ``model`` ``"plane-stress"``, ``"plane-strain"`` (two displacement components) or
+    ``"membrane"`` (three: a sheet moving in space).
     """
 
     def __init__(self, emb, material: Material, order: int = 1, integration: str = "element",
-                 min_fraction: float = DEFAULT_MIN_FRACTION, chunk: int | None = None):
+                 min_fraction: float = DEFAULT_MIN_FRACTION, chunk: int | None = None,
+                 thickness: float = 1.0):
         t0 = time.perf_counter()
         if not isinstance(material, Material):
             raise CutfemError(f"material must be a cutfem.fem Material, got {type(material)}")
+        dim = emb.mesh.p.shape[0]
+        planar_model = isinstance(material, PlanarMaterial)
+        if dim == 2 and not planar_model:
+            raise CutfemError(f"a 2D mesh needs a 2D model of the material: "
+                              f"cutfem.fem.planar({material.name!r} material, 'plane-stress' | "
+                              "'plane-strain' | 'membrane')")
+        if dim == 3 and planar_model:
+            raise CutfemError(f"the 2D model {material.name} needs a 2D mesh")
+        if dim == 3 and thickness != 1.0:
+            raise CutfemError("thickness is for 2D meshes (plates and sheets)")
         if not (0.0 <= min_fraction <= 1.0):
             raise CutfemError(f"min_fraction must lie in [0, 1], got {min_fraction}")
         self.emb = emb
@@ -106,7 +133,9 @@ class Problem:
         self.order = int(order)
         self.integration = integration
         self.min_fraction = float(min_fraction)
-        self.disc = Discretization(emb.mesh, self.order)
+        self.thickness = float(thickness)
+        self.disc = Discretization(emb.mesh, self.order,
+                                   material.components if planar_model else 3, self.thickness)
         self.quad = stiffness_quadrature(emb, self.order, integration, self.min_fraction)
         self.elastic = ElasticAssembler(self.disc, material, self.quad, chunk=chunk)
         self.bounds = mesh_bounds(emb.mesh.p.T)
@@ -138,7 +167,8 @@ class Problem:
         now: it is checked immediately).
         """
         cond = DirichletCondition(region, value, gradient, components)
-        cond.resolve(self.disc.doflocs, self.bounds)          # fail early on empty selections
+        cond.resolve(self.disc.doflocs, self.bounds,          # fail early on empty selections
+                     n_components=self.disc.components)
         self.dirichlet.append(cond)
         return cond
 
@@ -156,7 +186,7 @@ class Problem:
         return self._add(tr)
 
     def add_point_load(self, points, forces) -> PointLoad:
-        """Forces (n, 3) at rest points (n, 3)."""
+        """Forces (n, components) at rest points (n, dim)."""
         return self._add(PointLoad(points, forces))
 
     def add_spring(self, a, b, stiffness: float | Sequence[float]) -> Spring:
@@ -260,7 +290,8 @@ class Problem:
         if not self.dirichlet:
             return np.zeros(0, dtype=np.int64), np.zeros(0)
         touching = material_touching(self.emb, self.disc, self.bounds)
-        return combine(self.dirichlet, self.disc.doflocs, self.bounds, touching)
+        return combine(self.dirichlet, self.disc.doflocs, self.bounds, touching,
+                       self.disc.components)
 
     def support(self, fixed: np.ndarray | None = None):
         """The support check of the pieces (see :func:`cutfem.fem.pieces.check_support`)."""
@@ -273,24 +304,35 @@ class Problem:
                 pa, pb, ea, _, eb, _ = eff.located(self.emb)
                 k = np.broadcast_to(np.asarray(eff.stiffness, float), (len(pa),))
                 springs.append((pa, labels[ea], pb, labels[eb], k))
-        return check_support(labels, self.disc.element_dofs, self.disc.doflocs, fixed, springs)
+        return check_support(labels, self.disc.element_dofs, self.disc.doflocs, fixed, springs,
+                             self.disc.components)
 
     # ---------------------------------------------------------------- measurements
     def surface_average(self, u: np.ndarray, region, component: int = 1,
                         normal: Sequence[float] | None = None) -> float:
-        """Area-weighted mean of displacement ``component`` over surface triangles in a region.
+        """Area-weighted mean of displacement ``component`` over surface triangles in a region
+        (length-weighted over boundary segments in 2D).
 
         This is the quantity work-conjugate to a uniform traction on those triangles.
         """
-        tri = select_triangles(self.surface, region, normal, bounds=self.bounds)
-        t0 = np.zeros(3)
+        t0 = np.zeros(self.disc.components)
         t0[component] = 1.0
-        f = surface_load(self.disc, self.surface, tri, t0)
+        if hasattr(self.surface, "segments"):
+            ids = select_segments(self.surface, region, normal, bounds=self.bounds)
+            f = segment_load(self.disc, self.surface, ids, t0)
+        else:
+            tri = select_triangles(self.surface, region, normal, bounds=self.bounds)
+            f = surface_load(self.disc, self.surface, tri, t0)
         return float(f @ u) / float(f.sum())
 
     def node_positions(self, u: np.ndarray) -> np.ndarray:
-        """Deformed positions of the mesh nodes, (n_nodes, 3)."""
-        return self.emb.mesh.p.T + self.disc.node_displacements(u)
+        """Deformed positions of the mesh nodes, (n_nodes, components) (a sheet's rest
+        positions have z = 0)."""
+        p = self.emb.mesh.p.T
+        m = self.disc.components
+        if p.shape[1] < m:
+            p = np.column_stack([p, np.zeros((len(p), m - p.shape[1]))])
+        return p + self.disc.node_displacements(u)
 
     # ---------------------------------------------------------------- solve
     def _free_and_fixed(self, free_pieces: str):
@@ -304,7 +346,8 @@ class Problem:
                 raise CutfemError(f"free_pieces must be 'error' or 'drop', got {free_pieces!r}")
             dropped = list(report.unsupported)
             nodes = np.flatnonzero(np.isin(report.dof_piece, dropped))
-            extra = (3 * nodes[:, None] + np.arange(3)).ravel()
+            m = self.disc.components
+            extra = (m * nodes[:, None] + np.arange(m)).ravel()
             allv = np.full(self.n_dofs, np.nan)
             allv[fixed] = values
             allv[extra] = 0.0
@@ -315,13 +358,18 @@ class Problem:
         free = np.flatnonzero(is_free)
         if len(free) == 0:
             raise SolverError("every DOF is constrained")
-        blocks = bool(np.all(is_free.reshape(-1, 3).all(axis=1) == is_free.reshape(-1, 3).any(
-            axis=1)))
-        return fixed, values, free, blocks, dropped
+        return fixed, values, free, self.block_size(is_free), dropped
+
+    def block_size(self, is_free: np.ndarray) -> int:
+        """The AMG block size for a free-DOF mask: the components when every scalar DOF is
+        free or fixed as a whole, else 0 (no blocks)."""
+        m = self.disc.components
+        per = is_free.reshape(-1, m)
+        return m if bool(np.all(per.all(axis=1) == per.any(axis=1))) else 0
 
     def null_space(self, free: np.ndarray) -> np.ndarray:
         """Rigid-body modes restricted to the free DOFs (AMG near-null space)."""
-        return near_null_space(self.disc.doflocs)[free]
+        return near_null_space(self.disc.doflocs, self.disc.components)[free]
 
     def solve(self, load_steps: int = 1, solver: str = "auto", free_pieces: str = "error",
               rtol: float = 1e-8, max_iterations: int = 30, linear_rtol: float = 1e-8,
@@ -458,16 +506,16 @@ class Problem:
         d = self.disc
         if self.order == 1:
             q = fragment_quadrature(self.emb, 1)
-            m = d.load_vector(q, np.full((len(q.w), 3), rho))
+            m = d.load_vector(q, np.full((len(q.w), d.components), rho))
             return m
         q = fragment_quadrature(self.emb, 5)
 
         phi, _ = shape_functions(2, q.X)
         diag = np.zeros((d.n_elements, d.nloc))
         np.add.at(diag, q.element, q.w[:, None] * phi**2)
-        vol = np.bincount(q.element, weights=q.w, minlength=d.n_elements)
+        vol = d.thickness * np.bincount(q.element, weights=q.w, minlength=d.n_elements)
         tot = diag.sum(axis=1)
         scale = np.where(tot > 0, rho * vol / np.maximum(tot, 1e-300), 0.0)
         me = diag * scale[:, None]
         m = np.bincount(d.element_dofs.ravel(), weights=me.ravel(), minlength=d.n_scalar)
-        return np.repeat(m, 3)
+        return np.repeat(m, d.components)

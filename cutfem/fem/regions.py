@@ -16,7 +16,8 @@ from ..errors import SceneError
 
 
 class Region:
-    """Base class: ``contains(points (n, 3), bounds) -> bool (n,)``."""
+    """Base class: ``contains(points (n, d), bounds) -> bool (n,)`` (d = 3, or 2 on a 2D
+    mesh)."""
 
     def contains(self, points: np.ndarray, bounds: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
         raise NotImplementedError  # pragma: no cover
@@ -66,6 +67,8 @@ class Side(Region):
         if len(self.side) != 2 or self.side[0] not in "xyz" or self.side[1] not in "+-":
             raise SceneError(f"side must be one of x-, x+, y-, y+, z-, z+; got {self.side!r}")
         axis = "xyz".index(self.side[0])
+        if axis >= points.shape[1]:
+            raise SceneError(f"side {self.side!r} of a {points.shape[1]}D mesh")
         value = bounds[1][axis] if self.side[1] == "+" else bounds[0][axis]
         scale = max(float(np.max(bounds[1] - bounds[0])), 1e-300)
         return np.abs(points[:, axis] - value) <= self.tol * scale
@@ -123,7 +126,7 @@ def as_region(spec) -> Region:
 
 
 def mesh_bounds(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Bounding box ``(lo, hi)`` of points (n, 3)."""
+    """Bounding box ``(lo, hi)`` of points (n, d)."""
     return points.min(axis=0), points.max(axis=0)
 
 
@@ -135,6 +138,25 @@ def select_points(region, points: np.ndarray, bounds=None, what: str = "points")
     idx = np.flatnonzero(reg.contains(points, bounds))
     if len(idx) == 0:
         raise SceneError(f"region {reg} selects no {what}")
+    return idx
+
+
+def select_segments(boundary, region, normal: Sequence[float] | None = None,
+                    normal_tol: float = 1e-6, bounds=None) -> np.ndarray:
+    """Segments of a 2D material boundary whose midpoint lies in ``region`` (and whose outward
+    unit normal ``n`` satisfies ``n . normal / |normal| >= 1 - normal_tol``, if ``normal`` is
+    given). Raises SceneError if none is selected."""
+    pts = np.asarray(boundary.points, float)
+    seg = np.asarray(boundary.segments)
+    mid = pts[seg].mean(axis=1)
+    b = mesh_bounds(pts) if bounds is None else bounds
+    mask = as_region(region).contains(mid, b)
+    if normal is not None:
+        d = np.asarray(normal, float)
+        mask &= boundary.normals() @ (d / np.linalg.norm(d)) >= 1 - normal_tol
+    idx = np.flatnonzero(mask)
+    if len(idx) == 0:
+        raise SceneError(f"region {region} selects no boundary segments")
     return idx
 
 
