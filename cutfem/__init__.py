@@ -15,7 +15,9 @@ from .errors import (
     ConvergenceError,
     CutError,
     CutfemError,
+    InputError,
     MeshError,
+    RegionError,
     SceneError,
     SingularSystemError,
     SolverError,
@@ -35,10 +37,10 @@ from .scene import Scene
 from .version import __version__
 
 __all__ = [
-    "ConvergenceError", "CutError", "CutfemError", "MeshError", "SceneError",
-    "SingularSystemError", "EmbeddedMesh", "EmbeddedMesh2D", "SolverError", "SurfaceError",
-    "as_tet_mesh", "as_tri_mesh", "box_mesh", "merge_surfaces", "check_tet_mesh",
-    "check_tri_mesh", "polyline", "read_mesh", "read_surface",
+    "ConvergenceError", "CutError", "CutfemError", "InputError", "MeshError", "RegionError",
+    "SceneError", "SingularSystemError", "EmbeddedMesh", "EmbeddedMesh2D", "SolverError",
+    "SurfaceError", "as_tet_mesh", "as_tri_mesh", "box_mesh", "merge_surfaces",
+    "check_tet_mesh", "check_tri_mesh", "polyline", "read_mesh", "read_surface",
     "Dynamics", "LinearElastic", "NeoHookean", "Problem", "StVenantKirchhoff", "locate",
     "Scene", "make_material", "solve_dynamic", "__version__",
 ]

@@ -42,19 +42,13 @@ LAYER_NAMES = {0: "errors/io", 1: "geometry/mesh", 2: "cutting", 3: "fem", 4: "s
 
 #: Files allowed over the line limit, with the reason.
 LONG_FILES = {
-    "cutfem/scene/schema.py": "issue 18 item 4 splits it",
-    "cutfem/scene/runner.py": "issue 18 item 3 moves the load-step loop and P2 transfer to fem",
     "cutfem/fem/linsolve.py": "issue 18 item 6 removes its dead code",
 }
 MAX_LINES = 500
 
 #: Known violations being removed by work in progress ("path: what" -> reason). Each must still
 #: occur (test_pending_violations_still_exist): remove the entry with the fix.
-PENDING = {
-    "cutfem/scene/effects.py: reads prob._add": "issue 18 item 3 (rest-length spring into fem)",
-    "cutfem/scene/runner.py: reads prob._free_and_fixed": "issue 18 item 3 (load-step iterator)",
-    "cutfem/scene/runner.py: reads prob._predict": "issue 18 item 3 (load-step iterator)",
-}
+PENDING: dict[str, str] = {}
 
 NAMEDTUPLE_API = {"_replace", "_asdict", "_fields", "_make", "_field_defaults"}
 

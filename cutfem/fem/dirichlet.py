@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SceneError
+from ..errors import InputError
 from .regions import as_region, select_points
 
 
@@ -51,15 +51,15 @@ class DirichletCondition:
         comps = tuple(range(m)) if self.components is None else tuple(
             int(c) for c in self.components)
         if not comps or any(c not in range(m) for c in comps) or len(set(comps)) != len(comps):
-            raise SceneError(f"dirichlet components must be distinct values in 0..{m - 1}, got "
+            raise InputError(f"dirichlet components must be distinct values in 0..{m - 1}, got "
                              f"{comps}")
         value = np.asarray(self.value, dtype=float).ravel()
         if value.size == 3 and m == 2 and value[2] == 0:
             value = value[:2]              # the 3D default (0, 0, 0) on a plate
         if value.size != m:
-            raise SceneError(f"dirichlet value must have {m} components, got {value.size}")
+            raise InputError(f"dirichlet value must have {m} components, got {value.size}")
         if not np.all(np.isfinite(value)):
-            raise SceneError("dirichlet value is not finite")
+            raise InputError("dirichlet value is not finite")
         nodes = select_points(as_region(self.region), doflocs, bounds, what="DOFs (dirichlet)")
         if touching is not None:
             nodes = nodes[touching(as_region(self.region))[nodes]]
@@ -67,7 +67,7 @@ class DirichletCondition:
         if self.gradient is not None:
             G = np.asarray(self.gradient, dtype=float)
             if G.size != m * doflocs.shape[1]:
-                raise SceneError(f"dirichlet gradient must have shape ({m}, "
+                raise InputError(f"dirichlet gradient must have shape ({m}, "
                                  f"{doflocs.shape[1]}), got {G.shape}")
             G = G.reshape(m, doflocs.shape[1])
             u = u + doflocs[nodes] @ G.T

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import CutfemError
 from .assembly import Evaluation
-from .effects import Gravity, LoadTerm, component_vector
+from .loads import Gravity, LoadTerm, component_vector
 from .newton import NewtonOptions, Timings, newton
 from .problem import Problem
 
