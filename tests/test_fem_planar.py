@@ -163,3 +163,17 @@ def test_small_strains_keep_their_digits(cls, model):
     assert np.allclose(psi, psi_lin, rtol=1e-7)
     P = m.stress(PlanarDeformation(H))[:, :2]
     assert np.allclose(P, lin.stress(PlanarDeformation(H2)), rtol=1e-6, atol=1e-12 * E)
+
+
+@pytest.mark.parametrize("cls", CLASSES)
+@pytest.mark.parametrize("model", ["plane-strain", "plane-stress"])
+def test_cauchy_is_the_3d_stress_of_the_plate(cls, model):
+    rng = np.random.default_rng(6)
+    F = random_F(rng, 6, scale=0.05)
+    m3 = cls.from_E_nu(E, NU)
+    m2 = planar(m3, model)
+    lam3 = m2.out_of_plane_stretch(F)
+    F3 = np.stack([embed3(F[q], lam3[q] ** 2) for q in range(len(F))])
+    if cls is LinearElastic:
+        F3[:, 2, 2] = lam3
+    assert np.allclose(m2.cauchy(F), m3.cauchy(F3), rtol=1e-7, atol=1e-9 * E)

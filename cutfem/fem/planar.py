@@ -236,17 +236,30 @@ class PlanarMaterial(Material):
         return A
 
     def cauchy(self, F) -> np.ndarray:
-        """In-plane Cauchy stress ``P F^T / det F`` (d = 2; linear: the small-strain stress).
+        """The Cauchy stress of the plate or sheet in 3D, shape ``(..., 3, 3)``.
 
-        It is the plane-stress or plane-strain body's in-plane stress per unit current area
-        (the thickness change under plane stress is not counted)."""
+        ``F3 S3 F3^T / J3`` with ``F3 = [F | stretch * n]``: in the plane the stress that the
+        deformed section carries per current area (the thickness change under plane stress
+        counted), the out-of-plane normal stress ``zz`` of plane strain, zero across a plane-
+        stress plate or a membrane. The linear model gives the small-strain stress.
+        """
         d = as_planar_deformation(F)
-        P = self.stress(d)
-        if self.linear or d.d != 2:
-            return P
+        out = np.zeros(d.shape + (3, 3))
+        if self.kind == "linear":
+            eps = self._in_plane(d).small_strain
+            out[..., :2, :2] = self.stress(d)
+            if self.model == "plane-strain":
+                out[..., 2, 2] = self.lam * (eps[..., 0, 0] + eps[..., 1, 1])
+            return out
+        S = self._pk2(d)
         Fm = d.F
-        J = Fm[..., 0, 0] * Fm[..., 1, 1] - Fm[..., 0, 1] * Fm[..., 1, 0]
-        return P @ np.swapaxes(Fm, -1, -2) / J[..., None, None]
+        stretch = self.out_of_plane_stretch(d)
+        J3 = d.J * stretch
+        sigma = Fm @ S @ np.swapaxes(Fm, -1, -2) / J3[..., None, None]     # (..., d, d)
+        out[..., :d.d, :d.d] = sigma
+        if self.model == "plane-strain":
+            out[..., 2, 2] = self._s33_plane_strain(d) / J3
+        return out
 
     def out_of_plane_stretch(self, F) -> np.ndarray:
         """The stretch across the thickness, ``sqrt(C33)`` (1 in plane strain): the factor by
@@ -262,6 +275,13 @@ class PlanarMaterial(Material):
         return np.exp(0.5 * self._log_c33(d.det_C_minus_1))
 
     # -------------------------------------------------------------- internals
+    def _s33_plane_strain(self, d: PlanarDeformation) -> np.ndarray:
+        """``S33`` with ``C33 = 1``: ``lam tr E`` (St. Venant-Kirchhoff), ``lam ln J``
+        (Neo-Hookean)."""
+        if self.kind == "stvk":
+            return self.lam * d.trace_E
+        return self.lam * 0.5 * np.log1p(d.det_C_minus_1)
+
     def _in_plane(self, d: PlanarDeformation) -> PlanarDeformation:
         if d.d != 2:
             raise CutfemError("the linear model is for in-plane problems (H of shape 2 x 2)")

@@ -24,8 +24,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .materials import Deformation
-
 #: Index pairs of the Voigt components ``xx, yy, zz, yz, xz, xy``.
 VOIGT_INDEX = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
 
@@ -77,9 +75,9 @@ def element_fields(problem, u: np.ndarray) -> dict[str, np.ndarray]:
         ok = np.ones(len(w), dtype=bool)
     else:
         ok = d.J > 0
-        sig = np.zeros_like(d.H)
+        sig = np.zeros(d.H.shape[:-2] + (3, 3))            # 3D stress, of 2D models too
         if np.any(ok):
-            sig[ok] = mat.cauchy(Deformation(d.H[ok]))
+            sig[ok] = mat.cauchy(mat.kinematics(d.H[ok]))
     ok &= np.isfinite(psi)
     wk = np.where(ok, w, 0.0)
     wsum = np.bincount(el, weights=wk, minlength=n)
