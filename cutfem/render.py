@@ -2,7 +2,8 @@
 
 ``cutfem render DIR --out picture.png [--color piece|displacement]`` calls :func:`render`. The
 picture is drawn with pyvista off screen (no display needed) from the surface frame
-(``surface_NNNN.vtp``, already in the deformed state); when a run wrote no surface
+(``surface_NNNN.vtp``, already in the deformed state; for a 2D run the material triangles
+``material_NNNN.vtp``); when a run wrote no surface
 (``output.surface = false``) the boundary of the warped volume frame is drawn instead.
 
 Example
@@ -43,7 +44,8 @@ def frame_files(directory: str | os.PathLike) -> list[tuple[str | None, str]]:
     if summary.is_file():
         try:
             frames = json.loads(summary.read_text())["frames"]
-            return [(f.get("surface"), f["volume"]) for f in frames]
+            # a 2D run's material (its fragments as triangles) is the picture of it
+            return [(f.get("material") or f.get("surface"), f["volume"]) for f in frames]
         except (ValueError, KeyError, TypeError):
             pass
     if (d / "volume.pvd").is_file():
@@ -114,7 +116,8 @@ def render(directory: str | os.PathLike, out: str | os.PathLike, color: str = "p
     size
         Picture width and height in pixels.
     view
-        Direction from which the camera looks at the object (default: an isometric view).
+        Direction from which the camera looks at the object (default: an isometric view; from
+        above for a flat result).
 
     Returns
     -------
@@ -151,7 +154,9 @@ def render(directory: str | os.PathLike, out: str | os.PathLike, color: str = "p
                          scalar_bar_args={"title": "|displacement|", "color": "black"})
         title = "displacement magnitude"
     plotter.add_text(f"{Path(directory).name}: {title}", font_size=10, color="black")
-    if view is None:
+    if view is None and np.ptp(np.asarray(mesh.points)[:, 2]) == 0:
+        plotter.view_xy()                              # a flat (2D) result: from above
+    elif view is None:
         plotter.view_isometric()
     else:
         c = np.asarray(mesh.center)

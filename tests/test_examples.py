@@ -52,8 +52,9 @@ def run(name: str, tmp_path: Path) -> dict:
 
 def test_every_example_is_a_valid_scene():
     names = sorted(p.stem for p in EXAMPLES.glob("*.toml"))
-    assert names == ["fig10_head", "fig2_tetrahedron", "fig3_progressive", "fig4_sticks",
-                     "fig5_cookie_cutter", "fig8_slinky"]
+    assert names == ["cracked_panel", "fig10_head", "fig1_cloth", "fig2_tetrahedron",
+                     "fig3_progressive", "fig4_sticks", "fig5_cookie_cutter", "fig8_slinky",
+                     "perforated_plate"]
     for n in names:
         s = Scene.from_toml(EXAMPLES / f"{n}.toml").spec
         assert validate_scene_dict(scene_to_dict(s), base_dir=EXAMPLES) == s

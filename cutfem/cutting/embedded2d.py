@@ -221,6 +221,16 @@ class EmbeddedMesh2D(EmbeddedMesh):
         """
         return fragments(self)
 
+    def fragment_embedding(self) -> tuple[np.ndarray, np.ndarray]:
+        """The material as triangles embedded in the copies: ``(elements (k,), bary (k, 3,
+        3))``, vertex ``v`` of triangle ``j`` at ``sum_i bary[j, v, i] x[mesh.t[i,
+        elements[j]]]`` for node positions ``x`` (2D, or 3D for a sheet in space)."""
+        el, verts = self.fragment_triangles()
+        tri = self.mesh.p.T[self.copy_nodes[el]]                       # (k, 3, 2) rest corners
+        A = np.stack([tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]], axis=2)
+        lam = np.linalg.solve(A[:, None], (verts - tri[:, :1])[..., None])[..., 0]
+        return el, np.concatenate([1 - lam.sum(axis=-1, keepdims=True), lam], axis=-1)
+
     def save(self, path: str | os.PathLike, positions: np.ndarray | None = None,
              point_data: dict | None = None) -> tuple[str, str]:
         """Write the simulation mesh (``.vtu``, triangle cells) and the material boundary

@@ -145,12 +145,19 @@ class PlanarMaterial(Material):
         As for the 3D material (the 3D Lame constants, whatever the model).
     kind : ``"linear"``, ``"stvk"`` or ``"neo-hookean"``
     model : ``"plane-strain"``, ``"plane-stress"`` or ``"membrane"``
+    projected : bool
+        Newton's tangent without the compressive part of the geometric stiffness (``S`` in
+        ``delta_ik S_JL`` replaced by its positive part; energy and stress unchanged). A
+        membrane in compression has no stiffness against wrinkling, so its exact tangent is
+        indefinite there; the projected one keeps Newton's matrix positive semidefinite (the
+        solution is the same, convergence is linear where the sheet is compressed).
 
     The methods take a :class:`PlanarDeformation` or an array of ``F`` (..., d, 2).
     """
 
     kind: str = "neo-hookean"
     model: str = "plane-stress"
+    projected: bool = False
 
     def __post_init__(self):
         super().__post_init__()
@@ -231,7 +238,8 @@ class PlanarMaterial(Material):
         S = self._pk2(d)
         CC = self._pk2_tangent(d)
         Fm = d.F
-        A = np.einsum("ik,...jl->...ijkl", np.eye(d.d), S)
+        A = np.einsum("ik,...jl->...ijkl", np.eye(d.d), _positive_part(S) if self.projected
+                      else S)
         A += np.einsum("...im,...mjnl,...kn->...ijkl", Fm, CC, Fm, optimize=True)
         return A
 
@@ -339,14 +347,22 @@ class PlanarMaterial(Material):
                                                     + np.einsum("...il,...jk->...ijkl", Ci, Ci)))
 
 
-def planar(material: Material, model: str) -> PlanarMaterial:
-    """The 3D ``material`` (linear, St. Venant-Kirchhoff or Neo-Hookean) in a 2D ``model``."""
+def _positive_part(S: np.ndarray) -> np.ndarray:
+    """Symmetric 2 x 2 matrices with their negative eigenvalues set to zero."""
+    w, V = np.linalg.eigh(S)
+    return (V * np.maximum(w, 0.0)[..., None, :]) @ np.swapaxes(V, -1, -2)
+
+
+def planar(material: Material, model: str, projected: bool = False) -> PlanarMaterial:
+    """The 3D ``material`` (linear, St. Venant-Kirchhoff or Neo-Hookean) in a 2D ``model``
+    (``projected``: see :class:`PlanarMaterial`)."""
     if isinstance(material, PlanarMaterial):
         material = _KIND_CLASS[material.kind](material.lam, material.mu, material.density)
     kind = _KINDS.get(type(material))
     if kind is None:
         raise CutfemError(f"no 2D model of {type(material).__name__}")
-    return PlanarMaterial(material.lam, material.mu, material.density, kind=kind, model=model)
+    return PlanarMaterial(material.lam, material.mu, material.density, kind=kind, model=model,
+                          projected=bool(projected))
 
 
 __all__ = ["MODELS", "PlanarDeformation", "PlanarMaterial", "as_planar_deformation", "planar"]

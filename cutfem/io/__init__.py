@@ -13,10 +13,10 @@ from .atomic import (
     write_with,
 )
 from .summary import read_summary, to_jsonable, write_summary
-from .vtk import VOIGT, frame_name, write_pvd, write_surface, write_volume
+from .vtk import VOIGT, frame_name, write_lines, write_pvd, write_surface, write_volume
 
 __all__ = [
     "MARKER", "OutputError", "VOIGT", "atomic_open", "atomic_output_dir", "frame_name",
     "read_summary", "to_jsonable", "write_bytes", "write_pvd", "write_summary",
-    "write_surface", "write_text", "write_volume", "write_with",
+    "write_lines", "write_surface", "write_text", "write_volume", "write_with",
 ]

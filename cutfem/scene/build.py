@@ -21,6 +21,7 @@ import numpy as np
 
 from ..errors import CutfemError, SceneError
 from ..fem import Problem, as_region, make_material
+from ..fem.planar import planar
 from .specs import CutSpec, RegionSpec, SceneSpec, SpringLoad, scene_to_dict
 
 #: Names of every effect a scene can build, in the order ``summary.json`` lists them.
@@ -59,22 +60,29 @@ class BuildLog:
 
 
 def build_mesh(spec: SceneSpec):
-    """The uncut tetrahedral mesh of ``[mesh]`` (a ``skfem.MeshTet``)."""
+    """The uncut mesh of ``[mesh]``: a ``skfem.MeshTet``, or a ``skfem.MeshTri`` for a 2D
+    scene (one with a ``[planar]`` section)."""
     from ..box_meshes import box_mesh
     from ..mesh_input import read_mesh
 
     m = spec.mesh
+    key = "mesh.box" if m.box is not None else "mesh.file"
     try:
         if m.box is not None:
             b = m.box
-            return box_mesh(b.size, b.cells, b.pattern, origin=b.origin, perturb=b.perturb,
+            mesh = box_mesh(b.size, b.cells, b.pattern, origin=b.origin, perturb=b.perturb,
                             seed=b.seed)
-        return read_mesh(m.file)
+        else:
+            mesh = read_mesh(m.file)
     except SceneError:
         raise
     except CutfemError as exc:
-        key = "mesh.box" if m.box is not None else "mesh.file"
         raise SceneError(f"{spec.source}: {key}: {exc}") from None
+    dim = mesh.p.shape[0]
+    if (dim == 2) != (spec.planar is not None):
+        need = "a [planar] section (the 2D model)" if dim == 2 else "no [planar] section"
+        raise SceneError(f"{spec.source}: {key}: a {dim}D mesh needs {need}")
+    return mesh
 
 
 def cut_surface(spec: SceneSpec, index: int, bounds: tuple[np.ndarray, np.ndarray]
@@ -83,12 +91,15 @@ def cut_surface(spec: SceneSpec, index: int, bounds: tuple[np.ndarray, np.ndarra
 
     ``bounds`` (lo, hi) of the mesh sizes a plane without ``size`` so that it crosses the whole
     mesh. Raises SceneError naming the key when a surface file cannot be read or is malformed.
+    A 2D scene's cut is ``(points (k, 2), segments (s, 2))``.
     """
     from ..cutting.soup import as_triangle_soup
     from ..examples import plane_square
 
     c: CutSpec = spec.cut[index]
     where = f"{spec.source}: cut[{index}]"
+    if spec.planar is not None:
+        return _cut_segments(c, where)
     if c.plane is not None:
         lo, hi = (np.asarray(b, float) for b in bounds)
         half = c.plane.size
@@ -101,6 +112,25 @@ def cut_surface(spec: SceneSpec, index: int, bounds: tuple[np.ndarray, np.ndarra
         return as_triangle_soup((np.asarray(c.triangles.points, float),
                                  np.asarray(c.triangles.triangles, np.int64)), where=where)
     return read_surface(c.surface, where=f"{where}.surface")
+
+
+def _cut_segments(c: CutSpec, where: str) -> tuple[np.ndarray, np.ndarray]:
+    """The segment soup of a 2D scene's cut (inline, or the line cells of a file)."""
+    from ..cutting.segments import as_segment_soup, polyline
+    from ..errors import MeshError
+    from ..mesh_input import read_meshio
+
+    if c.polyline is not None:
+        return as_segment_soup(polyline(np.asarray(c.polyline.points, float),
+                                        closed=c.polyline.closed), where=where)
+    if c.segments is not None:
+        return as_segment_soup((np.asarray(c.segments.points, float),
+                                np.asarray(c.segments.segments, np.int64)), where=where)
+    try:
+        m = read_meshio(c.surface, "polyline")
+    except MeshError as exc:
+        raise SceneError(f"{where}.surface: {exc}") from None
+    return as_segment_soup(m, where=f"{where}.surface")
 
 
 def read_surface(path: str | os.PathLike, where: str = "surface"
@@ -126,9 +156,9 @@ def read_surface(path: str | os.PathLike, where: str = "surface"
 
 
 def mean_edge_length(mesh) -> float:
-    """Mean edge length of a ``skfem.MeshTet``."""
+    """Mean edge length of a ``skfem.MeshTet`` (or of a ``skfem.MeshTri``)."""
     p = mesh.p
-    e = mesh.edges
+    e = mesh.edges if p.shape[0] == 3 else mesh.facets
     return float(np.mean(np.linalg.norm(p[:, e[1]] - p[:, e[0]], axis=0)))
 
 
@@ -171,6 +201,11 @@ def build_problem(spec: SceneSpec, emb, log: BuildLog) -> Problem:
     kwargs = {}
     if d.integration == "fragment":
         kwargs["min_fraction"] = d.min_fraction
+    if spec.planar is not None:
+        # a membrane has no stiffness against wrinkling: Newton takes the projected tangent
+        material = planar(material, spec.planar.model,
+                          projected=spec.planar.model == "membrane")
+        kwargs["thickness"] = spec.planar.thickness
     prob = Problem(emb, material, order=d.order, integration=d.integration, **kwargs)
     log.add("elasticity")
     h = mean_edge_length(emb.base_mesh)

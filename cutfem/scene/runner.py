@@ -212,7 +212,8 @@ class _Run:
             mesh = build_mesh(spec)
             self.base_mesh = mesh
             emb = EmbeddedMesh(mesh)
-        msg(f"mesh: {emb.n_elements} tetrahedra, {emb.n_nodes} nodes")
+        msg(f"mesh: {emb.n_elements} {'triangles' if emb.dim == 2 else 'tetrahedra'}, "
+            f"{emb.n_nodes} nodes")
         self.bounds = (mesh.p.min(axis=1), mesh.p.max(axis=1))
         initial = [i for i, c in enumerate(spec.cut) if c.time is None]
         self.pending = sorted((i for i, c in enumerate(spec.cut) if c.time is not None),
@@ -364,7 +365,9 @@ class _Run:
         st = self.dyn.state
         emb, order = self.emb, self.problem.disc.order
         disp = self.problem.disc.node_displacements(st.u)
-        positions = emb.mesh.p.T + disp if np.any(disp) else None
+        # a sheet in space (more components than coordinates) is cut in its rest coordinates
+        moved = np.any(disp) and disp.shape[1] == emb.mesh.p.shape[0]
+        positions = emb.mesh.p.T + disp if moved else None
         fields = [st.u, st.v, st.a]
         for i in due:
             self.pending.remove(i)
@@ -390,7 +393,7 @@ class _Run:
         prob = self.problem
         due = last or step % self.spec.output.every == 0
         if self.spec.probe:
-            d = (self._probes(prob) @ u).reshape(-1, 3)
+            d = (self._probes(prob) @ u).reshape(-1, prob.disc.components)
             for p, di in zip(self.spec.probe, d, strict=True):
                 self.probe_history[p.name].append([float(t), *map(float, di)])
         if not due or self.frames is None:

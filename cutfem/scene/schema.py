@@ -28,11 +28,15 @@ from typing import Any
 
 import numpy as np
 
+from ..box_meshes import PATTERNS, PATTERNS_2D
+from ..cutting.segments import check_closed_polyline
 from ..cutting.soup import check_closed
 from ..errors import SceneError, SurfaceError
 from ..fem.materials import MATERIALS, LinearElastic, lame_from_E_nu
+from ..fem.planar import MODELS as PLANAR_MODELS
 from ..fem.problem import DEFAULT_MIN_FRACTION
 from ..fem.regions import REGION_KINDS, SIDES
+from .dimensions import check_dimensions
 from .specs import (
     BoundarySpec,
     BoxMeshSpec,
@@ -44,12 +48,15 @@ from .specs import (
     MaterialSpec,
     MeshSpec,
     OutputSpec,
+    PlanarSpec,
     PlaneCutSpec,
     PlaneRegionSpec,
     PointLoadSpec,
+    PolylineSpec,
     ProbeSpec,
     RegionSpec,
     SceneSpec,
+    SegmentsSpec,
     SolverSpec,
     SpringLoad,
     TimeSpec,
@@ -72,6 +79,7 @@ from .validator import (
     check_document,
     join_path,
     vec3,
+    vector,
 )
 
 __all__ = [
@@ -85,8 +93,23 @@ __all__ = [
 
 
 def _finish_box_mesh(v: dict, path: str, ctx: Context) -> dict:
+    dim = len(v["size"])
     if any(s <= 0 for s in v["size"]):
-        ctx.error(join_path(path, "size"), f"expected 3 positive numbers, got {list(v['size'])}")
+        ctx.error(join_path(path, "size"), f"expected {dim} positive numbers, got "
+                  f"{list(v['size'])}")
+    if len(v["cells"]) != dim:
+        ctx.error(join_path(path, "cells"), f"expected {dim} integers (one per size), got "
+                  f"{len(v['cells'])}")
+    patterns = PATTERNS_2D if dim == 2 else PATTERNS
+    if v["pattern"] is None:
+        v["pattern"] = patterns[0] if dim == 2 else "6tet"
+    elif v["pattern"] not in patterns:
+        ctx.error(join_path(path, "pattern"), f"a {dim}D box takes one of {list(patterns)}, got "
+                  f"{v['pattern']!r}")
+    if v["origin"] is None:
+        v["origin"] = (0.0,) * dim
+    elif len(v["origin"]) != dim:
+        ctx.error(join_path(path, "origin"), f"expected {dim} numbers, got {len(v['origin'])}")
     return v
 
 
@@ -143,6 +166,16 @@ def _finish_cut(v: dict, path: str, ctx: Context) -> dict:
                       "closed surface (surface or triangles)")
         elif v["triangles"] is not None:
             _check_closed(v["triangles"], join_path(path, "carve"), ctx)
+        elif v["polyline"] is not None and not v["polyline"].closed:
+            ctx.error(join_path(path, "carve"), "carve needs a closed polyline "
+                      "(polyline.closed = true)")
+        elif v["segments"] is not None:
+            seg = v["segments"]
+            try:
+                check_closed_polyline(np.asarray(seg.points, float),
+                                      np.asarray(seg.segments, np.int64), where="the segments")
+            except SurfaceError as exc:
+                ctx.error(join_path(path, "carve"), str(exc))
         if v["time"] is not None:
             ctx.error(join_path(path, "time"), "carving is a meshing step before the simulation; "
                       "a carve cut cannot have a time")
@@ -156,6 +189,18 @@ def _check_closed(tri: TrianglesSpec, path: str, ctx: Context) -> None:
                      where="the triangles")
     except SurfaceError as exc:
         ctx.error(path, str(exc))
+
+
+def _finish_segments(v: dict, path: str, ctx: Context) -> dict:
+    n = len(v["points"])
+    for i, seg in enumerate(v["segments"]):
+        bad = [j for j in seg if j >= n]
+        if bad:
+            ctx.error(f"{path}.segments[{i}]", f"index {bad[0]} out of range: there are {n} "
+                      "points")
+        elif seg[0] == seg[1]:
+            ctx.error(f"{path}.segments[{i}]", f"expected 2 distinct indices, got {list(seg)}")
+    return v
 
 
 def _finish_box_region(v: dict, path: str, ctx: Context) -> dict:
@@ -173,6 +218,7 @@ def _finish_time(v: dict, path: str, ctx: Context) -> dict:
 
 def _finish_scene(v: dict, path: str, ctx: Context) -> dict:
     time, material = v["time"], v["material"]
+    check_dimensions(v, ctx)
     for i, cut in enumerate(v["cut"]):
         if cut.time is not None and time is None:
             ctx.error(f"cut[{i}].time", "a cut time needs a [time] section (dynamics)")
@@ -226,12 +272,13 @@ REGION = Table({
     "side": Key(String(SIDES), doc="a side of the mesh's bounding box: all boundary nodes with "
                 "x = min x for \"x-\", and so on"),
     "box": Key(Table({
-        "min": Key(vec3(), required=True, doc="lower corner"),
-        "max": Key(vec3(), required=True, doc="upper corner"),
+        "min": Key(vector(), required=True, doc="lower corner"),
+        "max": Key(vector(), required=True, doc="upper corner"),
     }, cls=BoxRegionSpec, finish=_finish_box_region), doc="the nodes inside an axis-aligned box"),
     "plane": Key(Table({
-        "point": Key(vec3(), required=True, doc="a point on the plane"),
-        "normal": Key(vec3(nonzero=True), required=True, doc="the plane's normal (any length)"),
+        "point": Key(vector(), required=True, doc="a point on the plane (a line in 2D)"),
+        "normal": Key(vector(nonzero=True), required=True, doc="the plane's normal (any "
+                      "length)"),
     }, cls=PlaneRegionSpec), doc="the nodes on a plane"),
     "tolerance": Key(Number(min=0.0), default=1e-6, doc="distance tolerance, as a fraction of "
                      "the mean edge length of the mesh"),
@@ -239,17 +286,20 @@ REGION = Table({
 
 MESH = Table({
     "box": Key(Table({
-        "size": Key(vec3(), required=True, doc="extent of the box along x, y, z"),
-        "cells": Key(List(Integer(min=1), length=3, noun="integers"), required=True,
-                     doc="number of cubes along x, y, z"),
-        "pattern": Key(String(("5tet", "6tet", "bcc")), default="6tet",
-                       doc="tetrahedra per cube: 5, 6 (Kuhn), or a body-centred cubic lattice"),
-        "origin": Key(vec3(), default=(0.0, 0.0, 0.0), doc="lower corner of the box"),
+        "size": Key(vector(), required=True, doc="extent of the box along x, y, z (two sizes: "
+                    "a 2D rectangle, with a [planar] section)"),
+        "cells": Key(List(Integer(min=1), min_length=2, max_length=3, noun="integers"),
+                     required=True, doc="number of cubes (squares) along each axis"),
+        "pattern": Key(String(PATTERNS + PATTERNS_2D), doc="tetrahedra per cube: 5tet, 6tet "
+                       "(Kuhn, the default) or bcc; triangles per square in 2D: 2tri (the "
+                       "default), 2tri-alt or 4tri"),
+        "origin": Key(vector(), doc="lower corner of the box (default: the origin)"),
         "perturb": Key(Number(min=0.0, max=0.2, max_open=True), default=0.0,
                        doc="random displacement of interior nodes, fraction of the cube edge"),
         "seed": Key(Integer(min=0), doc="seed of the perturbation"),
     }, cls=BoxMeshSpec, finish=_finish_box_mesh), doc="a generated box mesh"),
-    "file": Key(FilePath(), doc="a tetrahedral mesh file in any format meshio reads"),
+    "file": Key(FilePath(), doc="a tetrahedral mesh file in any format meshio reads (a "
+                "planar triangle mesh for a 2D scene)"),
 }, cls=MeshSpec, one_of=(("box", "file"),))
 
 MATERIAL = Table({
@@ -286,38 +336,51 @@ CUT = Table({
                               noun="triangles [i, j, k]"), required=True,
                          doc="vertex indices (from 0) of each triangle"),
     }, cls=TrianglesSpec, finish=_finish_triangles), doc="a triangle surface given inline"),
+    "polyline": Key(Table({
+        "points": Key(List(vector(), min_length=2, noun="points [x, y]"), required=True,
+                      doc="the polyline's points, joined in order"),
+        "closed": Key(Boolean(), default=False, doc="join the last point to the first"),
+    }, cls=PolylineSpec), doc="a 2D polyline given inline"),
+    "segments": Key(Table({
+        "points": Key(List(vector(), min_length=2, noun="points [x, y]"), required=True,
+                      doc="vertex coordinates"),
+        "segments": Key(List(List(Integer(min=0), length=2, noun="indices"), min_length=1,
+                             noun="segments [i, j]"), required=True,
+                        doc="vertex indices (from 0) of each segment"),
+    }, cls=SegmentsSpec, finish=_finish_segments), doc="a 2D segment soup given inline"),
     "time": Key(Number(min=0.0), doc="when the cut happens (dynamics only)"),
     "carve": Key(Boolean(), default=False, doc="keep only the material inside this closed "
-                 "surface"),
-}, cls=CutSpec, one_of=(("surface", "plane", "triangles"),), finish=_finish_cut)
+                 "surface (closed polyline in 2D)"),
+}, cls=CutSpec, one_of=(("surface", "plane", "triangles", "polyline", "segments"),),
+    finish=_finish_cut)
 
 BOUNDARY = Table({
     "region": Key(REGION, required=True, doc="where the displacement is prescribed"),
-    "displacement": Key(vec3(), default=(0.0, 0.0, 0.0), doc="prescribed displacement"),
+    "displacement": Key(vector(), doc="prescribed displacement (default zero)"),
     "components": Key(List(String(("x", "y", "z")), min_length=1, unique=True,
-                           noun="components"), default=("x", "y", "z"),
-                      doc="which components are prescribed (others stay free)"),
+                           noun="components"),
+                      doc="which components are prescribed (others stay free; default all)"),
 }, cls=BoundarySpec)
 
 LOAD = Tagged("kind", {
     "gravity": Table({
         "kind": Key(String(("gravity",)), required=True),
-        "acceleration": Key(vec3(), required=True, doc="acceleration of gravity"),
+        "acceleration": Key(vector(), required=True, doc="acceleration of gravity"),
     }, cls=GravityLoad),
     "traction": Table({
         "kind": Key(String(("traction",)), required=True),
         "region": Key(REGION, required=True, doc="the loaded part of the boundary"),
-        "traction": Key(vec3(), required=True, doc="force per unit rest area"),
+        "traction": Key(vector(), required=True, doc="force per unit rest area"),
     }, cls=TractionLoad),
     "point": Table({
         "kind": Key(String(("point",)), required=True),
-        "point": Key(vec3(), required=True, doc="the material point (rest position)"),
-        "force": Key(vec3(), required=True, doc="the force"),
+        "point": Key(vector(), required=True, doc="the material point (rest position)"),
+        "force": Key(vector(), required=True, doc="the force"),
     }, cls=PointLoadSpec),
     "spring": Table({
         "kind": Key(String(("spring",)), required=True),
-        "a": Key(vec3(), required=True, doc="first material point (rest position)"),
-        "b": Key(vec3(), required=True, doc="second material point (rest position)"),
+        "a": Key(vector(), required=True, doc="first material point (rest position)"),
+        "b": Key(vector(), required=True, doc="second material point (rest position)"),
         "stiffness": Key(_POSITIVE, required=True, doc="spring constant (force per length)"),
         "rest_length": Key(Number(min=0.0), doc="rest length (default: |b - a|)"),
     }, cls=SpringLoad),
@@ -343,8 +406,15 @@ TIME = Table({
 
 PROBE = Table({
     "name": Key(String(), required=True, doc="name in summary.json"),
-    "point": Key(vec3(), required=True, doc="the material point (rest position)"),
+    "point": Key(vector(), required=True, doc="the material point (rest position)"),
 }, cls=ProbeSpec)
+
+PLANAR = Table({
+    "model": Key(String(PLANAR_MODELS), default="plane-stress",
+                 doc="plane-stress, plane-strain (two displacement components) or membrane "
+                 "(three: the sheet moves in space)"),
+    "thickness": Key(_POSITIVE, default=1.0, doc="thickness of the plate or sheet"),
+}, cls=PlanarSpec)
 
 OUTPUT = Table({
     "every": Key(Integer(min=1), default=1, doc="write every N-th frame (and the last)"),
@@ -359,6 +429,7 @@ SCENE_SCHEMA = Table({
     "mesh": Key(MESH, required=True, doc="the tetrahedral mesh"),
     "material": Key(MATERIAL, required=True, doc="the material"),
     "discretization": Key(DISCRETIZATION, fill=True, doc="elements and integration"),
+    "planar": Key(PLANAR, doc="the 2D model; present only for a 2D (triangle) mesh"),
     "cut": Key(Tables(CUT), default=(), doc="cuts, applied in order"),
     "boundary": Key(Tables(BOUNDARY), default=(), doc="prescribed displacements"),
     "load": Key(Tables(LOAD), default=(), doc="loads"),

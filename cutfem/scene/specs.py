@@ -16,12 +16,13 @@ from typing import Any
 
 @dataclass(frozen=True)
 class BoxMeshSpec:
-    """``mesh.box``: a generated box mesh (:func:`cutfem.box_mesh`)."""
+    """``mesh.box``: a generated box mesh (:func:`cutfem.box_mesh`); two sizes and two cell
+    counts give a 2D triangle mesh."""
 
-    size: tuple[float, float, float]
-    cells: tuple[int, int, int]
+    size: tuple[float, ...]
+    cells: tuple[int, ...]
     pattern: str = "6tet"
-    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    origin: tuple[float, ...] = (0.0, 0.0, 0.0)
     perturb: float = 0.0
     seed: int | None = None
 
@@ -61,8 +62,8 @@ class DiscretizationSpec:
 class PlaneCutSpec:
     """``cut.plane``: a square of half-size ``size`` centred at ``point``, normal ``normal``."""
 
-    point: tuple[float, float, float]
-    normal: tuple[float, float, float]
+    point: tuple[float, ...]
+    normal: tuple[float, ...]
     size: float | None = None
 
 
@@ -70,17 +71,36 @@ class PlaneCutSpec:
 class TrianglesSpec:
     """``cut.triangles``: a triangle surface given inline."""
 
-    points: tuple[tuple[float, float, float], ...]
+    points: tuple[tuple[float, ...], ...]
     triangles: tuple[tuple[int, int, int], ...]
 
 
 @dataclass(frozen=True)
+class PolylineSpec:
+    """``cut.polyline``: a 2D polyline given inline (its consecutive points joined)."""
+
+    points: tuple[tuple[float, ...], ...]
+    closed: bool = False
+
+
+@dataclass(frozen=True)
+class SegmentsSpec:
+    """``cut.segments``: a 2D segment soup given inline."""
+
+    points: tuple[tuple[float, ...], ...]
+    segments: tuple[tuple[int, int], ...]
+
+
+@dataclass(frozen=True)
 class CutSpec:
-    """``[[cut]]``: exactly one of ``surface``, ``plane`` and ``triangles`` is set."""
+    """``[[cut]]``: exactly one of ``surface``, ``plane``, ``triangles`` (3D) and ``polyline``,
+    ``segments`` (2D) is set (``surface`` is a line file for a 2D mesh)."""
 
     surface: Path | None = None
     plane: PlaneCutSpec | None = None
     triangles: TrianglesSpec | None = None
+    polyline: PolylineSpec | None = None
+    segments: SegmentsSpec | None = None
     time: float | None = None
     carve: bool = False
 
@@ -89,16 +109,16 @@ class CutSpec:
 class BoxRegionSpec:
     """``region.box``: the axis-aligned box ``[min, max]``."""
 
-    min: tuple[float, float, float]
-    max: tuple[float, float, float]
+    min: tuple[float, ...]
+    max: tuple[float, ...]
 
 
 @dataclass(frozen=True)
 class PlaneRegionSpec:
     """``region.plane``: the points on a plane."""
 
-    point: tuple[float, float, float]
-    normal: tuple[float, float, float]
+    point: tuple[float, ...]
+    normal: tuple[float, ...]
 
 
 @dataclass(frozen=True)
@@ -116,15 +136,15 @@ class BoundarySpec:
     """``[[boundary]]``: prescribed displacement on a region."""
 
     region: RegionSpec
-    displacement: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    components: tuple[str, ...] = ("x", "y", "z")
+    displacement: tuple[float, ...] | None = None
+    components: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)
 class GravityLoad:
     """``[[load]] kind = "gravity"``: body force ``density * acceleration``."""
 
-    acceleration: tuple[float, float, float]
+    acceleration: tuple[float, ...]
     kind: str = "gravity"
 
 
@@ -133,7 +153,7 @@ class TractionLoad:
     """``[[load]] kind = "traction"``: force per unit rest area on a boundary region."""
 
     region: RegionSpec
-    traction: tuple[float, float, float]
+    traction: tuple[float, ...]
     kind: str = "traction"
 
 
@@ -141,8 +161,8 @@ class TractionLoad:
 class PointLoadSpec:
     """``[[load]] kind = "point"``: a force at the material point ``point``."""
 
-    point: tuple[float, float, float]
-    force: tuple[float, float, float]
+    point: tuple[float, ...]
+    force: tuple[float, ...]
     kind: str = "point"
 
 
@@ -150,8 +170,8 @@ class PointLoadSpec:
 class SpringLoad:
     """``[[load]] kind = "spring"``: a linear spring between material points ``a`` and ``b``."""
 
-    a: tuple[float, float, float]
-    b: tuple[float, float, float]
+    a: tuple[float, ...]
+    b: tuple[float, ...]
     stiffness: float
     rest_length: float | None = None
     kind: str = "spring"
@@ -186,7 +206,7 @@ class ProbeSpec:
     """``[[probe]]``: a material point whose displacement goes into ``summary.json``."""
 
     name: str
-    point: tuple[float, float, float]
+    point: tuple[float, ...]
 
 
 @dataclass(frozen=True)
@@ -200,12 +220,21 @@ class OutputSpec:
 
 
 @dataclass(frozen=True)
+class PlanarSpec:
+    """``[planar]``: the 2D model of a 2D mesh (:func:`cutfem.fem.planar`)."""
+
+    model: str = "plane-stress"
+    thickness: float = 1.0
+
+
+@dataclass(frozen=True)
 class SceneSpec:
     """A validated scene with every default filled in."""
 
     mesh: MeshSpec
     material: MaterialSpec
     discretization: DiscretizationSpec = DiscretizationSpec()
+    planar: PlanarSpec | None = None
     cut: tuple[CutSpec, ...] = ()
     boundary: tuple[BoundarySpec, ...] = ()
     load: tuple[LoadSpec, ...] = ()

@@ -212,6 +212,7 @@ class List(Type):
     unique: bool = False
     nonzero: bool = False
     noun: str = "items"
+    max_length: int | None = None
 
     @property
     def name(self) -> str:  # type: ignore[override]
@@ -227,6 +228,9 @@ class List(Type):
         if len(value) < self.min_length:
             return ctx.error(path, f"expected at least {self.min_length} {self.noun}, "
                              f"got {len(value)}")
+        if self.max_length is not None and len(value) > self.max_length:
+            return ctx.error(path, f"expected at most {self.max_length} {self.noun}, "
+                             f"got {len(value)}")
         items = tuple(self.item.check(v, f"{path}[{i}]", ctx) for i, v in enumerate(value))
         if any(v is INVALID for v in items):
             return INVALID
@@ -240,6 +244,12 @@ class List(Type):
 def vec3(nonzero: bool = False) -> List:
     """Three finite numbers."""
     return List(Number(), length=3, nonzero=nonzero, noun="numbers")
+
+
+def vector(nonzero: bool = False) -> List:
+    """Two or three finite numbers: a point or vector of a 2D or 3D scene (the scene's cross
+    checks then require the number its mesh and model take)."""
+    return List(Number(), min_length=2, max_length=3, nonzero=nonzero, noun="numbers")
 
 
 @dataclass(frozen=True)
