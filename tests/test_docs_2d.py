@@ -14,5 +14,6 @@ def test_snippets_run(tmp_path, monkeypatch, capsys):
         exec(compile(block.replace("/tmp/", f"{tmp_path}/"), str(DOC), "exec"), namespace)
     out = capsys.readouterr().out
     assert "128 584" in out
+    assert "0.57485\n" in out                  # the 2D cantilever (Beam B)
     assert namespace["cut"].n_pieces == 1
     assert abs(namespace["cut"].material_volume.sum() - 1.0) < 1e-12

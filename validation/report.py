@@ -155,14 +155,20 @@ def picture(emb, disp: np.ndarray, path: Path, title: str = "") -> Path | None:
     quiet_vtk()
     pv.OFF_SCREEN = True
     rest = emb.mesh.p.T
-    size = float(np.max(rest.max(0) - rest.min(0)))
-    dmax = float(np.max(np.linalg.norm(disp, axis=1))) if len(disp) else 0.0
-    scale = 0.0 if dmax == 0 else min(1.0, 0.1 * size / dmax) if dmax > 0.1 * size else \
-        0.1 * size / dmax
-    pts, tris = emb.surface(rest + scale * disp)
-    s = emb.material_surface()
-    dmag = np.linalg.norm(np.einsum("nk,nkd->nd", s.vertex_bary,
-                                    disp[s.element_nodes[s.vertex_element]]), axis=1)
+    if rest.shape[1] == 2:                                # a 2D mesh: its material triangles
+        from .two_d import picture_data
+
+        d = picture_data(emb, disp)
+        pts, tris, dmag, scale = d["points"], d["triangles"], d["dmag"], d["scale"]
+    else:
+        size = float(np.max(rest.max(0) - rest.min(0)))
+        dmax = float(np.max(np.linalg.norm(disp, axis=1))) if len(disp) else 0.0
+        scale = 0.0 if dmax == 0 else min(1.0, 0.1 * size / dmax) if dmax > 0.1 * size else \
+            0.1 * size / dmax
+        pts, tris = emb.surface(rest + scale * disp)
+        s = emb.material_surface()
+        dmag = np.linalg.norm(np.einsum("nk,nkd->nd", s.vertex_bary,
+                                        disp[s.element_nodes[s.vertex_element]]), axis=1)
     faces = np.hstack([np.full((len(tris), 1), 3), tris]).ravel()
     poly = pv.PolyData(np.asarray(pts, float), faces)
     poly.point_data["|u|"] = dmag
@@ -170,7 +176,8 @@ def picture(emb, disp: np.ndarray, path: Path, title: str = "") -> Path | None:
     p.add_mesh(poly, scalars="|u|", show_edges=True, edge_color="#444444", line_width=0.3,
                cmap="viridis", scalar_bar_args={"title": "|u|", "n_labels": 3})
     p.add_text(f"{title}  (displacement x {scale:.3g})", font_size=9)
-    p.view_vector((0.25, -0.35, 1.0), viewup=(0.0, 1.0, 0.0))
+    p.view_vector((0.0, 0.0, 1.0) if rest.shape[1] == 2 else (0.25, -0.35, 1.0),
+                  viewup=(0.0, 1.0, 0.0))
     p.camera.zoom(1.2)
     p.screenshot(str(path))
     p.close()
@@ -330,6 +337,12 @@ def _write(out: Path, reports: list[CaseReport], quick: bool, wall: float,
                 M.append(f"![{key}]({r.name}/{Path(r.files[key]).name})")
         M += ["", md_table(VARIANT_HEAD, variant_rows(r)), "",
               md_table(LEVEL_HEAD, level_rows(r)), "", f"Case wall time {r.wall:.1f} s.", ""]
+    if any(r.name.endswith("_2d") for r in reports):
+        from .two_d import section as two_d_section
+
+        two_html, two_md = two_d_section(quick)
+        H += ["<h2 id='two-dimensions'>Two dimensions: 2D against 3D</h2>", two_html]
+        M += ["## Two dimensions: 2D against 3D", "", two_md, ""]
     bench_html, bench_md = benchmarks_section(out, bench_dir)
     H += ["<h2 id='benchmarks'>Benchmarks</h2>", bench_html]
     M += ["## Benchmarks", "", bench_md, ""]

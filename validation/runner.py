@@ -37,6 +37,8 @@ CASES: tuple[str, ...] = (
     "cantilever", "pure_bending", "cut_patch_uniaxial", "cut_patch_bending", "cut_midspan",
     "split_shear", "split_moment", "layers", "edge_crack", "dcb", "free_fall", "nh_homogeneous",
     "elastica",
+    # two dimensions (cutfem.validation.two_d): plane stress, cut by segments, carved by polylines
+    "cantilever_2d", "split_shear_2d", "cut_midspan_2d", "edge_crack_2d", "kirsch_2d",
 )
 
 #: Half-width of the band around an expected rate that counts as agreement.

@@ -1,8 +1,9 @@
 """The report's section "Two dimensions": the 2D cases, and the 2D cantilever beside the 3D one.
 
-The 2D cases (:data:`CASES_2D`, modules ``validation.cases.*_2d``) run through
-:func:`validation.runner.run_case` like the 3D ones and the report shows them the same way
-(tables, convergence and accuracy-against-time plots), under their own heading. With nu = 0 a
+The 2D cases (:data:`CASES_2D`, the modules ``cases.*_2d`` listed in
+:data:`cutfem.validation.runner.CASES`) run through :func:`cutfem.validation.runner.run_case`
+like the 3D ones and the report shows them the same way (tables, convergence and
+accuracy-against-time plots; :func:`picture_data` draws their deformed material). With nu = 0 a
 beam's 3D solution is its plane-stress one, so the 3D suite's cut cantilevers keep their
 references in 2D; :func:`cantilever_comparison` runs the intact cantilever in both dimensions
 side by side (P2, the same cells in the beam's plane, element integration).
@@ -10,7 +11,10 @@ side by side (P2, the same cells in the beam's plane, element integration).
 
 from __future__ import annotations
 
+import html
 import time
+
+import numpy as np
 
 import cutfem
 from cutfem.fem import Problem
@@ -18,10 +22,11 @@ from cutfem.fem import Problem
 from .cases import _common as c
 from .cases import _common2d as c2
 from .cases.cantilever import REFERENCE as CANTILEVER_REFERENCE
+from .report_format import html_table, md_table
+from .runner import CASES
 
 #: The 2D cases, in report order.
-CASES_2D: tuple[str, ...] = ("cantilever_2d", "split_shear_2d", "cut_midspan_2d",
-                             "edge_crack_2d", "kirsch_2d")
+CASES_2D: tuple[str, ...] = tuple(n for n in CASES if n.endswith("_2d"))
 
 INTRO = ("Plane-stress plates cut by segments and carved by polylines (docs/two-dimensional.md). "
          "The cut cantilevers of the 3D suite keep their references (nu = 0 makes the 3D "
@@ -75,3 +80,39 @@ def comparison_table(rows: list[dict]) -> list[list[str]]:
              f"{r['error_3d']:.2e}", str(r["dofs_3d"]), f"{r['seconds_3d']:.2f}",
              f"{r['tip_2d']:.6f}", f"{r['error_2d']:.2e}", str(r["dofs_2d"]),
              f"{r['seconds_2d']:.2f}", f"{r['difference']:+.2e}"] for r in rows]
+
+
+def section(quick: bool = False) -> tuple[str, str]:
+    """(html, markdown) of the section "Two dimensions" (the comparison table; the 2D cases
+    themselves are ordinary cases of the report). A failure is shown, never raised."""
+    try:
+        rows = comparison_table(cantilever_comparison(quick))
+    except Exception as exc:                                     # report, do not hide
+        msg = f"2D / 3D cantilever comparison failed: {type(exc).__name__}: {exc}"
+        return f'<p class="failtext">{html.escape(msg)}</p>', f"**{msg}**"
+    text = (INTRO + " Cases: " + ", ".join(CASES_2D) + ". Below: the intact cantilever "
+            "(P2, element integration, direct solver) on the same cells in 3D (one cell "
+            "across the width) and in 2D; reference Timoshenko-Cowper "
+            f"{CANTILEVER_REFERENCE:.6f} mm.")
+    return (f"<p>{html.escape(text)}</p>" + html_table(COMPARISON_HEAD, rows),
+            text + "\n\n" + md_table(COMPARISON_HEAD, rows))
+
+
+def picture_data(emb, disp: np.ndarray) -> dict:
+    """What the report's picture draws for a 2D mesh (the twin of the 3D material surface):
+    the material's triangles at the deformed node positions (displacement scaled for view,
+    z = 0), ``|u|`` at their corners and the scale."""
+    rest = emb.mesh.p.T
+    disp = np.asarray(disp, dtype=float)
+    size = float(np.max(rest.max(0) - rest.min(0)))
+    dmax = float(np.max(np.linalg.norm(disp, axis=1))) if len(disp) else 0.0
+    scale = 0.0 if dmax == 0 else min(1.0, 0.1 * size / dmax) if dmax > 0.1 * size else \
+        0.1 * size / dmax
+    el, bary = emb.fragment_embedding()
+    corners = emb.copy_nodes[el]                                   # (k, 3)
+    x = np.einsum("kvi,kid->kvd", bary, (rest + scale * disp[:, :2])[corners])
+    u = np.einsum("kvi,kid->kvd", bary, disp[corners])
+    pts = np.zeros((3 * len(el), 3))
+    pts[:, :2] = x.reshape(-1, 2)
+    return {"points": pts, "triangles": np.arange(3 * len(el)).reshape(-1, 3),
+            "dmag": np.linalg.norm(u.reshape(-1, disp.shape[1]), axis=1), "scale": scale}

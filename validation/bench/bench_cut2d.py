@@ -8,7 +8,10 @@ Cases:
   (``2 n^2`` triangles; ``--sizes``, default up to 707, about one million triangles),
   ``EmbeddedMesh(mesh)``, one tilted line across the whole mesh;
 * ``fig1``: the paper's Fig. 1 sheet (128 triangles) and spiral cut (17 turns, 1020
-  segments); the paper reports 587 triangles in the final embedding mesh.
+  segments); the paper reports 587 triangles in the final embedding mesh;
+* ``fig1-scene`` (skip with ``--no-scene``): the whole scene ``docs/examples/fig1_cloth.toml``
+  (one second of hanging cloth, the spiral cut arriving at 0.05 s; a few minutes), run once:
+  CPU and wall time of the run and of its cut, Newton iterations.
 """
 
 from __future__ import annotations
@@ -17,12 +20,15 @@ import argparse
 import platform
 import resource
 import time
+from pathlib import Path
 
 import numpy as np
 from _results import scaling, write
 
 import cutfem
 from cutfem.examples import fig1_spiral
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "docs" / "examples"
 
 LINE = (np.array([[-0.1, 0.1234567], [1.1, 0.8765432]]), np.array([[0, 1]]))
 PAPER_FIG1 = {"triangles": 128, "after": 587}
@@ -66,11 +72,33 @@ def fig1_case(repeat: int) -> dict:
     return best
 
 
+def scene_case() -> dict:
+    """The Fig. 1 cloth scene, run once (its cut timed inside the run)."""
+    import tempfile
+
+    scene = cutfem.Scene.from_toml(EXAMPLES / "fig1_cloth.toml")
+    with tempfile.TemporaryDirectory() as tmp:
+        res, c_run, w_run = _timed(lambda: scene.run(out=Path(tmp) / "fig1",
+                                                     progress="quiet"))
+    s = res.summary
+    cut = s["cuts"][0]
+    return {"case": "fig1-scene", "triangles": int(s["counts"]["original_elements"]),
+            "cut_triangles": int(s["counts"].get("cut_elements", 0)),
+            "elements": int(cut["elements"]), "pieces": int(cut["pieces"]),
+            "mesh_cpu_s": 0.0, "embed_cpu_s": 0.0, "cut_cpu_s": float("nan"),
+            "cut_wall_s": float(cut.get("seconds", float("nan"))),
+            "total_cpu_s": c_run, "total_wall_s": w_run,
+            "steps": int(s["solve"]["steps"]),
+            "newton_iterations": int(sum(n.get("iterations", 0) for n in s["newton"]))}
+
+
 def main(argv=None) -> list[dict]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="runs per case (best reported)")
     parser.add_argument("--sizes", type=int, nargs="+", default=[100, 250, 500, 707],
                         help="squares per side of the line cases")
+    parser.add_argument("--no-scene", action="store_true",
+                        help="skip the Fig. 1 scene (a few minutes)")
     args = parser.parse_args(argv)
     print(f"machine: {platform.machine()} {platform.processor() or ''}, python "
           f"{platform.python_version()}")
@@ -78,6 +106,8 @@ def main(argv=None) -> list[dict]:
               f"{'embed':>6s} {'cut cpu':>8s} {'cut wall':>8s} {'total':>7s}")
     print(header)
     rows = [fig1_case(args.repeat)] + [line_case(n, args.repeat) for n in args.sizes]
+    if not args.no_scene:
+        rows.append(scene_case())
     for r in rows:
         print(f"{r['case']:9s} {r['triangles']:9d} {r['cut_triangles']:6d} {r['elements']:9d} "
               f"{r['mesh_cpu_s']:6.2f} {r['embed_cpu_s']:6.2f} {r['cut_cpu_s']:8.3f} "
