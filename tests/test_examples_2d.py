@@ -92,3 +92,19 @@ def test_fig1_ribbon_unwinds(tmp_path):
     assert np.isclose(mat.area, 1.0, rtol=1e-9)                     # all the sheet is there
     assert main(["render", str(out), "--out", str(tmp_path / "fig1.png")]) == 0
     assert Path(tmp_path / "fig1.png").stat().st_size > 10_000
+
+
+def test_scene_bending_key_builds_the_term_on_membranes_only(tmp_path):
+    from cutfem.errors import SceneError
+    d = _fig1(0.004)
+    d.pop("cut")
+    d["planar"]["bending"] = 1e-4
+    res = Scene(copy.deepcopy(d), base_dir=EXAMPLES).run(out=tmp_path / "bent",
+                                                          progress="quiet")
+    assert "bending" in res.effects
+    (term,) = [t for t in res.problem.terms if t.name == "bending"]
+    assert term.energy(res.u) >= 0
+    d["planar"]["model"] = "plane-stress"
+    d["load"][0]["acceleration"] = [0.0, -9.81]
+    with pytest.raises(SceneError, match="planar.bending"):
+        Scene(d, base_dir=EXAMPLES)

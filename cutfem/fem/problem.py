@@ -22,6 +22,7 @@ import scipy.sparse as sp
 
 from ..errors import CutfemError, SingularSystemError, SolverError
 from .assembly import Discretization, ElasticAssembler, Evaluation
+from .bending import Bending
 from .dirichlet import DirichletCondition, combine, material_touching
 from .loads import (
     Gravity,
@@ -199,6 +200,11 @@ class Problem:
         is nonlinear (Newton). ``rest_length`` may be one value or one per spring.
         """
         return self._add(Spring(a, b, stiffness, rest_length))
+
+    def add_bending(self, stiffness: float | None = None) -> Bending:
+        """Bending of a P1 membrane sheet (:mod:`cutfem.fem.bending`), stiffness ``D``
+        (default ``E t^3 / (12 (1 - nu^2))``)."""
+        return self._add(Bending(stiffness))
 
     def _add(self, eff):
         self.effects.append(eff)

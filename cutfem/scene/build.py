@@ -25,8 +25,8 @@ from ..fem.planar import planar
 from .specs import CutSpec, RegionSpec, SceneSpec, SpringLoad, scene_to_dict
 
 #: Names of every effect a scene can build, in the order ``summary.json`` lists them.
-EFFECTS = ("elasticity", "dirichlet", "gravity", "traction", "point_load", "spring", "mass",
-           "newton", "cut", "carve", "progressive_cut", "probe")
+EFFECTS = ("elasticity", "dirichlet", "gravity", "traction", "point_load", "spring", "bending",
+           "mass", "newton", "cut", "carve", "progressive_cut", "probe")
 
 
 @dataclass
@@ -208,6 +208,9 @@ def build_problem(spec: SceneSpec, emb, log: BuildLog) -> Problem:
         kwargs["thickness"] = spec.planar.thickness
     prob = Problem(emb, material, order=d.order, integration=d.integration, **kwargs)
     log.add("elasticity")
+    if spec.planar is not None and spec.planar.bending is not None:
+        prob.add_bending(spec.planar.bending)
+        log.add("bending")
     h = mean_edge_length(emb.base_mesh)
     bounds = prob.bounds
     for i, bc in enumerate(spec.boundary):

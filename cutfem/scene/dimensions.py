@@ -42,6 +42,11 @@ def _check_region(ctx: Context, r, dim: int, key: str) -> None:
 def check_dimensions(v: dict, ctx: Context) -> None:
     """Points have the mesh's dimension, vectors the model's components; defaults filled."""
     dim, comps = scene_dimensions(v)
+    planar = v["planar"]
+    if planar is not None and planar.bending is not None and (
+            planar.model != "membrane" or v["discretization"].order != 1):
+        ctx.error("planar.bending", "bending is a term of P1 membranes (model = \"membrane\", "
+                  "discretization.order = 1)")
     box = v["mesh"].box
     if box is not None and len(box.size) != dim:
         need = "no [planar] section" if dim == 2 else "a [planar] section (the 2D model)"

@@ -414,6 +414,9 @@ PLANAR = Table({
                  doc="plane-stress, plane-strain (two displacement components) or membrane "
                  "(three: the sheet moves in space)"),
     "thickness": Key(_POSITIVE, default=1.0, doc="thickness of the plate or sheet"),
+    "bending": Key(Number(min=0.0), doc="bending stiffness D of a membrane (moment per unit "
+                   "length per unit curvature; a plate's is E t^3 / (12 (1 - nu^2))); none: "
+                   "no bending (cutfem.fem.bending)"),
 }, cls=PlanarSpec)
 
 OUTPUT = Table({

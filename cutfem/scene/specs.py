@@ -225,6 +225,7 @@ class PlanarSpec:
 
     model: str = "plane-stress"
     thickness: float = 1.0
+    bending: float | None = None
 
 
 @dataclass(frozen=True)
