@@ -21,6 +21,7 @@ import scipy.sparse as sp
 import skfem
 
 from ..errors import SolverError
+from ..resources import building, format_count
 from .materials import Deformation, Material
 from .quadrature import QuadratureSet, element_geometry, shape_functions
 
@@ -94,12 +95,21 @@ class Discretization:
     def pattern(self) -> CSRPattern:
         """The CSR pattern of the stiffness matrix (built on first use, then cached)."""
         if self._pattern is None:
-            self._pattern = CSRPattern(self.element_dofs, self.n_scalar, self.components)
+            with building(f"the stiffness pattern of {format_count(self.n_elements)} elements"):
+                self._pattern = CSRPattern(self.element_dofs, self.n_scalar, self.components)
         return self._pattern
 
     def node_displacements(self, u: np.ndarray) -> np.ndarray:
         """Displacements of the mesh nodes, shape (n_nodes, components)."""
         return np.asarray(u).reshape(-1, self.components)[: self.n_nodes]
+
+    def node_positions(self, u: np.ndarray) -> np.ndarray:
+        """Deformed positions of the mesh nodes, (n_nodes, components): a sheet's rest
+        positions (two coordinates) get z = 0."""
+        p = self.mesh.p.T
+        rest = np.zeros((len(p), self.components))
+        rest[:, : p.shape[1]] = p
+        return rest + self.node_displacements(u)
 
     def evaluate(self, elements: np.ndarray, bary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Shape functions at points given by (element, barycentric coordinates (n, dim + 1)).

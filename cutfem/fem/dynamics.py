@@ -243,7 +243,7 @@ class Dynamics:
             self._labels = labels = piece_labels(p.emb)
             scalar = np.zeros(p.disc.n_scalar, dtype=np.int64)
             scalar[p.disc.element_dofs] = labels[:, None]
-            self._piece_of_dof = np.repeat(scalar, 3)
+            self._piece_of_dof = np.repeat(scalar, p.disc.components)
             self._n_pieces = int(labels.max()) + 1 if len(labels) else 0
         return self._piece_of_dof
 

@@ -18,6 +18,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..errors import SolverError
+from ..resources import building, format_count
+from .footprint import linear_solve_footprint
 
 SOLVERS = ("auto", "amg", "direct", "cg", "gmres", "minres")
 
@@ -38,7 +40,12 @@ AMG_OPTIONS = {
 
 @dataclass
 class LinearSolveInfo:
-    """Statistics of one linear solve."""
+    """Statistics of one linear solve.
+
+    ``setup_time`` is the AMG hierarchy's setup (zero when a kept one was reused) or, for
+    ``method = "direct"``, the sparse LU factorization; ``solve_time`` the Krylov iterations or
+    the triangular solves and the residual check.
+    """
 
     method: str
     iterations: int = 0
@@ -70,8 +77,7 @@ class AMGPreconditioner:
     near_null : ndarray (n, k), optional
         Near-null space (rigid-body modes).
     blocks : bool or int
-        Build the hierarchy on blocks (BSR) of this size (``True``: 3, the 3D components; 2
-        for a plate in its plane); requires ``n % size == 0``. False or 0: no blocks.
+        BSR blocks of this size (``True``: 3; 2 in the plane; 0: none); ``n`` a multiple.
     options : dict, optional
         Options of ``pyamg.smoothed_aggregation_solver`` (default :data:`AMG_OPTIONS`).
 
@@ -211,30 +217,32 @@ class AMGCache:
 
 def _direct(A, b, nb):
     """SuperLU without pivoting first (the tangent is usually symmetric positive definite, and
-    threshold pivoting wrecks the fill-reducing ordering; figures in docs/performance.md), then
-    with the default threshold pivoting if that fails (indefinite tangents)."""
+    threshold pivoting wrecks the fill-reducing ordering: a cut P2 beam took 23 s instead of
+    0.6 s), then with the default threshold pivoting if that fails (indefinite tangents).
+
+    Returns the solution, its true relative residual and the seconds spent factorizing."""
     A = A.tocsc()
-    x, res = None, np.inf
+    x, res, factorization = None, np.inf, 0.0
     for opts in ({"diag_pivot_thresh": 0.0, "options": {"SymmetricMode": True}}, {}):
+        t0 = time.perf_counter()
         try:
             lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", **opts)
         except RuntimeError as exc:
             if opts:
                 continue
             raise SolverError(f"direct solver failed: {exc}") from None
+        finally:
+            factorization += time.perf_counter() - t0
         x = lu.solve(b)
         res = _residual(A, x, b, nb) if np.all(np.isfinite(x)) else np.inf
         if res <= 1e-8:
             break
-    return x, res
+    return x, res, factorization
 
 
 def block_size(blocks: bool | int) -> int:
-    """The AMG block size of a ``blocks`` argument: ``True`` is 3 (the 3D components), an
-    integer is itself, ``False`` is 1 (no blocks)."""
-    if isinstance(blocks, (bool, np.bool_)):
-        return 3 if blocks else 1
-    return max(1, int(blocks))
+    """AMG block size of ``blocks``: ``True`` 3 (3D components), ``False`` 1 (none), an int."""
+    return (3 if blocks else 1) if isinstance(blocks, (bool, np.bool_)) else max(1, int(blocks))
 
 
 def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
@@ -258,8 +266,7 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
     maxiter : int
         Largest number of Krylov iterations.
     blocks : bool or int
-        Use blocks (BSR) in the AMG: ``True`` 3x3, an int that size; requires ``n`` to be a
-        multiple of it and node-complete DOFs.
+        AMG blocks (BSR): ``True`` 3x3, an int that size (``n`` a multiple, node-complete).
     accept : float
         Largest true relative residual accepted after the fallbacks; beyond it SolverError.
     x0 : ndarray (n,), optional
@@ -286,8 +293,10 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
     info = LinearSolveInfo(method)
     if method == "direct":
         t0 = time.perf_counter()
-        x, info.residual = _direct(A, b, nb)
-        info.setup_time = time.perf_counter() - t0
+        with building(f"direct solve of {format_count(n)} unknowns (SuperLU)",
+                      linear_solve_footprint(n, A.nnz, "direct").peak):
+            x, info.residual, info.setup_time = _direct(A, b, nb)
+        info.solve_time = time.perf_counter() - t0 - info.setup_time
         if not (info.residual <= accept):
             raise SolverError(f"direct solve: true relative residual {info.residual:.3g} "
                               "(singular matrix?)")
@@ -364,7 +373,9 @@ def _iterative(A, b, nb, method, near_null, rtol, maxiter, blocks, accept, x0, c
             if ok and 2 * it > cache.fresh_iterations + cache.budget():
                 cache.stale = True            # drifting towards the budget: rebuild next time
         if not ok:
-            P = AMGPreconditioner(A, near_null, blocks)
+            with building(f"AMG hierarchy of {format_count(n)} unknowns",
+                          linear_solve_footprint(n, A.nnz, method).peak):
+                P = AMGPreconditioner(A, near_null, blocks)
             info.setup_time = P.setup_time
             t0 = time.perf_counter()
             Amv = P.A

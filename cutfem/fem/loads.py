@@ -132,9 +132,7 @@ class Traction:
                 raise InputError(f"traction: gradient must have shape ({m}, {disc.dim}), got "
                                  f"{G.shape}")
             G = G.reshape(m, disc.dim)
-        if hasattr(surface, "segments"):
-            return LoadTerm("traction", segment_load(disc, surface, ids, t0, G))
-        return LoadTerm("traction", surface_load(disc, surface, ids, t0, G))
+        return LoadTerm("traction", boundary_load(disc, surface, ids, t0, G))
 
 
 def component_vector(values, m: int, what: str) -> np.ndarray:
@@ -145,6 +143,14 @@ def component_vector(values, m: int, what: str) -> np.ndarray:
     if v.size != m:
         raise InputError(f"{what} must have {m} components, got {v.size}")
     return v
+
+
+def boundary_load(disc: Discretization, surface, ids, t0, G=None) -> np.ndarray:
+    """Load vector of the traction ``t0 + G x`` over the material surface's triangles ``ids``
+    (3D) or its boundary segments ``ids`` (2D)."""
+    if hasattr(surface, "segments"):
+        return segment_load(disc, surface, ids, t0, G)
+    return surface_load(disc, surface, ids, t0, G)
 
 
 def segment_load(disc: Discretization, boundary, seg_ids, t0, G=None) -> np.ndarray:

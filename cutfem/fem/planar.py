@@ -353,6 +353,21 @@ def _positive_part(S: np.ndarray) -> np.ndarray:
     return (V * np.maximum(w, 0.0)[..., None, :]) @ np.swapaxes(V, -1, -2)
 
 
+def check_model(material: Material, dim: int, thickness: float) -> int:
+    """The displacement components of ``material`` on a ``dim``-D mesh (3 for a 3D material, the
+    2D model's otherwise), or a CutfemError when the material does not fit the mesh."""
+    is_planar = isinstance(material, PlanarMaterial)
+    if dim == 2 and not is_planar:
+        raise CutfemError(f"a 2D mesh needs a 2D model of the material: "
+                          f"cutfem.fem.planar({material.name!r} material, 'plane-stress' | "
+                          "'plane-strain' | 'membrane')")
+    if dim == 3 and is_planar:
+        raise CutfemError(f"the 2D model {material.name} needs a 2D mesh")
+    if dim == 3 and thickness != 1.0:
+        raise CutfemError("thickness is for 2D meshes (plates and sheets)")
+    return material.components if is_planar else 3
+
+
 def planar(material: Material, model: str, projected: bool = False) -> PlanarMaterial:
     """The 3D ``material`` (linear, St. Venant-Kirchhoff or Neo-Hookean) in a 2D ``model``
     (``projected``: see :class:`PlanarMaterial`)."""

@@ -14,33 +14,26 @@ Example
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import CutfemError, SingularSystemError, SolverError
+from ..errors import CutfemError, CutfemWarning, SingularSystemError, SolverError
 from .assembly import Discretization, ElasticAssembler, Evaluation
 from .bending import Bending
-from .dirichlet import DirichletCondition, combine, material_touching
-from .loads import (
-    Gravity,
-    LoadTerm,
-    PointLoad,
-    Spring,
-    SpringTerm,
-    Traction,
-    segment_load,
-    surface_load,
-)
+from .dirichlet import DirichletCondition, combine, holdings, material_touching
+from .footprint import building_problem
+from .loads import Gravity, LoadTerm, PointLoad, Spring, SpringTerm, Traction, boundary_load
 from .materials import Material
 from .newton import NewtonStats
 from .pieces import check_support, near_null_space, piece_labels
-from .planar import PlanarMaterial
+from .planar import check_model
 from .quadrature import fragment_quadrature, shape_functions, stiffness_quadrature
-from .regions import mesh_bounds, select_segments, select_triangles
-from .stepping import DofPartition, LoadSteps
+from .regions import mesh_bounds
+from .stepping import DofPartition, LoadSteps, free_block_size
 from .transfer import transfer_dofs
 
 #: Default floor of the integrated volume of a copy, as a fraction of its tetrahedron's volume.
@@ -67,7 +60,8 @@ class StaticResult:
     linear_iterations : list[int]
         Krylov iterations of every linear solve.
     timings : dict
-        Seconds per stage: setup, assembly, amg_setup, solve, line_search, total.
+        Seconds per stage (:func:`cutfem.fem.stepping.solver_timings`): assembly, amg_setup,
+        factorization, solve, line_search, setup, total.
     dropped_pieces : list[int]
         Pieces without support that were fixed at zero (``free_pieces="drop"``).
     energy : float
@@ -85,6 +79,16 @@ class StaticResult:
     dropped_pieces: list = field(default_factory=list)
     energy: float = float("nan")
     reactions: np.ndarray | None = None
+
+
+def _idle_text(idle: list[int]) -> str:
+    """The clause of a message that names the Dirichlet conditions holding no material."""
+    if not idle:
+        return ""
+    many = len(idle) > 1
+    return (f"; dirichlet condition{'s' if many else ''} {', '.join(map(str, idle))} "
+            f"hold{'' if many else 's'} no material (no copy whose material reaches the "
+            "region has a DOF in it)")
 
 
 class Problem:
@@ -105,11 +109,8 @@ class Problem:
     chunk : int, optional
         Elements per batch of the element kernels.
     thickness : float
-        A 2D mesh is a plate or a sheet of this thickness (see :mod:`cutfem.fem.planar`).
-
-    On a 2D mesh the material must be a 2D model, ``cutfem.fem.planar(material, model)`` with
-    ``model`` ``"plane-stress"``, ``"plane-strain"`` (two displacement components) or
-    ``"membrane"`` (three: a sheet moving in space).
+        A 2D mesh is a plate or a sheet of this thickness; its material is then a 2D model,
+        ``cutfem.fem.planar(material, "plane-stress" | "plane-strain" | "membrane")``.
     """
 
     def __init__(self, emb, material: Material, order: int = 1, integration: str = "element",
@@ -118,16 +119,7 @@ class Problem:
         t0 = time.perf_counter()
         if not isinstance(material, Material):
             raise CutfemError(f"material must be a cutfem.fem Material, got {type(material)}")
-        dim = emb.mesh.p.shape[0]
-        planar_model = isinstance(material, PlanarMaterial)
-        if dim == 2 and not planar_model:
-            raise CutfemError(f"a 2D mesh needs a 2D model of the material: "
-                              f"cutfem.fem.planar({material.name!r} material, 'plane-stress' | "
-                              "'plane-strain' | 'membrane')")
-        if dim == 3 and planar_model:
-            raise CutfemError(f"the 2D model {material.name} needs a 2D mesh")
-        if dim == 3 and thickness != 1.0:
-            raise CutfemError("thickness is for 2D meshes (plates and sheets)")
+        components = check_model(material, emb.mesh.p.shape[0], thickness)
         if not (0.0 <= min_fraction <= 1.0):
             raise CutfemError(f"min_fraction must lie in [0, 1], got {min_fraction}")
         self.emb = emb
@@ -136,15 +128,16 @@ class Problem:
         self.integration = integration
         self.min_fraction = float(min_fraction)
         self.thickness = float(thickness)
-        self.disc = Discretization(emb.mesh, self.order,
-                                   material.components if planar_model else 3, self.thickness)
-        self.quad = stiffness_quadrature(emb, self.order, integration, self.min_fraction)
-        self.elastic = ElasticAssembler(self.disc, material, self.quad, chunk=chunk)
+        with building_problem(emb.n_nodes, emb.n_elements, self.order):
+            self.disc = Discretization(emb.mesh, self.order, components, self.thickness)
+            self.quad = stiffness_quadrature(emb, self.order, integration, self.min_fraction)
+            self.elastic = ElasticAssembler(self.disc, material, self.quad, chunk=chunk)
         self.bounds = mesh_bounds(emb.mesh.p.T)
         self.dirichlet: list[DirichletCondition] = []
         self.effects: list = []
         self._terms = None
         self._surface = None
+        self._touching = None
         self.setup_time = time.perf_counter() - t0
 
     # ---------------------------------------------------------------- specification
@@ -202,8 +195,7 @@ class Problem:
         return self._add(Spring(a, b, stiffness, rest_length))
 
     def add_bending(self, stiffness: float | None = None) -> Bending:
-        """Bending of a P1 membrane sheet (:mod:`cutfem.fem.bending`), stiffness ``D``
-        (default ``E t^3 / (12 (1 - nu^2))``)."""
+        """Bending stiffness ``D`` of a P1 membrane sheet (:mod:`cutfem.fem.bending`)."""
         return self._add(Bending(stiffness))
 
     def _add(self, eff):
@@ -296,9 +288,33 @@ class Problem:
         """Constrained vector DOFs and their values (at load factor 1)."""
         if not self.dirichlet:
             return np.zeros(0, dtype=np.int64), np.zeros(0)
-        touching = material_touching(self.emb, self.disc, self.bounds)
-        return combine(self.dirichlet, self.disc.doflocs, self.bounds, touching,
+        return combine(self.dirichlet, self.disc.doflocs, self.bounds, self._material_touching(),
                        self.disc.components)
+
+    def _material_touching(self):
+        """:func:`~cutfem.fem.dirichlet.material_touching` of this problem (computed once)."""
+        if self._touching is None:
+            self._touching = (material_touching(self.emb, self.disc, self.bounds),)
+        return self._touching[0]
+
+    def dirichlet_holdings(self) -> list[dict[int, int]]:
+        """Per Dirichlet condition (in the order added): piece -> vector DOFs of it held.
+
+        An empty dict marks a condition that holds no material (see
+        :func:`cutfem.fem.dirichlet.holdings`).
+        """
+        if not self.dirichlet:
+            return []
+        labels = piece_labels(self.emb)
+        dof_piece = np.full(self.disc.n_scalar, -1, dtype=np.int64)
+        dof_piece[self.disc.element_dofs.ravel()] = np.repeat(labels,
+                                                              self.disc.element_dofs.shape[1])
+        return holdings(self.dirichlet, self.disc.doflocs, self.bounds,
+                        self._material_touching(), dof_piece, self.disc.components)
+
+    def idle_dirichlet(self) -> list[int]:
+        """Indices of the Dirichlet conditions that hold no material."""
+        return [i for i, held in enumerate(self.dirichlet_holdings()) if not held]
 
     def support(self, fixed: np.ndarray | None = None):
         """The support check of the pieces (see :func:`cutfem.fem.pieces.check_support`)."""
@@ -324,37 +340,33 @@ class Problem:
         """
         t0 = np.zeros(self.disc.components)
         t0[component] = 1.0
-        if hasattr(self.surface, "segments"):
-            ids = select_segments(self.surface, region, normal, bounds=self.bounds)
-            f = segment_load(self.disc, self.surface, ids, t0)
-        else:
-            tri = select_triangles(self.surface, region, normal, bounds=self.bounds)
-            f = surface_load(self.disc, self.surface, tri, t0)
+        ids = Traction(region, t0, normal=normal).select(self.surface, self.bounds)
+        f = boundary_load(self.disc, self.surface, ids, t0)
         return float(f @ u) / float(f.sum())
 
     def node_positions(self, u: np.ndarray) -> np.ndarray:
-        """Deformed positions of the mesh nodes, (n_nodes, components) (a sheet's rest
-        positions have z = 0)."""
-        p = self.emb.mesh.p.T
-        m = self.disc.components
-        if p.shape[1] < m:
-            p = np.column_stack([p, np.zeros((len(p), m - p.shape[1]))])
-        return p + self.disc.node_displacements(u)
+        """Deformed positions of the mesh nodes, (n_nodes, components)."""
+        return self.disc.node_positions(u)
 
     # ---------------------------------------------------------------- solve
     def partition(self, free_pieces: str = "error") -> DofPartition:
         """Constrained and free DOFs of a static solve, after the support check of the pieces.
 
         ``free_pieces="error"`` raises :class:`~cutfem.errors.SingularSystemError` naming the
-        pieces whose rigid motions the constraints do not remove; ``"drop"`` fixes them at zero
-        and lists them in ``dropped_pieces``.
+        pieces whose rigid motions the constraints do not remove (and the Dirichlet conditions
+        that hold no material); ``"drop"`` fixes them at zero and lists them in
+        ``dropped_pieces``. A Dirichlet condition that holds no material in a well-posed
+        problem gives a :class:`~cutfem.errors.CutfemWarning`.
         """
         fixed, values = self.constraints()
         report = self.support(fixed)
+        idle = self.idle_dirichlet()
         dropped = []
         if report.unsupported:
             if free_pieces == "error":
-                raise SingularSystemError(report.message(), pieces=report.unsupported)
+                raise SingularSystemError(report.message() + _idle_text(idle),
+                                          pieces=report.unsupported,
+                                          free_modes=report.free_modes, idle_conditions=idle)
             if free_pieces != "drop":
                 raise CutfemError(f"free_pieces must be 'error' or 'drop', got {free_pieces!r}")
             dropped = list(report.unsupported)
@@ -371,14 +383,13 @@ class Problem:
         free = np.flatnonzero(is_free)
         if len(free) == 0:
             raise SolverError("every DOF is constrained")
-        return DofPartition(fixed, values, free, self.block_size(is_free), dropped)
+        if idle:
+            warnings.warn(_idle_text(idle).lstrip("; "), CutfemWarning, stacklevel=3)
+        return DofPartition(fixed, values, free, self.block_size(is_free), dropped, idle)
 
     def block_size(self, is_free: np.ndarray) -> int:
-        """The AMG block size for a free-DOF mask: the components when every scalar DOF is
-        free or fixed as a whole, else 0 (no blocks)."""
-        m = self.disc.components
-        per = is_free.reshape(-1, m)
-        return m if bool(np.all(per.all(axis=1) == per.any(axis=1))) else 0
+        """The AMG block size of a free-DOF mask (:func:`~cutfem.fem.stepping.free_block_size`)."""
+        return free_block_size(is_free, self.disc.components)
 
     def null_space(self, free: np.ndarray) -> np.ndarray:
         """Rigid-body modes restricted to the free DOFs (AMG near-null space)."""
@@ -452,7 +463,7 @@ class Problem:
                             residuals=[r for st in steps for r in st.residuals], steps=steps,
                             iterations=sum(len(st.linear_iterations) for st in steps),
                             linear_iterations=[i for st in steps for i in st.linear_iterations],
-                            timings=run.timings.as_dict(), dropped_pieces=run.dropped_pieces,
+                            timings=run.solver_timings, dropped_pieces=run.dropped_pieces,
                             energy=float(E), reactions=reactions)
 
     def transfer(self, values: np.ndarray, target: Problem) -> np.ndarray:
@@ -475,8 +486,7 @@ class Problem:
         d = self.disc
         if self.order == 1:
             q = fragment_quadrature(self.emb, 1)
-            m = d.load_vector(q, np.full((len(q.w), d.components), rho))
-            return m
+            return d.load_vector(q, np.full((len(q.w), d.components), rho))
         q = fragment_quadrature(self.emb, 5)
 
         phi, _ = shape_functions(2, q.X)

@@ -95,11 +95,9 @@ __all__ = [
 def _finish_box_mesh(v: dict, path: str, ctx: Context) -> dict:
     dim = len(v["size"])
     if any(s <= 0 for s in v["size"]):
-        ctx.error(join_path(path, "size"), f"expected {dim} positive numbers, got "
-                  f"{list(v['size'])}")
+        ctx.error(join_path(path, "size"), f"expected {dim} positive numbers, got {v['size']}")
     if len(v["cells"]) != dim:
-        ctx.error(join_path(path, "cells"), f"expected {dim} integers (one per size), got "
-                  f"{len(v['cells'])}")
+        ctx.error(join_path(path, "cells"), f"expected {dim} integers, got {len(v['cells'])}")
     patterns = PATTERNS_2D if dim == 2 else PATTERNS
     if v["pattern"] is None:
         v["pattern"] = patterns[0] if dim == 2 else "6tet"
@@ -110,6 +108,13 @@ def _finish_box_mesh(v: dict, path: str, ctx: Context) -> dict:
         v["origin"] = (0.0,) * dim
     elif len(v["origin"]) != dim:
         ctx.error(join_path(path, "origin"), f"expected {dim} numbers, got {len(v['origin'])}")
+    return v
+
+
+def _finish_mesh(v: dict, path: str, ctx: Context) -> dict:
+    if v["orient"] and v["box"] is not None:
+        ctx.error(join_path(path, "orient"), "only applies to mesh.file (a generated box has "
+                  "no inverted tetrahedra)")
     return v
 
 
@@ -196,8 +201,7 @@ def _finish_segments(v: dict, path: str, ctx: Context) -> dict:
     for i, seg in enumerate(v["segments"]):
         bad = [j for j in seg if j >= n]
         if bad:
-            ctx.error(f"{path}.segments[{i}]", f"index {bad[0]} out of range: there are {n} "
-                      "points")
+            ctx.error(f"{path}.segments[{i}]", f"index {bad[0]} out of range ({n} points)")
         elif seg[0] == seg[1]:
             ctx.error(f"{path}.segments[{i}]", f"expected 2 distinct indices, got {list(seg)}")
     return v
@@ -243,7 +247,10 @@ def _finish_output(out: OutputSpec, v: dict, ctx: Context) -> OutputSpec:
         ctx.error("output.p2_output", "needs discretization.order = 2")
     if "velocity" in (out.fields or ()) and not dynamic:
         ctx.error("output.fields", "velocity is only available in dynamics (a [time] section)")
-    if not out.fields:
+    if out.fields is not None and not out.fields:
+        ctx.error("output.fields", "an empty list would write no fields; leave the key out to "
+                  "write all of them, or name at least one of " + ", ".join(OUTPUT_FIELDS))
+    if out.fields is None:
         fields = tuple(f for f in OUTPUT_FIELDS if dynamic or f != "velocity")
         out = dataclasses.replace(out, fields=fields)
     return out
@@ -277,8 +284,7 @@ REGION = Table({
     }, cls=BoxRegionSpec, finish=_finish_box_region), doc="the nodes inside an axis-aligned box"),
     "plane": Key(Table({
         "point": Key(vector(), required=True, doc="a point on the plane (a line in 2D)"),
-        "normal": Key(vector(nonzero=True), required=True, doc="the plane's normal (any "
-                      "length)"),
+        "normal": Key(vector(nonzero=True), required=True, doc="the plane's normal"),
     }, cls=PlaneRegionSpec), doc="the nodes on a plane"),
     "tolerance": Key(Number(min=0.0), default=1e-6, doc="distance tolerance, as a fraction of "
                      "the mean edge length of the mesh"),
@@ -300,7 +306,10 @@ MESH = Table({
     }, cls=BoxMeshSpec, finish=_finish_box_mesh), doc="a generated box mesh"),
     "file": Key(FilePath(), doc="a tetrahedral mesh file in any format meshio reads (a "
                 "planar triangle mesh for a 2D scene)"),
-}, cls=MeshSpec, one_of=(("box", "file"),))
+    "orient": Key(Boolean(), default=False, doc="reorder the nodes of inverted tetrahedra "
+                  "(clockwise triangles of a planar mesh) of the file (otherwise they are an "
+                  "error)"),
+}, cls=MeshSpec, one_of=(("box", "file"),), finish=_finish_mesh)
 
 MATERIAL = Table({
     "model": Key(String(MODELS, MODEL_ALIASES), default="linear",
