@@ -5,6 +5,7 @@ The cutting algorithm is that of Sifakis, Der and Fedkiw, "Arbitrary cutting of 
 tetrahedralized objects" (SCA 2007), with every topological decision made in exact arithmetic.
 """
 
+from . import study as study  # callable: cutfem.study(...) runs a study
 from .box_meshes import box_mesh
 from .cutting.embedded import EmbeddedMesh
 from .cutting.embedded2d import EmbeddedMesh2D

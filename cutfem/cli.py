@@ -1,7 +1,8 @@
 """The ``cutfem`` command line (``docs/cli.md``).
 
 Subcommands: ``run`` (a scene file, see ``docs/scene.md``), ``render`` (a picture of a run's
-output), ``cut`` (cut or carve a mesh with a surface and write VTK files).
+output), ``cut`` (cut or carve a mesh with a surface and write VTK files), ``report`` (the
+validation report), ``study`` (a parameter study, see ``docs/study.md``).
 
 Exit status 0 on success, 2 on bad input, an input or output file that cannot be read or
 written, a failed simulation or a run that does not fit in memory, with a one-line message on
@@ -12,6 +13,7 @@ stderr (never a traceback for a user error), 1 for an unexpected internal failur
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -63,6 +65,9 @@ def _cmd_run(args) -> int:
     from .scene import Scene
 
     scene = Scene.from_toml(args.scene)
+    if args.format:                          # overrides the scene's output.format
+        scene.spec = dataclasses.replace(
+            scene.spec, output=dataclasses.replace(scene.spec.output, format=args.format))
     out = Path(args.out)
     make_parent_dir(args.out, "--out")
     progress = _progress(args)
@@ -88,13 +93,39 @@ def _cmd_render(args) -> int:
     return 0
 
 
+def _cmd_study(args) -> int:
+    from .study import run_study
+
+    scheduler = "serial" if args.serial else args.scheduler
+    r = run_study(args.study, out=args.out, scheduler=scheduler, workers=args.workers,
+                  progress=_progress(args))
+    if not args.quiet:
+        failed = f", {r.failed} failed (see the error column)" if r.failed else ""
+        print(f"cutfem: wrote {r.out}: {len(r.rows)} variant(s){failed}; {r.computed} run on "
+              f"{r.scheduler}, {r.cached} cached; {r.wall:.1f} s")
+    return 0
+
+
 def _cmd_report(args) -> int:
     from .validation.report import build_report
 
-    path = build_report(args.out, quick=args.quick, progress=not args.quiet)
+    scheduler = args.scheduler or ("local" if args.workers else "serial")
+    path = build_report(args.out, quick=args.quick, progress=not args.quiet,
+                        scheduler=scheduler, workers=args.workers)
     if not args.quiet:
         print(f"cutfem: wrote {path}")
     return 0
+
+
+def _positive(text: str) -> int:
+    """An argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -119,6 +150,8 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run a scene file (docs/scene.md) and write its outputs")
     r.add_argument("scene", help="scene file (TOML)")
     r.add_argument("--out", required=True, help="output directory (replaced atomically)")
+    r.add_argument("--format", choices=("vtk", "xdmf"), help="the volume series as VTU + PVD "
+                   "files or as XDMF + HDF5 (default: the scene's output.format)")
     _quiet_verbose(r, "print nothing on success, no bars, no warnings",
                    "one line per stage on stderr")
     r.set_defaults(func=_cmd_run)
@@ -140,7 +173,25 @@ def build_parser() -> argparse.ArgumentParser:
                    "plots, VTK files of every case)")
     v.add_argument("--quick", action="store_true", help="fewer and smaller meshes (for CI)")
     _quiet_verbose(v, "print nothing on success, no bars")
+    x = v.add_mutually_exclusive_group()
+    x.add_argument("--workers", type=_positive, metavar="N", help="run the cases on a local "
+                   "Dask cluster of N worker processes (default: serially, in this process)")
+    x.add_argument("--scheduler", metavar="ADDRESS", help="run the cases on a running Dask "
+                   "scheduler (tcp://host:8786)")
     v.set_defaults(func=_cmd_report)
+
+    s = sub.add_parser("study", help="run a parameter study (docs/study.md): table and plots")
+    s.add_argument("study", help="study file (TOML)")
+    s.add_argument("--out", required=True, help="study directory (results, plots, the cache "
+                   "of every variant; a rerun computes only what is missing)")
+    w = s.add_mutually_exclusive_group()
+    w.add_argument("--serial", action="store_true", help="run in this process, without Dask")
+    w.add_argument("--scheduler", metavar="ADDRESS", help="'local' (a local Dask cluster) or "
+                   "the address of a running Dask scheduler (default: the study's run.scheduler)")
+    s.add_argument("--workers", type=_positive, metavar="N", help="worker processes of the "
+                   "local cluster (default: the study's run.workers, else one per core)")
+    _quiet_verbose(s, "print nothing on success, no bars", "one line per variant on stderr")
+    s.set_defaults(func=_cmd_study)
     return p
 
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from .errors import CutfemError
 from .io.atomic import make_parent_dir
+from .io.xdmf import read_frame
 
 COLORS = ("piece", "displacement")
 #: Picture formats (file name suffixes) the off-screen renderer writes.
@@ -100,7 +101,10 @@ def load_frame(directory: str | os.PathLike, frame: int = -1):
             from None
     if surf is not None and (d / surf).is_file():
         return pv.read(d / surf)
-    grid = pv.read(d / vol)
+    if vol.endswith(".xdmf"):                # output.format = "xdmf": one file, all frames
+        grid = read_frame(d / vol, range(len(files))[frame])
+    else:
+        grid = pv.read(d / vol)
     if "displacement" in grid.point_data:
         grid = grid.warp_by_vector("displacement", factor=1.0)
     return _boundary(grid)

@@ -115,4 +115,5 @@ def picture_data(emb, disp: np.ndarray) -> dict:
     pts = np.zeros((3 * len(el), 3))
     pts[:, :2] = x.reshape(-1, 2)
     return {"points": pts, "triangles": np.arange(3 * len(el)).reshape(-1, 3),
-            "dmag": np.linalg.norm(u.reshape(-1, disp.shape[1]), axis=1), "scale": scale}
+            "dmag": np.linalg.norm(u.reshape(-1, disp.shape[1]), axis=1), "scale": scale,
+            "view": (0.0, 0.0, 1.0)}

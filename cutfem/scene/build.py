@@ -27,7 +27,8 @@ from .specs import CutSpec, RegionSpec, SceneSpec, SpringLoad, scene_to_dict
 
 #: Names of every effect a scene can build, in the order ``summary.json`` lists them.
 EFFECTS = ("elasticity", "dirichlet", "gravity", "traction", "point_load", "spring", "bending",
-           "mass", "newton", "cut", "carve", "progressive_cut", "probe")
+           "mass", "newton", "cut", "carve", "progressive_cut", "probe", "error_estimate",
+           "refinement")
 
 
 @dataclass

@@ -18,7 +18,6 @@ leaves no half-written directory.
 from __future__ import annotations
 
 import contextlib
-import math
 import os
 import time
 import warnings
@@ -38,11 +37,10 @@ from ..errors import (
     SingularSystemError,
     SolverError,
 )
-from ..fem import transfer_dofs
 from ..fem.newton import Timings
-from ..fem.stepping import solver_timings
 from ..io import atomic_output_dir, write_summary
 from ..progress import Progress, as_progress
+from .adapt import run_levels
 from .build import BuildLog, build_mesh, build_problem, cut_surface
 from .diagnose import (
     explain_convergence,
@@ -50,6 +48,7 @@ from .diagnose import (
     explain_solver_failure,
     idle_boundary_warnings,
 )
+from .dynamic_run import DynamicRun
 from .frames import FrameWriter
 from .schema import load_scene, validate_scene_dict
 from .specs import SceneSpec
@@ -185,7 +184,10 @@ class _Stages:
             self.seconds[stage] += time.perf_counter() - t0
 
 
-class _Run:
+class _Run(DynamicRun):
+    """One run of a scene: its state between the stages, and the static and adaptive solves
+    (dynamic runs: :class:`cutfem.scene.dynamic_run.DynamicRun`)."""
+
     def __init__(self, spec: SceneSpec, progress: Progress, path: Path | None):
         self.spec = spec
         self.progress = progress
@@ -206,6 +208,7 @@ class _Run:
         self.warnings: list[str] = []
         self.idle: list[str] = []                   # [[boundary]] entries that hold nothing
         self._probe_op = None
+        self.estimate, self.adapt_levels, self._estimated = None, [], None
 
     # ------------------------------------------------------------------ driver
     def execute(self, out) -> SceneResult:
@@ -294,6 +297,8 @@ class _Run:
     # ------------------------------------------------------------------ static
     def _static(self) -> None:
         """The load steps of :meth:`Problem.load_steps`, one frame per step."""
+        if self.spec.adapt is not None:
+            return self._adaptive()
         spec, prob = self.spec, self.problem
         sv = spec.solver
         try:
@@ -329,11 +334,13 @@ class _Run:
                 self._frame(step.load_factor, step.u, None, last=step.last, step=step.index)
         self.solver_timings = steps.solver_timings
         u = steps.u
-        self.result = SceneResult(spec, self.emb, prob, u, None, prob.disc.node_displacements(
-            u).copy(), self._fields(prob, u), {})
+        self.result = SceneResult(spec, self.emb, prob, u, None,
+                                  prob.disc.node_displacements(u).copy(),
+                                  self._fields(prob, u), {})
 
     def _timed_steps(self, steps) -> Iterator:
-        """The steps, each solved inside the ``solve`` stage; failures in the scene's terms."""
+        """The steps of ``steps``, each solved inside the ``solve`` stage; failures named in
+        the scene's terms."""
         it = iter(steps)
         while True:
             try:
@@ -349,130 +356,61 @@ class _Run:
                 return
             yield step
 
+    def _adaptive(self) -> None:
+        """``[adapt]``: levels of refined embedding meshes, each cut again with the scene's
+        cuts (:mod:`cutfem.scene.adapt`); the last level's solution is the result (one frame)."""
+        from ..cutting.embedded import EmbeddedMesh
+
+        spec = self.spec
+
+        def embed(mesh):                      # the cuts in order; the log of the last level
+            self.log, self.cuts = BuildLog(), []
+            emb = EmbeddedMesh(mesh)
+            for i in (i for i, c in enumerate(spec.cut) if c.time is None):
+                emb = self._apply_cut(emb, i, None, 0.0)
+            return emb
+
+        with self.stages("solve"):
+            levels, self.adapt_levels = run_levels(
+                spec, self.base_mesh, self.bounds, embed,
+                lambda emb: build_problem(spec, emb, self.log))
+        last, res = levels[-1], levels[-1].result
+        for name, n in (("refinement", len(levels) - 1), ("error_estimate", len(levels)),
+                        ("probe", len(spec.probe)), ("newton", not last.problem.is_linear)):
+            if n:
+                self.log.add(name, n)
+        self.emb, self.problem, self.estimate = last.emb, last.problem, last.estimate
+        self.base_mesh, self._probe_op, self.dropped = last.background, None, res.dropped_pieces
+        for k, st in enumerate(res.steps, start=1):
+            self._record_newton(k, k / len(res.steps), st, linear=self.problem.is_linear)
+        self.solver_timings = dict(res.timings)
+        self._frame(1.0, res.u, None, last=True, step=1)
+        self.result = SceneResult(spec, self.emb, self.problem, res.u, None,
+                                  res.displacement, self._fields(self.problem, res.u), {})
+
     def _record_newton(self, step: int, t: float, st, linear: bool = False) -> None:
         self.newton.append({"step": step, "time": float(t), "iterations": int(st.iterations),
                             "residuals": [float(r) for r in st.residuals],
                             "converged": bool(st.converged), "linear": linear})
 
-    # ------------------------------------------------------------------ dynamics
-    def _dynamic(self) -> None:
-        spec = self.spec
-        ts = spec.time
-        n_est = max(1, math.ceil(ts.t_end / ts.dt - 1e-9))
-        for text in self.idle:
-            self._warn(text)
-        self.dyn = self._make_dynamics(self.problem, None, None, None, 0.0)
-        eps = 1e-9 * ts.dt
-        k = 0
-        with self.progress.bar(n_est, "time steps", unit="step") as bar:
-            while self.dyn.state.t < ts.t_end - eps:
-                self._progressive_cuts(self.dyn.state.t + eps)
-                t = self.dyn.state.t
-                # steps on the grid k dt, landing also on t_end and on the cut times
-                grid = (math.floor((t + eps) / ts.dt) + 1) * ts.dt        # the k dt grid
-                targets = [ts.t_end, grid] + [spec.cut[i].time for i in self.pending
-                                              if spec.cut[i].time > t + eps]
-                dt = min(targets) - t
-                if ts.t_end - (t + dt) <= eps:
-                    dt = ts.t_end - t
-                k += 1
-                st = self._time_step(k, t, dt)
-                res = self.dyn.log.residuals[-1]
-                its = self.dyn.log.iterations[-1]
-                self.newton.append({"step": k, "time": float(st.t), "iterations": int(its),
-                                    "residuals": [float(r) for r in res], "converged": True,
-                                    "linear": False})
-                bar.update()
-                bar.set_postfix_str(f"t={st.t:.4g} newton {its}")
-                self.progress.message(f"time step {k}: t = {st.t:.6g}, dt = {dt:.4g}, {its} "
-                                      "Newton iterations")
-                last = st.t >= ts.t_end - eps
-                if last:
-                    self._progressive_cuts(ts.t_end + eps)        # cuts at t_end
-                self._frame(self.dyn.state.t, self.dyn.state.u, self.dyn.state.v,
-                            last=last, step=k)
-        st = self.dyn.state
-        self._add_dynamics_timings()
-        t = solver_timings(self.dyn_timings, spec.solver.linear)
-        t["setup"] = self.setup_seconds
-        t["total"] = self.setup_seconds + self.step_seconds
-        self.solver_timings = t
-        self.result = SceneResult(spec, self.emb, self.problem, st.u, st.v,
-                                  self.problem.disc.node_displacements(st.u).copy(),
-                                  self._fields(self.problem, st.u), {})
-
-    def _time_step(self, k: int, t: float, dt: float):
-        """One time step of the current integrator, timed and with failures explained."""
-        t0 = time.perf_counter()
-        try:
-            with self.stages("solve"):
-                return self.dyn.step(dt)
-        except ConvergenceError as exc:
-            text = explain_convergence(self.spec, f"time step {k} (t = {t + dt:g}): {exc}",
-                                       dynamic=True)
-            raise ConvergenceError(text, history=exc.history) from None
-        except SolverError as exc:
-            raise SolverError(explain_solver_failure(self.spec, f"time step {k} (t = "
-                                                     f"{t + dt:g}): {exc}", dynamic=True)) \
-                from None
-        finally:
-            self.step_seconds += time.perf_counter() - t0
-
-    def _add_dynamics_timings(self) -> None:
-        """Add the solver timings of the current integrator to the run's (one per mesh)."""
-        for key, value in self.dyn.log.timings.as_dict().items():
-            setattr(self.dyn_timings, key, getattr(self.dyn_timings, key) + value)
-
-    def _make_dynamics(self, prob, u0, v0, a0, t: float):
-        from ..fem import Dynamics
-
-        sv = self.spec.solver
-        if self.dyn is not None:
-            self._add_dynamics_timings()
-        with self.stages("assemble"):
-            dyn = Dynamics(prob, scheme=self.spec.time.scheme, u0=u0, v0=v0,
-                           solver=sv.linear, rtol=sv.newton_tol, max_iterations=sv.max_newton)
-        dyn.opts.linear_rtol = sv.rtol
-        self.setup_seconds += prob.setup_time
-        self.log.add("mass")
-        self.progress.message(f"built mass (lumped, {prob.n_dofs} DOFs) and newton "
-                              f"({self.spec.time.scheme} time steps)")
-        self.log.counts["newton"] = 1
-        if a0 is not None:
-            a = np.array(a0, float)
-            a[dyn.fixed] = 0.0
-            dyn.state.a = a
-        dyn.state.t = float(t)
-        return dyn
-
-    def _progressive_cuts(self, t_now: float) -> None:
-        due = [i for i in self.pending if self.spec.cut[i].time <= t_now]
-        if not due:
-            return
-        st = self.dyn.state
-        emb, order = self.emb, self.problem.disc.order
-        disp = self.problem.disc.node_displacements(st.u)
-        moved = np.any(disp) and disp.shape[1] == emb.mesh.p.shape[0]  # a sheet is cut at rest
-        positions = emb.mesh.p.T + disp if moved else None
-        fields = [st.u, st.v, st.a]
-        for i in due:
-            self.pending.remove(i)
-            new = self._apply_cut(emb, i, positions, st.t)
-            fields = [transfer_dofs(emb, new, f, order) for f in fields]
-            if positions is not None:
-                positions = new.transfer(positions)
-            emb = new
-        self.emb = emb
-        with self.stages("assemble"):
-            self.problem = build_problem(self.spec, emb, BuildLog())
-        self.dyn = self._make_dynamics(self.problem, fields[0], fields[1], fields[2], st.t)
-        self._probe_op = None
+    def _result(self, u, v) -> SceneResult:
+        """The result of the run on the current mesh and problem."""
+        return SceneResult(self.spec, self.emb, self.problem, u, v,
+                           self.problem.disc.node_displacements(u).copy(),
+                           self._fields(self.problem, u), {})
 
     # ------------------------------------------------------------------ output
     def _fields(self, prob, u) -> dict:
         from ..fem.postprocess import element_fields
 
-        return element_fields(prob, u)
+        fields = element_fields(prob, u)
+        if "error_estimate" in self.spec.output.fields:      # on demand: a recovery pass
+            from ..fem import estimate_error
+            if self.spec.adapt is None and self._estimated != (id(prob), id(u)):
+                self._estimated, self.estimate = (id(prob), id(u)), estimate_error(prob, u)
+                self.log.add("error_estimate")
+            fields["error_estimate"] = self.estimate.element
+        return fields
 
     def _frame(self, t: float, u, v, last: bool, step: int) -> None:
         """Record probes and (if due) write one frame."""

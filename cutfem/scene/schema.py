@@ -29,15 +29,15 @@ from typing import Any
 import numpy as np
 
 from ..box_meshes import PATTERNS, PATTERNS_2D
-from ..cutting.segments import check_closed_polyline
 from ..cutting.soup import check_closed
 from ..errors import SceneError, SurfaceError
 from ..fem.materials import MATERIALS, LinearElastic, lame_from_E_nu
-from ..fem.planar import MODELS as PLANAR_MODELS
 from ..fem.problem import DEFAULT_MIN_FRACTION
 from ..fem.regions import REGION_KINDS, SIDES
 from .dimensions import check_dimensions
+from .schema2d import PLANAR, POLYLINE, SEGMENTS, check_planar_carve, finish_box_mesh
 from .specs import (
+    AdaptSpec,
     BoundarySpec,
     BoxMeshSpec,
     BoxRegionSpec,
@@ -48,15 +48,12 @@ from .specs import (
     MaterialSpec,
     MeshSpec,
     OutputSpec,
-    PlanarSpec,
     PlaneCutSpec,
     PlaneRegionSpec,
     PointLoadSpec,
-    PolylineSpec,
     ProbeSpec,
     RegionSpec,
     SceneSpec,
-    SegmentsSpec,
     SolverSpec,
     SpringLoad,
     TimeSpec,
@@ -83,32 +80,14 @@ from .validator import (
 )
 
 __all__ = [
-    "MODELS", "MODEL_ALIASES", "OUTPUT_FIELDS", "SCENE_SCHEMA", "SIDES", "BoundarySpec",
+    "MODELS", "MODEL_ALIASES", "OUTPUT_FIELDS", "SCENE_SCHEMA", "SIDES", "AdaptSpec",
+    "BoundarySpec",
     "BoxMeshSpec", "BoxRegionSpec", "CutSpec", "DiscretizationSpec", "GravityLoad", "Key",
     "LoadSpec", "MaterialSpec", "MeshSpec", "OutputSpec", "PlaneCutSpec", "PlaneRegionSpec",
     "PointLoadSpec", "ProbeSpec", "RegionSpec", "SceneSpec", "SolverSpec", "SpringLoad", "Table",
     "Tables", "Tagged", "TimeSpec", "TractionLoad", "TrianglesSpec", "load_scene",
     "scene_to_dict", "validate_scene_dict",
 ]
-
-
-def _finish_box_mesh(v: dict, path: str, ctx: Context) -> dict:
-    dim = len(v["size"])
-    if any(s <= 0 for s in v["size"]):
-        ctx.error(join_path(path, "size"), f"expected {dim} positive numbers, got {v['size']}")
-    if len(v["cells"]) != dim:
-        ctx.error(join_path(path, "cells"), f"expected {dim} integers, got {len(v['cells'])}")
-    patterns = PATTERNS_2D if dim == 2 else PATTERNS
-    if v["pattern"] is None:
-        v["pattern"] = patterns[0] if dim == 2 else "6tet"
-    elif v["pattern"] not in patterns:
-        ctx.error(join_path(path, "pattern"), f"a {dim}D box takes one of {list(patterns)}, got "
-                  f"{v['pattern']!r}")
-    if v["origin"] is None:
-        v["origin"] = (0.0,) * dim
-    elif len(v["origin"]) != dim:
-        ctx.error(join_path(path, "origin"), f"expected {dim} numbers, got {len(v['origin'])}")
-    return v
 
 
 def _finish_mesh(v: dict, path: str, ctx: Context) -> dict:
@@ -171,16 +150,8 @@ def _finish_cut(v: dict, path: str, ctx: Context) -> dict:
                       "closed surface (surface or triangles)")
         elif v["triangles"] is not None:
             _check_closed(v["triangles"], join_path(path, "carve"), ctx)
-        elif v["polyline"] is not None and not v["polyline"].closed:
-            ctx.error(join_path(path, "carve"), "carve needs a closed polyline "
-                      "(polyline.closed = true)")
-        elif v["segments"] is not None:
-            seg = v["segments"]
-            try:
-                check_closed_polyline(np.asarray(seg.points, float),
-                                      np.asarray(seg.segments, np.int64), where="the segments")
-            except SurfaceError as exc:
-                ctx.error(join_path(path, "carve"), str(exc))
+        else:
+            check_planar_carve(v, join_path(path, "carve"), ctx)
         if v["time"] is not None:
             ctx.error(join_path(path, "time"), "carving is a meshing step before the simulation; "
                       "a carve cut cannot have a time")
@@ -194,17 +165,6 @@ def _check_closed(tri: TrianglesSpec, path: str, ctx: Context) -> None:
                      where="the triangles")
     except SurfaceError as exc:
         ctx.error(path, str(exc))
-
-
-def _finish_segments(v: dict, path: str, ctx: Context) -> dict:
-    n = len(v["points"])
-    for i, seg in enumerate(v["segments"]):
-        bad = [j for j in seg if j >= n]
-        if bad:
-            ctx.error(f"{path}.segments[{i}]", f"index {bad[0]} out of range ({n} points)")
-        elif seg[0] == seg[1]:
-            ctx.error(f"{path}.segments[{i}]", f"expected 2 distinct indices, got {list(seg)}")
-    return v
 
 
 def _finish_box_region(v: dict, path: str, ctx: Context) -> dict:
@@ -237,6 +197,15 @@ def _finish_scene(v: dict, path: str, ctx: Context) -> dict:
     for i, name in enumerate(names):
         if name in names[:i]:
             ctx.error(f"probe[{i}].name", f"duplicate probe name {name!r}")
+    adapt = v["adapt"]
+    if adapt is not None:
+        if time is not None:
+            ctx.error("adapt", "adaptive refinement is for static scenes (no [time] section)")
+        if adapt.refinement == "layers" and v["mesh"].box is None:
+            ctx.error("adapt.refinement", "\"layers\" refines a [mesh] box in its x-y plane; "
+                      "a mesh file needs \"bisect\"")
+        if adapt.strategy == "fronts" and not any(not c.carve for c in v["cut"]):
+            ctx.error("adapt.strategy", "\"fronts\" needs a [[cut]] (its fronts are refined)")
     v["output"] = _finish_output(v["output"], v, ctx)
     return v
 
@@ -250,15 +219,25 @@ def _finish_output(out: OutputSpec, v: dict, ctx: Context) -> OutputSpec:
     if out.fields is not None and not out.fields:
         ctx.error("output.fields", "an empty list would write no fields; leave the key out to "
                   "write all of them, or name at least one of " + ", ".join(OUTPUT_FIELDS))
+    if "error_estimate" in (out.fields or ()) and dynamic:
+        ctx.error("output.fields", "error_estimate is only available in a static scene")
     if out.fields is None:
-        fields = tuple(f for f in OUTPUT_FIELDS if dynamic or f != "velocity")
+        # the estimate costs a recovery pass: by default only where [adapt] computes it anyway
+        fields = tuple(f for f in OUTPUT_FIELDS if (dynamic or f != "velocity") and (
+            f != "error_estimate" or v["adapt"] is not None))
         out = dataclasses.replace(out, fields=fields)
     return out
 
 
+def _finish_adapt(v: dict, path: str, ctx: Context) -> dict:
+    if v["strategy"] == "fronts" and v["target_error"] is not None:
+        ctx.error(join_path(path, "target_error"), "needs strategy = \"estimator\"")
+    return v
+
+
 
 OUTPUT_FIELDS = ("displacement", "velocity", "piece", "parent", "material_fraction", "stress",
-                 "von_mises", "strain_energy_density")
+                 "von_mises", "strain_energy_density", "error_estimate")
 
 
 def _model_names() -> tuple[tuple[str, ...], tuple[tuple[str, str], ...]]:
@@ -284,7 +263,8 @@ REGION = Table({
     }, cls=BoxRegionSpec, finish=_finish_box_region), doc="the nodes inside an axis-aligned box"),
     "plane": Key(Table({
         "point": Key(vector(), required=True, doc="a point on the plane (a line in 2D)"),
-        "normal": Key(vector(nonzero=True), required=True, doc="the plane's normal"),
+        "normal": Key(vector(nonzero=True), required=True, doc="the plane's normal (any "
+                      "length)"),
     }, cls=PlaneRegionSpec), doc="the nodes on a plane"),
     "tolerance": Key(Number(min=0.0), default=1e-6, doc="distance tolerance, as a fraction of "
                      "the mean edge length of the mesh"),
@@ -303,7 +283,7 @@ MESH = Table({
         "perturb": Key(Number(min=0.0, max=0.2, max_open=True), default=0.0,
                        doc="random displacement of interior nodes, fraction of the cube edge"),
         "seed": Key(Integer(min=0), doc="seed of the perturbation"),
-    }, cls=BoxMeshSpec, finish=_finish_box_mesh), doc="a generated box mesh"),
+    }, cls=BoxMeshSpec, finish=finish_box_mesh), doc="a generated box mesh"),
     "file": Key(FilePath(), doc="a tetrahedral mesh file in any format meshio reads (a "
                 "planar triangle mesh for a 2D scene)"),
     "orient": Key(Boolean(), default=False, doc="reorder the nodes of inverted tetrahedra "
@@ -345,18 +325,8 @@ CUT = Table({
                               noun="triangles [i, j, k]"), required=True,
                          doc="vertex indices (from 0) of each triangle"),
     }, cls=TrianglesSpec, finish=_finish_triangles), doc="a triangle surface given inline"),
-    "polyline": Key(Table({
-        "points": Key(List(vector(), min_length=2, noun="points [x, y]"), required=True,
-                      doc="the polyline's points, joined in order"),
-        "closed": Key(Boolean(), default=False, doc="join the last point to the first"),
-    }, cls=PolylineSpec), doc="a 2D polyline given inline"),
-    "segments": Key(Table({
-        "points": Key(List(vector(), min_length=2, noun="points [x, y]"), required=True,
-                      doc="vertex coordinates"),
-        "segments": Key(List(List(Integer(min=0), length=2, noun="indices"), min_length=1,
-                             noun="segments [i, j]"), required=True,
-                        doc="vertex indices (from 0) of each segment"),
-    }, cls=SegmentsSpec, finish=_finish_segments), doc="a 2D segment soup given inline"),
+    "polyline": POLYLINE,
+    "segments": SEGMENTS,
     "time": Key(Number(min=0.0), doc="when the cut happens (dynamics only)"),
     "carve": Key(Boolean(), default=False, doc="keep only the material inside this closed "
                  "surface (closed polyline in 2D)"),
@@ -418,23 +388,29 @@ PROBE = Table({
     "point": Key(vector(), required=True, doc="the material point (rest position)"),
 }, cls=ProbeSpec)
 
-PLANAR = Table({
-    "model": Key(String(PLANAR_MODELS), default="plane-stress",
-                 doc="plane-stress, plane-strain (two displacement components) or membrane "
-                 "(three: the sheet moves in space)"),
-    "thickness": Key(_POSITIVE, default=1.0, doc="thickness of the plate or sheet"),
-    "bending": Key(Number(min=0.0), doc="bending stiffness D of a membrane (moment per unit "
-                   "length per unit curvature; a plate's is E t^3 / (12 (1 - nu^2))); none: "
-                   "no bending (cutfem.fem.bending)"),
-}, cls=PlanarSpec)
-
 OUTPUT = Table({
     "every": Key(Integer(min=1), default=1, doc="write every N-th frame (and the last)"),
     "fields": Key(List(String(OUTPUT_FIELDS), unique=True, noun="field names"),
                   doc="fields written to the volume and surface files (default: all)"),
     "p2_output": Key(Boolean(), default=False, doc="write quadratic tetra10 cells (order 2)"),
     "surface": Key(Boolean(), default=True, doc="write the material surface series"),
+    "format": Key(String(("vtk", "xdmf")), default="vtk", doc="the volume series: VTU files "
+                  "and a PVD collection, or one XDMF file with its HDF5 data"),
 }, cls=OutputSpec)
+
+ADAPT = Table({
+    "strategy": Key(String(("estimator", "fronts")), default="estimator",
+                    doc="what marks the tetrahedra to refine"),
+    "fraction": Key(Number(min=0.0, max=1.0, min_open=True), default=0.5,
+                    doc="Doerfler fraction of the estimated squared error (estimator)"),
+    "max_levels": Key(Integer(min=0), default=4, doc="refinements at most"),
+    "target_error": Key(_POSITIVE, doc="stop at this estimated relative energy error"),
+    "front_distance": Key(_POSITIVE, default=1.0,
+                          doc="fronts: refine within this many element sizes of a front"),
+    "refinement": Key(String(("bisect", "layers")), default="bisect",
+                      doc="tetrahedral bisection, or the x-y plane of a box mesh's layers"),
+    "bisections": Key(Integer(min=1), default=3, doc="bisections per level (bisect)"),
+}, cls=AdaptSpec, finish=_finish_adapt)
 
 #: The whole scene schema. ``docs/scene.md`` documents every key in it.
 SCENE_SCHEMA = Table({
@@ -449,6 +425,7 @@ SCENE_SCHEMA = Table({
     "time": Key(TIME, doc="time stepping; present only for dynamics"),
     "probe": Key(Tables(PROBE), default=(), doc="probe points"),
     "output": Key(OUTPUT, fill=True, doc="output files"),
+    "adapt": Key(ADAPT, doc="adaptive refinement of the embedding mesh; static scenes only"),
 }, cls=None, finish=_finish_scene)
 
 
