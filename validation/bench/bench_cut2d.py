@@ -47,6 +47,7 @@ def line_case(n: int, repeat: int) -> dict:
         emb, c_emb, w_emb = _timed(cutfem.EmbeddedMesh, mesh)
         cut, c_cut, w_cut = _timed(emb.cut, LINE)
         row = {"case": f"line-{n}", "triangles": int(mesh.t.shape[1]),
+               "line_triangles": int(mesh.t.shape[1]),       # the x of the scaling fit only
                "cut_triangles": len(cut.cut_triangles()), "elements": int(cut.n_elements),
                "pieces": int(cut.n_pieces), "mesh_cpu_s": c_mesh, "embed_cpu_s": c_emb,
                "cut_cpu_s": c_cut, "cut_wall_s": w_cut,
@@ -85,7 +86,7 @@ def scene_case() -> dict:
     return {"case": "fig1-scene", "triangles": int(s["counts"]["original_elements"]),
             "cut_triangles": int(s["counts"].get("cut_elements", 0)),
             "elements": int(cut["elements"]), "pieces": int(cut["pieces"]),
-            "mesh_cpu_s": 0.0, "embed_cpu_s": 0.0, "cut_cpu_s": float("nan"),
+            "mesh_cpu_s": 0.0, "embed_cpu_s": 0.0, "cut_cpu_s": None,      # timed in the run
             "cut_wall_s": float(cut.get("seconds", float("nan"))),
             "total_cpu_s": c_run, "total_wall_s": w_run,
             "steps": int(s["solve"]["steps"]),
@@ -110,7 +111,7 @@ def main(argv=None) -> list[dict]:
         rows.append(scene_case())
     for r in rows:
         print(f"{r['case']:9s} {r['triangles']:9d} {r['cut_triangles']:6d} {r['elements']:9d} "
-              f"{r['mesh_cpu_s']:6.2f} {r['embed_cpu_s']:6.2f} {r['cut_cpu_s']:8.3f} "
+              f"{r['mesh_cpu_s']:6.2f} {r['embed_cpu_s']:6.2f} {r['cut_cpu_s'] or np.nan:8.3f} "
               f"{r['cut_wall_s']:8.3f} {r['total_cpu_s']:7.2f}")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak memory {peak:.0f} MiB")
@@ -124,7 +125,7 @@ def main(argv=None) -> list[dict]:
                    ("pieces", "pieces"), ("mesh_cpu_s", "box_mesh CPU s"),
                    ("embed_cpu_s", "EmbeddedMesh CPU s"), ("cut_cpu_s", "cut CPU s"),
                    ("cut_wall_s", "cut wall s"), ("total_cpu_s", "total CPU s")],
-          scalings=[scaling(lines, "triangles", "cut_cpu_s", "line cut CPU s")],
+          scalings=[scaling(lines, "line_triangles", "cut_cpu_s", "line cut CPU s")],
           extra={"paper_fig1": PAPER_FIG1, "peak_memory_mib": peak})
     return rows
 
