@@ -11,9 +11,8 @@ a traction; the library's tractions are affine in x).
 
 Measured: the mean of sigma_xx over the material within R/4 of the top of the hole, (0, R),
 against the mean of Kirsch's field over the same points (the same region: like is compared
-with like; 2.377 sigma for the exact region), and, in a note of the table (finest level), the
-stress concentration at the top of the hole against 3, from the hoop strain of the hole's
-edge: on the traction-free
+with like; 2.377 sigma for the exact region), and, in the table, the stress concentration at
+the top of the hole against 3, from the hoop strain of the hole's edge: on the traction-free
 edge of a plane-stress plate sigma_tt = E eps_tt = E (u_r + du_t/dtheta) / R, with u_t odd in
 theta about the top, so the symmetric difference over +-0.05 rad of the displacements (which
 converge pointwise where stresses in small cut copies do not) is second-order accurate. The
@@ -167,8 +166,4 @@ def run(level_sizes, order, integration, quick):
         out.append(c.level(i, cells, 10 * R / n, pb, mean / SIGMA, rel_error(mean, ref), sw,
                            nn, kk, reference=ref / SIGMA, kt=kt, kt_error=rel_error(kt, KT),
                            point_stress=point))
-    fin = out[-1].extra
-    note = (f"finest level: K_t = {fin['kt']:.4f} from the hoop strain at the top of the hole "
-            f"against 3 (rel. error {fin['kt_error']:.2e}); sigma_xx / sigma of the discrete "
-            f"field at the point itself {fin['point_stress']:.3f}")
-    return c.result(NAME, order, integration, out, pb, res.u, notes=[note])
+    return c.result(NAME, order, integration, out, pb, res.u)
