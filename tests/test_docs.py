@@ -348,7 +348,7 @@ def _schema_table(context: str):
              "discretization": ("discretization",), "cut": ("cut",), "region": None,
              "boundary": ("boundary",), "solver": ("solver",), "time": ("time",),
              "probe": ("probe",), "output": ("output",), "adapt": ("adapt",),
-             "blade": ("blade",), "fracture": ("fracture",)}
+             "blade": ("blade",), "fracture": ("fracture",), "planar": ("planar",)}
     if context == "region":
         return cutfem.scene.schema.REGION
     t = SCENE_SCHEMA
@@ -363,6 +363,10 @@ def _schema_table(context: str):
 #: Defaults that depend on another key, documented as "`value` with `that`".
 CONDITIONAL = {("discretization", "min_fraction"): {"discretization": {"integration":
                                                                         "fragment"}}}
+#: Defaults that depend on the box's dimension, documented as `3D value` (2D: `2D value`).
+DIMENSIONAL = {("mesh.box", "pattern")}
+BASE_2D = {"mesh": {"box": {"size": [2.0, 1.0], "cells": [4, 2]}}, "planar": {},
+           "material": {"E": 70000.0, "nu": 0.3}}
 
 
 def _doc_tables() -> list[tuple[str, list[list[str]]]]:
@@ -410,7 +414,13 @@ def test_documented_defaults_are_the_schemas():
             k = schema.keys[key]
             doc = _documented_default(cell)
             section = context.split(".")[0]
-            if (section, key) in CONDITIONAL:
+            if (context, key) in DIMENSIONAL:
+                two = _documented_default(re.search(r"\(2D: (`[^`]+`)\)", cell).group(1))
+                for base, want in ((BASE, doc), (BASE_2D, two)):
+                    d = copy.deepcopy(base)
+                    d.pop("time", None)
+                    assert getattr(validate_scene_dict(d).mesh.box, key) == want, (context, key)
+            elif (section, key) in CONDITIONAL:
                 d = {**copy.deepcopy(BASE), **CONDITIONAL[section, key]}
                 d.pop("time")
                 spec = validate_scene_dict(d)

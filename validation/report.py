@@ -198,7 +198,7 @@ def render_picture(data: dict, path: Path, title: str = "") -> Path | None:
     p.add_mesh(poly, scalars="|u|", show_edges=True, edge_color="#444444", line_width=0.3,
                cmap="viridis", scalar_bar_args={"title": "|u|", "n_labels": 3})
     p.add_text(f"{title}  (displacement x {data['scale']:.3g})", font_size=9)
-    p.view_vector((0.25, -0.35, 1.0), viewup=(0.0, 1.0, 0.0))
+    p.view_vector(data.get("view", (0.25, -0.35, 1.0)), viewup=(0.0, 1.0, 0.0))
     p.camera.zoom(1.2)
     p.screenshot(str(path))
     p.close()
@@ -422,6 +422,12 @@ def _write(out: Path, reports: list[CaseReport], quick: bool, wall: float,
                 M.append(f"![{key}]({r.name}/{Path(r.files[key]).name})")
         M += ["", md_table(VARIANT_HEAD, variant_rows(r)), "",
               md_table(LEVEL_HEAD, level_rows(r)), "", f"Case wall time {r.wall:.1f} s.", ""]
+    if any(r.name.endswith("_2d") for r in reports):
+        from .two_d import section as two_d_section
+
+        two_html, two_md = two_d_section(quick)
+        H += ["<h2 id='two-dimensions'>Two dimensions: 2D against 3D</h2>", two_html]
+        M += ["## Two dimensions: 2D against 3D", "", two_md, ""]
     adapt_html, adapt_md = adaptive_report(out, quick)
     H += ["<h2 id='adaptive'>Adaptive refinement at crack fronts</h2>", adapt_html]
     M += ["## Adaptive refinement at crack fronts", "", adapt_md, ""]

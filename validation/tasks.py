@@ -73,8 +73,13 @@ def _vtk_bytes(res: CaseResult) -> dict[str, bytes]:
 
 def picture_data(emb, disp: np.ndarray) -> dict:
     """What the report's picture draws: the deformed material surface (displacement scaled
-    for view), ``|u|`` at its vertices, and the scale."""
+    for view), ``|u|`` at its vertices, and the scale; a 2D mesh's material triangles seen from
+    above (:func:`cutfem.validation.two_d.picture_data`)."""
     rest = emb.mesh.p.T
+    if rest.shape[1] == 2:
+        from .two_d import picture_data as planar_picture_data
+
+        return planar_picture_data(emb, disp)
     size = float(np.max(rest.max(0) - rest.min(0)))
     dmax = float(np.max(np.linalg.norm(disp, axis=1))) if len(disp) else 0.0
     scale = 0.0 if dmax == 0 else min(1.0, 0.1 * size / dmax) if dmax > 0.1 * size else \

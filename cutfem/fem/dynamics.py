@@ -21,7 +21,7 @@ import scipy.sparse as sp
 
 from ..errors import CutfemError
 from .assembly import Evaluation
-from .loads import Gravity, LoadTerm
+from .loads import Gravity, LoadTerm, component_vector
 from .newton import NewtonOptions, Timings, newton
 from .pieces import piece_labels
 from .problem import Problem
@@ -132,15 +132,16 @@ class Dynamics:
         is_free = np.ones(n, dtype=bool)
         is_free[fixed] = False
         self.free = np.flatnonzero(is_free)
-        self.blocks = bool(np.all(is_free.reshape(-1, 3).all(1) == is_free.reshape(-1, 3).any(1)))
+        self.blocks = problem.block_size(is_free)
         # gravity: consistent (in problem.terms) or lumped (M g, replacing it)
         self._gravity_correction = np.zeros(n)
         if lumped_gravity:
             for eff, term in zip(problem.effects, problem.terms, strict=True):
                 if isinstance(eff, Gravity) and isinstance(term, LoadTerm):
-                    g = np.asarray(eff.acceleration, float)
+                    m = problem.disc.components
+                    g = component_vector(eff.acceleration, m, "gravity: acceleration")
                     rho = problem.material.density if eff.density is None else eff.density
-                    lumped = self.mass * np.tile(g, n // 3) * (rho / problem.material.density
+                    lumped = self.mass * np.tile(g, n // m) * (rho / problem.material.density
                                                                if problem.material.density
                                                                else 1.0)
                     self._gravity_correction += lumped - term.f
@@ -242,7 +243,7 @@ class Dynamics:
             self._labels = labels = piece_labels(p.emb)
             scalar = np.zeros(p.disc.n_scalar, dtype=np.int64)
             scalar[p.disc.element_dofs] = labels[:, None]
-            self._piece_of_dof = np.repeat(scalar, 3)
+            self._piece_of_dof = np.repeat(scalar, p.disc.components)
             self._n_pieces = int(labels.max()) + 1 if len(labels) else 0
         return self._piece_of_dof
 

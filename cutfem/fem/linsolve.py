@@ -76,8 +76,8 @@ class AMGPreconditioner:
     A : sparse matrix (n, n), symmetric positive definite
     near_null : ndarray (n, k), optional
         Near-null space (rigid-body modes).
-    blocks : bool
-        Build the hierarchy on 3x3 blocks (BSR); requires ``n % 3 == 0``.
+    blocks : bool or int
+        BSR blocks of this size (``True``: 3; 2 in the plane; 0: none); ``n`` a multiple.
     options : dict, optional
         Options of ``pyamg.smoothed_aggregation_solver`` (default :data:`AMG_OPTIONS`).
 
@@ -96,7 +96,8 @@ class AMGPreconditioner:
         from pyamg.relaxation.relaxation import gauss_seidel
 
         t0 = time.perf_counter()
-        Ab = A.tobsr(blocksize=(3, 3)) if blocks else A.tocsr()
+        size = block_size(blocks)
+        Ab = A.tobsr(blocksize=(size, size)) if size > 1 else A.tocsr()
         B = None if near_null is None else np.ascontiguousarray(near_null, dtype=float)
         with _fixed_global_random_state():
             self.ml = pyamg.smoothed_aggregation_solver(Ab, B=B, **(options or AMG_OPTIONS))
@@ -239,6 +240,11 @@ def _direct(A, b, nb):
     return x, res, factorization
 
 
+def block_size(blocks: bool | int) -> int:
+    """AMG block size of ``blocks``: ``True`` 3 (3D components), ``False`` 1 (none), an int."""
+    return (3 if blocks else 1) if isinstance(blocks, (bool, np.bool_)) else max(1, int(blocks))
+
+
 def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
                  near_null: np.ndarray | None = None, rtol: float = 1e-8,
                  maxiter: int = 1000, blocks: bool = True, accept: float = 1e-5,
@@ -259,8 +265,8 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, method: str = "amg",
         Relative tolerance of the Krylov method.
     maxiter : int
         Largest number of Krylov iterations.
-    blocks : bool
-        Use 3x3 blocks (BSR) in the AMG; requires ``n % 3 == 0`` and node-complete DOFs.
+    blocks : bool or int
+        AMG blocks (BSR): ``True`` 3x3, an int that size (``n`` a multiple, node-complete).
     accept : float
         Largest true relative residual accepted after the fallbacks; beyond it SolverError.
     x0 : ndarray (n,), optional
@@ -336,7 +342,8 @@ def _blas_single_thread():
 def _iterative(A, b, nb, method, near_null, rtol, maxiter, blocks, accept, x0, cache, info):
     """The Krylov branch of :func:`solve_linear`."""
     n = A.shape[0]
-    blocks = bool(blocks and n % 3 == 0)
+    size = block_size(blocks)
+    blocks = size if size > 1 and n % size == 0 else 0
     krylov = {"amg": "cg", "cg": "cg", "gmres": "gmres", "minres": "minres"}[method]
     t_solve = 0.0
     if method == "cg":

@@ -23,15 +23,17 @@ import scipy.sparse as sp
 
 from ..errors import CutfemError, CutfemWarning, SingularSystemError, SolverError
 from .assembly import Discretization, ElasticAssembler, Evaluation
+from .bending import Bending
 from .dirichlet import DirichletCondition, combine, holdings, material_touching
 from .footprint import building_problem
-from .loads import Gravity, LoadTerm, PointLoad, Spring, SpringTerm, Traction, surface_load
+from .loads import Gravity, LoadTerm, PointLoad, Spring, SpringTerm, Traction, boundary_load
 from .materials import Material
 from .newton import NewtonStats
 from .pieces import check_support, near_null_space, piece_labels
+from .planar import check_model
 from .quadrature import fragment_quadrature, shape_functions, stiffness_quadrature
-from .regions import mesh_bounds, select_triangles
-from .stepping import DofPartition, LoadSteps
+from .regions import mesh_bounds
+from .stepping import DofPartition, LoadSteps, free_block_size
 from .transfer import transfer_dofs
 
 #: Default floor of the integrated volume of a copy, as a fraction of its tetrahedron's volume.
@@ -46,8 +48,8 @@ class StaticResult:
     ----------
     u : ndarray (n_dofs,)
         Displacement DOFs (interleaved x, y, z per scalar DOF).
-    displacement : ndarray (n_nodes, 3)
-        Displacement of the mesh nodes.
+    displacement : ndarray (n_nodes, components)
+        Displacement of the mesh nodes (3 components; 2 for a plate in its plane).
     converged : bool
     residuals : list[float]
         Residual norm (free DOFs) at every Newton iterate of every load step.
@@ -106,13 +108,18 @@ class Problem:
         tetrahedron's volume (default 1e-3; see docs/solver.md).
     chunk : int, optional
         Elements per batch of the element kernels.
+    thickness : float
+        A 2D mesh is a plate or a sheet of this thickness; its material is then a 2D model,
+        ``cutfem.fem.planar(material, "plane-stress" | "plane-strain" | "membrane")``.
     """
 
     def __init__(self, emb, material: Material, order: int = 1, integration: str = "element",
-                 min_fraction: float = DEFAULT_MIN_FRACTION, chunk: int | None = None):
+                 min_fraction: float = DEFAULT_MIN_FRACTION, chunk: int | None = None,
+                 thickness: float = 1.0):
         t0 = time.perf_counter()
         if not isinstance(material, Material):
             raise CutfemError(f"material must be a cutfem.fem Material, got {type(material)}")
+        components = check_model(material, emb.mesh.p.shape[0], thickness)
         if not (0.0 <= min_fraction <= 1.0):
             raise CutfemError(f"min_fraction must lie in [0, 1], got {min_fraction}")
         self.emb = emb
@@ -120,8 +127,9 @@ class Problem:
         self.order = int(order)
         self.integration = integration
         self.min_fraction = float(min_fraction)
+        self.thickness = float(thickness)
         with building_problem(emb.n_nodes, emb.n_elements, self.order):
-            self.disc = Discretization(emb.mesh, self.order)
+            self.disc = Discretization(emb.mesh, self.order, components, self.thickness)
             self.quad = stiffness_quadrature(emb, self.order, integration, self.min_fraction)
             self.elastic = ElasticAssembler(self.disc, material, self.quad, chunk=chunk)
         self.bounds = mesh_bounds(emb.mesh.p.T)
@@ -154,7 +162,8 @@ class Problem:
         :class:`~cutfem.errors.RegionError` immediately.
         """
         cond = DirichletCondition(region, value, gradient, components)
-        cond.resolve(self.disc.doflocs, self.bounds)          # fail early on empty selections
+        cond.resolve(self.disc.doflocs, self.bounds,          # fail early on empty selections
+                     n_components=self.disc.components)
         self.dirichlet.append(cond)
         return cond
 
@@ -172,7 +181,7 @@ class Problem:
         return self._add(tr)
 
     def add_point_load(self, points, forces) -> PointLoad:
-        """Forces (n, 3) at rest points (n, 3)."""
+        """Forces (n, components) at rest points (n, dim)."""
         return self._add(PointLoad(points, forces))
 
     def add_spring(self, a, b, stiffness: float | Sequence[float],
@@ -184,6 +193,10 @@ class Problem:
         is nonlinear (Newton). ``rest_length`` may be one value or one per spring.
         """
         return self._add(Spring(a, b, stiffness, rest_length))
+
+    def add_bending(self, stiffness: float | None = None) -> Bending:
+        """Bending stiffness ``D`` of a P1 membrane sheet (:mod:`cutfem.fem.bending`)."""
+        return self._add(Bending(stiffness))
 
     def _add(self, eff):
         self.effects.append(eff)
@@ -275,7 +288,8 @@ class Problem:
         """Constrained vector DOFs and their values (at load factor 1)."""
         if not self.dirichlet:
             return np.zeros(0, dtype=np.int64), np.zeros(0)
-        return combine(self.dirichlet, self.disc.doflocs, self.bounds, self._material_touching())
+        return combine(self.dirichlet, self.disc.doflocs, self.bounds, self._material_touching(),
+                       self.disc.components)
 
     def _material_touching(self):
         """:func:`~cutfem.fem.dirichlet.material_touching` of this problem (computed once)."""
@@ -296,7 +310,7 @@ class Problem:
         dof_piece[self.disc.element_dofs.ravel()] = np.repeat(labels,
                                                               self.disc.element_dofs.shape[1])
         return holdings(self.dirichlet, self.disc.doflocs, self.bounds,
-                        self._material_touching(), dof_piece)
+                        self._material_touching(), dof_piece, self.disc.components)
 
     def idle_dirichlet(self) -> list[int]:
         """Indices of the Dirichlet conditions that hold no material."""
@@ -313,24 +327,26 @@ class Problem:
                 pa, pb, ea, _, eb, _ = eff.located(self.emb)
                 k = np.broadcast_to(np.asarray(eff.stiffness, float), (len(pa),))
                 springs.append((pa, labels[ea], pb, labels[eb], k))
-        return check_support(labels, self.disc.element_dofs, self.disc.doflocs, fixed, springs)
+        return check_support(labels, self.disc.element_dofs, self.disc.doflocs, fixed, springs,
+                             self.disc.components)
 
     # ---------------------------------------------------------------- measurements
     def surface_average(self, u: np.ndarray, region, component: int = 1,
                         normal: Sequence[float] | None = None) -> float:
-        """Area-weighted mean of displacement ``component`` over surface triangles in a region.
+        """Area-weighted mean of displacement ``component`` over surface triangles in a region
+        (length-weighted over boundary segments in 2D).
 
         This is the quantity work-conjugate to a uniform traction on those triangles.
         """
-        tri = select_triangles(self.surface, region, normal, bounds=self.bounds)
-        t0 = np.zeros(3)
+        t0 = np.zeros(self.disc.components)
         t0[component] = 1.0
-        f = surface_load(self.disc, self.surface, tri, t0)
+        ids = Traction(region, t0, normal=normal).select(self.surface, self.bounds)
+        f = boundary_load(self.disc, self.surface, ids, t0)
         return float(f @ u) / float(f.sum())
 
     def node_positions(self, u: np.ndarray) -> np.ndarray:
-        """Deformed positions of the mesh nodes, (n_nodes, 3)."""
-        return self.emb.mesh.p.T + self.disc.node_displacements(u)
+        """Deformed positions of the mesh nodes, (n_nodes, components)."""
+        return self.disc.node_positions(u)
 
     # ---------------------------------------------------------------- solve
     def partition(self, free_pieces: str = "error") -> DofPartition:
@@ -355,7 +371,8 @@ class Problem:
                 raise CutfemError(f"free_pieces must be 'error' or 'drop', got {free_pieces!r}")
             dropped = list(report.unsupported)
             nodes = np.flatnonzero(np.isin(report.dof_piece, dropped))
-            extra = (3 * nodes[:, None] + np.arange(3)).ravel()
+            m = self.disc.components
+            extra = (m * nodes[:, None] + np.arange(m)).ravel()
             allv = np.full(self.n_dofs, np.nan)
             allv[fixed] = values
             allv[extra] = 0.0
@@ -366,15 +383,17 @@ class Problem:
         free = np.flatnonzero(is_free)
         if len(free) == 0:
             raise SolverError("every DOF is constrained")
-        blocks = bool(np.all(is_free.reshape(-1, 3).all(axis=1) == is_free.reshape(-1, 3).any(
-            axis=1)))
         if idle:
             warnings.warn(_idle_text(idle).lstrip("; "), CutfemWarning, stacklevel=3)
-        return DofPartition(fixed, values, free, blocks, dropped, idle)
+        return DofPartition(fixed, values, free, self.block_size(is_free), dropped, idle)
+
+    def block_size(self, is_free: np.ndarray) -> int:
+        """The AMG block size of a free-DOF mask (:func:`~cutfem.fem.stepping.free_block_size`)."""
+        return free_block_size(is_free, self.disc.components)
 
     def null_space(self, free: np.ndarray) -> np.ndarray:
         """Rigid-body modes restricted to the free DOFs (AMG near-null space)."""
-        return near_null_space(self.disc.doflocs)[free]
+        return near_null_space(self.disc.doflocs, self.disc.components)[free]
 
     def load_steps(self, n: int = 1, solver: str = "auto", free_pieces: str = "error",
                    rtol: float = 1e-8, max_iterations: int = 30, linear_rtol: float = 1e-8,
@@ -467,16 +486,15 @@ class Problem:
         d = self.disc
         if self.order == 1:
             q = fragment_quadrature(self.emb, 1)
-            m = d.load_vector(q, np.full((len(q.w), 3), rho))
-            return m
+            return d.load_vector(q, np.full((len(q.w), d.components), rho))
         q = fragment_quadrature(self.emb, 5)
 
         phi, _ = shape_functions(2, q.X)
         diag = np.zeros((d.n_elements, d.nloc))
         np.add.at(diag, q.element, q.w[:, None] * phi**2)
-        vol = np.bincount(q.element, weights=q.w, minlength=d.n_elements)
+        vol = d.thickness * np.bincount(q.element, weights=q.w, minlength=d.n_elements)
         tot = diag.sum(axis=1)
         scale = np.where(tot > 0, rho * vol / np.maximum(tot, 1e-300), 0.0)
         me = diag * scale[:, None]
         m = np.bincount(d.element_dofs.ravel(), weights=me.ravel(), minlength=d.n_scalar)
-        return np.repeat(m, 3)
+        return np.repeat(m, d.components)

@@ -23,13 +23,14 @@ def transfer_dofs(old, new, values: np.ndarray, order: int) -> np.ndarray:
     old, new : EmbeddedMesh
         ``new`` was made from ``old`` by one cut or carve (``new.node_origin`` points into
         ``old``'s nodes).
-    values : ndarray (3 * n_scalar_dofs_of_old,)
-        Interleaved vector DOFs (x, y, z per scalar DOF): nodes, then (P2) edges.
+    values : ndarray (m * n_scalar_dofs_of_old,)
+        Interleaved vector DOFs (``m`` components per scalar DOF: 3, or 2 for a plate in its
+        plane): nodes, then (P2) edges.
     order : 1 or 2
 
     Returns
     -------
-    ndarray (3 * n_scalar_dofs_of_new,)
+    ndarray (m * n_scalar_dofs_of_new,)
 
     Raises
     ------
@@ -45,20 +46,27 @@ def transfer_dofs(old, new, values: np.ndarray, order: int) -> np.ndarray:
                                                         or origin.max() >= n_old)):
         raise InputError("transfer: the new mesh was not cut from the old one (its node "
                          "origins do not point into the old mesh's nodes)")
-    n_scalar = n_old + (len(old.mesh.edges.T) if order == 2 else 0)
+    n_scalar = n_old + (len(_edges(old.mesh)) if order == 2 else 0)
     vals = np.asarray(values, float)
-    if vals.size != 3 * n_scalar:
-        raise InputError(f"transfer: expected {3 * n_scalar} values (order {order} on the old "
-                         f"mesh), got {vals.size}")
-    vals = vals.reshape(-1, 3)
+    m = vals.size // max(1, n_scalar)
+    if m not in (2, 3) or vals.size != m * n_scalar:
+        raise InputError(f"transfer: expected 3 * {n_scalar} (or 2 * {n_scalar}) values (order "
+                         f"{order} on the old mesh), got {vals.size}")
+    vals = vals.reshape(-1, m)
     nodes = new.transfer(vals[:n_old])
     if order == 1:
         return nodes.ravel()
-    old_edges = np.sort(old.mesh.edges.T, axis=1)
+    old_edges = np.sort(_edges(old.mesh), axis=1)
     key = {(int(a), int(b)): k for k, (a, b) in enumerate(old_edges)}
-    new_edges = np.sort(origin[new.mesh.edges.T], axis=1)
-    edge_vals = np.empty((len(new_edges), 3))
+    new_edges = np.sort(origin[_edges(new.mesh)], axis=1)
+    edge_vals = np.empty((len(new_edges), m))
     for k, (a, b) in enumerate(new_edges):
         j = key.get((int(a), int(b)))
         edge_vals[k] = vals[n_old + j] if j is not None else 0.5 * (vals[a] + vals[b])
     return np.vstack([nodes, edge_vals]).ravel()
+
+
+def _edges(mesh) -> np.ndarray:
+    """The edges (k, 2) that number the P2 edge DOFs: scikit-fem's edges of a tetrahedral mesh,
+    its facets for a triangle mesh."""
+    return (mesh.edges if mesh.t.shape[0] == 4 else mesh.facets).T

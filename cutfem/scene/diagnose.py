@@ -55,8 +55,8 @@ def region_text(region: RegionSpec) -> str:
 
 def material_bounds(emb) -> tuple[np.ndarray, np.ndarray]:
     """Bounding box (lo, hi) of the material (not of the elements holding it)."""
-    _, verts = emb.fragment_tets()
-    flat = verts.reshape(-1, 3)
+    _, verts = emb.fragment_triangles() if emb.dim == 2 else emb.fragment_tets()
+    flat = verts.reshape(-1, verts.shape[-1])
     return flat.min(axis=0), flat.max(axis=0)
 
 

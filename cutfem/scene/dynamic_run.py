@@ -124,7 +124,9 @@ class DynamicRun:
         st = self.dyn.state
         chain = [self.emb]
         disp = self.problem.disc.node_displacements(st.u)
-        positions = self.emb.mesh.p.T + disp if np.any(disp) else None
+        # a sheet in space (more components than coordinates) is cut in its rest coordinates
+        moved = np.any(disp) and disp.shape[1] == self.emb.mesh.p.shape[0]
+        positions = self.emb.mesh.p.T + disp if moved else None
         for i in due:
             self.pending.remove(i)
             chain.append(self._apply_cut(chain[-1], i, positions, st.t))
