@@ -31,7 +31,8 @@ PYTHON_REGION_KINDS = ("all", "any")
 
 
 class Region:
-    """Base class: ``contains(points (n, 3), bounds) -> bool (n,)``."""
+    """Base class: ``contains(points (n, d), bounds) -> bool (n,)`` (d = 3, or 2 on a 2D
+    mesh)."""
 
     def contains(self, points: np.ndarray, bounds: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
         raise NotImplementedError  # pragma: no cover
@@ -81,6 +82,8 @@ class Side(Region):
         if self.side not in SIDES:
             raise RegionError(f"side must be one of {', '.join(SIDES)}; got {self.side!r}")
         axis = "xyz".index(self.side[0])
+        if axis >= points.shape[1]:
+            raise RegionError(f"side {self.side!r} of a {points.shape[1]}D mesh")
         value = bounds[1][axis] if self.side[1] == "+" else bounds[0][axis]
         scale = max(float(np.max(bounds[1] - bounds[0])), 1e-300)
         return np.abs(points[:, axis] - value) <= self.tol * scale
@@ -152,7 +155,7 @@ def _from_mapping(spec: Mapping) -> Region:
 
 
 def mesh_bounds(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Bounding box ``(lo, hi)`` of points (n, 3)."""
+    """Bounding box ``(lo, hi)`` of points (n, d)."""
     return points.min(axis=0), points.max(axis=0)
 
 
@@ -167,6 +170,31 @@ def select_points(region, points: np.ndarray, bounds=None, what: str = "points")
     return idx
 
 
+def _select(centres, normals, region, normal, normal_tol, bounds, pts, what) -> np.ndarray:
+    """Items whose centre lies in ``region`` and, if ``normal`` is given, whose outward unit
+    normal is within ``normal_tol`` of it; RegionError if none."""
+    b = mesh_bounds(pts) if bounds is None else bounds
+    mask = as_region(region).contains(centres, b)
+    if normal is not None:
+        d = np.asarray(normal, float)
+        mask &= normals() @ (d / np.linalg.norm(d)) >= 1 - normal_tol
+    idx = np.flatnonzero(mask)
+    if len(idx) == 0:
+        raise RegionError(f"region {region} selects no {what}")
+    return idx
+
+
+def select_segments(boundary, region, normal: Sequence[float] | None = None,
+                    normal_tol: float = 1e-6, bounds=None) -> np.ndarray:
+    """Segments of a 2D material boundary whose midpoint lies in ``region`` (and whose outward
+    unit normal ``n`` satisfies ``n . normal / |normal| >= 1 - normal_tol``, if ``normal`` is
+    given). Raises RegionError if none is selected."""
+    pts = np.asarray(boundary.points, float)
+    mid = pts[np.asarray(boundary.segments)].mean(axis=1)
+    return _select(mid, boundary.normals, region, normal, normal_tol, bounds, pts,
+                   "boundary segments")
+
+
 def select_triangles(surface, region, normal: Sequence[float] | None = None,
                      normal_tol: float = 1e-6, bounds=None) -> np.ndarray:
     """Triangles of a material surface whose centroid lies in ``region``.
@@ -176,15 +204,10 @@ def select_triangles(surface, region, normal: Sequence[float] | None = None,
     """
     pts = np.asarray(surface.points, float)
     tri = np.asarray(surface.triangles)
-    cent = pts[tri].mean(axis=1)
-    b = mesh_bounds(pts) if bounds is None else bounds
-    mask = as_region(region).contains(cent, b)
-    if normal is not None:
+
+    def normals():
         nrm = np.cross(pts[tri[:, 1]] - pts[tri[:, 0]], pts[tri[:, 2]] - pts[tri[:, 0]])
-        nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
-        d = np.asarray(normal, float)
-        mask &= nrm @ (d / np.linalg.norm(d)) >= 1 - normal_tol
-    idx = np.flatnonzero(mask)
-    if len(idx) == 0:
-        raise RegionError(f"region {region} selects no surface triangles")
-    return idx
+        return nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
+
+    return _select(pts[tri].mean(axis=1), normals, region, normal, normal_tol, bounds, pts,
+                   "surface triangles")

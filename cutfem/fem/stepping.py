@@ -57,6 +57,13 @@ def solver_timings(timings: Timings, method: str, n_free: int = 0) -> dict:
     return out
 
 
+def free_block_size(is_free: np.ndarray, components: int) -> int:
+    """The AMG block size for a free-DOF mask: the components when every scalar DOF is free
+    or fixed as a whole, else 0 (no blocks)."""
+    per = is_free.reshape(-1, components)
+    return components if bool(np.all(per.all(axis=1) == per.any(axis=1))) else 0
+
+
 @dataclass
 class DofPartition:
     """The constrained and free vector DOFs of a static solve.
@@ -69,8 +76,9 @@ class DofPartition:
         Their prescribed values at load factor 1.
     free : ndarray of int
         The other DOFs, sorted.
-    blocks : bool
-        True when every node has all three or none of its components free (3x3 blocks).
+    blocks : int
+        The AMG block size: the number of components when every node has all or none of them
+        free, else 0.
     dropped_pieces : list[int]
         Pieces without support fixed at zero (``free_pieces="drop"``).
     idle_conditions : list[int]
@@ -80,7 +88,7 @@ class DofPartition:
     fixed: np.ndarray
     values: np.ndarray
     free: np.ndarray
-    blocks: bool
+    blocks: int
     dropped_pieces: list = field(default_factory=list)
     idle_conditions: list = field(default_factory=list)
 
