@@ -2,9 +2,10 @@
 
 ``python validation/compare_reports.py OLD/report.md NEW/report.md`` lists every table cell
 whose numbers differ (largest relative difference first: section, column, row, old -> new),
-skipping timing columns and the Benchmarks section. It checks that a change left the results
-of the report alone: errors and rates should agree to their printed digits, except where they
-sit at round-off.
+skipping timing columns and the Benchmarks section; tables are paired by section title and
+header, so a section only one report has is left out of the comparison. It checks that a
+change left the results of the report alone: errors and rates should agree to their printed
+digits, except where they sit at round-off.
 """
 
 from __future__ import annotations
@@ -48,10 +49,28 @@ def cell_difference(x: str, y: str) -> float:
     return max((abs(u - v) / max(abs(u), abs(v), 1e-300) for u, v in pairs), default=0.0)
 
 
+def _keyed(tabs: list[dict]) -> dict:
+    """Tables by (section title, header, how many such tables came before in the section)."""
+    out, seen = {}, {}
+    for t in tabs:
+        key = (t["title"], tuple(t["head"]))
+        seen[key] = seen.get(key, -1) + 1
+        out[(*key, seen[key])] = t
+    return out
+
+
+def _paired(old: list[dict], new: list[dict]) -> list[tuple[dict, dict]]:
+    """The tables of both reports with the same section, header and place in the section: a
+    section or table that only one report has (a new case, a new section) is not compared,
+    and does not shift the pairing of the others."""
+    a, b = _keyed(old), _keyed(new)
+    return [(a[k], b[k]) for k in a if k in b]
+
+
 def differences(old: str, new: str) -> list[tuple]:
     """(relative difference, section, column, row, old cell, new cell) of differing cells."""
     found = []
-    for ta, tb in zip(tables(old), tables(new), strict=False):
+    for ta, tb in _paired(tables(old), tables(new)):
         if "bench" in ta["title"].lower():
             continue
         if ta["head"] != tb["head"] or len(ta["rows"]) != len(tb["rows"]):

@@ -121,6 +121,13 @@ def level_rows(r: CaseReport) -> list[list[str]]:
     return rows
 
 
+def extra_rows(r: CaseReport, names: dict) -> list[list[str]]:
+    """Rows of the quantities a case reports beside its measured one (``REPORTED``: name ->
+    label), per variant and level."""
+    return [[res.label, str(lv.level), *(_fmt(lv.extra.get(k), ".4g") for k in names)]
+            for res in r.results for lv in res.levels]
+
+
 def variant_rows(r: CaseReport) -> list[list[str]]:
     return [[v.label, _fmt(v.final_error), _fmt(v.tol, ".0e") if math.isfinite(v.tol) else "-",
              _rate_text(v), _status(v)] for v in r.variants]
@@ -409,9 +416,13 @@ def _write(out: Path, reports: list[CaseReport], quick: bool, wall: float,
             if b:
                 H.append(f"<img src='data:image/png;base64,{b}' alt='{key}'>")
         H.append("</div>")
-        H += [html_table(VARIANT_HEAD, variant_rows(r)), html_table(LEVEL_HEAD, level_rows(r)),
-              f"<p>VTK files: {html.escape(r.name)}/&lt;variant&gt;.vtu and _surface.vtp; "
-              f"case wall time {r.wall:.1f} s.</p>"]
+        reported = getattr(sys.modules[f"{__package__}.cases.{r.name}"], "REPORTED", {})
+        extra_head = ["variant", "level", *reported.values()]
+        H += [html_table(VARIANT_HEAD, variant_rows(r)), html_table(LEVEL_HEAD, level_rows(r))]
+        if reported:
+            H.append(html_table(extra_head, extra_rows(r, reported)))
+        H.append(f"<p>VTK files: {html.escape(r.name)}/&lt;variant&gt;.vtu and _surface.vtp; "
+                 f"case wall time {r.wall:.1f} s.</p>")
         M += [f"## {r.title} (REFERENCES {r.section}, {verdict})", "",
               f"Measured: {r.quantity}. Reference: {r.reference:.7g} = {r.reference_label}. "
               f"Tolerance: {r.tol_text}. Rates: {r.rate_note}.", ""]
@@ -421,7 +432,10 @@ def _write(out: Path, reports: list[CaseReport], quick: bool, wall: float,
             if r.files.get(key):
                 M.append(f"![{key}]({r.name}/{Path(r.files[key]).name})")
         M += ["", md_table(VARIANT_HEAD, variant_rows(r)), "",
-              md_table(LEVEL_HEAD, level_rows(r)), "", f"Case wall time {r.wall:.1f} s.", ""]
+              md_table(LEVEL_HEAD, level_rows(r)), ""]
+        if reported:
+            M += [md_table(extra_head, extra_rows(r, reported)), ""]
+        M += [f"Case wall time {r.wall:.1f} s.", ""]
     if any(r.name.endswith("_2d") for r in reports):
         from .two_d import section as two_d_section
 

@@ -40,6 +40,9 @@ SECTION = "Kirsch 1898"
 QUANTITY = "mean sigma_xx / sigma within R/4 of (0, R)"
 R, SIGMA, E_STEEL, NU = 0.01, 1.0e8, 210e9, 0.3
 KT = 3.0
+#: shown in the report beside the measured quantity: the stress concentration of the hole's
+#: edge from its hoop strain, and its error against Kirsch's 3
+REPORTED = {"kt": "K_t (hoop, edge of the hole)", "kt_error": "K_t rel. error vs 3"}
 RHO = R / 4
 N_HOLE = 720
 TOL = {(1, "fragment"): 3e-2, (2, "fragment"): 1e-2}
