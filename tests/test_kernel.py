@@ -4,8 +4,8 @@
   every tetrahedron refined in them is refined by both paths, which must give identical pieces
   (vertices, supporting planes, facets in order, rings, exact volumes, cells); see
   :func:`cutfem.cutting.kernels.check_states`.
-* The example scenes, a carve, a deformed cut and an incremental blade give the same answers on
-  both paths: piece count, every copy's exact material volume, ``element_parent``, the glued node
+* The example scenes (Fig. 2, 1,165 pieces on the reference path, in the slow run), a carve, a
+  deformed cut and an incremental blade give the same answers on both paths: piece count, every copy's exact material volume, ``element_parent``, the glued node
   numbering and the material surface area.
 * A filter bound broken on purpose makes the check fail.
 * The certified predicates agree with exact integer signs on random and degenerate rows.
@@ -96,7 +96,8 @@ def _deformed():
                    positions=x)
 
 
-@pytest.mark.parametrize("make", [_fig2, _fig4, _carve, _blade, _deformed],
+@pytest.mark.parametrize("make", [pytest.param(_fig2, marks=pytest.mark.slow), _fig4, _carve,
+                                  _blade, _deformed],
                          ids=["fig2", "fig4", "carve", "blade", "deformed"])
 def test_same_answers_as_the_reference(make, monkeypatch):
     fast, ref = both(monkeypatch, make)
