@@ -5,8 +5,9 @@
   (vertices, supporting planes, facets in order, rings, exact volumes, cells); see
   :func:`cutfem.cutting.kernels.check_states`.
 * The example scenes (Fig. 2, 1,165 pieces on the reference path, in the slow run), a carve, a
-  deformed cut and an incremental blade give the same answers on both paths: piece count, every copy's exact material volume, ``element_parent``, the glued node
-  numbering and the material surface area.
+  deformed cut and an incremental blade give the same answers on both paths: piece count, every
+  copy's exact material volume, ``element_parent``, the glued node numbering and the material
+  surface area.
 * A filter bound broken on purpose makes the check fail.
 * The certified predicates agree with exact integer signs on random and degenerate rows.
 """
