@@ -163,6 +163,29 @@ def element_quadrature(mesh: skfem.MeshTet, degree: int) -> QuadratureSet:
     return QuadratureSet(element, X, w.ravel(), m)
 
 
+def _simplex_pieces_rule(elements, verts, Xr, wr, geometry, m: int) -> QuadratureSet:
+    """The reference rule ``(Xr, wr)`` mapped onto simplices ``verts`` (k, d + 1, d) lying in
+    the elements ``elements``, as points in those elements' reference coordinates
+    (``geometry``: ``(x0, J, _)`` of the mesh's affine maps); points of zero weight dropped."""
+    d = verts.shape[2]
+    order = np.argsort(elements, kind="stable")
+    elements, verts = elements[order], verts[order]
+    v0 = verts[:, 0]
+    Js = np.stack([verts[:, i + 1] - v0 for i in range(d)], axis=2)              # (k, d, d)
+    if d == 2:
+        dets = np.abs(Js[:, 0, 0] * Js[:, 1, 1] - Js[:, 0, 1] * Js[:, 1, 0])
+    else:
+        dets = np.abs(np.linalg.det(Js))
+    x = v0[:, None, :] + np.einsum("kij,qj->kqi", Js, Xr)                        # (k, nq, d)
+    w = dets[:, None] * wr[None, :]
+    x0, J, _ = geometry
+    Ji = np.linalg.inv(J[elements])
+    X = np.einsum("kij,kqj->kqi", Ji, x - x0[elements][:, None, :])
+    keep = w.ravel() > 0
+    return QuadratureSet(np.repeat(elements, len(wr))[keep], X.reshape(-1, d)[keep],
+                         w.ravel()[keep], m)
+
+
 def fragment_quadrature(emb, degree: int) -> QuadratureSet:
     """Rule of ``degree`` mapped onto every sub-tetrahedron of ``emb.fragment_tets()``.
 
@@ -179,21 +202,8 @@ def fragment_quadrature(emb, degree: int) -> QuadratureSet:
     m = mesh.t.shape[1]
     if len(elements) == 0:
         raise CutfemError("the embedded mesh has no material")
-    Xr, wr = reference_rule(degree)
-    order = np.argsort(elements, kind="stable")
-    elements, verts = elements[order], verts[order]
-    v0 = verts[:, 0]
-    Js = np.stack([verts[:, 1] - v0, verts[:, 2] - v0, verts[:, 3] - v0], axis=2)  # (k, 3, 3)
-    dets = np.abs(np.linalg.det(Js))
-    x = v0[:, None, :] + np.einsum("kij,qj->kqi", Js, Xr)                        # (k, nq, 3)
-    w = dets[:, None] * wr[None, :]
-    x0, J, _ = element_geometry(mesh)
-    Ji = np.linalg.inv(J[elements])
-    X = np.einsum("kij,kqj->kqi", Ji, x - x0[elements][:, None, :])
-    nq = len(wr)
-    keep = w.ravel() > 0
-    return QuadratureSet(np.repeat(elements, nq)[keep], X.reshape(-1, 3)[keep],
-                         w.ravel()[keep], m)
+    return _simplex_pieces_rule(elements, verts, *reference_rule(degree),
+                                element_geometry(mesh), m)
 
 
 def material_quadrature(emb, degree: int, min_fraction: float = 0.0) -> QuadratureSet:
@@ -320,21 +330,8 @@ def fragment_quadrature_tri(emb, degree: int) -> QuadratureSet:
     verts = np.asarray(verts, dtype=float)
     if len(elements) == 0:
         raise CutfemError("the embedded mesh has no material")
-    Xr, wr = reference_rule_tri(degree)
-    order = np.argsort(elements, kind="stable")
-    elements, verts = elements[order], verts[order]
-    v0 = verts[:, 0]
-    Js = np.stack([verts[:, 1] - v0, verts[:, 2] - v0], axis=2)                 # (k, 2, 2)
-    dets = np.abs(Js[:, 0, 0] * Js[:, 1, 1] - Js[:, 0, 1] * Js[:, 1, 0])
-    x = v0[:, None, :] + np.einsum("kij,qj->kqi", Js, Xr)                       # (k, nq, 2)
-    w = dets[:, None] * wr[None, :]
-    x0, J, _ = element_geometry_tri(mesh)
-    Ji = np.linalg.inv(J[elements])
-    X = np.einsum("kij,kqj->kqi", Ji, x - x0[elements][:, None, :])
-    nq = len(wr)
-    keep = w.ravel() > 0
-    return QuadratureSet(np.repeat(elements, nq)[keep], X.reshape(-1, 2)[keep],
-                         w.ravel()[keep], mesh.t.shape[1])
+    return _simplex_pieces_rule(elements, verts, *reference_rule_tri(degree),
+                                element_geometry_tri(mesh), mesh.t.shape[1])
 
 
 def segment_rule(degree: int) -> tuple[np.ndarray, np.ndarray]:

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -79,6 +78,7 @@ from .validator import (
     Tagged,
     check_document,
     join_path,
+    read_toml,
     vec3,
     vector,
 )
@@ -476,12 +476,5 @@ def load_scene(path: str | os.PathLike) -> SceneSpec:
         If the file cannot be read, is not valid TOML, or does not match the schema.
     """
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SceneError(f"{path}: cannot read the scene file: {exc}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SceneError(f"{path}: invalid TOML: {exc}") from None
+    data = read_toml(path, SceneError, "scene")
     return validate_scene_dict(data, source=str(path), base_dir=path.resolve().parent)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path, PurePath
@@ -85,6 +86,19 @@ class Type:
     def check(self, value: Any, path: str, ctx: Context) -> Any:  # pragma: no cover
         raise NotImplementedError
 
+
+
+def read_toml(path: Path, error: type[Exception], what: str) -> dict:
+    """The parsed TOML of the data file ``path`` (a scene or a study): ``error`` naming the
+    file when it cannot be read or is not valid TOML (``what``: "scene", "study")."""
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: cannot read the {what} file: {exc}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: invalid TOML: {exc}") from None
 
 @dataclass(frozen=True)
 class Key:

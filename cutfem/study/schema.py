@@ -38,6 +38,7 @@ from ..scene.validator import (
     Type,
     check_document,
     describe,
+    read_toml,
     suggest,
 )
 from .quantities import check_quantity, quantity_name
@@ -456,12 +457,5 @@ def load_study(path: str | os.PathLike) -> StudySpec:
         its variants is not a valid scene.
     """
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise StudyError(f"{path}: cannot read the study file: {exc}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise StudyError(f"{path}: invalid TOML: {exc}") from None
+    data = read_toml(path, StudyError, "study")
     return validate_study_dict(data, source=str(path), base_dir=path.resolve().parent)
