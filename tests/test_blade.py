@@ -276,3 +276,57 @@ def test_blade_with_the_default_stitch_leaves_a_closed_surface_on_a_falling_bloc
     vol = np.sort(np.bincount(e.pieces, weights=e.material_volume))
     assert vol[0] == pytest.approx(_ramp_volume(res.blade_steps, g, zb, x0), abs=STITCH / 4)
     assert check_invariants(e) == []
+
+
+# ------------------------------------------------------------------ per-step bookkeeping
+
+
+def _scan_boxes(copy_nodes, x, lo, hi):
+    """The plain broad phase: every copy's bounding box against the box."""
+    cur = x[copy_nodes]
+    return np.flatnonzero(np.all(cur.min(axis=1) <= hi, axis=1)
+                          & np.all(cur.max(axis=1) >= lo, axis=1))
+
+
+def test_copies_meeting_a_box_are_those_of_a_scan_of_every_copy():
+    """The node-flag broad phase keeps exactly the copies a scan of all copy boxes keeps,
+    boxes touching node coordinates exactly included (2D and 3D layouts)."""
+    from cutfem.cutting.distribution import copies_meeting_box
+
+    rng = np.random.default_rng(7)
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (5, 5, 5), "6tet"))
+    x = emb.mesh.p.T + 0.02 * rng.standard_normal((emb.n_nodes, 3))
+    nodes = np.asarray(emb.copy_nodes)
+    for _ in range(40):
+        a, b = x[rng.integers(emb.n_nodes, size=2)]     # corners on node coordinates exactly
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        got = copies_meeting_box(nodes, x, lo, hi)
+        assert np.array_equal(got, _scan_boxes(nodes, x, lo, hi))
+    lo = hi = x[3]                                      # a point box: the copies at node 3
+    assert np.array_equal(copies_meeting_box(nodes, x, lo, hi), _scan_boxes(nodes, x, lo, hi))
+    y = rng.random((30, 2))                             # triangles in the plane
+    tri = rng.integers(30, size=(50, 3))
+    assert np.array_equal(copies_meeting_box(tri, y, np.array([0.2, 0.3]), np.array([0.5, 0.6])),
+                          _scan_boxes(tri, y, np.array([0.2, 0.3]), np.array([0.5, 0.6])))
+
+
+def test_a_step_counts_the_changed_cut_tetrahedra_as_a_pass_over_all_of_them():
+    """``EmbeddedMesh.changed`` and the cut mask kept step by step equal what a pass over
+    every tetrahedron finds, on a deformed, moving body."""
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (4, 4, 4), "6tet"))
+    track = BladeTrack(Blade(edge=[[0.05, 0.53, 0.2], [0.05, 0.53, 0.8]],
+                             velocity=[0.3, 0.0, 0.0]))
+    for k in range(4):
+        x = emb.mesh.p.T + [1e-3 * k, 0.0, 0.0] + 0.01 * np.sin(2 * emb.mesh.p.T)
+        new, rec = track.step(emb, 0.5 * k, 0.5 * (k + 1), positions=x)
+        plain = [t for t in range(len(emb.topology.T))
+                 if new.states.get(t) is not emb.states.get(t)]
+        assert new.changed.tolist() == (plain if new is not emb else new.changed.tolist())
+        assert rec.changed == sum(1 for t in new.cut_tetrahedra()
+                                  if new.state(t) is not emb.state(t))
+        mask = np.zeros(len(emb.topology.T), dtype=bool)
+        mask[list(new.states)] = True
+        assert np.array_equal(new.cut_mask(), mask)
+        emb = new
+    assert check_invariants(emb) == []
+    assert emb.n_pieces == 1 and len(emb.cut_tetrahedra()) > 10

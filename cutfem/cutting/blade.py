@@ -29,6 +29,8 @@ import numpy as np
 
 from ..errors import CutError
 from ..geometry.exact import homogeneous_from_floats, plane_through
+from .distribution import copies_meeting_box
+from .embedded import holds_cut
 
 
 def _as_points(value, what: str) -> np.ndarray:
@@ -227,9 +229,11 @@ class BladeStep:
 
 
 def changed_tetrahedra(old, new) -> int:
-    """Original tetrahedra whose cut state differs between two meshes (``new`` cut from
-    ``old``)."""
-    return sum(1 for t in new.cut_tetrahedra() if new.state(t) is not old.state(t))
+    """Cut tetrahedra of ``new`` whose cut state differs from ``old``'s (``new`` cut from
+    ``old``): among the tetrahedra the cut changed (:attr:`EmbeddedMesh.changed`), not a pass
+    over every cut tetrahedron."""
+    return sum(1 for t in new.changed.tolist()
+               if new.state(t) is not old.state(t) and holds_cut(new.state(t)))
 
 
 def cut_sweep(emb, blade: Blade, t0: float, t1: float, positions: np.ndarray | None = None):
@@ -391,11 +395,7 @@ class BladeTrack:
 
 def _element_size(emb) -> float:
     """A typical edge length of the original mesh (the cube root of the mean volume)."""
-    m = emb.base_mesh
-    X = m.p.T[m.t.T]
-    vol = np.abs(np.einsum("ij,ij->i", np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]),
-                           X[:, 3] - X[:, 0])) / 6.0
-    return float((6.0 * vol.mean()) ** (1.0 / 3.0))
+    return float((6.0 * np.abs(emb.topology.volume).mean()) ** (1.0 / 3.0))
 
 
 def _subdivisions(rows, spacing: float) -> np.ndarray:
@@ -436,17 +436,20 @@ def material_points(emb, points: np.ndarray, positions: np.ndarray | None) -> np
     if positions is None:
         return _in_material(emb, pts)
     X = emb.mesh.p.T
-    nodes = np.asarray(emb.copy_nodes)
-    cur = positions[nodes]                                   # (n_el, 4, 3)
+    # only the copies whose current box meets the points' box: the same candidates per point
+    near = copies_meeting_box(emb.copy_nodes, positions, pts.min(axis=0), pts.max(axis=0))
+    nodes = np.asarray(emb.copy_nodes)[near]
+    cur = positions[nodes]                                   # (n_near, 4, 3)
     lo, hi = cur.min(axis=1), cur.max(axis=1)
     out = np.full((len(pts), 3), np.nan)
     for k, p in enumerate(pts):
         cand = np.flatnonzero(np.all((lo <= p) & (hi >= p), axis=1))
-        for c in cand.tolist():
-            lam = _barycentric(cur[c], p)
+        for j in cand.tolist():
+            c = int(near[j])
+            lam = _barycentric(cur[j], p)
             if lam is None or lam.min() < -1e-12:
                 continue
-            rest = lam @ X[nodes[c]]
+            rest = lam @ X[nodes[j]]
             try:
                 found, _ = emb.locate(rest)
             except CutError:

@@ -59,16 +59,53 @@ def _rest_insertions(emb, pts, tris, hp, partners) -> dict[int, list]:
     return insertions
 
 
+def copies_meeting_box(copy_nodes: np.ndarray, x: np.ndarray, lo: np.ndarray,
+                       hi: np.ndarray) -> np.ndarray:
+    """Copies whose bounding box at node positions ``x`` meets the box ``[lo, hi]``, in
+    increasing order.
+
+    The same float comparisons as a test of every copy's bounding box (a copy's lowest corner
+    is at most ``hi`` along an axis exactly when one of its nodes is), made once per node: six
+    flags per node, packed in a byte, or-ed over each copy's nodes. One pass over the positions
+    and a gather of one byte per corner, instead of the copies' corner coordinates and their
+    reductions.
+
+    Parameters
+    ----------
+    copy_nodes : ndarray (n_copies, k)
+        Nodes of every copy.
+    x : ndarray (n_nodes, d)
+        Node positions.
+    lo, hi : ndarray (d,)
+        Corners of the box.
+    """
+    d = x.shape[1]
+    flags = np.zeros(len(x), dtype=np.uint8)
+    for i in range(d):
+        flags |= (x[:, i] <= hi[i]).view(np.uint8) << i
+        flags |= (x[:, i] >= lo[i]).view(np.uint8) << (d + i)
+    seen = flags[copy_nodes[:, 0]].copy()
+    for j in range(1, copy_nodes.shape[1]):
+        seen |= flags[copy_nodes[:, j]]
+    return np.flatnonzero(seen == (1 << (2 * d)) - 1)
+
+
 def _deformed_insertions(emb, pts, tris, partners, x) -> dict[int, list]:
-    """Every triangle mapped into the rest space of each copy it may cross at ``x``."""
-    cur = x[emb.copy_nodes]                                       # (n_el, 4, 3)
+    """Every triangle mapped into the rest space of each copy it may cross at ``x``.
+
+    Only the copies whose current bounding box meets the soup's are gathered (a superset of
+    those each triangle's own box meets, so the candidates are those of a scan of all copies).
+    """
+    near = copies_meeting_box(emb.copy_nodes, x, pts.min(axis=0), pts.max(axis=0))
+    cur = x[emb.copy_nodes[near]]                                 # (n_near, 4, 3)
     lo, hi = cur.min(axis=1), cur.max(axis=1)
     maps = {}
     insertions: dict[int, list] = {}
     for s, (a, b, c) in enumerate(tris):
-        for k in candidates(lo, hi, cur, pts[[a, b, c]]):
+        for j in candidates(lo, hi, cur, pts[[a, b, c]]).tolist():
+            k = int(near[j])
             if k not in maps:
-                maps[k] = world_to_rest(emb, int(k), cur[k])
+                maps[k] = world_to_rest(emb, k, cur[j])
             how = [w if w is None or isinstance(w, str) else maps[k](pts[w])
                    for w in partners[s]]
             tri = make_cut_triangle([maps[k](pts[v]) for v in (a, b, c)], s, how)

@@ -54,6 +54,12 @@ from .soup import as_triangle_soup, check_closed
 _TINY = float(np.nextafter(0.0, 1.0))
 
 
+def holds_cut(st: TetCells) -> bool:
+    """Whether a tetrahedron's cells hold a cut: split, or with a cut on a face (the rule of
+    :meth:`EmbeddedMesh.cut_tetrahedra`)."""
+    return len(st.pieces) > 1 or any(f.covered for pc in st.pieces for f in pc.facets.values())
+
+
 class EmbeddedMesh:
     """A tetrahedral mesh with cuts embedded in it (virtual-node mesh).
 
@@ -121,6 +127,8 @@ class EmbeddedMesh:
         m = len(top.T)
         self._topology = top
         self._states = {}
+        self._is_cut = np.zeros(m, dtype=bool)
+        self._changed = np.zeros(0, dtype=np.int64)
         self._counts = np.ones(m, dtype=np.int64)
         self._offset = np.arange(m + 1, dtype=np.int64)
         self._cell_local = {}
@@ -155,6 +163,9 @@ class EmbeddedMesh:
         top = out._topology = self._topology
         out._states = {**self._states, **changed}
         tets = np.array(sorted(changed), dtype=np.int64)
+        out._changed = tets
+        out._is_cut = self._is_cut.copy()
+        out._is_cut[tets] = True               # states are replaced or added, never removed
         states = [changed[t] for t in tets.tolist()]
         mats = [st.material_cells() for st in states]
         out._counts = self._counts.copy()
@@ -177,7 +188,7 @@ class EmbeddedMesh:
             [self.copy_of(t, st.cell_origin[c]) for c in mc]
             for t, st, mc in zip(tets.tolist(), states, mats, strict=True)])
         out._glue = self._glue_update(out, tets)
-        is_cut = out.cut_mask()
+        is_cut = out._is_cut
         nodes, out._node_count, shift, region = top.nodes.update(
             tets, is_cut, out._counts, out._offset, out._cut_pairs(),
             (self.copy_nodes.T, self.node_parent, self._node_count, old))
@@ -224,14 +235,12 @@ class EmbeddedMesh:
         shared vertices in each.
         """
         top = self._topology
-        is_cut = self.cut_mask()
+        is_cut = self._is_cut
         return ~is_cut[top.pair_t1] & ~is_cut[top.pair_t2], self._cut_pairs()
 
     def cut_mask(self) -> np.ndarray:
         """Which original tetrahedra hold cuts (have a state)."""
-        is_cut = np.zeros(len(self._topology.T), dtype=bool)
-        is_cut[list(self._states)] = True
-        return is_cut
+        return self._is_cut.copy()
 
     def _cut_pairs(self):
         """The glued copy pairs across faces with a cut tetrahedron on either side."""
@@ -276,6 +285,15 @@ class EmbeddedMesh:
     def states(self) -> MappingProxyType:
         """Read-only mapping: cut original tetrahedron -> its :class:`TetCells`."""
         return MappingProxyType(self._states)
+
+    @property
+    def changed(self) -> np.ndarray:
+        """Original tetrahedra whose cells differ from those of the mesh this one was cut from
+        (the mesh ``copy_origin`` and ``node_origin`` point into; increasing, read-only). What
+        a cut step touched, without a pass over the cut tetrahedra."""
+        view = self._changed.view()
+        view.flags.writeable = False
+        return view
 
     @property
     def copy_offset(self) -> np.ndarray:
@@ -335,9 +353,7 @@ class EmbeddedMesh:
         A tetrahedron that a carve only removed (wholly outside the carve surface) holds no
         cut, so a carve and a plain cut with the same surface count the same tetrahedra.
         """
-        return sorted(t for t, st in self._states.items()
-                      if len(st.pieces) > 1 or any(f.covered for pc in st.pieces
-                                                   for f in pc.facets.values()))
+        return sorted(t for t, st in self._states.items() if holds_cut(st))
 
     # ------------------------------------------------------------------ cutting
     def cut(self, surface, positions: np.ndarray | None = None) -> EmbeddedMesh:
@@ -421,6 +437,7 @@ class EmbeddedMesh:
         out = self._derived(states)
         out.copy_origin = self.copy_origin[out.copy_origin]
         out.node_origin = self.node_origin[out.node_origin]
+        out._changed = np.union1d(self._changed, out._changed)
         return out
 
     def save_state(self, path: str | os.PathLike) -> None:

@@ -10,6 +10,11 @@ touches about the same tetrahedra on every mesh). Three ways a step is placed:
 * ``moving``: the positions change every step (a rigid drift), so each strip starts from the
   previous front convected with the material, with its stitch (``BladeTrack``).
 
+A moving body is also solved between its cuts: the ``solve s`` column times one linear elastic
+solve (assembly and AMG-preconditioned solve of the cut mesh under gravity, clamped at z = 0) on
+the meshes of ``--solve-sizes``. That is the finite-element part of a time step, O(n) by nature
+(every element is assembled, every DOF solved for); the step columns are the cut alone.
+
 Printed per mesh size and mode: the median step time, the tetrahedra a step re-cut, and the time
 per re-cut tetrahedron; then, on the middle mesh, steps of growing depth (2 to 16 h) against the
 tetrahedra they touch. Exponents: step time against mesh size (0 means independent of it) and
@@ -28,6 +33,7 @@ from _results import fit_exponent, scaling, write
 
 import cutfem
 from cutfem.cutting.blade import Blade, BladeTrack
+from cutfem.fem import LinearElastic, Problem
 
 
 def make_blade(h: float, depth: float = 4.4, y: float = 0.5031) -> Blade:
@@ -60,7 +66,19 @@ def run_steps(emb, blade: Blade, mode: str, steps: int, h: float):
         times.append(time.perf_counter() - t0)
         changed.append(rec.changed)
     del X
-    return float(np.median(times[1:])), float(np.mean(changed[1:])), times[0]
+    return float(np.median(times[1:])), float(np.mean(changed[1:])), times[0], emb
+
+
+def solve_seconds(emb) -> float:
+    """One linear elastic solve on the cut mesh: a block clamped at z = 0 under gravity."""
+    t0 = time.perf_counter()
+    p = Problem(emb, LinearElastic.from_E_nu(1e4, 0.3, density=1.0))
+    p.add_gravity((0, 0, -9.81))
+    p.add_dirichlet("z-")
+    u = np.asarray(p.solve(free_pieces="drop").u)
+    if not np.all(np.isfinite(u)):
+        raise RuntimeError("the solve gave a non-finite displacement")
+    return time.perf_counter() - t0
 
 
 def main(argv=None) -> list[dict]:
@@ -70,10 +88,12 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("--steps", type=int, default=5)
     parser.add_argument("--modes", nargs="+", default=["rest", "deformed", "moving"])
     parser.add_argument("--depths", type=float, nargs="+", default=[2.0, 4.0, 8.0, 16.0])
+    parser.add_argument("--solve-sizes", type=int, nargs="*", default=[12, 26],
+                        help="meshes (cubes per edge) on which to time one FE solve")
     args = parser.parse_args(argv)
     print(f"machine: {platform.machine()}, python {platform.python_version()}")
     print(f"{'tets':>8s} {'mode':>9s} {'re-cut/step':>12s} {'median ms':>10s} "
-          f"{'ms/re-cut':>10s} {'first ms':>9s}")
+          f"{'ms/re-cut':>10s} {'first ms':>9s} {'solve s':>8s}")
     rows, meshes = [], {}
     for n in args.sizes:
         t0 = time.perf_counter()
@@ -81,17 +101,25 @@ def main(argv=None) -> list[dict]:
         build = time.perf_counter() - t0
         meshes[n] = emb
         for mode in args.modes:
-            med, changed, first = run_steps(emb, make_blade(1.0 / n), mode, args.steps, 1.0 / n)
+            med, changed, first, cut = run_steps(emb, make_blade(1.0 / n), mode, args.steps,
+                                                 1.0 / n)
             row = {"tets": 6 * n ** 3, "mode": mode, "changed_per_step": changed,
                    "median_step_ms": 1e3 * med, "ms_per_changed": 1e3 * med / max(changed, 1),
                    "first_step_ms": 1e3 * first, "build_s": build}
+            if mode == "moving" and n in args.solve_sizes:
+                row["solve_s"] = solve_seconds(cut)
+            del cut
             rows.append(row)
             print(f"{row['tets']:8d} {mode:>9s} {changed:12.1f} {1e3 * med:10.1f} "
-                  f"{row['ms_per_changed']:10.2f} {1e3 * first:9.1f}")
+                  f"{row['ms_per_changed']:10.2f} {1e3 * first:9.1f} "
+                  f"{row.get('solve_s', float('nan')):8.2f}", flush=True)
         if n != args.sizes[min(1, len(args.sizes) - 1)]:
             del meshes[n]
     fits = [scaling([r for r in rows if r["mode"] == m], "tets", "median_step_ms",
                     f"{m}: step ms against mesh elements") for m in args.modes]
+    solved = [r for r in rows if "solve_s" in r]
+    solve_fit = scaling(solved, "tets", "solve_s", "moving body: FE solve s against mesh "
+                        "elements (O(n) by nature)") if len(solved) > 1 else None
     n_mid = args.sizes[min(1, len(args.sizes) - 1)]
     emb = meshes[n_mid]
     print(f"\nsteps of growing depth on {6 * n_mid ** 3} elements (rest, deformed)")
@@ -99,11 +127,11 @@ def main(argv=None) -> list[dict]:
     depth_rows = []
     for mode in ("rest", "deformed"):
         for depth in args.depths:
-            med, changed, _ = run_steps(emb, make_blade(1.0 / n_mid, depth), mode, args.steps,
-                                        1.0 / n_mid)
+            med, changed, _, _ = run_steps(emb, make_blade(1.0 / n_mid, depth), mode,
+                                           args.steps, 1.0 / n_mid)
             depth_rows.append({"depth_h": depth, "mode": mode, "changed_per_step": changed,
                                "median_step_ms": 1e3 * med})
-            print(f"{depth:8.1f} {mode:>9s} {changed:12.1f} {1e3 * med:10.1f}")
+            print(f"{depth:8.1f} {mode:>9s} {changed:12.1f} {1e3 * med:10.1f}", flush=True)
     for mode in ("rest", "deformed"):
         sub = [r for r in depth_rows if r["mode"] == mode]
         fits.append({"x": "changed_per_step", "y": "median_step_ms",
@@ -111,7 +139,7 @@ def main(argv=None) -> list[dict]:
                               f"({6 * n_mid ** 3} elements)",
                      "exponent": fit_exponent([r["changed_per_step"] for r in sub],
                                               [r["median_step_ms"] for r in sub])})
-    for f in fits:
+    for f in fits + ([solve_fit] if solve_fit else []):
         e = "n/a" if f["exponent"] is None else f"{f['exponent']:.2f}"
         print(f"exponent {e}: {f['label']}")
     targets = [{"what": f"{f['label']}", "target": "~0" if "mesh" in f["label"] else "~1",
@@ -120,11 +148,13 @@ def main(argv=None) -> list[dict]:
                     abs(f["exponent"]) < 0.15 if "mesh" in f["label"]
                     else abs(f["exponent"] - 1) < 0.25)} for f in fits]
     write(__file__, title="Blade steps: cost against mesh size and tetrahedra touched",
-          rows=rows, targets=targets, scalings=fits, extra={"depth_rows": depth_rows},
+          rows=rows, targets=targets, scalings=fits + ([solve_fit] if solve_fit else []),
+          extra={"depth_rows": depth_rows},
           columns=[("tets", "elements"), ("mode", "placement"),
                    ("changed_per_step", "tetrahedra re-cut / step"),
                    ("median_step_ms", "median step ms"), ("ms_per_changed", "ms per re-cut"),
                    ("first_step_ms", "first step ms (builds indexes)"),
+                   ("solve_s", "moving: one FE solve s"),
                    ("build_s", "mesh build s")])
     return rows
 
