@@ -110,6 +110,21 @@ def test_bad_blades_raise(kwargs, match):
         Blade(**kwargs)
 
 
+@pytest.mark.parametrize("stitch", [0.0, -0.01, 1.5, np.nan, "wide"])
+def test_bad_stitches_raise(stitch):
+    with pytest.raises(CutError, match="stitch"):
+        Blade(edge=[[0, 0, 0], [1, 0, 0]], velocity=[0, 1, 0], stitch=stitch)
+    with pytest.raises(CutError, match="stitch"):
+        BladeTrack(Blade(edge=[[0, 0, 0], [1, 0, 0]], velocity=[0, 1, 0]), stitch=stitch)
+
+
+def test_a_blade_keeps_its_stitch_and_a_track_may_override_it():
+    b = Blade(edge=[[0, 0, 0], [1, 0, 0]], velocity=[0, 1, 0])
+    assert b.stitch == STITCH and BladeTrack(b).stitch == STITCH
+    b = Blade(edge=[[0, 0, 0], [1, 0, 0]], velocity=[0, 1, 0], stitch=0.25)
+    assert BladeTrack(b).stitch == 0.25 and BladeTrack(b, stitch=0.5).stitch == 0.5
+
+
 def test_strip_triangles_drops_zero_area_exactly():
     rows = [np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0]], float),
             np.array([[0, 1, 0], [1, 1, 0], [2, 0, 0]], float)]   # last point fixed
@@ -198,7 +213,9 @@ def test_sweep_in_a_translated_configuration_cuts_the_material_it_meets():
 # ------------------------------------------------------------------ a moving body
 
 
-def _falling_block_run(cells: int, dt: float, t_end: float, x0: float, stitch: float = STITCH):
+def _falling_block_run(cells: int, dt: float, t_end: float, x0: float,
+                       stitch: float | None = None, blade_stitch: float | None = None):
+    """The run's ``stitch`` overrides the blade's own ``blade_stitch`` (both None: STITCH)."""
     g, zb = 0.2, 0.6
     emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (cells, cells, cells), "6tet"))
 
@@ -207,7 +224,8 @@ def _falling_block_run(cells: int, dt: float, t_end: float, x0: float, stitch: f
         p.add_gravity((0, 0, -g))
         return p
 
-    blade = Blade(edge=[[x0, -0.2, zb], [x0, 1.2, zb]], velocity=[1, 0, 0])
+    blade = Blade(edge=[[x0, -0.2, zb], [x0, 1.2, zb]], velocity=[1, 0, 0],
+                  stitch=blade_stitch)
     res = run_dynamic(emb, make, t_end, dt, blades=[blade],
                       dynamics_options=dict(solver="direct"), stitch=stitch)
     return res, g, zb, x0
@@ -243,7 +261,8 @@ def test_blade_cuts_a_falling_block_where_its_material_is():
     off the previous strip, which moves the incision by at most that much over the block's
     unit width: the volume is the analytic one within ``stitch * h``."""
     stitch, h = 1e-5, 1 / 3
-    res, g, zb, x0 = _falling_block_run(cells=3, dt=0.2, t_end=1.6, x0=-0.23, stitch=stitch)
+    res, g, zb, x0 = _falling_block_run(cells=3, dt=0.2, t_end=1.6, x0=-0.23,
+                                        blade_stitch=stitch)
     e = res.emb
     assert e.n_pieces == 2
     vol = np.sort(np.bincount(e.pieces, weights=e.material_volume))
@@ -330,3 +349,44 @@ def test_a_step_counts_the_changed_cut_tetrahedra_as_a_pass_over_all_of_them():
         emb = new
     assert check_invariants(emb) == []
     assert emb.n_pieces == 1 and len(emb.cut_tetrahedra()) > 10
+
+
+# ------------------------------------------------------------------ the scene's [[blade]] stitch
+
+
+def _falling_block_scene(stitch=None) -> dict:
+    blade = {"edge": [[-0.23, -0.2, 0.6], [-0.23, 1.2, 0.6]], "velocity": [1.0, 0.0, 0.0]}
+    if stitch is not None:
+        blade["stitch"] = stitch
+    return {"mesh": {"box": {"size": [1, 1, 1], "cells": [3, 3, 3], "pattern": "6tet"}},
+            "material": {"E": 100.0, "nu": 0.3, "density": 1.0},
+            "load": [{"kind": "gravity", "acceleration": [0.0, 0.0, -0.2]}],
+            "blade": [blade], "time": {"dt": 0.2, "t_end": 1.6, "scheme": "newmark"},
+            "solver": {"linear": "direct"}}
+
+
+@pytest.mark.parametrize("stitch, match", [(0.0, "> 0"), (1.5, "<= 1"), ("wide", "number")])
+def test_scene_rejects_a_bad_stitch(stitch, match):
+    from cutfem.errors import SceneError
+    from cutfem.scene import validate_scene_dict
+
+    with pytest.raises(SceneError, match=rf"blade\[0\]\.stitch.*{match}"):
+        validate_scene_dict(_falling_block_scene(stitch), source="scene.toml")
+
+
+def test_scene_blade_stitch_decides_where_the_incision_joins():
+    """The falling block of the Python test above, as a scene with ``stitch = 1e-5`` in its
+    ``[[blade]]``: the upper part is the analytic ramp volume within ``stitch * h`` (with the
+    default stitch of 3 % the incision is off by some 4e-3, far outside that bound)."""
+    from types import SimpleNamespace
+
+    from cutfem import Scene
+
+    stitch, h, g = 1e-5, 1 / 3, 0.2
+    res = Scene(_falling_block_scene(stitch)).run()
+    e = res.emb
+    assert e.n_pieces == 2
+    steps = [(k, SimpleNamespace(t0=0.2 * k, t1=0.2 * (k + 1))) for k in range(8)]
+    vol = np.sort(np.bincount(e.pieces, weights=e.material_volume))
+    assert vol[0] == pytest.approx(_ramp_volume(steps, g, 0.6, -0.23), abs=stitch * h)
+    assert check_invariants(e) == []

@@ -33,6 +33,27 @@ def _surfaces_module():
     return mod
 
 
+def min_det_f(out: Path, summary: dict, min_fraction: float = 1e-9) -> float:
+    """The smallest det F over the written frames, on every element holding more than
+    ``min_fraction`` of its tetrahedron (det F = deformed over rest volume of the element's
+    tetrahedron: a copy spans the whole original tetrahedron, so it is never a sliver)."""
+    worst = np.inf
+    for frame in summary["frames"]:
+        vol = pv.read(out / frame["volume"])
+        X = np.asarray(vol.points)
+        x = X + np.asarray(vol.point_data["displacement"])
+        assert np.all(np.isfinite(x))
+        cells = np.asarray(vol.cells_dict[pv.CellType.TETRA])
+        keep = np.asarray(vol.cell_data["material_fraction"]) > min_fraction
+
+        def six_volumes(P, cells=cells[keep]):
+            a, b, c, d = (P[cells[:, k]] for k in range(4))
+            return np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a)
+
+        worst = min(worst, float(np.min(six_volumes(x) / six_volumes(X))))
+    return worst
+
+
 def run(name: str, tmp_path: Path) -> dict:
     out = tmp_path / name
     assert main(["run", str(EXAMPLES / f"{name}.toml"), "--out", str(out), "--quiet"]) == 0
@@ -78,6 +99,9 @@ def test_fig2_one_tetrahedron_over_a_thousand_fragments_falling(tmp_path):
     big = cells[np.asarray(vol.cell_data["material_fraction"]) > 1e-9].ravel()
     fall = -0.5 * 9.81 * t ** 2
     assert np.allclose(u[big, 2], fall, rtol=1e-9, atol=0.0)
+    # no fragment inverts in any frame, the slivers included; those above 1e-9 fall rigidly
+    assert min_det_f(tmp_path / "fig2_tetrahedron", s, min_fraction=0.0) > 0
+    assert min_det_f(tmp_path / "fig2_tetrahedron", s) == pytest.approx(1.0, abs=1e-6)
     assert np.allclose(u[:, 2], fall, rtol=1e-2, atol=0.0)
     assert np.abs(u[big, :2]).max() < 1e-9 * abs(fall)
     assert np.abs(u[:, :2]).max() < 1e-2 * abs(fall)
@@ -177,6 +201,7 @@ def test_fig8_slinky_is_carved_and_cut_while_it_hangs(tmp_path):
     assert np.abs(uz).max() < 0.05 * 0.5 * 9.81 * t[-1] ** 2
     k = int(np.argmin(uz[: len(uz) // 2 + 1]))
     assert uz[k:].max() - uz[k] > 0.05                # and springs back up: it oscillates
+    assert min_det_f(tmp_path / "fig8_slinky", s) > 0    # it deforms, nothing inverts
 
 
 # ------------------------------------------------------------------ cuts the run makes
@@ -190,6 +215,9 @@ def test_bar_breaks_where_the_stress_reaches_the_strength(tmp_path):
     f = s["effects"]["fracture"]
     assert {k for k, _ in f["history"]} == {6} and f["events"] >= 24
     assert s["counts"]["pieces"] == 2 and "blade" not in s["effects"]
+    # the example checks the exact invariants after every step that cracked (check = true)
+    assert f["invariant_checks"] == len(f["history"]) == 1
+    assert min_det_f(tmp_path / "bar_breaks", s) > 0
     out = tmp_path / "bar_breaks"
     for frame in s["frames"]:
         sxx = np.asarray(pv.read(out / frame["volume"]).cell_data["stress"])[:, 0]
@@ -210,6 +238,10 @@ def test_notched_beam_cracks_from_its_notch(tmp_path):
     assert f["cracked_tetrahedra"] == f["initial_tetrahedra"] + f["events"]
     steps = [k for k, _ in f["history"]]
     assert steps == sorted(steps)
+    # exact invariants checked after the seeding and after every evaluation that cracked
+    # (check = true; a violation would have stopped the run)
+    assert f["invariant_checks"] == len(f["history"]) + 1 > 5
+    assert min_det_f(tmp_path / "notched_beam", s) > 0
     # the cracked tetrahedra are the split ones: several copies of one parent holding material
     # (slivers a crack vertex's rounding cuts off a neighbour do not count)
     vol = pv.read(tmp_path / "notched_beam" / s["frames"][-1]["volume"])

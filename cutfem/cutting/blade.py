@@ -61,6 +61,11 @@ class Blade:
         Keyframes: times strictly increasing, each with the edge's ``k`` points at that time.
     start, stop : float
         Time window of a constant-velocity motion (``stop=None``: no end).
+    stitch : float, optional
+        Width of the stitch that joins this blade's strips on a moving body, relative to the
+        element size, in (0, 1] (see :class:`BladeTrack`; None: :data:`STITCH`). The incision
+        on a moving body lies within about this much of the material line the edge passed
+        through; a body at rest has no stitch.
     name : str
         Used in messages.
 
@@ -73,8 +78,9 @@ class Blade:
     """
 
     def __init__(self, edge=None, velocity=None, path=None, start: float = 0.0,
-                 stop: float | None = None, name: str = "blade"):
+                 stop: float | None = None, stitch: float | None = None, name: str = "blade"):
         self.name = name
+        self.stitch = _checked_stitch(stitch, name)
         if (path is None) == (edge is None):
             raise CutError(f"{name}: give either path (keyframes) or edge with velocity")
         if path is not None:
@@ -157,6 +163,20 @@ class Blade:
             raise CutError(f"{self.name}: sweep from {t0} to {t1} goes back in time")
         rows = [self.position(t) for t in self.breakpoints(t0, t1)]
         return strip_triangles(rows)
+
+
+def _checked_stitch(stitch, name: str) -> float:
+    """The stitch of a blade: a number in (0, 1], :data:`STITCH` when None."""
+    if stitch is None:
+        return STITCH
+    try:
+        w = float(stitch)
+    except (TypeError, ValueError):
+        raise CutError(f"{name}: stitch must be a number, got {stitch!r}") from None
+    if not (np.isfinite(w) and 0.0 < w <= 1.0):
+        raise CutError(f"{name}: stitch must be in (0, 1] (a fraction of the element size), "
+                       f"got {stitch}")
+    return w
 
 
 def strip_triangles(rows: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -305,14 +325,14 @@ class BladeTrack:
     Parameters
     ----------
     blade : Blade
-    stitch : float
+    stitch : float, optional
         Width of the stitch (and the offset of its ends from the previous strip) relative to the
-        element size.
+        element size, in (0, 1]; None: the blade's own (:attr:`Blade.stitch`).
     """
 
-    def __init__(self, blade: Blade, stitch: float = STITCH):
+    def __init__(self, blade: Blade, stitch: float | None = None):
         self.blade = blade
-        self.stitch = float(stitch)
+        self.stitch = blade.stitch if stitch is None else _checked_stitch(stitch, blade.name)
         self._front: dict | None = None      # the last row cut, and where the nodes were
         self._counts: np.ndarray | None = None  # resampling of the edge, once the body moved
         self._h: float | None = None             # element size of the mesh

@@ -31,8 +31,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..cutting.blade import STITCH, Blade, BladeTrack
-from ..errors import ConvergenceError, CutfemError, SingularSystemError, SolverError
+from ..cutting.blade import Blade, BladeTrack
+from ..cutting.checks import check_invariants
+from ..errors import ConvergenceError, CutError, CutfemError, SingularSystemError, SolverError
 from .dynamics import Dynamics
 from .fracture import SLIVER, Fracture
 from .transfer import transfer_dofs
@@ -95,7 +96,11 @@ class ProgressiveResult:
         Only the evaluations that cracked something.
     seconds : dict
         ``blade`` (sweeping and cutting), ``fracture`` (criterion and cuts), ``stress`` (the
-        criterion alone), ``rebuild`` (problems rebuilt after cuts), ``solve``.
+        criterion alone), ``rebuild`` (problems rebuilt after cuts), ``solve``, ``check`` (the
+        invariant checks).
+    checks : dict
+        How many meshes cut by ``fracture`` and by a ``blade`` had their exact invariants
+        checked (``check=True``; every one passed, or the run stopped).
     dropped_pieces : list
         Static runs: pieces of the final mesh fixed at zero for lack of support.
     """
@@ -109,7 +114,8 @@ class ProgressiveResult:
     blade_steps: list = field(default_factory=list)
     fracture_steps: list = field(default_factory=list)
     seconds: dict = field(default_factory=lambda: dict.fromkeys(
-        ("blade", "fracture", "stress", "rebuild", "solve"), 0.0))
+        ("blade", "fracture", "stress", "rebuild", "solve", "check"), 0.0))
+    checks: dict = field(default_factory=lambda: {"fracture": 0, "blade": 0})
     dropped_pieces: list = field(default_factory=list)
 
     @property
@@ -126,13 +132,31 @@ class StepCuts:
 
     The one implementation of what happens between two steps, shared by :func:`run_dynamic`,
     :func:`run_static` and the scene runner; ``result`` collects the records and timings.
+    With ``check_fracture`` / ``check_blades`` every mesh the fracture / a blade cut is checked
+    with :func:`cutfem.cutting.checks.check_invariants` (exact, a pass over the whole mesh) and
+    a violation stops the run with a :class:`~cutfem.errors.CutError` naming the step.
     """
 
     def __init__(self, blades: Sequence[Blade], fracture: Fracture | None,
-                 result: ProgressiveResult, stitch: float = STITCH):
+                 result: ProgressiveResult, stitch: float | None = None,
+                 check_fracture: bool = False, check_blades: bool = False):
         self.tracks = [BladeTrack(b, stitch=stitch) for b in blades]
         self.fracture = fracture
         self.result = result
+        self.check = {"fracture": bool(check_fracture), "blade": bool(check_blades)}
+
+    def _checked(self, step: int, emb, what: str):
+        """``emb`` after the exact invariants were checked (when asked for ``what``)."""
+        if not self.check[what]:
+            return emb
+        c0 = time.perf_counter()
+        problems = check_invariants(emb)
+        self.result.seconds["check"] += time.perf_counter() - c0
+        self.result.checks[what] += 1
+        if problems:
+            raise CutError(f"step {step}: the mesh the {what} cut breaks its exact invariants "
+                           f"({len(problems)} violations): {'; '.join(problems[:3])}")
+        return emb
 
     def after_step(self, step: int, emb, problem, u, t0: float, t1: float, blades: bool = True,
                    solve=None, load_factor: float = 1.0):
@@ -148,7 +172,7 @@ class StepCuts:
             res.seconds["stress"] += rec.stress_seconds
             if rec.cracked:
                 res.fracture_steps.append((step, rec))
-                chain.append(new)
+                chain.append(self._checked(step, new, "fracture"))
                 solved = rec.solved
         if blades and self.tracks:
             x = problem.node_positions(u)
@@ -162,7 +186,7 @@ class StepCuts:
                 res.blade_steps.append((step, rec))
                 if cut is not chain[-1]:
                     x = x[cut.node_origin]
-                    chain.append(cut)
+                    chain.append(self._checked(step, cut, "blade"))
                     solved = None
         return chain, solved
 
@@ -188,7 +212,7 @@ def run_dynamic(emb, make_problem: Callable, t_end: float, dt: float, scheme: st
                 blades: Sequence[Blade] = (), fracture: Fracture | None = None,
                 u0=None, v0=None, dynamics_options: dict | None = None,
                 callback: Callable[[StepRecord], None] | None = None,
-                stitch: float = STITCH) -> ProgressiveResult:
+                stitch: float | None = None, check: bool = False) -> ProgressiveResult:
     """Implicit dynamics with blades and fracture cutting the mesh between time steps.
 
     Parameters
@@ -213,9 +237,13 @@ def run_dynamic(emb, make_problem: Callable, t_end: float, dt: float, scheme: st
         Keyword arguments of :class:`Dynamics` (solver, rtol, max_iterations, ...).
     callback : callable, optional
         Called with a :class:`StepRecord` after every step.
-    stitch : float
+    stitch : float, optional
         Width of the stitch that joins the strips of two steps on a moving body, relative to
-        the element size (:class:`~cutfem.cutting.blade.BladeTrack`).
+        the element size (:class:`~cutfem.cutting.blade.BladeTrack`), for every blade; None:
+        each blade's own (``Blade.stitch``, default :data:`~cutfem.cutting.blade.STITCH`).
+    check : bool
+        Check the exact invariants of every mesh cut between steps (:class:`StepCuts`); a
+        violation raises :class:`~cutfem.errors.CutError`. A pass over the whole mesh each time.
 
     Returns
     -------
@@ -228,7 +256,8 @@ def run_dynamic(emb, make_problem: Callable, t_end: float, dt: float, scheme: st
                           "steps (run_static); use max-principal-stress in dynamics")
     opts = dict(dynamics_options or {})
     res = ProgressiveResult(emb, None, None, None, None, 0.0)
-    cutter = StepCuts(blades, fracture, res, stitch=stitch)
+    cutter = StepCuts(blades, fracture, res, stitch=stitch, check_fracture=check,
+                      check_blades=check)
     t0 = time.perf_counter()
     problem = make_problem(emb)
     dyn = Dynamics(problem, scheme=scheme, u0=u0, v0=v0, **opts)
@@ -335,7 +364,7 @@ def run_static(emb, make_problem: Callable, load_steps: int, fracture: Fracture 
                max_iterations: int = 30, linear_rtol: float = 1e-8, max_rounds: int = 100,
                callback: Callable[[StepRecord], None] | None = None,
                problem=None, free_pieces: str = "error",
-               stitch: float = STITCH) -> ProgressiveResult:
+               stitch: float | None = None, check: bool = False) -> ProgressiveResult:
     """Static load steps with fracture (and blades, whose time is the load factor) cutting the
     mesh between them.
 
@@ -367,8 +396,10 @@ def run_static(emb, make_problem: Callable, load_steps: int, fracture: Fracture 
     free_pieces : ``"error"`` or ``"drop"``
         A piece without support (see :meth:`Problem.solve`); slivers cut off by the rounding of
         crack vertices are held in place either way.
-    stitch : float
+    stitch : float, optional
         The blades' stitch (see :func:`run_dynamic`).
+    check : bool
+        Check the invariants of every cut mesh (see :func:`run_dynamic`).
 
     Returns
     -------
@@ -378,7 +409,8 @@ def run_static(emb, make_problem: Callable, load_steps: int, fracture: Fracture 
     if n < 1:
         raise CutfemError(f"run_static: load_steps must be >= 1, got {load_steps}")
     res = ProgressiveResult(emb, None, None, None, None, 0.0)
-    cutter = StepCuts(blades, fracture, res, stitch=stitch)
+    cutter = StepCuts(blades, fracture, res, stitch=stitch, check_fracture=check,
+                      check_blades=check)
     opts = dict(solver=solver, rtol=rtol, max_iterations=max_iterations,
                 linear_rtol=linear_rtol, free_pieces=free_pieces)
     c0 = time.perf_counter()

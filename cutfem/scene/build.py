@@ -280,7 +280,7 @@ def build_blades(spec: SceneSpec, log: BuildLog) -> list:
     from ..cutting.blade import Blade
 
     blades = [Blade(edge=b.edge, velocity=b.velocity, path=b.path, start=b.start, stop=b.stop,
-                    name=f"blade[{i}]") for i, b in enumerate(spec.blade)]
+                    stitch=b.stitch, name=f"blade[{i}]") for i, b in enumerate(spec.blade)]
     if blades:
         log.add("blade", len(blades))
     return blades

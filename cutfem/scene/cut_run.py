@@ -6,13 +6,18 @@ the probes live there). The cutting itself is :mod:`cutfem.fem.progressive`'s: `
 for a static fracture run (each load step solved again after every evaluation that cracked
 something), :class:`~cutfem.fem.progressive.StepCuts` after every time step (the next step
 starts from the cut state).
+
+``check = true`` in ``[fracture]`` or a ``[[blade]]`` checks the exact invariants
+(:func:`cutfem.cutting.checks.check_invariants`) of the mesh after the seeding and after every
+step that section cut; a violation stops the run naming the step. The check is a pass over the
+whole mesh (exact volumes, faces and the closed material surface), so it is off by default.
 """
 
 from __future__ import annotations
 
 import warnings
 
-from ..errors import ConvergenceError, CutfemWarning, SingularSystemError, SolverError
+from ..errors import ConvergenceError, CutError, CutfemWarning, SingularSystemError, SolverError
 from .build import BuildLog, build_problem
 from .diagnose import explain_convergence, explain_solver_failure
 
@@ -43,6 +48,7 @@ class CutRun:
 
         for text in self.idle:
             self._warn(text)
+        checks = self._check_seeded()
         try:
             with self.stages("solve"), warnings.catch_warnings():
                 warnings.simplefilter("ignore", CutfemWarning)   # said above, with the entry
@@ -50,7 +56,8 @@ class CutRun:
                                  solver=sv.linear, rtol=sv.newton_tol,
                                  max_iterations=sv.max_newton, linear_rtol=sv.rtol,
                                  max_rounds=spec.fracture.max_rounds, callback=record,
-                                 problem=self.problem, free_pieces=sv.free_pieces)
+                                 problem=self.problem, free_pieces=sv.free_pieces,
+                                 check=spec.fracture.check)
         except ConvergenceError as exc:
             raise ConvergenceError(explain_convergence(spec, exc, dynamic=False),
                                    history=exc.history) from None
@@ -58,6 +65,7 @@ class CutRun:
             raise                       # explained by the fracture driver (pieces, modes)
         except SolverError as exc:
             raise SolverError(explain_solver_failure(spec, exc, dynamic=False)) from None
+        res.checks["fracture"] += checks
         self.cut_runs = res
         self.dropped = list(res.dropped_pieces)
         self.emb, self.problem = res.emb, res.problem
@@ -71,7 +79,26 @@ class CutRun:
         from ..fem.progressive import ProgressiveResult, StepCuts
 
         self.cut_runs = ProgressiveResult(self.emb, None, None, None, None, 0.0)
-        return StepCuts(self.blades, self.fracture, self.cut_runs)
+        self.cut_runs.checks["fracture"] += self._check_seeded()
+        spec = self.spec
+        return StepCuts(self.blades, self.fracture, self.cut_runs,
+                        check_fracture=spec.fracture is not None and spec.fracture.check,
+                        check_blades=any(b.check for b in spec.blade))
+
+    def _check_seeded(self) -> int:
+        """Check the invariants of the mesh the seeded cracks cut (``[fracture] check``);
+        returns the checks made (0 or 1)."""
+        from ..cutting.checks import check_invariants
+
+        f = self.spec.fracture
+        if f is None or not f.check or not self.seeds:
+            return 0
+        problems = check_invariants(self.emb)
+        if problems:
+            raise CutError(f"[fracture] initial: the seeded cracks leave a mesh that breaks its "
+                           f"exact invariants ({len(problems)} violations): "
+                           f"{'; '.join(problems[:3])}")
+        return 1
 
     def _blade_frame(self, t: float) -> None:
         """The blade triangles swept since the previous frame (``blade.pvd``)."""

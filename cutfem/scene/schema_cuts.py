@@ -18,6 +18,7 @@ from ..fem.fracture import CRITERIA, DIRECTIONS, Fracture
 from .specs import BladeSpec, BoxRegionSpec, FractureSpec, InitialCrackSpec
 from .validator import (
     INVALID,
+    Boolean,
     Context,
     Integer,
     Key,
@@ -53,7 +54,7 @@ def _finish_blade(v: dict, path: str, ctx: Context) -> dict:
         return ctx.error(path, "start and stop apply to a constant velocity, not to a path")
     try:                                          # the blade's own checks (one source of truth)
         Blade(edge=v["edge"], velocity=v["velocity"], path=v["path"], start=v["start"],
-              stop=v["stop"], name=path)
+              stop=v["stop"], stitch=v["stitch"], name=path)
     except CutfemError as exc:
         return ctx.error(path, str(exc).removeprefix(f"{path}: "))
     return v
@@ -93,6 +94,11 @@ BLADE = Table({
                 doc="keyframes [t, points]: the edge's points at increasing times"),
     "start": Key(Number(min=0.0), default=0.0, doc="when a constant-velocity blade starts"),
     "stop": Key(Number(min=0.0), doc="when it stops (default: never)"),
+    "stitch": Key(Number(min=0.0, min_open=True, max=1.0),
+                  doc="width of the stitch joining the strips on a moving body, as a fraction "
+                      "of the element size (default 0.03)"),
+    "check": Key(Boolean(), default=False,
+                 doc="check the exact invariants of the mesh after every step this blade cut"),
 }, cls=BladeSpec, finish=_finish_blade)
 
 INITIAL_CRACK = Table({
@@ -120,4 +126,7 @@ FRACTURE = Table({
     "max_rounds": Key(Integer(min=1), default=100,
                       doc="static runs: evaluations (each followed by a re-solve) per load step"),
     "initial": Key(Tables(INITIAL_CRACK), default=(), doc="cracks seeded before the run"),
+    "check": Key(Boolean(), default=False,
+                 doc="check the exact invariants of the mesh after the seeding and every "
+                     "fracture step"),
 }, cls=FractureSpec, finish=_finish_fracture)

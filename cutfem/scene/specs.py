@@ -231,6 +231,8 @@ class BladeSpec:
     path: tuple[tuple[float, tuple[tuple[float, float, float], ...]], ...] | None = None
     start: float = 0.0
     stop: float | None = None
+    stitch: float | None = None
+    check: bool = False
 
 
 @dataclass(frozen=True)
@@ -254,6 +256,7 @@ class FractureSpec:
     direction: str = "principal"
     max_rounds: int = 100
     initial: tuple[InitialCrackSpec, ...] = ()
+    check: bool = False
 
 
 @dataclass(frozen=True)

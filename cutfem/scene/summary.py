@@ -71,6 +71,8 @@ def cut_effects(run) -> dict:
             "blades": len(run.blades), "steps": len(steps),
             "triangles_swept": int(sum(b.triangles for _, b in steps)),
             "tetrahedra_recut": int(sum(b.changed for _, b in steps)),
+            "invariant_checks": int(0 if res is None else res.checks["blade"]),
+            "invariant_seconds": float(0.0 if res is None else res.seconds["check"]),
             "seconds": float(0.0 if res is None else res.seconds["blade"])}
     if run.fracture is not None:
         evals = [] if res is None else res.fracture_steps
@@ -82,6 +84,8 @@ def cut_effects(run) -> dict:
             "evaluations_that_cracked": len(evals),
             "cracked_tetrahedra": 0 if cs is None else len(cs.cells),
             "history": [[int(k), len(f.events)] for k, f in evals],
+            "invariant_checks": int(0 if res is None else res.checks["fracture"]),
+            "invariant_seconds": float(0.0 if res is None else res.seconds["check"]),
             "seconds": float(0.0 if res is None else res.seconds["fracture"]),
             "stress_seconds": float(0.0 if res is None else res.seconds["stress"])}
     return out

@@ -15,10 +15,12 @@ solve (assembly and AMG-preconditioned solve of the cut mesh under gravity, clam
 the meshes of ``--solve-sizes``. That is the finite-element part of a time step, O(n) by nature
 (every element is assembled, every DOF solved for); the step columns are the cut alone.
 
-Printed per mesh size and mode: the median step time, the tetrahedra a step re-cut, and the time
-per re-cut tetrahedron; then, on the middle mesh, steps of growing depth (2 to 16 h) against the
-tetrahedra they touch. Exponents: step time against mesh size (0 means independent of it) and
-against tetrahedra touched (1 means proportional). Writes ``bench_blade_sweep.json``. Wall-clock
+Printed per mesh size and mode: the median step time (wall clock, and the CPU time of this
+process, which other work on a shared machine disturbs far less; the fits use it), the
+tetrahedra a step re-cut, and the CPU time per re-cut tetrahedron; then, on the middle mesh,
+steps of growing depth (2 to 16 h) against the tetrahedra they touch. Exponents: step time
+against mesh size (0 means independent of it) and against tetrahedra touched (1 means
+proportional). Writes ``bench_blade_sweep.json``. Wall-clock
 figures on a shared machine are noisy; the exponents are what to compare.
 """
 
@@ -53,7 +55,7 @@ def run_steps(emb, blade: Blade, mode: str, steps: int, h: float):
     """Median step time (s), mean tetrahedra re-cut per step, the first step's time."""
     track = BladeTrack(blade)
     X = emb.mesh.p.T
-    times, changed = [], []
+    times, cpu, changed = [], [], []
     for k in range(steps + 1):
         if mode == "rest":
             x = None
@@ -61,12 +63,14 @@ def run_steps(emb, blade: Blade, mode: str, steps: int, h: float):
             x = smooth_positions(emb.mesh.p.T, 0.01 * h)
         else:
             x = smooth_positions(emb.mesh.p.T, 0.01 * h) + [1e-3 * h * k, 0.0, 0.0]
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         emb, rec = track.step(emb, float(k), float(k + 1), positions=x)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
         changed.append(rec.changed)
     del X
-    return float(np.median(times[1:])), float(np.mean(changed[1:])), times[0], emb
+    return (float(np.median(times[1:])), float(np.mean(changed[1:])), times[0], emb,
+            float(np.median(cpu[1:])))
 
 
 def solve_seconds(emb) -> float:
@@ -93,7 +97,7 @@ def main(argv=None) -> list[dict]:
     args = parser.parse_args(argv)
     print(f"machine: {platform.machine()}, python {platform.python_version()}")
     print(f"{'tets':>8s} {'mode':>9s} {'re-cut/step':>12s} {'median ms':>10s} "
-          f"{'ms/re-cut':>10s} {'first ms':>9s} {'solve s':>8s}")
+          f"{'cpu ms':>8s} {'cpu/re-cut':>10s} {'first ms':>9s} {'solve s':>8s}")
     rows, meshes = [], {}
     for n in args.sizes:
         t0 = time.perf_counter()
@@ -101,44 +105,47 @@ def main(argv=None) -> list[dict]:
         build = time.perf_counter() - t0
         meshes[n] = emb
         for mode in args.modes:
-            med, changed, first, cut = run_steps(emb, make_blade(1.0 / n), mode, args.steps,
-                                                 1.0 / n)
+            med, changed, first, cut, cpu = run_steps(emb, make_blade(1.0 / n), mode,
+                                                      args.steps, 1.0 / n)
             row = {"tets": 6 * n ** 3, "mode": mode, "changed_per_step": changed,
-                   "median_step_ms": 1e3 * med, "ms_per_changed": 1e3 * med / max(changed, 1),
+                   "median_step_ms": 1e3 * med, "median_step_cpu_ms": 1e3 * cpu,
+                   "ms_per_changed": 1e3 * cpu / max(changed, 1),
                    "first_step_ms": 1e3 * first, "build_s": build}
             if mode == "moving" and n in args.solve_sizes:
                 row["solve_s"] = solve_seconds(cut)
             del cut
             rows.append(row)
             print(f"{row['tets']:8d} {mode:>9s} {changed:12.1f} {1e3 * med:10.1f} "
-                  f"{row['ms_per_changed']:10.2f} {1e3 * first:9.1f} "
+                  f"{1e3 * cpu:8.1f} {row['ms_per_changed']:10.2f} {1e3 * first:9.1f} "
                   f"{row.get('solve_s', float('nan')):8.2f}", flush=True)
         if n != args.sizes[min(1, len(args.sizes) - 1)]:
             del meshes[n]
-    fits = [scaling([r for r in rows if r["mode"] == m], "tets", "median_step_ms",
-                    f"{m}: step ms against mesh elements") for m in args.modes]
+    fits = [scaling([r for r in rows if r["mode"] == m], "tets", "median_step_cpu_ms",
+                    f"{m}: step CPU ms against mesh elements") for m in args.modes]
     solved = [r for r in rows if "solve_s" in r]
     solve_fit = scaling(solved, "tets", "solve_s", "moving body: FE solve s against mesh "
                         "elements (O(n) by nature)") if len(solved) > 1 else None
     n_mid = args.sizes[min(1, len(args.sizes) - 1)]
     emb = meshes[n_mid]
     print(f"\nsteps of growing depth on {6 * n_mid ** 3} elements (rest, deformed)")
-    print(f"{'depth h':>8s} {'mode':>9s} {'re-cut/step':>12s} {'median ms':>10s}")
+    print(f"{'depth h':>8s} {'mode':>9s} {'re-cut/step':>12s} {'median ms':>10s} "
+          f"{'cpu ms':>8s}")
     depth_rows = []
     for mode in ("rest", "deformed"):
         for depth in args.depths:
-            med, changed, _, _ = run_steps(emb, make_blade(1.0 / n_mid, depth), mode,
-                                           args.steps, 1.0 / n_mid)
+            med, changed, _, _, cpu = run_steps(emb, make_blade(1.0 / n_mid, depth), mode,
+                                                args.steps, 1.0 / n_mid)
             depth_rows.append({"depth_h": depth, "mode": mode, "changed_per_step": changed,
-                               "median_step_ms": 1e3 * med})
-            print(f"{depth:8.1f} {mode:>9s} {changed:12.1f} {1e3 * med:10.1f}", flush=True)
+                               "median_step_ms": 1e3 * med, "median_step_cpu_ms": 1e3 * cpu})
+            print(f"{depth:8.1f} {mode:>9s} {changed:12.1f} {1e3 * med:10.1f} {1e3 * cpu:8.1f}",
+                  flush=True)
     for mode in ("rest", "deformed"):
         sub = [r for r in depth_rows if r["mode"] == mode]
-        fits.append({"x": "changed_per_step", "y": "median_step_ms",
-                     "label": f"{mode}: step ms against tetrahedra re-cut "
+        fits.append({"x": "changed_per_step", "y": "median_step_cpu_ms",
+                     "label": f"{mode}: step CPU ms against tetrahedra re-cut "
                               f"({6 * n_mid ** 3} elements)",
                      "exponent": fit_exponent([r["changed_per_step"] for r in sub],
-                                              [r["median_step_ms"] for r in sub])})
+                                              [r["median_step_cpu_ms"] for r in sub])})
     for f in fits + ([solve_fit] if solve_fit else []):
         e = "n/a" if f["exponent"] is None else f"{f['exponent']:.2f}"
         print(f"exponent {e}: {f['label']}")
@@ -152,7 +159,9 @@ def main(argv=None) -> list[dict]:
           extra={"depth_rows": depth_rows},
           columns=[("tets", "elements"), ("mode", "placement"),
                    ("changed_per_step", "tetrahedra re-cut / step"),
-                   ("median_step_ms", "median step ms"), ("ms_per_changed", "ms per re-cut"),
+                   ("median_step_ms", "median step ms (wall)"),
+                   ("median_step_cpu_ms", "median step CPU ms"),
+                   ("ms_per_changed", "CPU ms per re-cut"),
                    ("first_step_ms", "first step ms (builds indexes)"),
                    ("solve_s", "moving: one FE solve s"),
                    ("build_s", "mesh build s")])
