@@ -214,7 +214,8 @@ def test_sweep_in_a_translated_configuration_cuts_the_material_it_meets():
 
 
 def _falling_block_run(cells: int, dt: float, t_end: float, x0: float,
-                       stitch: float | None = None, blade_stitch: float | None = None):
+                       stitch: float | None = None, blade_stitch: float | None = None,
+                       check: bool = False):
     """The run's ``stitch`` overrides the blade's own ``blade_stitch`` (both None: STITCH)."""
     g, zb = 0.2, 0.6
     emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (cells, cells, cells), "6tet"))
@@ -227,7 +228,7 @@ def _falling_block_run(cells: int, dt: float, t_end: float, x0: float,
     blade = Blade(edge=[[x0, -0.2, zb], [x0, 1.2, zb]], velocity=[1, 0, 0],
                   stitch=blade_stitch)
     res = run_dynamic(emb, make, t_end, dt, blades=[blade],
-                      dynamics_options=dict(solver="direct"), stitch=stitch)
+                      dynamics_options=dict(solver="direct"), stitch=stitch, check=check)
     return res, g, zb, x0
 
 
@@ -262,7 +263,10 @@ def test_blade_cuts_a_falling_block_where_its_material_is():
     unit width: the volume is the analytic one within ``stitch * h``."""
     stitch, h = 1e-5, 1 / 3
     res, g, zb, x0 = _falling_block_run(cells=3, dt=0.2, t_end=1.6, x0=-0.23,
-                                        blade_stitch=stitch)
+                                        blade_stitch=stitch, check=True)
+    # check=True: the invariants held after every step that cut (else CutError)
+    assert res.checks == {"blade": sum(1 for _, b in res.blade_steps if b.changed),
+                          "fracture": 0} and res.checks["blade"] >= 5
     e = res.emb
     assert e.n_pieces == 2
     vol = np.sort(np.bincount(e.pieces, weights=e.material_volume))
@@ -390,3 +394,17 @@ def test_scene_blade_stitch_decides_where_the_incision_joins():
     vol = np.sort(np.bincount(e.pieces, weights=e.material_volume))
     assert vol[0] == pytest.approx(_ramp_volume(steps, g, 0.6, -0.23), abs=stitch * h)
     assert check_invariants(e) == []
+
+
+def test_a_step_that_breaks_the_invariants_stops_the_run(monkeypatch):
+    """With check=True a violation found after a cut stops the run, naming the step."""
+    import cutfem.fem.progressive as progressive
+
+    monkeypatch.setattr(progressive, "check_invariants",
+                        lambda emb: ["piece 0: surface has 2 unmatched edges"])
+    with pytest.raises(CutError, match=r"step 2: the mesh the blade cut breaks its exact "
+                                       r"invariants \(1 violations\): piece 0: surface"):
+        _falling_block_run(cells=2, dt=0.2, t_end=0.6, x0=-0.23, check=True)
+    monkeypatch.undo()
+    res = _falling_block_run(cells=2, dt=0.2, t_end=0.6, x0=-0.23, check=False)[0]
+    assert res.checks == {"blade": 0, "fracture": 0}

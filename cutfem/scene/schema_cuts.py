@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..cutting.blade import Blade
+from ..cutting.blade import STITCH, Blade
 from ..errors import CutfemError
 from ..fem.fracture import CRITERIA, DIRECTIONS, Fracture
 from .specs import BladeSpec, BoxRegionSpec, FractureSpec, InitialCrackSpec
@@ -94,9 +94,9 @@ BLADE = Table({
                 doc="keyframes [t, points]: the edge's points at increasing times"),
     "start": Key(Number(min=0.0), default=0.0, doc="when a constant-velocity blade starts"),
     "stop": Key(Number(min=0.0), doc="when it stops (default: never)"),
-    "stitch": Key(Number(min=0.0, min_open=True, max=1.0),
+    "stitch": Key(Number(min=0.0, min_open=True, max=1.0), default=STITCH,
                   doc="width of the stitch joining the strips on a moving body, as a fraction "
-                      "of the element size (default 0.03)"),
+                      "of the element size"),
     "check": Key(Boolean(), default=False,
                  doc="check the exact invariants of the mesh after every step this blade cut"),
 }, cls=BladeSpec, finish=_finish_blade)
