@@ -62,10 +62,8 @@ class Blade:
     start, stop : float
         Time window of a constant-velocity motion (``stop=None``: no end).
     stitch : float, optional
-        Width of the stitch that joins this blade's strips on a moving body, relative to the
-        element size, in (0, 1] (see :class:`BladeTrack`; None: :data:`STITCH`). The incision
-        on a moving body lies within about this much of the material line the edge passed
-        through; a body at rest has no stitch.
+        Stitch width on a moving body relative to the element size, in (0, 1] (see
+        :class:`BladeTrack`; None: :data:`STITCH`).
     name : str
         Used in messages.
 
@@ -169,13 +167,9 @@ def _checked_stitch(stitch, name: str) -> float:
     """The stitch of a blade: a number in (0, 1], :data:`STITCH` when None."""
     if stitch is None:
         return STITCH
-    try:
-        w = float(stitch)
-    except (TypeError, ValueError):
-        raise CutError(f"{name}: stitch must be a number, got {stitch!r}") from None
+    w = float(stitch) if isinstance(stitch, int | float | np.floating) else np.nan
     if not (np.isfinite(w) and 0.0 < w <= 1.0):
-        raise CutError(f"{name}: stitch must be in (0, 1] (a fraction of the element size), "
-                       f"got {stitch}")
+        raise CutError(f"{name}: stitch must be a number in (0, 1], got {stitch!r}")
     return w
 
 
@@ -249,9 +243,7 @@ class BladeStep:
 
 
 def changed_tetrahedra(old, new) -> int:
-    """Cut tetrahedra of ``new`` whose cut state differs from ``old``'s (``new`` cut from
-    ``old``): among the tetrahedra the cut changed (:attr:`EmbeddedMesh.changed`), not a pass
-    over every cut tetrahedron."""
+    """Cut tetrahedra of ``new`` whose state differs from ``old`` (looked up in ``new.changed``)."""
     return sum(1 for t in new.changed.tolist()
                if new.state(t) is not old.state(t) and holds_cut(new.state(t)))
 
@@ -456,7 +448,6 @@ def material_points(emb, points: np.ndarray, positions: np.ndarray | None) -> np
     if positions is None:
         return _in_material(emb, pts)
     X = emb.mesh.p.T
-    # only the copies whose current box meets the points' box: the same candidates per point
     near = copies_meeting_box(emb.copy_nodes, positions, pts.min(axis=0), pts.max(axis=0))
     nodes = np.asarray(emb.copy_nodes)[near]
     cur = positions[nodes]                                   # (n_near, 4, 3)

@@ -55,8 +55,7 @@ _TINY = float(np.nextafter(0.0, 1.0))
 
 
 def holds_cut(st: TetCells) -> bool:
-    """Whether a tetrahedron's cells hold a cut: split, or with a cut on a face (the rule of
-    :meth:`EmbeddedMesh.cut_tetrahedra`)."""
+    """Whether a tetrahedron's cells hold a cut (split, or with a cut on a face)."""
     return len(st.pieces) > 1 or any(f.covered for pc in st.pieces for f in pc.facets.values())
 
 
@@ -85,6 +84,8 @@ class EmbeddedMesh:
     copy_origin, node_origin : ndarray
         Copy and node of the mesh this one was cut from, for every copy and node (identity for
         an uncut mesh); see :meth:`transfer`.
+    changed : ndarray
+        Original tetrahedra whose cells differ from that mesh's (increasing): what a cut touched.
     """
 
     #: Spatial dimension of the meshes this class takes.
@@ -128,7 +129,7 @@ class EmbeddedMesh:
         self._topology = top
         self._states = {}
         self._is_cut = np.zeros(m, dtype=bool)
-        self._changed = np.zeros(0, dtype=np.int64)
+        self.changed = np.zeros(0, dtype=np.int64)
         self._counts = np.ones(m, dtype=np.int64)
         self._offset = np.arange(m + 1, dtype=np.int64)
         self._cell_local = {}
@@ -163,9 +164,9 @@ class EmbeddedMesh:
         top = out._topology = self._topology
         out._states = {**self._states, **changed}
         tets = np.array(sorted(changed), dtype=np.int64)
-        out._changed = tets
+        out.changed = tets
         out._is_cut = self._is_cut.copy()
-        out._is_cut[tets] = True               # states are replaced or added, never removed
+        out._is_cut[tets] = True                 # states are replaced or added, never removed
         states = [changed[t] for t in tets.tolist()]
         mats = [st.material_cells() for st in states]
         out._counts = self._counts.copy()
@@ -285,15 +286,6 @@ class EmbeddedMesh:
     def states(self) -> MappingProxyType:
         """Read-only mapping: cut original tetrahedron -> its :class:`TetCells`."""
         return MappingProxyType(self._states)
-
-    @property
-    def changed(self) -> np.ndarray:
-        """Original tetrahedra whose cells differ from those of the mesh this one was cut from
-        (the mesh ``copy_origin`` and ``node_origin`` point into; increasing, read-only). What
-        a cut step touched, without a pass over the cut tetrahedra."""
-        view = self._changed.view()
-        view.flags.writeable = False
-        return view
 
     @property
     def copy_offset(self) -> np.ndarray:
@@ -437,7 +429,7 @@ class EmbeddedMesh:
         out = self._derived(states)
         out.copy_origin = self.copy_origin[out.copy_origin]
         out.node_origin = self.node_origin[out.node_origin]
-        out._changed = np.union1d(self._changed, out._changed)
+        out.changed = np.union1d(self.changed, out.changed)
         return out
 
     def save_state(self, path: str | os.PathLike) -> None:
