@@ -8,7 +8,8 @@
   deformed cut and an incremental blade give the same answers on both paths: piece count, every
   copy's exact material volume, ``element_parent``, the glued node numbering and the material
   surface area.
-* A filter bound broken on purpose makes the check fail.
+* A filter bound broken on purpose makes the check fail, in the refinement and in the glue
+  across faces (which the compiled path decides on plane ids, :func:`compiled.face_pairs`).
 * The certified predicates agree with exact integer signs on random and degenerate rows.
 """
 
@@ -113,6 +114,40 @@ def test_a_broken_filter_bound_is_caught(monkeypatch):
     with pytest.raises(KernelMismatch):
         cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (2, 2, 2), "6tet")).cut(
             plane_square([0.5, 0.5, 0.5], [1.0, 1.0, 0.0], 2.0))
+
+
+def test_a_broken_glue_bound_is_caught(monkeypatch):
+    # the glue across faces (compiled.face_pairs) trusting every float sign: in the deformed
+    # cut a vertex lies exactly on an edge line of the facet across the face, its sign there
+    # is rounded off zero, and the check finds the compiled pairs differ from the exact ones
+    monkeypatch.setattr(compiled, "_FACE_BOUNDS", np.array([-1.0, -1.0]))
+    with pytest.raises(KernelMismatch, match="glue across the face"):
+        _deformed()
+
+
+@pytest.mark.parametrize("kind", ["6tet", "bcc"])
+def test_face_planes_of_many_tetrahedra_match_one_at_a_time(kind):
+    # the vectorised sides (key orientation x permutation parity x tetrahedron orientation)
+    # against the exact evaluation of each face plane at the opposite vertex, on a perturbed
+    # mesh with half of its tetrahedra given in the opposite orientation
+    import skfem
+
+    from cutfem.cutting.rest_topology import RestTopology
+
+    rng = np.random.default_rng(7)
+    mesh = cutfem.box_mesh((1, 1, 1), (3, 3, 3), kind)
+    t = mesh.t.copy()
+    flip = rng.random(t.shape[1]) < 0.5
+    t[[0, 1]] = np.where(flip, t[[1, 0]], t[[0, 1]])
+    mesh = skfem.MeshTet(mesh.p + 0.01 * rng.standard_normal(mesh.p.shape), t, validate=False)
+    fast, plain = RestTopology(mesh), RestTopology(mesh)
+    tets = rng.permutation(fast.n_tets)
+    ids, sides, sigma = fast.face_ids_many(tets)
+    assert set(sigma.tolist()) == {-1, 1}
+    for k, tet in enumerate(tets.tolist()):
+        ids2, sides2, sigma2 = plain.face_ids(tet)
+        assert [fast.planes.keys[i] for i in ids[k]] == [plain.planes.keys[i] for i in ids2]
+        assert sides[k].tolist() == sides2 and sigma[k] == sigma2
 
 
 def test_without_the_extension_the_reference_path_cuts_with_one_warning(monkeypatch):

@@ -303,6 +303,11 @@ class TetCells:
     def n_pieces(self) -> int:
         return len(self._pieces) if self._pieces is not None else self._flat.n_pieces
 
+    @property
+    def flat(self):
+        """The cells' flat state when they are held as one (else None)."""
+        return self._flat
+
     def flat_state(self, table):
         """The cells' flat state, in plane ids of ``table`` (laid out from the pieces the first
         time when they are held as pieces)."""

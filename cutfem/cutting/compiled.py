@@ -51,6 +51,9 @@ def available() -> bool:
 
 #: The filter's error bound (relative to the permanent, absolute); tests may replace it.
 _BOUNDS = np.array([filters.REL_BOUND, filters.ABS_BOUND])
+#: The same bound for the glue across faces (:func:`face_pairs`), apart so that a test can
+#: break one without the other.
+_FACE_BOUNDS = np.array([filters.REL_BOUND, filters.ABS_BOUND])
 
 
 @lru_cache(maxsize=1 << 16)
@@ -131,11 +134,13 @@ def refine_batch(top, states, tets: list[int], insertions: dict) -> dict[int, Te
     sigma = np.zeros(n, np.int64)
     ins_ptr, ins_poly, ins_cell = np.zeros(n + 1, np.int64), [], []
     mat_ptr, mat, old = np.zeros(n + 1, np.int64), [], []
+    uncut = [i for i, t in enumerate(tets) if states.get(t) is None]
+    if uncut:
+        faces[uncut], sides[uncut], sigma[uncut] = top.face_ids_many([tets[i] for i in uncut])
     for i, t in enumerate(tets):
         st = states.get(t)
         if st is None:
             blobs.append(None)
-            faces[i], sides[i], sigma[i] = top.face_ids(t)
             material = (True,)
         else:
             blobs.append(st.flat_state(table).blob)
@@ -170,4 +175,30 @@ def refine_batch(top, states, tets: list[int], insertions: dict) -> dict[int, Te
     return out
 
 
-__all__ = ["available", "ckernel", "refine_batch"]
+def face_pairs(flat_a, flat_b, key, material_a, material_b, traces=()) -> set | None:
+    """Material contiguity across one face, decided by the kernel on flat states (None for an
+    uncut side): with both states, the pairs ``(cell a, cell b)`` whose uncovered facets on the
+    face plane ``key`` overlap with positive area; with one, its material cells with an
+    uncovered facet there (what :mod:`cutfem.cutting.glue` computes from exact vertices,
+    identically). ``traces``: pairs of plane keys with the same trace on the face (the two
+    tetrahedra's faces through each of its edges; optional, they spare exact signs). None when
+    the two states name planes of different tables."""
+    table = (flat_a or flat_b).table
+    if flat_a is not None and flat_b is not None and flat_b.table is not table:
+        return None
+    P, F, PS, _ = table.arrays()
+    gid = table.index.get(key, -1)
+    ids = [table.index.get(k, -1) for pair in traces for k in pair]
+
+    def exact(kind, args):
+        return table.exact_sign(kind, args, ())
+
+    pairs, n_filtered, _ = ckernel().face_pairs(
+        P, F, PS, _FACE_BOUNDS, exact, None if flat_a is None else flat_a.blob,
+        None if flat_b is None else flat_b.blob, gid, bytes(material_a or ()),
+        bytes(material_b or ()), np.array(ids, np.int64))
+    filters.add_filtered(n_filtered)
+    return pairs
+
+
+__all__ = ["available", "ckernel", "face_pairs", "refine_batch"]

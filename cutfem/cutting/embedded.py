@@ -247,7 +247,8 @@ class EmbeddedMesh:
         if any(st is not None and not any(st.cell_material) for st in (sa, sb)):
             return set()                    # one side holds no material (carved away)
         if sa is not None and sb is not None:
-            return contiguous_cells(sa, sb, top.face_key(a, int(top.pair_i1[f])))
+            return contiguous_cells(sa, sb, top.face_key(a, int(top.pair_i1[f])),
+                                    top.face_traces(f))
         if sa is not None:
             return {(c, 0) for c in uncovered_cells(sa, top.face_key(a, int(top.pair_i1[f])))}
         return {(0, c) for c in uncovered_cells(sb, top.face_key(b, int(top.pair_i2[f])))}

@@ -1,4 +1,11 @@
-"""Material contiguity across tetrahedron faces (paper section 3.4) and connected pieces."""
+"""Material contiguity across tetrahedron faces (paper section 3.4) and connected pieces.
+
+Two paths, with the same answers: states held flat (the compiled kernel's) are glued by the
+kernel on plane ids (:func:`cutfem.cutting.compiled.face_pairs`: identical facets by their
+vertices' defining planes, the others by a separating axis test with certified signs); the
+others here, from exact vertices. With ``CUTFEM_KERNEL=check`` both run on flat states and
+:class:`~cutfem.cutting.kernels.KernelMismatch` is raised where they differ.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +14,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from ..geometry.planar import convex_overlap
+from .kernels import KernelMismatch, kernel_name
 
 
 def face_facets(state, key) -> list[tuple[int, list, tuple, bool]]:
@@ -36,15 +44,49 @@ def _single_cell(state, key) -> int | None:
     return cell
 
 
+def _compiled(state1, state2, key, traces=()):
+    """The kernel's answer for flat states (None where a state is not held flat)."""
+    flats = [None if st is None else st.flat for st in (state1, state2)]
+    if any(st is not None and f is None for st, f in zip((state1, state2), flats, strict=True)):
+        return None
+    from .compiled import face_pairs
+
+    return face_pairs(flats[0], flats[1], key, None if state1 is None else state1.cell_material,
+                      None if state2 is None else state2.cell_material, traces)
+
+
+def _checked(fast, ref, key):
+    if fast is not None and fast != ref:
+        raise KernelMismatch(f"glue across the face on plane {key}: compiled {sorted(fast)}, "
+                             f"reference {sorted(ref)}")
+    return ref
+
+
 def uncovered_cells(state, key) -> set[int]:
     """Material cells with an uncovered facet on a face (glued to an uncut neighbour, whose
     single piece covers the whole face)."""
-    return {c for c, covered in state.facets_on(key)
-            if state.cell_material[c] and not covered}
+    fast = _compiled(state, None, key)
+    if fast is not None and kernel_name() != "check":
+        return fast
+    return _checked(fast, {c for c, covered in state.facets_on(key)
+                           if state.cell_material[c] and not covered}, key)
 
 
-def contiguous_cells(state1, state2, key) -> set[tuple[int, int]]:
-    """Pairs (cell of 1, cell of 2) of material cells sharing an uncovered polygon on a face."""
+def contiguous_cells(state1, state2, key, traces=()) -> set[tuple[int, int]]:
+    """Pairs (cell of 1, cell of 2) of material cells sharing an uncovered polygon on a face.
+
+    ``traces``: pairs of plane keys with the same trace on the face (the faces of the two
+    tetrahedra through each of its edges, :meth:`RestTopology.face_traces`); optional, they
+    spare the compiled path exact signs.
+    """
+    fast = _compiled(state1, state2, key, traces)
+    if fast is not None and kernel_name() != "check":
+        return fast
+    return _checked(fast, _contiguous_exact(state1, state2, key), key)
+
+
+def _contiguous_exact(state1, state2, key) -> set[tuple[int, int]]:
+    """:func:`contiguous_cells` from exact vertices and polygons (the reference)."""
     c1, c2 = _single_cell(state1, key), _single_cell(state2, key)
     if c1 is not None and c2 is not None:
         return {(c1, c2)}   # the pieces of each side tile the face: they overlap

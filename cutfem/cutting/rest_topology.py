@@ -86,6 +86,11 @@ class RestTopology:
         self._piece: dict[int, tuple] = {}
         self._face_keys: dict[int, tuple] = {}
         self._face_ids: dict[int, int] = {}
+        # per face: its plane's id in the table (-1: not yet made) and the orientation of its
+        # key against plane_through of its nodes in ascending order (see face_ids_many)
+        n_faces = int(self.tet_face.max()) + 1 if m else 0
+        self._face_gid = np.full(n_faces, -1, dtype=np.int64)
+        self._face_orient = np.zeros(n_faces, dtype=np.int8)
         self._sigma = None
         self.planes = PlaneTable()
         self.XT = self.X[self.T]
@@ -158,9 +163,7 @@ class RestTopology:
         """The uncut tetrahedron ``t`` for the compiled kernel: the plane-table ids of its face
         planes (face ``i`` opposite vertex ``i``), the side of each that holds the
         tetrahedron, and the sign of its orientation ``det[x1 - x0, x2 - x0, x3 - x0]``."""
-        if self._sigma is None:
-            xt = self.XT
-            self._sigma = orient3d(xt[:, 0], xt[:, 1], xt[:, 2], xt[:, 3])
+        sigma = self._orientations()
         verts = [self.hvert(v) for v in self.T[t].tolist()]
         ids, sides = [], []
         for i in range(4):
@@ -171,11 +174,76 @@ class RestTopology:
                 gid = self._face_ids[f] = self.planes.id(key)
             ids.append(gid)
             sides.append(1 if evaluate(key, verts[i]) > 0 else -1)
-        return ids, sides, int(self._sigma[t])
+        return ids, sides, int(sigma[t])
+
+    def _orientations(self) -> np.ndarray:
+        """The exact sign of every tetrahedron's orientation ``det[x1 - x0, x2 - x0, x3 - x0]``
+        (computed once)."""
+        if self._sigma is None:
+            xt = self.XT
+            self._sigma = orient3d(xt[:, 0], xt[:, 1], xt[:, 2], xt[:, 3])
+        return self._sigma
+
+    def _make_face_planes(self, faces: np.ndarray, nodes: np.ndarray) -> None:
+        """Plane ids and key orientations of faces (each once, with its nodes ascending)."""
+        for f, (a, b, c) in zip(faces.tolist(), nodes.tolist(), strict=True):
+            p = plane_through(self.hvert(a), self.hvert(b), self.hvert(c))
+            key = self._face_keys.get(f)
+            if key is None:
+                key = self._face_keys[f] = plane_key(p)
+            gid = self._face_ids.get(f)
+            if gid is None:
+                gid = self._face_ids[f] = self.planes.id(key)
+            self._face_gid[f] = gid
+            self._face_orient[f] = 1 if key == p else -1
+
+    def face_ids_many(self, tets) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`face_ids` of many uncut tetrahedra at once: ids (n, 4), sides (n, 4) and
+        orientations (n,).
+
+        Only the planes of faces met for the first time are made (exact integers, once per
+        face); the sides come without exact evaluation. With ``P = plane_through(a, b, c)``
+        of the face's nodes in ascending order, ``P . d`` and ``orient3d(a, b, c, d)`` are the
+        same alternating function of the four points up to a positive factor (the W of the
+        homogeneous points are positive), so the side of face ``i`` that holds vertex ``i``
+        is ``orientation of the key against P * parity of the permutation (a, b, c, vertex i)
+        of the tetrahedron's vertices * orientation of the tetrahedron``, all exact.
+        """
+        tets = np.asarray(tets, dtype=np.int64).reshape(-1)
+        sigma = self._orientations()[tets].astype(np.int64)
+        faces = self.tet_face[tets]
+        local = np.broadcast_to(FACE_VERTICES, (len(tets), 4, 3))
+        order = np.argsort(self.T[tets][:, FACE_VERTICES], axis=2, kind="stable")
+        local = np.take_along_axis(local, order, axis=2)       # face nodes, ascending
+        new = self._face_gid[faces] < 0
+        if new.any():
+            fs, first = np.unique(faces[new], return_index=True)
+            rows = np.nonzero(new)
+            t_new, i_new = tets[rows[0][first]], rows[1][first]
+            nodes = self.T[t_new[:, None], local[rows[0][first], i_new]]
+            self._make_face_planes(fs, nodes)
+        seq = np.concatenate([local, np.broadcast_to(np.arange(4)[None, :, None],
+                                                     (len(tets), 4, 1))], axis=2)
+        inversions = sum((seq[:, :, x] > seq[:, :, y]).astype(np.int64)
+                         for x in range(4) for y in range(x + 1, 4))
+        parity = 1 - 2 * (inversions % 2)
+        sides = self._face_orient[faces].astype(np.int64) * parity * sigma[:, None]
+        return self._face_gid[faces], sides, sigma
 
     def face_key(self, t: int, i: int) -> tuple:
         """Orientation-free plane key of face ``i`` of tetrahedron ``t``."""
-        return plane_key(self.tet_piece(t)[1][i])
+        key = self._face_keys.get(int(self.tet_face[t, i]))
+        if key is None:
+            key = self._face_plane(t, i, [self.hvert(v) for v in self.T[t].tolist()])
+        return key
+
+    def face_traces(self, f: int) -> list[tuple[tuple, tuple]]:
+        """Pairs of plane keys with the same trace on interior face ``f``: for each of its
+        edges, the faces of its two tetrahedra through that edge (both meet the face's plane
+        in the edge's line)."""
+        a, b = int(self.pair_t1[f]), int(self.pair_t2[f])
+        return [(self.face_key(a, i), self.face_key(b, j))
+                for i, j in zip(self.local1[f].tolist(), self.local2[f].tolist(), strict=True)]
 
     def exact_volume(self, t: int) -> Fraction:
         """Exact volume of tetrahedron ``t``."""

@@ -406,8 +406,24 @@ static PyObject *py_sign(PyObject *self, PyObject *args)
     return Py_BuildValue("(iO)", sg, filtered ? Py_True : Py_False);
 }
 
+PyObject *ck_py_face_pairs(PyObject *self, PyObject *args);
+
+PyDoc_STRVAR(face_pairs_doc,
+"face_pairs(P, F, PS, BND, exact, state_a, state_b, face, material_a, material_b, traces)\n"
+"    -> (pairs, n_filtered, n_exact)\n"
+"\n"
+"Material contiguity across one face (plane id `face` of the table P, F, PS; filter bound BND;\n"
+"exact(kind, args) for the signs it cannot certify) between two flat states (bytes; None for\n"
+"an uncut side) with the material flag of their cells (bytes). With both states: the set of\n"
+"(cell a, cell b) whose uncovered facets on the face overlap with positive area; with one: the\n"
+"set of its material cells with an uncovered facet on the face (glued to the uncut side).\n"
+"traces (int64, (n, 2)): pairs of plane ids with the same trace on the face (the two\n"
+"tetrahedra's faces through each edge of it), so that a vertex on one is known to be on the\n"
+"other without an exact sign.");
+
 static PyMethodDef methods[] = {
     {"refine_batch", py_refine_batch, METH_VARARGS, refine_batch_doc},
+    {"face_pairs", ck_py_face_pairs, METH_VARARGS, face_pairs_doc},
     {"sign", py_sign, METH_VARARGS, sign_doc},
     {NULL, NULL, 0, NULL},
 };
