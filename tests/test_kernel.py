@@ -150,6 +150,19 @@ def test_face_planes_of_many_tetrahedra_match_one_at_a_time(kind):
         assert sides[k].tolist() == sides2 and sigma[k] == sigma2
 
 
+def test_homogeneous_nodes_without_fractions():
+    # the exact nodes of a mesh (homogeneous_from_floats, by powers of two) against the
+    # rational construction, on floats of every magnitude, dyadic ones, zeros and subnormals
+    from cutfem.geometry.exact import homogeneous_from_floats, homogeneous_from_fractions
+
+    rng = np.random.default_rng(3)
+    pts = np.concatenate([rng.standard_normal((500, 3)) * 10.0 ** rng.integers(-300, 300, (500, 1)),
+                          np.round(rng.standard_normal((500, 3)) * 8) / 8,
+                          [[0.0, -0.0, 0.0], [0.5, 0.0, 1e-310], [1.0, 2.0, 3.0]]])
+    for p in pts:
+        assert homogeneous_from_floats(p) == homogeneous_from_fractions([float(x) for x in p])
+
+
 def test_without_the_extension_the_reference_path_cuts_with_one_warning(monkeypatch):
     import sys
     import warnings
@@ -255,6 +268,9 @@ def test_certified_volumes_round_almost_every_cell_in_the_kernel(monkeypatch):
     volumes = []
 
     class Spy:
+        def __getattr__(self, name):
+            return getattr(real, name)
+
         def refine_batch(self, *args):
             out = real.refine_batch(*args)
             volumes.extend(v for got in out[0] if got is not None

@@ -175,30 +175,33 @@ def refine_batch(top, states, tets: list[int], insertions: dict) -> dict[int, Te
     return out
 
 
-def face_pairs(flat_a, flat_b, key, material_a, material_b, traces=()) -> set | None:
-    """Material contiguity across one face, decided by the kernel on flat states (None for an
-    uncut side): with both states, the pairs ``(cell a, cell b)`` whose uncovered facets on the
-    face plane ``key`` overlap with positive area; with one, its material cells with an
-    uncovered facet there (what :mod:`cutfem.cutting.glue` computes from exact vertices,
-    identically). ``traces``: pairs of plane keys with the same trace on the face (the two
-    tetrahedra's faces through each of its edges; optional, they spare exact signs). None when
-    the two states name planes of different tables."""
-    table = (flat_a or flat_b).table
-    if flat_a is not None and flat_b is not None and flat_b.table is not table:
-        return None
+def face_pairs(flats_a: list, flats_b: list, gids: np.ndarray, materials_a: list,
+               materials_b: list, traces: np.ndarray) -> list[set]:
+    """Material contiguity across faces, decided by the kernel on flat states (None for an
+    uncut side; all of one plane table): per face with plane id ``gids[k]``, with both
+    states, the pairs ``(cell a, cell b)`` whose uncovered facets on the face overlap with
+    positive area; with one, its material cells with an uncovered facet there (what
+    :mod:`cutfem.cutting.glue` computes from exact vertices, identically). ``traces``
+    (n, 3, 2): pairs of plane ids with the same trace on each face (they spare exact signs;
+    -1 where unknown)."""
+    table = next(f for f in [*flats_a, *flats_b] if f is not None).table
     P, F, PS, _ = table.arrays()
-    gid = table.index.get(key, -1)
-    ids = [table.index.get(k, -1) for pair in traces for k in pair]
 
     def exact(kind, args):
         return table.exact_sign(kind, args, ())
 
-    pairs, n_filtered, _ = ckernel().face_pairs(
-        P, F, PS, _FACE_BOUNDS, exact, None if flat_a is None else flat_a.blob,
-        None if flat_b is None else flat_b.blob, gid, bytes(material_a or ()),
-        bytes(material_b or ()), np.array(ids, np.int64))
+    def blobs(flats):
+        return [None if f is None else f.blob for f in flats]
+
+    def flags(mats):
+        return [bytes(m or ()) for m in mats]
+
+    out, n_filtered, _ = ckernel().face_pairs(
+        P, F, PS, _FACE_BOUNDS, exact, blobs(flats_a), blobs(flats_b),
+        np.ascontiguousarray(gids, np.int64), flags(materials_a), flags(materials_b),
+        np.ascontiguousarray(traces, np.int64))
     filters.add_filtered(n_filtered)
-    return pairs
+    return out
 
 
 __all__ = ["available", "ckernel", "face_pairs", "refine_batch"]

@@ -44,7 +44,7 @@ from .copies import splice
 from .distribution import soup_insertions
 from .footprint import building_cut, building_embedded
 from .fragments import fragments
-from .glue import contiguous_cells, copy_pieces, uncovered_cells
+from .glue import copy_pieces, glued_pairs
 from .locate import locate
 from .material_surface import MaterialSurface, extract_surface
 from .parallel import refine_many
@@ -200,16 +200,21 @@ class EmbeddedMesh:
         keep = ~np.isin(face, faces)
         nf, na, nb = [], [], []
         cache = top.glue_cache
-        for f in faces.tolist():
-            a, b = int(top.pair_t1[f]), int(top.pair_t2[f])
-            sa, sb = out._states.get(a), out._states.get(b)
+        faces = faces.tolist()
+        ta, tb = top.pair_t1[faces].tolist(), top.pair_t2[faces].tolist()
+        sa = [out._states.get(a) for a in ta]
+        sb = [out._states.get(b) for b in tb]
+        todo = []
+        for k, f in enumerate(faces):
             hit = cache.get(f)
-            if hit is not None and hit[0] is sa and hit[1] is sb:
-                pairs = hit[2]
-            else:
-                pairs = out.face_pairs(f, a, b)
-                cache[f] = (sa, sb, pairs)     # states are immutable: reuse while unchanged
-            for ca, cb in pairs:
+            if not (hit is not None and hit[0] is sa[k] and hit[1] is sb[k]):
+                todo.append(k)
+        got = glued_pairs(top, [faces[k] for k in todo], [sa[k] for k in todo],
+                          [sb[k] for k in todo])
+        for k, pairs in zip(todo, got, strict=True):
+            cache[faces[k]] = (sa[k], sb[k], pairs)  # states are immutable: reuse while unchanged
+        for f, a, b in zip(faces, ta, tb, strict=True):
+            for ca, cb in cache[f][2]:
                 nf.append(f)
                 na.append(out.local_copy(a, ca))
                 nb.append(out.local_copy(b, cb))
@@ -242,16 +247,7 @@ class EmbeddedMesh:
 
     def face_pairs(self, f: int, a: int, b: int) -> set:
         """Cell pairs glued across interior face ``f`` between tetrahedra ``a`` and ``b``."""
-        top = self._topology
-        sa, sb = self._states.get(a), self._states.get(b)
-        if any(st is not None and not any(st.cell_material) for st in (sa, sb)):
-            return set()                    # one side holds no material (carved away)
-        if sa is not None and sb is not None:
-            return contiguous_cells(sa, sb, top.face_key(a, int(top.pair_i1[f])),
-                                    top.face_traces(f))
-        if sa is not None:
-            return {(c, 0) for c in uncovered_cells(sa, top.face_key(a, int(top.pair_i1[f])))}
-        return {(0, c) for c in uncovered_cells(sb, top.face_key(b, int(top.pair_i2[f])))}
+        return glued_pairs(self._topology, [f], [self._states.get(a)], [self._states.get(b)])[0]
 
     def state(self, t: int) -> TetCells:
         """The cells of tetrahedron ``t`` (an uncut tetrahedron has one)."""

@@ -1,9 +1,10 @@
 """Material contiguity across tetrahedron faces (paper section 3.4) and connected pieces.
 
-Two paths, with the same answers: states held flat (the compiled kernel's) are glued by the
-kernel on plane ids (:func:`cutfem.cutting.compiled.face_pairs`: identical facets by their
-vertices' defining planes, the others by a separating axis test with certified signs); the
-others here, from exact vertices. With ``CUTFEM_KERNEL=check`` both run on flat states and
+Two paths, with the same answers (:func:`glued_pairs`): states held flat (the compiled
+kernel's) are glued by the kernel on plane ids (:func:`cutfem.cutting.compiled.face_pairs`:
+identical facets by their vertices' defining planes, the others by a separating axis test with
+certified signs); the others here, from exact vertices (:func:`face_pairs`). With
+``CUTFEM_KERNEL=check`` both run on flat states and
 :class:`~cutfem.cutting.kernels.KernelMismatch` is raised where they differ.
 """
 
@@ -44,45 +45,75 @@ def _single_cell(state, key) -> int | None:
     return cell
 
 
-def _compiled(state1, state2, key, traces=()):
-    """The kernel's answer for flat states (None where a state is not held flat)."""
-    flats = [None if st is None else st.flat for st in (state1, state2)]
-    if any(st is not None and f is None for st, f in zip((state1, state2), flats, strict=True)):
-        return None
-    from .compiled import face_pairs
-
-    return face_pairs(flats[0], flats[1], key, None if state1 is None else state1.cell_material,
-                      None if state2 is None else state2.cell_material, traces)
-
-
 def _checked(fast, ref, key):
-    if fast is not None and fast != ref:
+    if fast != ref:
         raise KernelMismatch(f"glue across the face on plane {key}: compiled {sorted(fast)}, "
                              f"reference {sorted(ref)}")
-    return ref
 
 
 def uncovered_cells(state, key) -> set[int]:
     """Material cells with an uncovered facet on a face (glued to an uncut neighbour, whose
     single piece covers the whole face)."""
-    fast = _compiled(state, None, key)
-    if fast is not None and kernel_name() != "check":
-        return fast
-    return _checked(fast, {c for c, covered in state.facets_on(key)
-                           if state.cell_material[c] and not covered}, key)
+    return {c for c, covered in state.facets_on(key)
+            if state.cell_material[c] and not covered}
 
 
-def contiguous_cells(state1, state2, key, traces=()) -> set[tuple[int, int]]:
-    """Pairs (cell of 1, cell of 2) of material cells sharing an uncovered polygon on a face.
+def contiguous_cells(state1, state2, key) -> set[tuple[int, int]]:
+    """Pairs (cell of 1, cell of 2) of material cells sharing an uncovered polygon on a face,
+    from exact vertices and polygons (the reference of :func:`glued_pairs`)."""
+    return _contiguous_exact(state1, state2, key)
 
-    ``traces``: pairs of plane keys with the same trace on the face (the faces of the two
-    tetrahedra through each of its edges, :meth:`RestTopology.face_traces`); optional, they
-    spare the compiled path exact signs.
-    """
-    fast = _compiled(state1, state2, key, traces)
-    if fast is not None and kernel_name() != "check":
-        return fast
-    return _checked(fast, _contiguous_exact(state1, state2, key), key)
+
+def face_pairs(top, f: int, sa, sb) -> set[tuple[int, int]]:
+    """Cell pairs glued across interior face ``f`` of ``top`` between the states ``sa`` and
+    ``sb`` of its tetrahedra (None: uncut, one cell 0), from exact vertices."""
+    if any(st is not None and not any(st.cell_material) for st in (sa, sb)):
+        return set()                    # one side holds no material (carved away)
+    a, b = int(top.pair_t1[f]), int(top.pair_t2[f])
+    if sa is not None and sb is not None:
+        return contiguous_cells(sa, sb, top.face_key(a, int(top.pair_i1[f])))
+    if sa is not None:
+        return {(c, 0) for c in uncovered_cells(sa, top.face_key(a, int(top.pair_i1[f])))}
+    return {(0, c) for c in uncovered_cells(sb, top.face_key(b, int(top.pair_i2[f])))}
+
+
+def glued_pairs(top, faces: list[int], states_a: list, states_b: list) -> list[set]:
+    """:func:`face_pairs` of many faces: where both sides are flat states (or uncut) of the
+    mesh's plane table, decided by the compiled kernel in one call
+    (:func:`cutfem.cutting.compiled.face_pairs`), and also from exact vertices, compared, with
+    ``CUTFEM_KERNEL=check``; elsewhere from exact vertices."""
+    out: list = [None] * len(faces)
+    fast = []
+    for k, (sa, sb) in enumerate(zip(states_a, states_b, strict=True)):
+        if any(st is not None and not any(st.cell_material) for st in (sa, sb)):
+            out[k] = set()
+        elif all(st is None or (st.flat is not None and st.flat.table is top.planes)
+                 for st in (sa, sb)):
+            fast.append(k)
+        else:
+            out[k] = face_pairs(top, faces[k], sa, sb)
+    if not fast:
+        return out
+    from .compiled import face_pairs as compiled_pairs
+
+    sa = [states_a[k] for k in fast]
+    sb = [states_b[k] for k in fast]
+    both = [a is not None and b is not None for a, b in zip(sa, sb, strict=True)]
+    gids, traces = top.face_planes([faces[k] for k in fast], both)
+    got = compiled_pairs([None if s is None else s.flat for s in sa],
+                         [None if s is None else s.flat for s in sb], gids,
+                         [None if s is None else s.cell_material for s in sa],
+                         [None if s is None else s.cell_material for s in sb], traces)
+    check = kernel_name() == "check"
+    for k, a, b, pairs in zip(fast, sa, sb, got, strict=True):
+        if a is None:
+            pairs = {(0, c) for c in pairs}
+        elif b is None:
+            pairs = {(c, 0) for c in pairs}
+        if check:
+            _checked(pairs, face_pairs(top, faces[k], a, b), faces[k])
+        out[k] = pairs
+    return out
 
 
 def _contiguous_exact(state1, state2, key) -> set[tuple[int, int]]:

@@ -130,7 +130,7 @@ class RestTopology:
         """Exact homogeneous coordinates of original node ``v`` (cached)."""
         h = self._hv.get(v)
         if h is None:
-            h = self._hv[v] = homogeneous_from_floats(self.X[v])
+            h = self._hv[v] = homogeneous_from_floats(self.X[v].tolist())
         return h
 
     def tet_piece(self, t: int):
@@ -197,6 +197,33 @@ class RestTopology:
             self._face_gid[f] = gid
             self._face_orient[f] = 1 if key == p else -1
 
+    def _gids(self, t: np.ndarray, i: np.ndarray) -> np.ndarray:
+        """Plane ids of faces ``i`` of tetrahedra ``t`` (made where new)."""
+        f = self.tet_face[t, i]
+        new = self._face_gid[f] < 0
+        if new.any():
+            fs, first = np.unique(f[new], return_index=True)
+            tn, jn = t[new][first], i[new][first]
+            self._make_face_planes(fs, np.sort(self.T[tn[:, None], FACE_VERTICES[jn]], axis=1))
+        return self._face_gid[f]
+
+    def face_planes(self, faces, both=None) -> tuple[np.ndarray, np.ndarray]:
+        """Plane ids of interior faces (n,) and, per face where ``both`` (a mask; default
+        none), the ids of the pairs of planes with the same trace on it (n, 3, 2; -1
+        elsewhere): for each of its edges, the faces of its two tetrahedra through that edge
+        (both meet the face's plane in the edge's line)."""
+        faces = np.asarray(faces, dtype=np.int64).reshape(-1)
+        a, b = self.pair_t1[faces], self.pair_t2[faces]
+        gid = self._gids(a, self.pair_i1[faces])
+        traces = -np.ones((len(faces), 3, 2), dtype=np.int64)
+        if both is not None:
+            both = np.asarray(both, dtype=bool)
+            ab, bb = a[both], b[both]
+            ta = self._gids(np.repeat(ab, 3), self.local1[faces[both]].reshape(-1))
+            tb = self._gids(np.repeat(bb, 3), self.local2[faces[both]].reshape(-1))
+            traces[both] = np.stack([ta, tb], axis=1).reshape(-1, 3, 2)
+        return gid, traces
+
     def face_ids_many(self, tets) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`face_ids` of many uncut tetrahedra at once: ids (n, 4), sides (n, 4) and
         orientations (n,).
@@ -236,14 +263,6 @@ class RestTopology:
         if key is None:
             key = self._face_plane(t, i, [self.hvert(v) for v in self.T[t].tolist()])
         return key
-
-    def face_traces(self, f: int) -> list[tuple[tuple, tuple]]:
-        """Pairs of plane keys with the same trace on interior face ``f``: for each of its
-        edges, the faces of its two tetrahedra through that edge (both meet the face's plane
-        in the edge's line)."""
-        a, b = int(self.pair_t1[f]), int(self.pair_t2[f])
-        return [(self.face_key(a, i), self.face_key(b, j))
-                for i, j in zip(self.local1[f].tolist(), self.local2[f].tolist(), strict=True)]
 
     def exact_volume(self, t: int) -> Fraction:
         """Exact volume of tetrahedron ``t``."""

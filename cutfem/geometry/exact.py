@@ -39,8 +39,16 @@ def homogeneous_from_fractions(xyz) -> tuple[int, int, int, int]:
 
 
 def homogeneous_from_floats(p) -> tuple[int, int, int, int]:
-    """Canonical homogeneous coordinates of a float point, exactly."""
-    return homogeneous_from_fractions([float_to_fraction(v) for v in p])
+    """Canonical homogeneous coordinates of a float point, exactly.
+
+    :func:`homogeneous_from_fractions` of the floats, without fractions: every float is
+    ``n / 2^k`` in lowest terms, so the least common denominator is the largest ``2^k``, and
+    the tuple is canonical (gcd 1) as it stands: its ``W`` is that power of two and the
+    coordinate that has it keeps an odd numerator (or ``W = 1``).
+    """
+    r = [float(x).as_integer_ratio() for x in p]
+    w = max(d for _, d in r)
+    return tuple(n * (w // d) for n, d in r) + (w,)
 
 
 

@@ -307,62 +307,92 @@ static PyObject *open_cells(side_t *s)
     return set;
 }
 
-PyObject *ck_py_face_pairs(PyObject *self, PyObject *args)
+/* The pairs (or open cells) across one face; NULL on error. */
+static PyObject *one_face(const Table *T, PyObject *blob_a, PyObject *blob_b, i64 face,
+                          PyObject *mat_a, PyObject *mat_b, const i64 *traces, i64 ntr,
+                          i64 *nfil, i64 *nex)
 {
-    PyObject *obj[5], *cb, *blob_a, *blob_b, *mat_a, *mat_b;
-    long long face;
-    if (!PyArg_ParseTuple(args, "OOOOOOOLOOO", &obj[0], &obj[1], &obj[2], &obj[3], &cb, &blob_a,
-                          &blob_b, &face, &mat_a, &mat_b, &obj[4]))
-        return NULL;
-    Py_buffer B[5];
-    static const Py_ssize_t item[5] = {8, 1, 8, 8, 16};
-    int held = 0;
-    PyObject *result = NULL;
-    for (; held < 5; held++) {
-        if (PyObject_GetBuffer(obj[held], &B[held], PyBUF_C_CONTIGUOUS) < 0)
-            goto out;
-        if (B[held].len % item[held] != 0) {
-            held++;
-            PyErr_SetString(PyExc_ValueError, "face_pairs: a table array of the wrong size");
-            goto out;
-        }
-    }
-    const double *bnd = B[3].buf;
-    Table T = {B[0].buf, B[1].buf, B[2].buf, NULL, (i64)B[1].len, NULL, NULL, 0, bnd[0],
-               bnd[1], cb};
     side_t a, b;
+    PyObject *result = NULL;
     int have_a = blob_a != Py_None, have_b = blob_b != Py_None;
     memset(&a, 0, sizeof(a));
     memset(&b, 0, sizeof(b));
     if (!have_a && !have_b) {
         PyErr_SetString(PyExc_ValueError, "face_pairs: no state on either side");
-        goto out;
+        return NULL;
     }
-    if ((have_a && side_init(&a, &T, blob_a, face, mat_a) < 0)
-        || (have_b && side_init(&b, &T, blob_b, face, mat_b) < 0)) {
+    if ((have_a && side_init(&a, T, blob_a, face, mat_a) < 0)
+        || (have_b && side_init(&b, T, blob_b, face, mat_b) < 0)) {
         if (!PyErr_Occurred())
             PyErr_SetString(PyExc_ValueError, "face_pairs: not a flat cutfem state");
-        goto sides;
+        goto done;
     }
-    a.traces = b.traces = B[4].buf;
-    a.ntr = b.ntr = (i64)(B[4].len / 16);
+    a.traces = b.traces = traces;
+    a.ntr = b.ntr = ntr;
     if (have_a && have_b)
         result = pairs_of(&a, &b);
     else
         result = open_cells(have_a ? &a : &b);
-    if (result != NULL) {
-        PyObject *r = Py_BuildValue("(OLL)", result, (long long)(a.k.n_filtered + b.k.n_filtered),
-                                    (long long)(a.k.n_exact + b.k.n_exact));
-        Py_DECREF(result);
-        result = r;
-    }
-sides:
+    *nfil += a.k.n_filtered + b.k.n_filtered;
+    *nex += a.k.n_exact + b.k.n_exact;
+done:
     if (PyErr_Occurred())
         Py_CLEAR(result);
     if (have_a)
         side_free(&a);
     if (have_b)
         side_free(&b);
+    return result;
+}
+
+PyObject *ck_py_face_pairs(PyObject *self, PyObject *args)
+{
+    (void)self;
+    PyObject *obj[6], *cb, *sa, *sb, *ma, *mb;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOO", &obj[0], &obj[1], &obj[2], &obj[3], &cb, &sa,
+                          &sb, &obj[4], &ma, &mb, &obj[5]))
+        return NULL;
+    if (!PyList_Check(sa) || !PyList_Check(sb) || !PyList_Check(ma) || !PyList_Check(mb)) {
+        PyErr_SetString(PyExc_TypeError, "face_pairs: states and material flags must be lists");
+        return NULL;
+    }
+    Py_buffer B[6];
+    static const Py_ssize_t item[6] = {8, 1, 8, 8, 8, 48};
+    int held = 0;
+    PyObject *result = NULL, *list = NULL;
+    for (; held < 6; held++) {
+        if (PyObject_GetBuffer(obj[held], &B[held], PyBUF_C_CONTIGUOUS) < 0)
+            goto out;
+        if (B[held].len % item[held] != 0) {
+            held++;
+            PyErr_SetString(PyExc_ValueError, "face_pairs: an array of the wrong size");
+            goto out;
+        }
+    }
+    Py_ssize_t n = PyList_GET_SIZE(sa);
+    if (PyList_GET_SIZE(sb) != n || PyList_GET_SIZE(ma) != n || PyList_GET_SIZE(mb) != n
+        || B[4].len != 8 * n || B[5].len != 48 * n) {
+        PyErr_SetString(PyExc_ValueError, "face_pairs: per-face inputs of different lengths");
+        goto out;
+    }
+    const double *bnd = B[3].buf;
+    Table T = {B[0].buf, B[1].buf, B[2].buf, NULL, (i64)B[1].len, NULL, NULL, 0, bnd[0],
+               bnd[1], cb};
+    const i64 *faces = B[4].buf, *traces = B[5].buf;
+    i64 nfil = 0, nex = 0;
+    list = PyList_New(n);
+    for (Py_ssize_t i = 0; list != NULL && i < n; i++) {
+        PyObject *r = one_face(&T, PyList_GET_ITEM(sa, i), PyList_GET_ITEM(sb, i), faces[i],
+                               PyList_GET_ITEM(ma, i), PyList_GET_ITEM(mb, i), traces + 6 * i,
+                               3, &nfil, &nex);
+        if (r == NULL)
+            Py_CLEAR(list);
+        else
+            PyList_SET_ITEM(list, i, r);
+    }
+    if (list != NULL)
+        result = Py_BuildValue("(OLL)", list, (long long)nfil, (long long)nex);
+    Py_XDECREF(list);
 out:
     for (int i = 0; i < held; i++)
         PyBuffer_Release(&B[i]);

@@ -409,17 +409,17 @@ static PyObject *py_sign(PyObject *self, PyObject *args)
 PyObject *ck_py_face_pairs(PyObject *self, PyObject *args);
 
 PyDoc_STRVAR(face_pairs_doc,
-"face_pairs(P, F, PS, BND, exact, state_a, state_b, face, material_a, material_b, traces)\n"
-"    -> (pairs, n_filtered, n_exact)\n"
+"face_pairs(P, F, PS, BND, exact, states_a, states_b, faces, materials_a, materials_b, traces)\n"
+"    -> (results, n_filtered, n_exact)\n"
 "\n"
-"Material contiguity across one face (plane id `face` of the table P, F, PS; filter bound BND;\n"
-"exact(kind, args) for the signs it cannot certify) between two flat states (bytes; None for\n"
-"an uncut side) with the material flag of their cells (bytes). With both states: the set of\n"
-"(cell a, cell b) whose uncovered facets on the face overlap with positive area; with one: the\n"
-"set of its material cells with an uncovered facet on the face (glued to the uncut side).\n"
-"traces (int64, (n, 2)): pairs of plane ids with the same trace on the face (the two\n"
-"tetrahedra's faces through each edge of it), so that a vertex on one is known to be on the\n"
-"other without an exact sign.");
+"Material contiguity across faces (plane ids `faces` of the table P, F, PS; filter bound BND;\n"
+"exact(kind, args) for the signs it cannot certify) between flat states (lists of bytes, None\n"
+"for an uncut side) with the material flags of their cells (lists of bytes). Per face, with\n"
+"both states: the set of (cell a, cell b) whose uncovered facets on the face overlap with\n"
+"positive area; with one: the set of its material cells with an uncovered facet on the face\n"
+"(glued to the uncut side). traces (int64, (n, 3, 2)): per face, pairs of plane ids with the\n"
+"same trace on it (the two tetrahedra's faces through each of its edges; -1: unknown), so\n"
+"that a vertex on one is known to be on the other without an exact sign.");
 
 static PyMethodDef methods[] = {
     {"refine_batch", py_refine_batch, METH_VARARGS, refine_batch_doc},
