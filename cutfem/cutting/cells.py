@@ -280,6 +280,7 @@ class TetCells:
         self.cell_origin = tuple(cell_origin)
         self._flat = flat
         self._floats = None if volume_floats is None else tuple(volume_floats)
+        self._floats_done = False
 
     @classmethod
     def from_flat(cls, flat, cell_material, cell_origin, volume_floats=None) -> TetCells:
@@ -367,10 +368,13 @@ class TetCells:
     @property
     def volume_floats(self) -> tuple[float, ...]:
         """The volume of each cell, the exact value rounded to nearest."""
-        if self._floats is None or any(v != v for v in self._floats):
-            exact = self.cell_volumes
-            self._floats = tuple(float(exact[c]) if self._floats is None or v != v else v
-                                 for c, v in enumerate(self._floats or exact))
+        if not self._floats_done:
+            # once per state: a scan per call made reading every cell's volume quadratic
+            if self._floats is None or any(v != v for v in self._floats):
+                exact = self.cell_volumes
+                self._floats = tuple(float(exact[c]) if self._floats is None or v != v else v
+                                     for c, v in enumerate(self._floats or exact))
+            self._floats_done = True
         return self._floats
 
 

@@ -45,9 +45,9 @@ def _single_cell(state, key) -> int | None:
     return cell
 
 
-def _checked(fast, ref, key):
+def _checked(fast: set, ref: set, face: int) -> None:
     if fast != ref:
-        raise KernelMismatch(f"glue across the face on plane {key}: compiled {sorted(fast)}, "
+        raise KernelMismatch(f"glue across the face {face}: compiled {sorted(fast)}, "
                              f"reference {sorted(ref)}")
 
 
@@ -56,12 +56,6 @@ def uncovered_cells(state, key) -> set[int]:
     single piece covers the whole face)."""
     return {c for c, covered in state.facets_on(key)
             if state.cell_material[c] and not covered}
-
-
-def contiguous_cells(state1, state2, key) -> set[tuple[int, int]]:
-    """Pairs (cell of 1, cell of 2) of material cells sharing an uncovered polygon on a face,
-    from exact vertices and polygons (the reference of :func:`glued_pairs`)."""
-    return _contiguous_exact(state1, state2, key)
 
 
 def face_pairs(top, f: int, sa, sb) -> set[tuple[int, int]]:
@@ -116,8 +110,9 @@ def glued_pairs(top, faces: list[int], states_a: list, states_b: list) -> list[s
     return out
 
 
-def _contiguous_exact(state1, state2, key) -> set[tuple[int, int]]:
-    """:func:`contiguous_cells` from exact vertices and polygons (the reference)."""
+def contiguous_cells(state1, state2, key) -> set[tuple[int, int]]:
+    """Pairs (cell of 1, cell of 2) of material cells sharing an uncovered polygon on a face,
+    from exact vertices and polygons (the reference of :func:`glued_pairs`)."""
     c1, c2 = _single_cell(state1, key), _single_cell(state2, key)
     if c1 is not None and c2 is not None:
         return {(c1, c2)}   # the pieces of each side tile the face: they overlap
