@@ -209,8 +209,8 @@ class EmbeddedMesh:
             hit = cache.get(f)
             if not (hit is not None and hit[0] is sa[k] and hit[1] is sb[k]):
                 todo.append(k)
-        got = glued_pairs(top, [faces[k] for k in todo], [sa[k] for k in todo],
-                          [sb[k] for k in todo])
+        got = out.face_pairs_many([faces[k] for k in todo], [sa[k] for k in todo],
+                                  [sb[k] for k in todo])
         for k, pairs in zip(todo, got, strict=True):
             cache[faces[k]] = (sa[k], sb[k], pairs)  # states are immutable: reuse while unchanged
         for f, a, b in zip(faces, ta, tb, strict=True):
@@ -247,7 +247,16 @@ class EmbeddedMesh:
 
     def face_pairs(self, f: int, a: int, b: int) -> set:
         """Cell pairs glued across interior face ``f`` between tetrahedra ``a`` and ``b``."""
-        return glued_pairs(self._topology, [f], [self._states.get(a)], [self._states.get(b)])[0]
+        return self.face_pairs_many([f], [self._states.get(a)], [self._states.get(b)])[0]
+
+    def face_pairs_many(self, faces: list[int], states_a: list, states_b: list) -> list[set]:
+        """:meth:`face_pairs` of many interior faces, given the states on their two sides
+        (None: uncut), in one pass (:func:`cutfem.cutting.glue.glued_pairs`; a mesh of
+        another dimension glues face by face with its own :meth:`face_pairs`)."""
+        if self.dim != 3:
+            top = self._topology
+            return [self.face_pairs(f, int(top.pair_t1[f]), int(top.pair_t2[f])) for f in faces]
+        return glued_pairs(self._topology, faces, states_a, states_b)
 
     def state(self, t: int) -> TetCells:
         """The cells of tetrahedron ``t`` (an uncut tetrahedron has one)."""

@@ -255,6 +255,9 @@ class RestTopology:
                          for x in range(4) for y in range(x + 1, 4))
         parity = 1 - 2 * (inversions % 2)
         sides = self._face_orient[faces].astype(np.int64) * parity * sigma[:, None]
+        # a flat tetrahedron (orientation 0) has every vertex on the opposite face's plane:
+        # face_ids reads that side as -1
+        sides[sides == 0] = -1
         return self._face_gid[faces], sides, sigma
 
     def face_key(self, t: int, i: int) -> tuple:
