@@ -22,6 +22,7 @@ import numpy as np
 from ..errors import CutfemError, ResourceError, SceneError
 from ..fem import Problem, as_region, make_material
 from ..fem.planar import planar
+from .diagnose import region_text
 from .footprint import require_box_scene, require_scene
 from .specs import CutSpec, RegionSpec, SceneSpec, SpringLoad, scene_to_dict
 
@@ -179,14 +180,6 @@ def region_for(region: RegionSpec, mean_edge: float, bounds) -> object:
     return as_region({**form, "tol": region.tolerance * mean_edge / scale})
 
 
-def _region_text(region: RegionSpec) -> str:
-    if region.side is not None:
-        return f"side {region.side!r}"
-    if region.box is not None:
-        return f"box {list(region.box.min)} to {list(region.box.max)}"
-    return f"plane through {list(region.plane.point)} with normal {list(region.plane.normal)}"
-
-
 # --------------------------------------------------------------------------- the problem
 
 
@@ -224,7 +217,7 @@ def build_problem(spec: SceneSpec, emb, log: BuildLog) -> Problem:
             prob.add_dirichlet(region_for(bc.region, h, bounds), bc.displacement,
                                components=comps)
         except CutfemError:
-            raise SceneError(f"{src}: boundary[{i}].region: the {_region_text(bc.region)} "
+            raise SceneError(f"{src}: boundary[{i}].region: the {region_text(bc.region)} "
                              "selects no nodes of the mesh") from None
         log.add("dirichlet")
     for i, load in enumerate(spec.load):
@@ -236,7 +229,7 @@ def build_problem(spec: SceneSpec, emb, log: BuildLog) -> Problem:
             try:
                 prob.add_traction(region_for(load.region, h, bounds), load.traction)
             except CutfemError:
-                raise SceneError(f"{key}.region: the {_region_text(load.region)} selects no "
+                raise SceneError(f"{key}.region: the {region_text(load.region)} selects no "
                                  "faces of the material surface") from None
             log.add("traction")
         elif load.kind == "point":

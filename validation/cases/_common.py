@@ -138,14 +138,26 @@ def clamped_beam_study(name, reference, level_sizes, order, integration, *, cell
     (cached per level), clamp ``x-``, apply ``load(problem)``, solve, and record
     ``measure(problem, u)`` (a value, or ``(value, extra columns)``) against ``reference``.
     """
+    return clamped_study(
+        name, reference, level_sizes, order, integration, cells=cells, load=load,
+        measure=measure, cut=cut, size=size, build=build,
+        make_problem=lambda emb: problem(emb, material or linear_material(), order, integration,
+                                         min_fraction=min_fraction))
+
+
+def clamped_study(name, reference, level_sizes, order, integration, *, cells, load, measure,
+                  cut, size, build, make_problem):
+    """The refinement loop of the clamped cases in 3D and 2D: for every level ``ny``
+    ``build(size, cells(ny), cut, sw=...)``, ``make_problem(emb)``, clamp ``x-``, apply
+    ``load(problem)``, solve, and record ``measure(problem, u)`` (a value, or ``(value, extra
+    columns)``) against ``reference``."""
     out, pb, res = [], None, None
     for i, ny in enumerate(level_sizes):
         sw = Stopwatch()
         cel = cells(ny)
         emb = build(size, cel, cut, sw=sw)
         with sw("setup_problem"):
-            pb = problem(emb, material or linear_material(), order, integration,
-                         min_fraction=min_fraction)
+            pb = make_problem(emb)
             pb.add_dirichlet("x-")
             load(pb)
         res, nn, kk = solve(pb, sw)
@@ -157,4 +169,3 @@ def clamped_beam_study(name, reference, level_sizes, order, integration, *, cell
         out.append(level(i, cel, size[1] / ny, pb, value, rel_error(value, reference), sw, nn,
                          kk, **more))
     return result(name, order, integration, out, pb, res.u)
-

@@ -15,11 +15,30 @@ import cutfem
 from cutfem.fem import Problem, make_material
 from cutfem.fem.planar import planar
 
-from ..runner import Stopwatch, rel_error
+from ..runner import Stopwatch
 from . import _common as c
 from ._common import B, E, H, L
 
 _CACHE: dict = {}
+
+#: What a 2D case takes from its 3D twin, where the twin has it (the runner's protocol): the
+#: reference, its section and label, tolerances, required variants, rates and the refinement
+#: sequence.
+FROM_TWIN: tuple[str, ...] = (
+    "SECTION", "QUANTITY", "REFERENCE", "REFERENCE_LABEL", "TOL", "QUICK_TOL", "REQUIRED",
+    "ERROR_FLOOR", "EXPECTED_RATE", "RATE_CHECKED", "RATE_NOTE", "levels")
+
+
+def from_twin(module: str, twin):
+    """A module ``__getattr__`` (PEP 562) for the 2D case ``module``: the names of
+    :data:`FROM_TWIN` that the 3D case ``twin`` defines are the twin's."""
+
+    def __getattr__(name: str):
+        if name in FROM_TWIN and hasattr(twin, name):
+            return getattr(twin, name)
+        raise AttributeError(f"module {module!r} has no attribute {name!r}")
+
+    return __getattr__
 
 
 def segment(p, q) -> tuple[np.ndarray, np.ndarray]:
@@ -73,24 +92,10 @@ def clamped_plate_study(name, reference, level_sizes, order, integration, *, cel
     """The 2D twin of :func:`_common.clamped_beam_study`: for every level ``ny`` mesh
     ``cells(ny)``, cut it, clamp ``x-``, apply ``load(problem)``, solve and record
     ``measure(problem, u)`` against ``reference``."""
-    out, pb, res = [], None, None
-    for i, ny in enumerate(level_sizes):
-        sw = Stopwatch()
-        cel = cells(ny)
-        emb = build2d(size, cel, cut, sw=sw)
-        with sw("setup_problem"):
-            pb = plate_problem(emb, order, integration, material)
-            pb.add_dirichlet("x-")
-            load(pb)
-        res, nn, kk = c.solve(pb, sw)
-        value, more = measure(pb, res.u), {}
-        if isinstance(value, tuple):
-            value, more = value
-        if cut is not None:
-            more["pieces"] = emb.n_pieces
-        out.append(c.level(i, cel, size[1] / ny, pb, value, rel_error(value, reference), sw,
-                           nn, kk, **more))
-    return c.result(name, order, integration, out, pb, res.u)
+    return c.clamped_study(
+        name, reference, level_sizes, order, integration, cells=cells, load=load,
+        measure=measure, cut=cut, size=size, build=build2d,
+        make_problem=lambda emb: plate_problem(emb, order, integration, material))
 
 
 def stress_at(pb: Problem, u: np.ndarray, point) -> np.ndarray:

@@ -8,27 +8,18 @@ Timoshenko-Cowper 0.574857 mm, 1e-5 below the converged 3D value.
 from __future__ import annotations
 
 from . import _common2d as c2
+from . import cantilever as twin
 from ._common import P_TIP, B, H
-from .cantilever import (  # noqa: F401  (the 3D case's reference, tolerances and rates)
-    ERROR_FLOOR,
-    EXPECTED_RATE,
-    QUANTITY,
-    QUICK_TOL,
-    RATE_CHECKED,
-    RATE_NOTE,
-    REFERENCE,
-    REFERENCE_LABEL,
-    SECTION,
-    TOL,
-    levels,
-)
 
 NAME = "cantilever_2d"
 TITLE = "2D: intact cantilever, end shear (plane stress)"
 
+#: The 3D case's reference, tolerances, rates and refinement sequence.
+__getattr__ = c2.from_twin(__name__, twin)
+
 
 def run(level_sizes, order, integration, quick):
     return c2.clamped_plate_study(
-        NAME, REFERENCE, level_sizes, order, integration, cells=lambda ny: (10 * ny, ny),
+        NAME, twin.REFERENCE, level_sizes, order, integration, cells=lambda ny: (10 * ny, ny),
         load=lambda pb: pb.add_traction("x+", (0.0, -P_TIP / (B * H))),
         measure=lambda pb, u: -pb.surface_average(u, "x+", component=1))

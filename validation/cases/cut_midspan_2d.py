@@ -8,25 +8,15 @@ from __future__ import annotations
 
 from . import _common as c
 from . import _common2d as c2
+from . import cut_midspan as twin
 from ._common import B, H, L
-from .cut_midspan import (  # noqa: F401  (the 3D case's reference, tolerances and rates)
-    ERROR_FLOOR,
-    EXPECTED_RATE,
-    QUANTITY,
-    QUICK_TOL,
-    RATE_CHECKED,
-    RATE_NOTE,
-    REFERENCE,
-    REFERENCE_LABEL,
-    REQUIRED,
-    SECTION,
-    TOL,
-    Q,
-    levels,
-)
+from .cut_midspan import Q
 
 NAME = "cut_midspan_2d"
 TITLE = "2D: clamped-clamped beam cut at mid-span, self-weight"
+
+#: The 3D case's reference, tolerances, rates and refinement sequence.
+__getattr__ = c2.from_twin(__name__, twin)
 
 
 def run(level_sizes, order, integration, quick):
@@ -42,6 +32,6 @@ def run(level_sizes, order, integration, quick):
         return 0.5 * (left + right), {"left": left, "right": right}
 
     return c2.clamped_plate_study(
-        NAME, REFERENCE, level_sizes, order, integration, cells=lambda ny: (10 * ny + 1, ny),
+        NAME, twin.REFERENCE, level_sizes, order, integration, cells=lambda ny: (10 * ny + 1, ny),
         cut=c2.segment((L / 2, -5.0), (L / 2, H + 5.0)),
         material=c.linear_material(density=Q / (B * H)), load=load, measure=tips)

@@ -7,30 +7,20 @@ moment, against the rotational-spring compliance of the handbook stress-intensit
 from __future__ import annotations
 
 from . import _common2d as c2
-from .edge_crack import (  # noqa: F401  (the 3D case's reference, tolerances and rates)
-    A_CRACK,
-    EXPECTED_RATE,
-    QUANTITY,
-    QUICK_TOL,
-    RATE_CHECKED,
-    RATE_NOTE,
-    REFERENCE,
-    REFERENCE_LABEL,
-    REQUIRED,
-    SECTION,
-    TOL,
-    X_CRACK,
-    levels,
-)
+from . import edge_crack as twin
+from .edge_crack import A_CRACK, X_CRACK
 
 NAME = "edge_crack_2d"
 TITLE = "2D: edge-cracked cantilever (a/h = 0.4), pure moment"
+
+#: The 3D case's reference, tolerances, rates and refinement sequence.
+__getattr__ = c2.from_twin(__name__, twin)
 
 
 def run(level_sizes, order, integration, quick):
     t, grad = c2.end_moment_traction_2d()
     return c2.clamped_plate_study(
-        NAME, REFERENCE, level_sizes, order, integration,
+        NAME, twin.REFERENCE, level_sizes, order, integration,
         cells=lambda ny: (5 * ny + 1 + (5 * ny) % 2, ny),          # odd: x_c mid-cell
         cut=c2.segment((X_CRACK, -5.0), (X_CRACK, A_CRACK)),
         load=lambda pb: pb.add_traction("x+", t, gradient=grad),
