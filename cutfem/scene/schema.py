@@ -77,6 +77,7 @@ from .validator import (
     Tables,
     Tagged,
     check_document,
+    check_indices,
     join_path,
     read_toml,
     vec3,
@@ -136,15 +137,7 @@ def _finish_discretization(v: dict, path: str, ctx: Context) -> dict:
 
 
 def _finish_triangles(v: dict, path: str, ctx: Context) -> dict:
-    n = len(v["points"])
-    for i, tri in enumerate(v["triangles"]):
-        bad = [j for j in tri if j >= n]
-        if bad:
-            ctx.error(f"{path}.triangles[{i}]", f"index {bad[0]} out of range: there are "
-                      f"{n} points")
-        elif len(set(tri)) != 3:
-            ctx.error(f"{path}.triangles[{i}]", f"expected 3 distinct indices, got {list(tri)}")
-    return v
+    return check_indices(v, "triangles", path, ctx)
 
 
 def _finish_cut(v: dict, path: str, ctx: Context) -> dict:

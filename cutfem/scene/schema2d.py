@@ -21,6 +21,7 @@ from .validator import (
     Number,
     String,
     Table,
+    check_indices,
     join_path,
     vector,
 )
@@ -50,15 +51,7 @@ def finish_box_mesh(v: dict, path: str, ctx: Context) -> dict:
 
 def finish_segments(v: dict, path: str, ctx: Context) -> dict:
     """Segment indices in range and distinct."""
-    n = len(v["points"])
-    for i, seg in enumerate(v["segments"]):
-        bad = [j for j in seg if j >= n]
-        if bad:
-            ctx.error(f"{path}.segments[{i}]", f"index {bad[0]} out of range: there are {n} "
-                      "points")
-        elif seg[0] == seg[1]:
-            ctx.error(f"{path}.segments[{i}]", f"expected 2 distinct indices, got {list(seg)}")
-    return v
+    return check_indices(v, "segments", path, ctx)
 
 
 def check_planar_carve(v: dict, path: str, ctx: Context) -> None:

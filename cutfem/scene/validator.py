@@ -100,6 +100,16 @@ def read_toml(path: Path, error: type[Exception], what: str) -> dict:
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{path}: invalid TOML: {exc}") from None
 
+
+def finite_number(value: Any, path: str, ctx: Context) -> Any:
+    """``value`` itself if it is a finite number (a TOML integer or float), else the error."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return ctx.error(path, f"expected a number, got {describe(value)}")
+    if not math.isfinite(value):
+        return ctx.error(path, f"expected a finite number, got {value}")
+    return value
+
+
 @dataclass(frozen=True)
 class Key:
     """One key of a table: its type, whether it is required, its default and its meaning.
@@ -137,10 +147,8 @@ class Number(Type):
         return f" ({', '.join(parts)})" if parts else ""
 
     def check(self, value, path, ctx):
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            return ctx.error(path, f"expected a number, got {describe(value)}")
-        if isinstance(value, float) and not math.isfinite(value):
-            return ctx.error(path, f"expected a finite number, got {value}")
+        if finite_number(value, path, ctx) is INVALID:
+            return INVALID
         x = float(value)
         if not math.isfinite(x):
             return ctx.error(path, f"expected a finite number, got {value}")
@@ -281,6 +289,20 @@ class FilePath(Type):
         if not resolved.is_file():
             return ctx.error(path, f"file {str(value)!r} not found (looked for {resolved})")
         return resolved
+
+
+def check_indices(v: dict, key: str, path: str, ctx: Context) -> dict:
+    """Cross check of a table of ``points`` and index tuples ``v[key]`` (segments, triangles):
+    every index names one of the points, and the indices of one tuple are distinct."""
+    n = len(v["points"])
+    for i, item in enumerate(v[key]):
+        where = f"{path}.{key}[{i}]"
+        bad = [j for j in item if j >= n]
+        if bad:
+            ctx.error(where, f"index {bad[0]} out of range: there are {n} points")
+        elif len(set(item)) != len(item):
+            ctx.error(where, f"expected {len(item)} distinct indices, got {list(item)}")
+    return v
 
 
 Finish = Callable[[dict, str, Context], dict]

@@ -38,6 +38,7 @@ from ..scene.validator import (
     Type,
     check_document,
     describe,
+    finite_number,
     read_toml,
     suggest,
 )
@@ -158,11 +159,7 @@ class Scalar(Type):
     name = "number"
 
     def check(self, value, path, ctx):
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            return ctx.error(path, f"expected a number, got {describe(value)}")
-        if not math.isfinite(value):
-            return ctx.error(path, f"expected a finite number, got {value}")
-        return value
+        return finite_number(value, path, ctx)
 
 
 @dataclass(frozen=True)
