@@ -89,13 +89,31 @@ def test_newmark_neo_hookean_matches_linear_at_small_strain():
     assert np.abs(a.state.u - b.state.u).max() <= 1e-3 * scale
 
 
-class _NoisyEnergy:
+class _Altered:
+    """A problem as Newton sees it (evaluation, tangent, load norm), each call passed on to
+    ``prob``; a subclass alters one of them."""
+
+    def __init__(self, prob):
+        self.prob = prob
+
+    def evaluation(self, u, s):
+        return self.prob.evaluation(u, s)
+
+    def tangent(self, u, s):
+        return self.prob.tangent(u, s)
+
+    def load_norm(self, s, free):
+        return self.prob.load_norm(s, free)
+
+
+class _NoisyEnergy(_Altered):
     """A problem whose energy carries noise far above the decrease Newton's last steps
     predict, but within the round-off level it reports: the line search must decide on the
     residual there, and still converge."""
 
     def __init__(self, prob, amplitude):
-        self.prob, self.amplitude = prob, amplitude
+        super().__init__(prob)
+        self.amplitude = amplitude
         self.rng = np.random.default_rng(0)
         self.is_linear = False
 
@@ -104,12 +122,6 @@ class _NoisyEnergy:
         ev.energy_scale = max(ev.energy_scale, self.amplitude / 1e-14)
         ev.energy += self.amplitude * self.rng.uniform(-1, 1)
         return ev
-
-    def tangent(self, u, s):
-        return self.prob.tangent(u, s)
-
-    def load_norm(self, s, free):
-        return self.prob.load_norm(s, free)
 
 
 def test_line_search_decides_on_the_residual_below_the_energy_noise():
@@ -178,21 +190,12 @@ def test_docs_complete_example_runs_and_both_cantilevers_sag_alike():
     assert sag[-1] == pytest.approx(w, rel=0.05)
 
 
-class _OvershootingTangent:
+class _OvershootingTangent(_Altered):
     """The problem with its tangent scaled by 0.3: every full Newton step is 3.3 times too
     long, so plain Newton diverges (the error is multiplied by -2.3 each step)."""
 
-    def __init__(self, prob):
-        self.prob = prob
-
-    def evaluation(self, u, s):
-        return self.prob.evaluation(u, s)
-
     def tangent(self, u, s):
         return 0.3 * self.prob.tangent(u, s)
-
-    def load_norm(self, s, free):
-        return self.prob.load_norm(s, free)
 
 
 def test_watchdog_falls_back_to_the_line_search_where_full_steps_diverge():

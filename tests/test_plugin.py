@@ -126,6 +126,17 @@ def flux(v, w):
     return dot(exact_grad(w.x), w.n) * v
 
 
+def energy_and_l2_errors(emb, order, x):
+    """Energy (H1 seminorm) and L2 errors of the discrete solution ``x`` against ``exact``,
+    integrated over the material with a rule exact for the squared error (no floor)."""
+    meas = cell_basis(emb, order, degree=2 * order + 2, min_fraction=0.0)
+    uh = meas.interpolate(x)
+    e_h1 = Functional(lambda w: dot(grad(w["uh"]) - exact_grad(w.x),
+                                    grad(w["uh"]) - exact_grad(w.x)))
+    e_l2 = Functional(lambda w: (w["uh"] - exact(w.x)) ** 2)
+    return np.sqrt(e_h1.assemble(meas, uh=uh)), np.sqrt(e_l2.assemble(meas, uh=uh))
+
+
 def poisson_errors(n, order):
     """Energy and L2 errors of the carved-cube Poisson problem on ``n^3`` cubes."""
     emb = carved_cube(n)
@@ -138,12 +149,7 @@ def poisson_errors(n, order):
     x = np.zeros(basis.N)
     x[D] = exact(basis.doflocs[:, D])
     x = skfem.solve(*skfem.condense(A, b, x=x, D=D))
-    meas = cell_basis(emb, order, degree=2 * order + 2, min_fraction=0.0)
-    uh = meas.interpolate(x)
-    e_h1 = Functional(lambda w: dot(grad(w["uh"]) - exact_grad(w.x),
-                                    grad(w["uh"]) - exact_grad(w.x)))
-    e_l2 = Functional(lambda w: (w["uh"] - exact(w.x)) ** 2)
-    return np.sqrt(e_h1.assemble(meas, uh=uh)), np.sqrt(e_l2.assemble(meas, uh=uh))
+    return energy_and_l2_errors(emb, order, x)
 
 
 def observed(errors):
@@ -260,12 +266,7 @@ def nitsche_errors(n, order, gamma=10.0):
 
     x = skfem.solve(asm(laplace, basis) + asm(nitsche, surf),
                     asm(source, basis) + asm(nitsche_data, surf))
-    meas = cell_basis(emb, order, degree=2 * order + 2, min_fraction=0.0)
-    uh = meas.interpolate(x)
-    e_h1 = Functional(lambda w: dot(grad(w["uh"]) - exact_grad(w.x),
-                                    grad(w["uh"]) - exact_grad(w.x)))
-    e_l2 = Functional(lambda w: (w["uh"] - exact(w.x)) ** 2)
-    return np.sqrt(e_h1.assemble(meas, uh=uh)), np.sqrt(e_l2.assemble(meas, uh=uh))
+    return energy_and_l2_errors(emb, order, x)
 
 
 @pytest.mark.slow
