@@ -6,38 +6,10 @@ the scene file's schema and loading, :mod:`cutfem.scene.build` the translation o
 fem calls and :mod:`cutfem.scene.runner` the run (:class:`Scene`).
 """
 
+from . import specs
 from .runner import Scene, SceneResult
 from .schema import SCENE_SCHEMA, load_scene, validate_scene_dict
-from .specs import (
-    AdaptSpec,
-    BoundarySpec,
-    BoxMeshSpec,
-    BoxRegionSpec,
-    CutSpec,
-    DiscretizationSpec,
-    GravityLoad,
-    LoadSpec,
-    MaterialSpec,
-    MeshSpec,
-    OutputSpec,
-    PlaneCutSpec,
-    PlaneRegionSpec,
-    PointLoadSpec,
-    ProbeSpec,
-    RegionSpec,
-    SceneSpec,
-    SolverSpec,
-    SpringLoad,
-    TimeSpec,
-    TractionLoad,
-    TrianglesSpec,
-    scene_to_dict,
-)
+from .specs import *  # noqa: F403  (the spec classes and scene_to_dict: specs.__all__)
 
-__all__ = [
-    "AdaptSpec", "SCENE_SCHEMA", "BoundarySpec", "BoxMeshSpec", "BoxRegionSpec", "CutSpec",
-    "DiscretizationSpec", "GravityLoad", "LoadSpec", "MaterialSpec", "MeshSpec", "OutputSpec",
-    "PlaneCutSpec", "PlaneRegionSpec", "PointLoadSpec", "ProbeSpec", "RegionSpec", "SceneSpec",
-    "SolverSpec", "SpringLoad", "TimeSpec", "TractionLoad", "TrianglesSpec", "load_scene",
-    "scene_to_dict", "validate_scene_dict", "Scene", "SceneResult",
-]
+__all__ = ["SCENE_SCHEMA", "Scene", "SceneResult", "load_scene", "validate_scene_dict",
+           *specs.__all__]

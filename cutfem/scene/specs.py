@@ -13,6 +13,14 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePath
 from typing import Any
 
+__all__ = [
+    "AdaptSpec", "BladeSpec", "BoundarySpec", "BoxMeshSpec", "BoxRegionSpec", "CutSpec",
+    "DiscretizationSpec", "FractureSpec", "GravityLoad", "InitialCrackSpec", "LoadSpec",
+    "MaterialSpec", "MeshSpec", "OutputSpec", "PlanarSpec", "PlaneCutSpec", "PlaneRegionSpec",
+    "PointLoadSpec", "PolylineSpec", "ProbeSpec", "RegionSpec", "SceneSpec", "SegmentsSpec",
+    "SolverSpec", "SpringLoad", "TimeSpec", "TractionLoad", "TrianglesSpec", "scene_to_dict",
+]
+
 
 @dataclass(frozen=True)
 class BoxMeshSpec:
