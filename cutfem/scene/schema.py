@@ -12,9 +12,9 @@ the file and the key path (array indices count from 0), for example::
 
     scene.toml: load[1].acceleration: expected 3 numbers, got 2
 
-Public API: :func:`load_scene`, :func:`validate_scene_dict` (and :func:`scene_to_dict` and the
-spec classes, re-exported from :mod:`cutfem.scene.specs`). The format is documented key by key
-in ``docs/scene.md``.
+Public API: :func:`load_scene`, :func:`validate_scene_dict`; the spec classes and
+:func:`~cutfem.scene.specs.scene_to_dict` are those of :mod:`cutfem.scene.specs` (``cutfem.scene``
+exports both). The format is documented key by key in ``docs/scene.md``.
 """
 
 from __future__ import annotations
@@ -38,16 +38,12 @@ from .schema2d import PLANAR, POLYLINE, SEGMENTS, check_planar_carve, finish_box
 from .schema_cuts import BLADE, FRACTURE, finish_box_region
 from .specs import (
     AdaptSpec,
-    BladeSpec,
     BoundarySpec,
     BoxMeshSpec,
     BoxRegionSpec,
     CutSpec,
     DiscretizationSpec,
-    FractureSpec,
     GravityLoad,
-    InitialCrackSpec,
-    LoadSpec,
     MaterialSpec,
     MeshSpec,
     OutputSpec,
@@ -62,7 +58,6 @@ from .specs import (
     TimeSpec,
     TractionLoad,
     TrianglesSpec,
-    scene_to_dict,
 )
 from .validator import (
     Boolean,
@@ -85,13 +80,8 @@ from .validator import (
 )
 
 __all__ = [
-    "MODELS", "MODEL_ALIASES", "OUTPUT_FIELDS", "SCENE_SCHEMA", "SIDES", "AdaptSpec",
-    "BladeSpec", "BoundarySpec", "BoxMeshSpec", "BoxRegionSpec", "CutSpec",
-    "DiscretizationSpec", "FractureSpec", "GravityLoad", "InitialCrackSpec", "Key", "LoadSpec",
-    "MaterialSpec", "MeshSpec", "OutputSpec", "PlaneCutSpec", "PlaneRegionSpec",
-    "PointLoadSpec", "ProbeSpec", "RegionSpec", "SceneSpec", "SolverSpec", "SpringLoad", "Table",
-    "Tables", "Tagged", "TimeSpec", "TractionLoad", "TrianglesSpec", "load_scene",
-    "scene_to_dict", "validate_scene_dict",
+    "MODELS", "MODEL_ALIASES", "OUTPUT_FIELDS", "SCENE_SCHEMA", "SIDES", "Key", "Table", "Tables",
+    "Tagged", "load_scene", "validate_scene_dict",
 ]
 
 
