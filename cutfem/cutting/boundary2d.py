@@ -14,12 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry.polygon import direction, param, value
+from ..geometry.polygon import direction, param
+from .boundary_vertices import EmbeddedVertices, VertexKeys
 from .topology2d import EDGE_CCW
 
 
 @dataclass
-class MaterialBoundary:
+class MaterialBoundary(EmbeddedVertices):
     """The material boundary as segments, with its embedding in the simulation mesh.
 
     Attributes
@@ -56,12 +57,6 @@ class MaterialBoundary:
     element_nodes: np.ndarray
     exact_points: list | None = None
 
-    def positions(self, x: np.ndarray) -> np.ndarray:
-        """Vertex positions for simulation-node positions ``x`` of shape (n_nodes, d)."""
-        x = np.asarray(x, dtype=float)
-        nodes = self.element_nodes[self.vertex_element]
-        return np.einsum("nk,nkd->nd", self.vertex_bary, x[nodes])
-
     def length(self) -> float:
         """Total rest length."""
         d = self.points[self.segments[:, 1]] - self.points[self.segments[:, 0]]
@@ -72,50 +67,6 @@ class MaterialBoundary:
         d = self.points[self.segments[:, 1]] - self.points[self.segments[:, 0]]
         n = np.column_stack([d[:, 1], -d[:, 0]])
         return n / np.linalg.norm(n, axis=1, keepdims=True)
-
-
-class _Keys:
-    """Vertex registry: (rest point, carrying nodes) -> index, with barycentric weights."""
-
-    def __init__(self, emb):
-        self.emb = emb
-        self.top = emb.topology
-        self.index: dict = {}
-        self.points: list = []
-        self.elem: list = []
-        self.bary: list = []
-        self._lines: dict = {}
-
-    def _edge_lines(self, copy: int):
-        t = int(self.emb.element_parent[copy])
-        got = self._lines.get(t)
-        if got is None:
-            verts = [self.top.hvert(int(v)) for v in self.top.T[t]]
-            lines = self.top.edge_lines(t)
-            got = self._lines[t] = (verts, lines)
-        return got
-
-    def weights(self, copy: int, h) -> list[float]:
-        """Barycentric weights of ``h`` in the copy's triangle, each correctly rounded."""
-        verts, lines = self._edge_lines(copy)
-        return [value(lines[i], h) * verts[i][2] / (value(lines[i], verts[i]) * h[2])
-                for i in range(3)]
-
-    def key(self, copy: int, h):
-        """(h, nodes carrying h): the nodes whose weight at h is not zero (exact signs)."""
-        _, lines = self._edge_lines(copy)
-        nodes = self.emb.copy_nodes[copy]
-        return (h, tuple(sorted(int(nodes[i]) for i in range(3) if value(lines[i], h))))
-
-    def get(self, copy: int, h) -> int:
-        k = self.key(copy, h)
-        idx = self.index.get(k)
-        if idx is None:
-            idx = self.index[k] = len(self.points)
-            self.points.append(h)
-            self.elem.append(copy)
-            self.bary.append(self.weights(copy, h))
-        return idx
 
 
 def _void_parts(p, q, key, nst) -> list[tuple]:
@@ -199,29 +150,12 @@ def _uncut_boundary_edges(emb, reg) -> tuple[np.ndarray, np.ndarray]:
     bt, bi = bt[keep], bi[keep]
     local = EDGE_CCW[bi]                                                # (m, 2)
     copies = emb.copy_offset[bt].astype(np.int64)
-    nodes = emb.copy_nodes[copies[:, None], local]
-    uniq, first, inv = np.unique(nodes, return_index=True, return_inverse=True)
-    index = np.empty(len(uniq), dtype=np.int64)
-    flat_copy = np.repeat(copies, 2)
-    flat_local = local.ravel()
-    for u, (node, f) in enumerate(zip(uniq.tolist(), first.tolist(), strict=True)):
-        h = top.hvert(int(emb.node_parent[node]))
-        key = (h, (int(node),))
-        idx = reg.index.get(key)
-        if idx is None:
-            idx = reg.index[key] = len(reg.points)
-            reg.points.append(h)
-            reg.elem.append(int(flat_copy[f]))
-            w = [0.0] * 3
-            w[int(flat_local[f])] = 1.0
-            reg.bary.append(w)
-        index[u] = idx
-    return index[inv.reshape(nodes.shape)], copies
+    return reg.node_vertices(copies, local), copies
 
 
 def extract_boundary(emb) -> MaterialBoundary:
     """Build the :class:`MaterialBoundary` of a 2D embedded mesh."""
-    reg = _Keys(emb)
+    reg = VertexKeys(emb)
     exact = _exact_segments(emb, reg)
     plain, plain_copies = _uncut_boundary_edges(emb, reg)
     segs = np.array([(i, j) for _, i, j, _ in exact], dtype=np.int64).reshape(-1, 2)
@@ -230,12 +164,8 @@ def extract_boundary(emb) -> MaterialBoundary:
     segs = np.vstack([segs, plain])
     elem = np.concatenate([elem, plain_copies])
     cut = np.concatenate([cut, np.zeros(len(plain_copies), dtype=bool)])
-    bary = np.empty((len(segs), 2, 3))
-    for j, (seg, copy) in enumerate(zip(segs.tolist(), elem.tolist(), strict=True)):
-        for k, v in enumerate(seg):
-            bary[j, k] = reg.bary[v] if reg.elem[v] == copy else reg.weights(copy,
-                                                                              reg.points[v])
-    pts = np.array([(h[0] / h[2], h[1] / h[2]) for h in reg.points]).reshape(-1, 2)
+    bary = reg.cell_bary(segs, elem)
+    pts = reg.float_points()
     return MaterialBoundary(
         points=pts, segments=segs, segment_element=elem, segment_bary=bary,
         segment_piece=emb.pieces[elem] if len(elem) else np.zeros(0, dtype=np.int64),

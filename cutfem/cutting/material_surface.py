@@ -21,10 +21,11 @@ import numpy as np
 from ..geometry.exact import canonical, homogeneous_from_floats
 from ..geometry.planar import centroid, projection
 from ..geometry.polyhedron import evaluate
+from .boundary_vertices import EmbeddedVertices, VertexKeys
 
 
 @dataclass
-class MaterialSurface:
+class MaterialSurface(EmbeddedVertices):
     """The triangulated material surface with its embedding in the simulation mesh.
 
     Attributes
@@ -57,55 +58,11 @@ class MaterialSurface:
     element_nodes: np.ndarray
     exact_points: list | None = None
 
-    def positions(self, x: np.ndarray) -> np.ndarray:
-        """Vertex positions for simulation-node positions ``x`` of shape (n_nodes, 3)."""
-        x = np.asarray(x, dtype=float)
-        nodes = self.element_nodes[self.vertex_element]
-        return np.einsum("nk,nkd->nd", self.vertex_bary, x[nodes])
-
     def area(self) -> float:
         """Total rest area."""
         a = self.points[self.triangles]
         return float(np.linalg.norm(np.cross(a[:, 1] - a[:, 0], a[:, 2] - a[:, 0]), axis=1).sum()
                      / 2)
-
-
-class _Keys:
-    """Vertex registry: (rest point, carrying nodes) -> index, with barycentric weights."""
-
-    def __init__(self, emb):
-        self.emb = emb
-        self.index: dict = {}
-        self.points: list = []
-        self.elem: list = []
-        self.bary: list = []
-
-    def _tet(self, copy: int):
-        t = int(self.emb.element_parent[copy])
-        piece, planes = self.emb.topology.tet_piece(t)
-        return piece.verts, planes
-
-    def weights(self, copy: int, h) -> list[float]:
-        """Barycentric weights of ``h`` in the copy's tetrahedron, each correctly rounded."""
-        verts, planes = self._tet(copy)
-        return [evaluate(planes[i], h) * verts[i][3] / (evaluate(planes[i], verts[i]) * h[3])
-                for i in range(4)]
-
-    def key(self, copy: int, h):
-        """(h, nodes carrying h): the nodes whose weight at h is not zero (exact signs)."""
-        _, planes = self._tet(copy)
-        nodes = self.emb.copy_nodes[copy]
-        return (h, tuple(sorted(int(nodes[i]) for i in range(4) if evaluate(planes[i], h))))
-
-    def get(self, copy: int, h) -> int:
-        k = self.key(copy, h)
-        idx = self.index.get(k)
-        if idx is None:
-            idx = self.index[k] = len(self.points)
-            self.points.append(h)
-            self.elem.append(copy)
-            self.bary.append(self.weights(copy, h))
-        return idx
 
 
 def _oriented_ring(pc, key) -> list:
@@ -246,28 +203,10 @@ def _far_triangles(emb, reg):
     Their edges are shared only with other uncut tetrahedra, so no vertex can lie inside them;
     their vertices are mesh nodes, keyed ``(rest point, (node,))`` like everywhere else.
     """
-    base = emb.topology
     bt, bi = _uncut_boundary_faces(emb, near=False)
     local = _FACE_ORDER[bi]                                           # (m, 3)
     copies = emb.copy_offset[bt].astype(np.int64)
-    nodes = emb.copy_nodes[copies[:, None], local]                    # (m, 3)
-    uniq, first, inv = np.unique(nodes, return_index=True, return_inverse=True)
-    index = np.empty(len(uniq), dtype=np.int64)
-    flat_copy = np.repeat(copies, 3)
-    flat_local = local.ravel()
-    for u, (node, f) in enumerate(zip(uniq, first, strict=True)):
-        h = base.hvert(int(emb.node_parent[node]))
-        key = (h, (int(node),))
-        idx = reg.index.get(key)
-        if idx is None:
-            idx = reg.index[key] = len(reg.points)
-            reg.points.append(h)
-            reg.elem.append(int(flat_copy[f]))
-            w = [0.0] * 4
-            w[int(flat_local[f])] = 1.0
-            reg.bary.append(w)
-        index[u] = idx
-    tris = index[inv.reshape(nodes.shape)]
+    tris = reg.node_vertices(copies, local)
     bary = np.zeros((len(bt), 3, 4))
     bary[np.arange(len(bt))[:, None], np.arange(3)[None, :], local] = 1.0
     return tris, copies, bary
@@ -277,7 +216,7 @@ def extract_surface(emb):
     """Build the :class:`MaterialSurface` of an embedded mesh."""
     if not emb.states:
         return _uncut_surface(emb)
-    reg = _Keys(emb)
+    reg = VertexKeys(emb)
     polys = []
     for copy, ring in _polygons(emb):
         polys.append((copy, [reg.get(copy, h) for h in ring]))
@@ -331,14 +270,10 @@ def extract_surface(emb):
             for k in range(1, n - 1):
                 tris.append((ids[0], ids[k], ids[k + 1]))
                 tri_elem.append(copy)
-    pts = np.array([[h[0] / h[3], h[1] / h[3], h[2] / h[3]] for h in reg.points]).reshape(-1, 3)
+    pts = reg.float_points()
     tris = np.array(tris, dtype=np.int64).reshape(-1, 3)
     tri_elem = np.array(tri_elem, dtype=np.int64)
-    tri_bary = np.zeros((len(tris), 3, 4))
-    for j, (tri, copy) in enumerate(zip(tris, tri_elem, strict=True)):
-        for k, v in enumerate(tri):
-            tri_bary[j, k] = (reg.bary[v] if reg.elem[v] == copy
-                              else reg.weights(int(copy), reg.points[v]))
+    tri_bary = reg.cell_bary(tris, tri_elem)
     far_tris, far_elem, far_bary = far
     tris = np.vstack([tris, far_tris])
     tri_elem = np.concatenate([tri_elem, far_elem])

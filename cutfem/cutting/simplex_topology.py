@@ -1,0 +1,115 @@
+"""Face pairing and lazily built data of an original simplex mesh, in any dimension.
+
+The base of the rest topologies of tetrahedral (:mod:`cutfem.cutting.rest_topology`) and
+triangle meshes (:mod:`cutfem.cutting.topology2d`): an element's local *face* ``i`` is the
+facet opposite vertex ``i`` (a triangle in 3D, an edge in 2D), interior faces are ordered pairs
+of elements with the shared vertices' local indices in each, and the slot grouping, the spatial
+index and the exact node coordinates are built on first use. The attribute names are those of
+3D (``tet_face``, ``tet_pair``, ``n_tets``) so the cut bookkeeping serves both dimensions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry.exact import homogeneous_from_floats
+from .broadphase import ElementIndex
+from .nodes import NodeCollapse
+
+
+def _face_ranks(faces: np.ndarray, n_nodes: int) -> tuple[np.ndarray, np.ndarray]:
+    """(rank of each face among the distinct sorted faces, how often each distinct one occurs);
+    ``faces`` (k, d) holds each face's sorted vertex ids."""
+    if faces.shape[1] == 2:
+        # one int64 key per edge: a 1D unique is many times faster than np.unique(axis=0)
+        keys = faces[:, 0] * np.int64(n_nodes) + faces[:, 1]
+        order = np.argsort(keys, kind="stable")
+        first = np.r_[True, keys[order][1:] != keys[order][:-1]]
+        inv = np.empty(len(keys), dtype=np.int64)
+        inv[order] = np.cumsum(first) - 1
+        return inv, np.bincount(inv)
+    _, inv, counts = np.unique(faces, axis=0, return_inverse=True, return_counts=True)
+    return inv.reshape(-1), counts
+
+
+class SimplexTopology:
+    """Connectivity of an original simplex mesh and the data built from it on first use.
+
+    Attributes
+    ----------
+    mesh : skfem.MeshTet | skfem.MeshTri
+        The original mesh.
+    X, T : ndarray (n, d), (m, d + 1)
+        Its nodes and elements.
+    XT, lo, hi : ndarray (m, d + 1, d), (m, d), (m, d)
+        Vertices and bounding boxes of every element.
+    tet_face, boundary_face : ndarray (m, d + 1)
+        Face index of each local face, and whether it lies on the mesh boundary.
+    pair_t1, pair_i1, pair_t2, pair_i2 : ndarray (f,)
+        Interior faces: the two elements and the local face index in each.
+    local1, local2 : ndarray (f, d)
+        Local indices of the shared vertices, in matching order, in each element.
+    tet_pair, neighbor : ndarray (m, d + 1)
+        Interior face of each local face and the element across it (-1 on the boundary).
+    glue_cache : dict
+        Interior face -> (state a, state b, glued cell pairs), reused while both states stay.
+    """
+
+    def __init__(self, mesh, face_vertices: np.ndarray):
+        self.mesh = mesh
+        self.X = np.ascontiguousarray(mesh.p.T)
+        self.T = np.ascontiguousarray(mesh.t.T)
+        m, k = self.T.shape
+        faces = np.sort(self.T[:, face_vertices], axis=2).reshape(-1, k - 1)
+        inv, counts = _face_ranks(faces, len(self.X))
+        order = np.argsort(inv, kind="stable")
+        self.tet_face = inv.reshape(m, k)
+        self.boundary_face = counts[inv].reshape(m, k) == 1
+        interior = order[counts[inv[order]] == 2].reshape(-1, 2)
+        # faces ordered by their first element: glued copy pairs then come nearly sorted
+        interior = interior[np.argsort(interior[:, 0] // k, kind="stable")]
+        self.pair_t1, self.pair_i1 = interior[:, 0] // k, interior[:, 0] % k
+        self.pair_t2, self.pair_i2 = interior[:, 1] // k, interior[:, 1] % k
+        self.local1 = face_vertices[self.pair_i1]
+        v = self.T[self.pair_t1[:, None], self.local1]
+        self.local2 = np.argmax(self.T[self.pair_t2][:, None, :] == v[:, :, None], axis=2)
+        self.tet_pair = -np.ones((m, k), dtype=np.int64)     # interior face of (t, i), or -1
+        self.tet_pair[self.pair_t1, self.pair_i1] = np.arange(len(self.pair_t1))
+        self.tet_pair[self.pair_t2, self.pair_i2] = np.arange(len(self.pair_t2))
+        self.neighbor = -np.ones((m, k), dtype=np.int64)
+        self.neighbor[self.pair_t1, self.pair_i1] = self.pair_t2
+        self.neighbor[self.pair_t2, self.pair_i2] = self.pair_t1
+        self.XT = self.X[self.T]
+        self.lo = self.XT.min(axis=1)
+        self.hi = self.XT.max(axis=1)
+        self.glue_cache: dict[int, tuple] = {}
+        self._hv: dict[int, tuple] = {}
+        self._index = None
+        self._nodes = None
+
+    @property
+    def n_tets(self) -> int:
+        """Number of original elements."""
+        return len(self.T)
+
+    @property
+    def nodes(self) -> NodeCollapse:
+        """Slot grouping of the uncut mesh (built on first use)."""
+        if self._nodes is None:
+            self._nodes = NodeCollapse(self.T, len(self.X), self.pair_t1, self.pair_t2,
+                                       self.local1, self.local2, self.tet_pair)
+        return self._nodes
+
+    @property
+    def index(self) -> ElementIndex:
+        """Spatial index of the rest elements (built on first use)."""
+        if self._index is None:
+            self._index = ElementIndex(self.XT)
+        return self._index
+
+    def hvert(self, v: int) -> tuple:
+        """Exact homogeneous coordinates of original node ``v`` (cached)."""
+        h = self._hv.get(v)
+        if h is None:
+            h = self._hv[v] = homogeneous_from_floats(self.X[v])
+        return h
