@@ -12,12 +12,12 @@ partition changes, the material cells it defines do not.
 from __future__ import annotations
 
 from fractions import Fraction
-from functools import cached_property
 
 import numpy as np
 
 from ..geometry.planar import centroid, inside_closed, projection, to2d
 from ..geometry.polyhedron import ConvexPiece, Facet, evaluate
+from .cell_partition import CellPartition
 from .components import material_cells
 from .triangle import CutTriangle, float_plane
 
@@ -253,7 +253,7 @@ def _mark_covered(pieces, cells, insertions):
     return out
 
 
-class TetCells:
+class TetCells(CellPartition):
     """The material cells of one tetrahedron (immutable).
 
     Held as pieces (:class:`ConvexPiece` objects: the reference path, state files of format 1)
@@ -330,34 +330,13 @@ class TetCells:
                 for n, (pc, c) in enumerate(zip(self.pieces, self.piece_cell, strict=True))
                 if key in pc.facets]
 
-    @property
-    def n_cells(self) -> int:
-        return len(self.cell_material)
+    def _with_flags(self, material: tuple, origin: tuple) -> TetCells:
+        return TetCells(self._pieces, self._piece_cell, material, origin, flat=self._flat,
+                        volume_floats=self._floats)
 
-    def material_cells(self) -> list[int]:
-        return [c for c, m in enumerate(self.cell_material) if m]
-
-    def cell_pieces(self, cell: int) -> list[ConvexPiece]:
-        return [p for p, c in zip(self.pieces, self.piece_cell, strict=True) if c == cell]
-
-    def with_material(self, material) -> TetCells:
-        """The same partition and cells with another material flag per cell (each cell its own
-        origin); volumes already computed are kept."""
-        out = TetCells(self._pieces, self._piece_cell, tuple(bool(m) for m in material),
-                       tuple(range(self.n_cells)), flat=self._flat, volume_floats=self._floats)
-        if len(out.cell_material) != self.n_cells:
-            raise ValueError(f"{len(out.cell_material)} material flags for {self.n_cells} cells")
-        if "cell_volumes" in self.__dict__:
-            out.__dict__["cell_volumes"] = self.cell_volumes
-        return out
-
-    @cached_property
-    def cell_volumes(self) -> tuple[Fraction, ...]:
-        """Exact volume of each cell (computed once per state)."""
-        vol = [Fraction(0)] * self.n_cells
-        for p, c in zip(self.pieces, self.piece_cell, strict=True):
-            vol[c] += p.volume()
-        return tuple(vol)
+    @staticmethod
+    def _piece_measure(piece: ConvexPiece) -> Fraction:
+        return piece.volume()
 
     @property
     def volume_floats(self) -> tuple[float, ...]:

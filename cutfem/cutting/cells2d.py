@@ -18,18 +18,18 @@ from __future__ import annotations
 from collections import defaultdict
 from dataclasses import dataclass
 from fractions import Fraction
-from functools import cached_property
 
 import numpy as np
 
 from ..geometry.polygon import ConvexPolygon, ranks_along, value
 from ..geometry.polyhedron import Facet
+from .cell_partition import CellPartition
 from .glue2d import overlapping_pairs
 from .segments import CutSegment
 
 
 @dataclass(frozen=True)
-class TriCells:
+class TriCells(CellPartition):
     """The material cells of one triangle (the 2D counterpart of ``TetCells``).
 
     Attributes
@@ -49,34 +49,12 @@ class TriCells:
     cell_material: tuple
     cell_origin: tuple
 
-    @property
-    def n_cells(self) -> int:
-        return len(self.cell_material)
+    def _with_flags(self, material: tuple, origin: tuple) -> TriCells:
+        return TriCells(self.pieces, self.piece_cell, material, origin)
 
-    def material_cells(self) -> list[int]:
-        return [c for c, m in enumerate(self.cell_material) if m]
-
-    def cell_pieces(self, cell: int) -> list[ConvexPolygon]:
-        return [p for p, c in zip(self.pieces, self.piece_cell, strict=True) if c == cell]
-
-    def with_material(self, material) -> TriCells:
-        """The same partition and cells with another material flag per cell (each cell its own
-        origin); exact areas already computed are kept."""
-        if len(material) != self.n_cells:
-            raise ValueError(f"{len(material)} material flags for {self.n_cells} cells")
-        out = TriCells(self.pieces, self.piece_cell, tuple(bool(m) for m in material),
-                       tuple(range(self.n_cells)))
-        if "cell_volumes" in self.__dict__:
-            out.__dict__["cell_volumes"] = self.cell_volumes
-        return out
-
-    @cached_property
-    def cell_volumes(self) -> tuple[Fraction, ...]:
-        """Exact area of each cell (computed once per state)."""
-        area = [Fraction(0)] * self.n_cells
-        for p, c in zip(self.pieces, self.piece_cell, strict=True):
-            area[c] += p.area()
-        return tuple(area)
+    @staticmethod
+    def _piece_measure(piece: ConvexPolygon) -> Fraction:
+        return piece.area()
 
     @property
     def volume_floats(self) -> tuple[float, ...]:

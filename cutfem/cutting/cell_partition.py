@@ -1,0 +1,46 @@
+"""What the material cells of one element answer in any dimension: cells, their pieces, their
+exact measures, and the same partition with other material flags.
+
+The shared part of :class:`~cutfem.cutting.cells.TetCells` (convex pieces of a tetrahedron)
+and :class:`~cutfem.cutting.cells2d.TriCells` (convex polygons of a triangle).
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from functools import cached_property
+
+
+class CellPartition:
+    """Mixin for the cells of one element: needs ``pieces``, ``piece_cell``, ``cell_material``,
+    :meth:`_piece_measure` (exact volume or area of a piece) and :meth:`_with_flags` (the same
+    partition with other material flags and origins)."""
+
+    @property
+    def n_cells(self) -> int:
+        return len(self.cell_material)
+
+    def material_cells(self) -> list[int]:
+        return [c for c, m in enumerate(self.cell_material) if m]
+
+    def cell_pieces(self, cell: int) -> list:
+        return [p for p, c in zip(self.pieces, self.piece_cell, strict=True) if c == cell]
+
+    def with_material(self, material):
+        """The same partition and cells with another material flag per cell (each cell its own
+        origin); exact measures already computed are kept."""
+        flags = tuple(bool(m) for m in material)
+        if len(flags) != self.n_cells:
+            raise ValueError(f"{len(flags)} material flags for {self.n_cells} cells")
+        out = self._with_flags(flags, tuple(range(self.n_cells)))
+        if "cell_volumes" in self.__dict__:
+            out.__dict__["cell_volumes"] = self.cell_volumes
+        return out
+
+    @cached_property
+    def cell_volumes(self) -> tuple[Fraction, ...]:
+        """Exact measure (volume, area) of each cell (computed once per state)."""
+        vol = [Fraction(0)] * self.n_cells
+        for p, c in zip(self.pieces, self.piece_cell, strict=True):
+            vol[c] += self._piece_measure(p)
+        return tuple(vol)
