@@ -10,6 +10,8 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import meshio
@@ -58,22 +60,82 @@ def mesh_counts(mesh) -> tuple[int, int] | None:
     return None
 
 
-def _as_points_tets(points, tets, where: str):
+@dataclass(frozen=True)
+class _Simplex:
+    """The words and the orientation test of one kind of mesh element."""
+    dim: int
+    noun: str
+    plural: str
+    measure: str
+    sign: Callable
+    swap: tuple[int, int]
+    wrong: str           # how a negatively oriented element is told, then the fix
+
+
+_SIMPLICES = {
+    3: _Simplex(3, "tetrahedron", "tetrahedra", "volume", orient3d, (2, 3),
+                "is inverted (negative volume), nodes {nodes}; reorder its nodes (or let cutfem "
+                "do it: orient=True in Python, mesh.orient = true in a scene, cutfem cut "
+                "--orient)"),
+    2: _Simplex(2, "triangle", "triangles", "area", orient2d, (1, 2),
+                "is clockwise (negative area), nodes {nodes}; reorder its nodes or pass "
+                "orient=True"),
+}
+
+
+def _as_points_cells(points, cells, where: str, kind: _Simplex):
     try:
         p = np.asarray(points, dtype=float)
     except (TypeError, ValueError) as exc:
         raise MeshError(f"{where}: points are not numeric ({exc})") from None
-    if p.ndim != 2 or p.shape[1] != 3:
-        raise MeshError(f"{where}: points must have shape (n, 3), got {p.shape}")
-    t = np.asarray(tets)
-    if t.ndim != 2 or t.shape[1] != 4:
-        raise MeshError(f"{where}: tetrahedra must have shape (m, 4), got {t.shape}")
+    if p.ndim != 2 or p.shape[1] != kind.dim:
+        raise MeshError(f"{where}: points must have shape (n, {kind.dim}), got {p.shape}")
+    t = np.asarray(cells)
+    if t.ndim != 2 or t.shape[1] != kind.dim + 1:
+        raise MeshError(f"{where}: {kind.plural} must have shape (m, {kind.dim + 1}), got "
+                        f"{t.shape}")
     if t.size and not np.issubdtype(t.dtype, np.integer):
         if not np.all(np.equal(np.mod(t, 1), 0)):
-            raise MeshError(f"{where}: tetrahedron indices must be integers, got dtype {t.dtype}")
+            raise MeshError(f"{where}: {kind.noun} indices must be integers, got dtype "
+                            f"{t.dtype}")
     t = t.astype(np.int64)
     if len(t) == 0:
-        raise MeshError(f"{where}: the mesh has no tetrahedra")
+        raise MeshError(f"{where}: the mesh has no {kind.plural}")
+    return p, t
+
+
+def _check_simplices(points, cells, where: str, orient: bool, kind: _Simplex):
+    """The checks of :func:`check_tet_mesh` and :func:`check_tri_mesh`, for either kind."""
+    p, t = _as_points_cells(points, cells, where, kind)
+    bad = np.flatnonzero(~np.all(np.isfinite(p), axis=1))
+    if len(bad):
+        raise MeshError(f"{where}: node {bad[0]} has a non-finite coordinate {p[bad[0]].tolist()}")
+    out = np.flatnonzero(np.any((t < 0) | (t >= len(p)), axis=1))
+    if len(out):
+        raise MeshError(f"{where}: {kind.noun} {out[0]} has node index out of range "
+                        f"{t[out[0]].tolist()} (there are {len(p)} nodes)")
+    srt = np.sort(t, axis=1)
+    rep = np.flatnonzero(np.any(srt[:, 1:] == srt[:, :-1], axis=1))
+    if len(rep):
+        raise MeshError(f"{where}: {kind.noun} {rep[0]} repeats a node {t[rep[0]].tolist()}")
+    used = np.zeros(len(p), dtype=bool)
+    used[t.ravel()] = True
+    if not used.all():
+        raise MeshError(f"{where}: node {np.flatnonzero(~used)[0]} is not used by any "
+                        f"{kind.noun}")
+    sign = kind.sign(*(p[t[:, i]] for i in range(kind.dim + 1)))
+    flat = np.flatnonzero(sign == 0)
+    if len(flat):
+        raise MeshError(f"{where}: {kind.noun} {flat[0]} is flat (zero {kind.measure}), nodes "
+                        f"{t[flat[0]].tolist()}")
+    inv = np.flatnonzero(sign < 0)
+    if len(inv):
+        if not orient:
+            raise MeshError(f"{where}: {kind.noun} {inv[0]} "
+                            + kind.wrong.format(nodes=t[inv[0]].tolist()))
+        i, j = kind.swap
+        t = t.copy()
+        t[inv, i], t[inv, j] = t[inv, j].copy(), t[inv, i].copy()
     return p, t
 
 
@@ -86,37 +148,7 @@ def check_tet_mesh(points, tets, where: str = "mesh", orient: bool = False):
     volume (flat elements are errors; inverted ones are errors unless ``orient`` is true, in which
     case two vertices are swapped).
     """
-    p, t = _as_points_tets(points, tets, where)
-    bad = np.flatnonzero(~np.all(np.isfinite(p), axis=1))
-    if len(bad):
-        raise MeshError(f"{where}: node {bad[0]} has a non-finite coordinate {p[bad[0]].tolist()}")
-    out = np.flatnonzero(np.any((t < 0) | (t >= len(p)), axis=1))
-    if len(out):
-        raise MeshError(f"{where}: tetrahedron {out[0]} has node index out of range "
-                        f"{t[out[0]].tolist()} (there are {len(p)} nodes)")
-    srt = np.sort(t, axis=1)
-    rep = np.flatnonzero(np.any(srt[:, 1:] == srt[:, :-1], axis=1))
-    if len(rep):
-        raise MeshError(f"{where}: tetrahedron {rep[0]} repeats a node {t[rep[0]].tolist()}")
-    used = np.zeros(len(p), dtype=bool)
-    used[t.ravel()] = True
-    if not used.all():
-        raise MeshError(f"{where}: node {np.flatnonzero(~used)[0]} is not used by any tetrahedron")
-    sign = orient3d(p[t[:, 0]], p[t[:, 1]], p[t[:, 2]], p[t[:, 3]])
-    flat = np.flatnonzero(sign == 0)
-    if len(flat):
-        raise MeshError(f"{where}: tetrahedron {flat[0]} is flat (zero volume), nodes "
-                        f"{t[flat[0]].tolist()}")
-    inv = np.flatnonzero(sign < 0)
-    if len(inv):
-        if not orient:
-            raise MeshError(f"{where}: tetrahedron {inv[0]} is inverted (negative volume), nodes "
-                            f"{t[inv[0]].tolist()}; reorder its nodes (or let cutfem do it: "
-                            "orient=True in Python, mesh.orient = true in a scene, "
-                            "cutfem cut --orient)")
-        t = t.copy()
-        t[inv, 2], t[inv, 3] = t[inv, 3].copy(), t[inv, 2].copy()
-    return p, t
+    return _check_simplices(points, tets, where, orient, _SIMPLICES[3])
 
 
 def make_tet_mesh(points, tets, orient: bool = False, where: str = "mesh") -> skfem.MeshTet:
@@ -178,49 +210,7 @@ def check_tri_mesh(points, tris, where: str = "mesh", orient: bool = False):
     triangles are errors; clockwise ones are errors unless ``orient`` is true, in which case two
     vertices are swapped).
     """
-    try:
-        p = np.asarray(points, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise MeshError(f"{where}: points are not numeric ({exc})") from None
-    if p.ndim != 2 or p.shape[1] != 2:
-        raise MeshError(f"{where}: points must have shape (n, 2), got {p.shape}")
-    t = np.asarray(tris)
-    if t.ndim != 2 or t.shape[1] != 3:
-        raise MeshError(f"{where}: triangles must have shape (m, 3), got {t.shape}")
-    if t.size and not np.issubdtype(t.dtype, np.integer):
-        if not np.all(np.equal(np.mod(t, 1), 0)):
-            raise MeshError(f"{where}: triangle indices must be integers, got dtype {t.dtype}")
-    t = t.astype(np.int64)
-    if len(t) == 0:
-        raise MeshError(f"{where}: the mesh has no triangles")
-    bad = np.flatnonzero(~np.all(np.isfinite(p), axis=1))
-    if len(bad):
-        raise MeshError(f"{where}: node {bad[0]} has a non-finite coordinate {p[bad[0]].tolist()}")
-    out = np.flatnonzero(np.any((t < 0) | (t >= len(p)), axis=1))
-    if len(out):
-        raise MeshError(f"{where}: triangle {out[0]} has node index out of range "
-                        f"{t[out[0]].tolist()} (there are {len(p)} nodes)")
-    srt = np.sort(t, axis=1)
-    rep = np.flatnonzero(np.any(srt[:, 1:] == srt[:, :-1], axis=1))
-    if len(rep):
-        raise MeshError(f"{where}: triangle {rep[0]} repeats a node {t[rep[0]].tolist()}")
-    used = np.zeros(len(p), dtype=bool)
-    used[t.ravel()] = True
-    if not used.all():
-        raise MeshError(f"{where}: node {np.flatnonzero(~used)[0]} is not used by any triangle")
-    sign = orient2d(p[t[:, 0]], p[t[:, 1]], p[t[:, 2]])
-    flat = np.flatnonzero(sign == 0)
-    if len(flat):
-        raise MeshError(f"{where}: triangle {flat[0]} is flat (zero area), nodes "
-                        f"{t[flat[0]].tolist()}")
-    inv = np.flatnonzero(sign < 0)
-    if len(inv):
-        if not orient:
-            raise MeshError(f"{where}: triangle {inv[0]} is clockwise (negative area), nodes "
-                            f"{t[inv[0]].tolist()}; reorder its nodes or pass orient=True")
-        t = t.copy()
-        t[inv, 1], t[inv, 2] = t[inv, 2].copy(), t[inv, 1].copy()
-    return p, t
+    return _check_simplices(points, tris, where, orient, _SIMPLICES[2])
 
 
 def make_tri_mesh(points, tris, orient: bool = False, where: str = "mesh") -> skfem.MeshTri:

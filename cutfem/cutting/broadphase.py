@@ -42,6 +42,16 @@ class ElementIndex:
         return point[order], element[order]
 
 
+def boxes_meeting(lo: np.ndarray, hi: np.ndarray, qlo: np.ndarray, qhi: np.ndarray,
+                  index: ElementIndex | None = None) -> np.ndarray:
+    """Indices (ascending with ``index=None``) of the element boxes ``lo``, ``hi`` (m, d) that
+    meet the closed box ``qlo``, ``qhi``; ``index`` a spatial index over the same elements."""
+    if index is None:
+        return np.flatnonzero(np.all(lo <= qhi, axis=1) & np.all(hi >= qlo, axis=1))
+    near = index.near(qlo, qhi)
+    return near[np.all(lo[near] <= qhi, axis=1) & np.all(hi[near] >= qlo, axis=1)]
+
+
 def candidates(lo: np.ndarray, hi: np.ndarray, verts: np.ndarray, tri: np.ndarray,
                index: ElementIndex | None = None) -> np.ndarray:
     """Indices of elements that may meet a triangle (or a planar convex polygon).
@@ -57,12 +67,7 @@ def candidates(lo: np.ndarray, hi: np.ndarray, verts: np.ndarray, tri: np.ndarra
     index : ElementIndex, optional
         Spatial index over the same elements, to avoid scanning all of them.
     """
-    tlo, thi = tri.min(axis=0), tri.max(axis=0)
-    if index is None:
-        near = np.flatnonzero(np.all(lo <= thi, axis=1) & np.all(hi >= tlo, axis=1))
-    else:
-        near = index.near(tlo, thi)
-        near = near[np.all(lo[near] <= thi, axis=1) & np.all(hi[near] >= tlo, axis=1)]
+    near = boxes_meeting(lo, hi, tri.min(axis=0), tri.max(axis=0), index)
     if len(near) == 0:
         return near
     a = tri[0]

@@ -21,7 +21,8 @@ import numpy as np
 from ..errors import SurfaceError
 from ..geometry.exact import canonical, homogeneous_from_floats
 from ..geometry.polygon import direction, line_key, line_through, param, value
-from .soup import merged_vertices
+from .broadphase import boxes_meeting
+from .soup import checked_soup, merged_vertices
 from .triangle import float_plane
 
 
@@ -34,29 +35,7 @@ def as_segment_soup(cut, where: str = "cut") -> tuple[np.ndarray, np.ndarray]:
     dtypes, non-finite coordinates, indices out of range and zero-length segments.
     """
     points, segs = _unpack(cut, where)
-    try:
-        p = np.asarray(points, dtype=float)
-    except (TypeError, ValueError):
-        raise SurfaceError(f"{where}: points are not numeric") from None
-    if p.ndim != 2 or p.shape[1] != 2:
-        raise SurfaceError(f"{where}: points must have shape (n, 2), got {p.shape}")
-    s = np.asarray(segs)
-    if s.size == 0:
-        raise SurfaceError(f"{where}: the cut has no segments")
-    if s.ndim != 2 or s.shape[1] != 2:
-        raise SurfaceError(f"{where}: segments must have shape (m, 2), got {s.shape}")
-    if not np.issubdtype(s.dtype, np.integer):
-        if not (np.issubdtype(s.dtype, np.floating) and np.all(np.mod(s, 1) == 0)):
-            raise SurfaceError(f"{where}: segment indices must be integers, got {s.dtype}")
-    s = s.astype(np.int64)
-    bad = np.flatnonzero(~np.all(np.isfinite(p), axis=1))
-    if len(bad):
-        raise SurfaceError(f"{where}: point {bad[0]} has a non-finite coordinate "
-                           f"{p[bad[0]].tolist()}")
-    out = np.flatnonzero(np.any((s < 0) | (s >= len(p)), axis=1))
-    if len(out):
-        raise SurfaceError(f"{where}: segment {out[0]} has an index out of range "
-                           f"{s[out[0]].tolist()} (there are {len(p)} points)")
+    p, s = checked_soup(points, segs, where, 2, "segment", "the cut has no segments")
     zero = np.flatnonzero(np.all(p[s[:, 0]] == p[s[:, 1]], axis=1))
     if len(zero):
         raise SurfaceError(f"{where}: segment {zero[0]} has zero length (points "
@@ -270,12 +249,7 @@ def candidates(lo: np.ndarray, hi: np.ndarray, verts: np.ndarray, p: np.ndarray,
     clearly on one side of the segment's line, or clearly beyond one of its ends, by a margin
     far above the rounding error of the evaluation.
     """
-    slo, shi = np.minimum(p, q), np.maximum(p, q)
-    if index is None:
-        near = np.flatnonzero(np.all(lo <= shi, axis=1) & np.all(hi >= slo, axis=1))
-    else:
-        near = index.near(slo, shi)
-        near = near[np.all(lo[near] <= shi, axis=1) & np.all(hi[near] >= slo, axis=1)]
+    near = boxes_meeting(lo, hi, np.minimum(p, q), np.maximum(p, q), index)
     if len(near) == 0:
         return near
     return _line_filter(near, verts, p, q)

@@ -12,6 +12,41 @@ from ..geometry.exact import homogeneous_from_floats, plane_key, plane_through
 from ..geometry.planar import orient2d, projection, to2d
 from ..mesh_input import read_meshio
 
+#: Row letters of the points and cells of a soup in its messages, by the points' dimension.
+_ROWS = {2: ("n", "m"), 3: ("k", "t")}
+
+
+def checked_soup(points, cells, where: str, d: int, noun: str, empty: str):
+    """``(points float (n, d), cells int64 (m, d))`` of a cutting soup of segments (``d = 2``)
+    or triangles (``d = 3``), named ``noun``; raises :class:`SurfaceError` (``empty`` when
+    there are no cells) on wrong shapes or dtypes, non-finite coordinates and indices out of
+    range."""
+    try:
+        p = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        raise SurfaceError(f"{where}: points are not numeric") from None
+    rows, cols = _ROWS[d]
+    if p.ndim != 2 or p.shape[1] != d:
+        raise SurfaceError(f"{where}: points must have shape ({rows}, {d}), got {p.shape}")
+    t = np.asarray(cells)
+    if t.size == 0:
+        raise SurfaceError(f"{where}: {empty}")
+    if t.ndim != 2 or t.shape[1] != d:
+        raise SurfaceError(f"{where}: {noun}s must have shape ({cols}, {d}), got {t.shape}")
+    if not np.issubdtype(t.dtype, np.integer):
+        if not (np.issubdtype(t.dtype, np.floating) and np.all(np.mod(t, 1) == 0)):
+            raise SurfaceError(f"{where}: {noun} indices must be integers, got {t.dtype}")
+    t = t.astype(np.int64)
+    bad = np.flatnonzero(~np.all(np.isfinite(p), axis=1))
+    if len(bad):
+        raise SurfaceError(f"{where}: point {bad[0]} has a non-finite coordinate "
+                           f"{p[bad[0]].tolist()}")
+    out = np.flatnonzero(np.any((t < 0) | (t >= len(p)), axis=1))
+    if len(out):
+        raise SurfaceError(f"{where}: {noun} {out[0]} has an index out of range "
+                           f"{t[out[0]].tolist()} (there are {len(p)} points)")
+    return p, t
+
 
 def as_triangle_soup(surface, where: str = "surface") -> tuple[np.ndarray, np.ndarray]:
     """Points (k, 3) float and triangles (t, 3) int of a surface, validated.
@@ -22,29 +57,7 @@ def as_triangle_soup(surface, where: str = "surface") -> tuple[np.ndarray, np.nd
     with a repeated vertex, zero-area triangles and triangles listed twice.
     """
     points, tris = _unpack(surface, where)
-    try:
-        p = np.asarray(points, dtype=float)
-    except (TypeError, ValueError):
-        raise SurfaceError(f"{where}: points are not numeric") from None
-    if p.ndim != 2 or p.shape[1] != 3:
-        raise SurfaceError(f"{where}: points must have shape (k, 3), got {p.shape}")
-    t = np.asarray(tris)
-    if t.size == 0:
-        raise SurfaceError(f"{where}: the surface has no triangles")
-    if t.ndim != 2 or t.shape[1] != 3:
-        raise SurfaceError(f"{where}: triangles must have shape (t, 3), got {t.shape}")
-    if not np.issubdtype(t.dtype, np.integer):
-        if not (np.issubdtype(t.dtype, np.floating) and np.all(np.mod(t, 1) == 0)):
-            raise SurfaceError(f"{where}: triangle indices must be integers, got {t.dtype}")
-    t = t.astype(np.int64)
-    bad = np.flatnonzero(~np.all(np.isfinite(p), axis=1))
-    if len(bad):
-        raise SurfaceError(f"{where}: point {bad[0]} has a non-finite coordinate "
-                           f"{p[bad[0]].tolist()}")
-    out = np.flatnonzero(np.any((t < 0) | (t >= len(p)), axis=1))
-    if len(out):
-        raise SurfaceError(f"{where}: triangle {out[0]} has an index out of range "
-                           f"{t[out[0]].tolist()} (there are {len(p)} points)")
+    p, t = checked_soup(points, tris, where, 3, "triangle", "the surface has no triangles")
     srt = np.sort(t, axis=1)
     rep = np.flatnonzero((srt[:, 0] == srt[:, 1]) | (srt[:, 1] == srt[:, 2]))
     if len(rep):
