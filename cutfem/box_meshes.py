@@ -230,14 +230,7 @@ def box_mesh(size: Sequence[float] = (1.0, 1.0, 1.0), cells: Sequence[int] = (1,
                             (0.0, 0.0) if origin is None else origin, perturb, seed)
     pattern = pattern or "6tet"
     origin = (0.0, 0.0, 0.0) if origin is None else origin
-    if pattern not in PATTERNS:
-        raise MeshError(f"unknown box_mesh pattern {pattern!r}; choose one of {PATTERNS}")
-    cells = tuple(int(n) for n in cells)
-    if len(cells) != 3 or min(cells) < 1:
-        raise MeshError(f"box_mesh cells must be three positive integers, got {cells}")
-    size = tuple(float(s) for s in size)
-    if len(size) != 3 or not all(np.isfinite(size)) or min(size) <= 0:
-        raise MeshError(f"box_mesh size must be three positive finite numbers, got {size}")
+    size, cells = _checked_box(size, cells, pattern, 3)
     builder = {"5tet": _five_tet, "6tet": _six_tet, "bcc": _bcc}[pattern]
     with building(_what(cells, pattern), box_mesh_footprint(cells, pattern).peak):
         pts, tets = builder(size, cells, tuple(float(o) for o in origin))
@@ -246,15 +239,23 @@ def box_mesh(size: Sequence[float] = (1.0, 1.0, 1.0), cells: Sequence[int] = (1,
         return make_tet_mesh(pts, tets, orient=True)
 
 
-def _box_mesh_2d(size, cells, pattern: str, origin, perturb: float, seed) -> skfem.MeshTri:
-    if pattern not in PATTERNS_2D:
-        raise MeshError(f"unknown 2D box_mesh pattern {pattern!r}; choose one of {PATTERNS_2D}")
+def _checked_box(size, cells, pattern: str, dim: int) -> tuple[tuple, tuple]:
+    """``(size, cells)`` as floats and ints, checked with ``pattern`` for a box of ``dim``."""
+    patterns, two, count, where = ((PATTERNS_2D, "2D ", "two", " in 2D") if dim == 2
+                                   else (PATTERNS, "", "three", ""))
+    if pattern not in patterns:
+        raise MeshError(f"unknown {two}box_mesh pattern {pattern!r}; choose one of {patterns}")
     cells = tuple(int(n) for n in cells)
-    if len(cells) != 2 or min(cells) < 1:
-        raise MeshError(f"box_mesh cells must be two positive integers in 2D, got {cells}")
+    if len(cells) != dim or min(cells) < 1:
+        raise MeshError(f"box_mesh cells must be {count} positive integers{where}, got {cells}")
     size = tuple(float(s) for s in size)
-    if not all(np.isfinite(size)) or min(size) <= 0:
-        raise MeshError(f"box_mesh size must be two positive finite numbers, got {size}")
+    if len(size) != dim or not all(np.isfinite(size)) or min(size) <= 0:
+        raise MeshError(f"box_mesh size must be {count} positive finite numbers, got {size}")
+    return size, cells
+
+
+def _box_mesh_2d(size, cells, pattern: str, origin, perturb: float, seed) -> skfem.MeshTri:
+    size, cells = _checked_box(size, cells, pattern, 2)
     origin = tuple(float(o) for o in origin)
     with building(_what(cells, pattern), box_mesh_footprint(cells, pattern).peak):
         pts = _grid2(size, cells, origin)

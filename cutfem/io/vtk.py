@@ -162,23 +162,7 @@ def write_surface(path: str | os.PathLike, points, triangles,
     point_data, cell_data : dict of name -> array
         As in :func:`write_volume`.
     """
-    import pyvista as pv
-
-    where = str(path)
-    pts = _points(points, where)
-    tris = _cells(triangles, len(pts), 3, where)
-    pdata = _arrays(point_data, len(pts), "point", where)
-    cdata = _arrays(cell_data, len(tris), "cell", where)
-    faces = np.hstack([np.full((len(tris), 1), 3, dtype=np.int64), tris]).ravel()
-    poly = pv.PolyData(pts, faces=faces) if len(tris) else pv.PolyData(pts)
-    for data, arrays in ((poly.point_data, pdata), (poly.cell_data, cdata)):
-        for name, values in arrays.items():
-            data[name] = values
-            if name in TENSOR_ARRAYS:
-                array = data.GetArray(name)
-                for i, comp in enumerate(VOIGT):
-                    array.SetComponentName(i, comp)
-    return write_with(path, lambda tmp: poly.save(tmp, binary=True), suffix=".vtp")
+    return _write_polydata(path, points, triangles, "faces", point_data, cell_data)
 
 
 def write_lines(path: str | os.PathLike, points, segments,
@@ -196,18 +180,27 @@ def write_lines(path: str | os.PathLike, points, segments,
     point_data, cell_data : dict of name -> array
         As in :func:`write_volume`.
     """
+    return _write_polydata(path, points, segments, "lines", point_data, cell_data)
+
+
+def _write_polydata(path, points, cells, kind: str, point_data, cell_data) -> Path:
+    """Write triangles (``kind`` ``"faces"``) or segments (``"lines"``) as VTK polydata."""
     import pyvista as pv
 
     where = str(path)
     pts = _points(points, where)
-    segs = _cells(segments, len(pts), 2, where)
+    cells = _cells(cells, len(pts), 3 if kind == "faces" else 2, where)
     pdata = _arrays(point_data, len(pts), "point", where)
-    cdata = _arrays(cell_data, len(segs), "cell", where)
-    lines = np.hstack([np.full((len(segs), 1), 2, dtype=np.int64), segs]).ravel()
-    poly = pv.PolyData(pts, lines=lines) if len(segs) else pv.PolyData(pts)
+    cdata = _arrays(cell_data, len(cells), "cell", where)
+    flat = np.hstack([np.full((len(cells), 1), cells.shape[1], dtype=np.int64), cells]).ravel()
+    poly = pv.PolyData(pts, **{kind: flat}) if len(cells) else pv.PolyData(pts)
     for data, arrays in ((poly.point_data, pdata), (poly.cell_data, cdata)):
         for name, values in arrays.items():
             data[name] = values
+            if name in TENSOR_ARRAYS:
+                array = data.GetArray(name)
+                for i, comp in enumerate(VOIGT):
+                    array.SetComponentName(i, comp)
     return write_with(path, lambda tmp: poly.save(tmp, binary=True), suffix=".vtp")
 
 
