@@ -17,31 +17,17 @@ from ..geometry.planar import area2d, clip_convex
 from ..geometry.polyhedron import signed_tet_volume
 from .checks2d import check_invariants as check_invariants_2d
 from .glue import face_facets
+from .invariants import pair_mismatches, piece_material, tiling_defects, violations
 
 
 def volume_defects(emb) -> list[tuple[int, Fraction]]:
     """(tet, exact defect) for tetrahedra whose pieces do not tile them exactly."""
-    bad = []
-    for t, st in emb.states.items():
-        total = sum((p.volume() for p in st.pieces), Fraction(0))
-        if total != emb.topology.exact_volume(t):
-            bad.append((t, total - emb.topology.exact_volume(t)))
-    return bad
+    return tiling_defects(emb, lambda p: p.volume())
 
 
 def face_mismatches(emb) -> list[int]:
     """Interior faces (index into the base face pairs) where the two sides disagree."""
-    base = emb.topology
-    bad = []
-    cut = set(emb.states)
-    for f in range(len(base.pair_t1)):
-        a, b = int(base.pair_t1[f]), int(base.pair_t2[f])
-        if a not in cut and b not in cut:
-            continue
-        key = base.face_key(a, int(base.pair_i1[f]))
-        if not _face_agrees(emb.state(a), emb.state(b), key):
-            bad.append(f)
-    return bad
+    return pair_mismatches(emb, _face_agrees)
 
 
 def _face_agrees(sa, sb, key) -> bool:
@@ -76,9 +62,7 @@ def surface_defects(emb) -> dict:
         for u, v in ((a, b), (b, c), (c, a)):
             edges[int(piece)][u, v] += 1
         vol[int(piece)] += signed_tet_volume(origin, pts[a], pts[b], pts[c])
-    material = defaultdict(Fraction)
-    for k in range(emb.n_elements):
-        material[int(emb.pieces[k])] += emb.material_volume_exact(k)
+    material = piece_material(emb)
     out = {}
     for piece in range(emb.n_pieces):
         cnt = edges.get(piece, Counter())
@@ -95,16 +79,7 @@ def check_invariants(emb) -> list[str]:
     invariants one dimension down)."""
     if emb.dim == 2:
         return check_invariants_2d(emb)
-    problems = [f"tetrahedron {t}: pieces miss its volume by {d}" for t, d in volume_defects(emb)]
-    problems += [f"face pair {f}: the two tetrahedra see different polygons"
-                 for f in face_mismatches(emb)]
-    for piece, d in surface_defects(emb).items():
-        if d["open_edges"]:
-            problems.append(f"piece {piece}: surface has {d['open_edges']} unmatched edges")
-        if d["volume_defect"]:
-            problems.append(f"piece {piece}: surface encloses {d['volume_defect']} more than "
-                            "its material volume")
-    return problems
+    return violations(3, volume_defects(emb), face_mismatches(emb), surface_defects(emb))
 
 
 __all__ = ["check_invariants", "face_mismatches", "surface_defects", "volume_defects"]

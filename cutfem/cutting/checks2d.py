@@ -15,17 +15,12 @@ from fractions import Fraction
 
 from ..geometry.polygon import direction, param
 from .glue2d import edge_facets
+from .invariants import pair_mismatches, piece_material, tiling_defects, violations
 
 
 def area_defects(emb) -> list[tuple[int, Fraction]]:
     """(triangle, exact defect) for triangles whose pieces do not tile them exactly."""
-    bad = []
-    top = emb.topology
-    for t, st in emb.states.items():
-        total = sum((p.area() for p in st.pieces), Fraction(0))
-        if total != top.exact_volume(t):
-            bad.append((t, total - top.exact_volume(t)))
-    return bad
+    return tiling_defects(emb, lambda p: p.area())
 
 
 def _overlap(intervals: list, lo: Fraction, hi: Fraction) -> Fraction:
@@ -55,16 +50,7 @@ def _edge_agrees(sa, sb, key) -> bool:
 
 def edge_mismatches(emb) -> list[int]:
     """Interior edges (index into the topology's pairs) where the two sides disagree."""
-    top = emb.topology
-    cut = set(emb.states)
-    bad = []
-    for f in range(len(top.pair_t1)):
-        a, b = int(top.pair_t1[f]), int(top.pair_t2[f])
-        if a not in cut and b not in cut:
-            continue
-        if not _edge_agrees(emb.state(a), emb.state(b), top.face_key(a, int(top.pair_i1[f]))):
-            bad.append(f)
-    return bad
+    return pair_mismatches(emb, _edge_agrees)
 
 
 def boundary_defects(emb) -> dict:
@@ -78,9 +64,7 @@ def boundary_defects(emb) -> dict:
         balance[piece][b] -= 1
         p, q = pts[a], pts[b]
         area[piece] += Fraction(p[0] * q[1] - p[1] * q[0], 2 * p[2] * q[2])
-    material = defaultdict(Fraction)
-    for k in range(emb.n_elements):
-        material[int(emb.pieces[k])] += emb.material_volume_exact(k)
+    material = piece_material(emb)
     out = {}
     for piece in range(emb.n_pieces):
         open_ends = sum(abs(n) for n in balance.get(piece, Counter()).values())
@@ -91,16 +75,7 @@ def boundary_defects(emb) -> dict:
 
 def check_invariants(emb) -> list[str]:
     """All exact invariants of a 2D cut mesh; a list of violations (empty when sound)."""
-    problems = [f"triangle {t}: pieces miss its area by {d}" for t, d in area_defects(emb)]
-    problems += [f"edge pair {f}: the two triangles see different material segments"
-                 for f in edge_mismatches(emb)]
-    for piece, d in boundary_defects(emb).items():
-        if d["open_ends"]:
-            problems.append(f"piece {piece}: boundary has {d['open_ends']} unbalanced ends")
-        if d["area_defect"]:
-            problems.append(f"piece {piece}: boundary encloses {d['area_defect']} more than "
-                            "its material area")
-    return problems
+    return violations(2, area_defects(emb), edge_mismatches(emb), boundary_defects(emb))
 
 
 __all__ = ["area_defects", "boundary_defects", "check_invariants", "edge_mismatches"]
