@@ -91,20 +91,7 @@ class EmbeddedMesh2D(EmbeddedMesh):
         return sorted(self._states)
 
     # ------------------------------------------------------------------ cutting
-    def cut(self, cut, positions: np.ndarray | None = None) -> EmbeddedMesh2D:
-        """Cut with a segment soup and return the new mesh (this one stays valid).
-
-        Parameters
-        ----------
-        cut : (points (n, 2), segments (m, 2)) | ndarray (n, 2) polyline | meshio.Mesh
-            Cutting segments in world space: open or closed polylines, self-intersecting,
-            with T-junctions, partly or wholly outside the mesh.
-        positions : ndarray (n_nodes, 2), optional
-            Current positions of the simulation nodes; the cut is placed against them and each
-            touched copy receives the segments through its own affine map. Default: rest.
-        """
-        pts, segs = as_segment_soup(cut)
-        return self._cut(pts, segs, positions)
+    _as_soup = staticmethod(as_segment_soup)
 
     def _cut(self, pts, segs, positions) -> EmbeddedMesh2D:
         x = None if positions is None else self.check_positions(positions)
@@ -153,16 +140,6 @@ class EmbeddedMesh2D(EmbeddedMesh):
                     t = int(self.element_parent[k])
                     out.setdefault(t, []).append((seg, int(self.copy_cell[k])))
         return out
-
-    def check_positions(self, positions) -> np.ndarray:
-        """``positions`` as a float array, checked to be finite 2D node positions."""
-        x = np.asarray(positions, dtype=float)
-        if x.shape != (self.n_nodes, 2):
-            raise CutError(f"positions must have shape ({self.n_nodes}, 2), got {x.shape}")
-        bad = np.flatnonzero(~np.all(np.isfinite(x), axis=1))
-        if len(bad):
-            raise CutError(f"positions: node {bad[0]} has a non-finite coordinate")
-        return x
 
     def _world_to_rest(self, copy: int, current: np.ndarray):
         """Exact affine map (homogeneous point -> homogeneous point) from the copy's current
