@@ -79,30 +79,44 @@ def _deformed_insertions(emb, pts, tris, partners, x) -> dict[int, list]:
     return insertions
 
 
-def world_to_rest(emb, copy: int, current: np.ndarray):
-    """Exact affine map from the copy's current tetrahedron to its rest tetrahedron.
+def world_to_rest(emb, copy: int, current: np.ndarray, homogeneous: bool = False):
+    """Exact affine map from the copy's current element (tetrahedron, or triangle in 2D) to its
+    rest element.
 
-    Returns a function of a float point giving the exact homogeneous rest point. Raises
-    :class:`CutError` when the current tetrahedron is flat (no such map exists).
+    Returns a function of a float point (of an exact homogeneous point when ``homogeneous``)
+    giving the exact homogeneous rest point. Raises :class:`CutError` when the current element
+    is flat (no such map exists).
     """
     top = emb.topology
-    tet = top.T[emb.element_parent[copy]]
-    rest = [[float_to_fraction(v) for v in top.X[i]] for i in tet]
+    d = top.dim
+    el = top.T[emb.element_parent[copy]]
+    rest = [[float_to_fraction(v) for v in top.X[i]] for i in el]
     cur = [[float_to_fraction(v) for v in p] for p in current]
-    D = [[cur[j + 1][i] - cur[0][i] for j in range(3)] for i in range(3)]
-    R = [[rest[j + 1][i] - rest[0][i] for j in range(3)] for i in range(3)]
-    inv = inverse3(D)
+    D = [[cur[j + 1][i] - cur[0][i] for j in range(d)] for i in range(d)]
+    R = [[rest[j + 1][i] - rest[0][i] for j in range(d)] for i in range(d)]
+    inv = inverse3(D) if d == 3 else inverse2(D)
     if inv is None:
-        raise CutError(f"element {copy} (tetrahedron {emb.element_parent[copy]}) is flat in "
+        kind = "tetrahedron" if d == 3 else "triangle"
+        raise CutError(f"element {copy} ({kind} {emb.element_parent[copy]}) is flat in "
                        "the given positions; cannot place a cut in it")
-    M = [[sum(R[i][k] * inv[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+    M = [[sum(R[i][k] * inv[k][j] for k in range(d)) for j in range(d)] for i in range(d)]
 
     def apply(p):
-        q = [float_to_fraction(v) - cur[0][i] for i, v in enumerate(p)]
+        x = ([Fraction(p[i], p[d]) for i in range(d)] if homogeneous
+             else [float_to_fraction(v) for v in p])
+        q = [x[i] - cur[0][i] for i in range(d)]
         return homogeneous_from_fractions(
-            [rest[0][i] + sum(M[i][j] * q[j] for j in range(3)) for i in range(3)])
+            [rest[0][i] + sum(M[i][j] * q[j] for j in range(d)) for i in range(d)])
 
     return apply
+
+
+def inverse2(D: Matrix3) -> Matrix3 | None:
+    """Exact inverse of a 2x2 rational matrix; None if singular."""
+    det = D[0][0] * D[1][1] - D[0][1] * D[1][0]
+    if det == 0:
+        return None
+    return [[D[1][1] / det, -D[0][1] / det], [-D[1][0] / det, D[0][0] / det]]
 
 
 def inverse3(D: Matrix3) -> Matrix3 | None:

@@ -12,17 +12,17 @@ exact affine map (current triangle to rest triangle).
 from __future__ import annotations
 
 import os
-from fractions import Fraction
 
 import numpy as np
 
 from ..errors import CutError
-from ..geometry.exact import float_to_fraction, homogeneous_from_floats, homogeneous_from_fractions
+from ..geometry.exact import homogeneous_from_floats
 from ..geometry.polygon import winding_number
 from ..io.vtk import write_embedded
 from ..mesh_input import as_tri_mesh
 from .boundary2d import MaterialBoundary, extract_boundary
 from .cells2d import TriCells, initial_cells, refine_cells
+from .distribution import world_to_rest
 from .embedded import EmbeddedMesh
 from .footprint import building_embedded
 from .fragments import fragments
@@ -132,7 +132,7 @@ class EmbeddedMesh2D(EmbeddedMesh):
         for (i, j, src), (wi, wj) in zip(merged, partners, strict=True):
             for k in candidates(lo, hi, cur, pts[i], pts[j]).tolist():
                 if k not in maps:
-                    maps[k] = self._world_to_rest(k, cur[k])
+                    maps[k] = world_to_rest(self, k, cur[k], homogeneous=True)
                 f = maps[k]
                 seg = make_cut_segment(f(hp[i]), f(hp[j]), src,
                                        tuple(None if w is None else f(w) for w in (wi, wj)))
@@ -140,29 +140,6 @@ class EmbeddedMesh2D(EmbeddedMesh):
                     t = int(self.element_parent[k])
                     out.setdefault(t, []).append((seg, int(self.copy_cell[k])))
         return out
-
-    def _world_to_rest(self, copy: int, current: np.ndarray):
-        """Exact affine map (homogeneous point -> homogeneous point) from the copy's current
-        triangle to its rest triangle."""
-        top = self.topology
-        tri = top.T[self.element_parent[copy]]
-        rest = [[float_to_fraction(v) for v in top.X[i]] for i in tri]
-        cur = [[float_to_fraction(v) for v in p] for p in current]
-        D = [[cur[j + 1][i] - cur[0][i] for j in range(2)] for i in range(2)]
-        R = [[rest[j + 1][i] - rest[0][i] for j in range(2)] for i in range(2)]
-        det = D[0][0] * D[1][1] - D[0][1] * D[1][0]
-        if det == 0:
-            raise CutError(f"element {copy} (triangle {self.element_parent[copy]}) is flat in "
-                           "the given positions; cannot place a cut in it")
-        inv = [[D[1][1] / det, -D[0][1] / det], [-D[1][0] / det, D[0][0] / det]]
-        M = [[sum(R[i][k] * inv[k][j] for k in range(2)) for j in range(2)] for i in range(2)]
-
-        def apply(h):
-            q = [Fraction(h[0], h[2]) - cur[0][0], Fraction(h[1], h[2]) - cur[0][1]]
-            return homogeneous_from_fractions([rest[0][i] + M[i][0] * q[0] + M[i][1] * q[1]
-                                           for i in range(2)])
-
-        return apply
 
     def _carve_input(self, closed_polyline):
         """The validated closed polyline ``(points, segments)``, its exact winding number
