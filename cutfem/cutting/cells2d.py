@@ -24,6 +24,7 @@ import numpy as np
 from ..geometry.polygon import ConvexPolygon, ranks_along, value
 from ..geometry.polyhedron import Facet
 from .cell_partition import CellPartition
+from .components import cell_labels, find
 from .glue2d import overlapping_pairs
 from .segments import CutSegment
 
@@ -194,12 +195,6 @@ def material_cells(pieces, old_cells) -> tuple[list[int], list[int]]:
     n = len(pieces)
     parent = list(range(n))
 
-    def find(i):
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
     by_line = defaultdict(lambda: ([], []))
     for i, pc in enumerate(pieces):
         for key, facet in zip(pc.lines, pc.sides, strict=True):
@@ -217,17 +212,10 @@ def material_cells(pieces, old_cells) -> tuple[list[int], list[int]]:
                 [(i, *rank_interval(ranks, pieces[i], key)) for i in pos],
                 [(i, *rank_interval(ranks, pieces[i], key)) for i in neg])
         for i, j in joined:
-            ri, rj = find(i), find(j)
+            ri, rj = find(parent, i), find(parent, j)
             if ri != rj:
                 parent[ri] = rj
-    labels, origin, seen = [], [], {}
-    for i in range(n):
-        r = find(i)
-        if r not in seen:
-            seen[r] = len(origin)
-            origin.append(old_cells[i])
-        labels.append(seen[r])
-    return labels, origin
+    return cell_labels(parent, old_cells)
 
 
 def _edges_overlap(a: ConvexPolygon, b: ConvexPolygon, key) -> bool:

@@ -13,11 +13,25 @@ from collections import defaultdict
 from ..geometry.planar import convex_overlap
 
 
-def _find(parent, i):
+def find(parent: list, i: int) -> int:
+    """The root of ``i`` in the union-find forest ``parent`` (halving the path on the way)."""
     while parent[i] != i:
         parent[i] = parent[parent[i]]
         i = parent[i]
     return i
+
+
+def cell_labels(parent: list, old_cells) -> tuple[list[int], list[int]]:
+    """``(labels, origin)`` of the components of the forest ``parent``: each element's new
+    cell, numbered in order of first appearance, and the old cell of each new cell."""
+    labels, origin, seen = [], [], {}
+    for i in range(len(parent)):
+        r = find(parent, i)
+        if r not in seen:
+            seen[r] = len(origin)
+            origin.append(old_cells[i])
+        labels.append(seen[r])
+    return labels, origin
 
 
 def material_cells(pieces, old_cells) -> tuple[list[int], list[int]]:
@@ -51,17 +65,10 @@ def material_cells(pieces, old_cells) -> tuple[list[int], list[int]]:
 
         for i, _ in pos:
             for j, _ in neg:
-                if _find(parent, i) == _find(parent, j) or pieces[i].box_apart(pieces[j]):
+                if find(parent, i) == find(parent, j) or pieces[i].box_apart(pieces[j]):
                     continue
                 if set(pieces[i].verts[k] for k in rings[i]) == set(
                         pieces[j].verts[k] for k in rings[j]) or convex_overlap(
                         pieces[i].facet2d(key), pieces[j].facet2d(key)):
-                    parent[_find(parent, i)] = _find(parent, j)
-    labels, origin, seen = [], [], {}
-    for i in range(n):
-        r = _find(parent, i)
-        if r not in seen:
-            seen[r] = len(origin)
-            origin.append(old_cells[i])
-        labels.append(seen[r])
-    return labels, origin
+                    parent[find(parent, i)] = find(parent, j)
+    return cell_labels(parent, old_cells)

@@ -16,6 +16,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from ..cutting.components import find
+
 
 def element_components(mesh) -> tuple[int, np.ndarray]:
     """Connected components of elements sharing nodes: ``(n, label per element)``."""
@@ -158,12 +160,6 @@ def check_support(labels: np.ndarray, element_dofs: np.ndarray, doflocs: np.ndar
     # springs couple pieces: union-find
     parent = list(range(P))
 
-    def find(a):
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        return a
-
     spring_rows = []
     for pa, qa, pb, qb, k in springs:
         for j in range(len(pa)):
@@ -175,10 +171,10 @@ def check_support(labels: np.ndarray, element_dofs: np.ndarray, doflocs: np.ndar
             Rb = rigid_modes(((pb[j] - centers[ib]) / scales[ib])[None], np.zeros(dim), 1.0,
                              m)[0]
             spring_rows.append((ia, ib, Ra, Rb))
-            parent[find(ia)] = find(ib)
+            parent[find(parent, ia)] = find(parent, ib)
     groups: dict[int, list[int]] = {}
     for i in range(P):
-        groups.setdefault(find(i), []).append(i)
+        groups.setdefault(find(parent, i), []).append(i)
     unsupported, free = [], {}
     for members in groups.values():
         loc = {m: j for j, m in enumerate(members)}
