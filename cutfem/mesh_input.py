@@ -160,14 +160,21 @@ def make_tet_mesh(points, tets, orient: bool = False, where: str = "mesh") -> sk
 
 def as_tet_mesh(mesh, orient: bool = False) -> skfem.MeshTet:
     """Accept a ``skfem.MeshTet``, a ``meshio.Mesh`` or a ``(points, tets)`` pair."""
-    if isinstance(mesh, skfem.MeshTet):
-        return make_tet_mesh(mesh.p.T, mesh.t.T, orient=orient)
+    return _as_mesh(mesh, orient, skfem.MeshTet, make_tet_mesh, _from_meshio,
+                    "a tetrahedral mesh", "skfem.MeshTet", "tets")
+
+
+def _as_mesh(mesh, orient: bool, mesh_type: type, make, from_meshio, what: str, name: str,
+             cells: str):
+    """The mesh of :func:`as_tet_mesh` or :func:`as_tri_mesh`."""
+    if isinstance(mesh, mesh_type):
+        return make(mesh.p.T, mesh.t.T, orient=orient)
     if hasattr(mesh, "points") and hasattr(mesh, "cells"):
-        return _from_meshio(mesh, "meshio.Mesh", orient)
+        return from_meshio(mesh, "meshio.Mesh", orient)
     if isinstance(mesh, (tuple, list)) and len(mesh) == 2:
-        return make_tet_mesh(mesh[0], mesh[1], orient=orient)
-    raise MeshError(f"cannot use {type(mesh).__name__} as a tetrahedral mesh; give a "
-                    "skfem.MeshTet, a meshio.Mesh or a (points, tets) pair")
+        return make(mesh[0], mesh[1], orient=orient)
+    raise MeshError(f"cannot use {type(mesh).__name__} as {what}; give a "
+                    f"{name}, a meshio.Mesh or a (points, {cells}) pair")
 
 
 def _from_meshio(m, where: str, orient: bool) -> skfem.MeshTet:
@@ -222,14 +229,8 @@ def make_tri_mesh(points, tris, orient: bool = False, where: str = "mesh") -> sk
 
 def as_tri_mesh(mesh, orient: bool = False) -> skfem.MeshTri:
     """Accept a ``skfem.MeshTri``, a ``meshio.Mesh`` or a ``(points, triangles)`` pair."""
-    if isinstance(mesh, skfem.MeshTri):
-        return make_tri_mesh(mesh.p.T, mesh.t.T, orient=orient)
-    if hasattr(mesh, "points") and hasattr(mesh, "cells"):
-        return tri_mesh_from_meshio(mesh, "meshio.Mesh", orient)
-    if isinstance(mesh, (tuple, list)) and len(mesh) == 2:
-        return make_tri_mesh(mesh[0], mesh[1], orient=orient)
-    raise MeshError(f"cannot use {type(mesh).__name__} as a triangle mesh; give a "
-                    "skfem.MeshTri, a meshio.Mesh or a (points, triangles) pair")
+    return _as_mesh(mesh, orient, skfem.MeshTri, make_tri_mesh, tri_mesh_from_meshio,
+                    "a triangle mesh", "skfem.MeshTri", "triangles")
 
 
 def planar_points(p: np.ndarray, where: str) -> np.ndarray:

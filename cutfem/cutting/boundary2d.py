@@ -38,12 +38,9 @@ class MaterialBoundary(EmbeddedVertices):
     segment_cut : ndarray (m,) of bool
         Whether the segment lies on a cut (a covered edge) rather than on the mesh boundary or
         against carved-away material.
-    vertex_element, vertex_bary : ndarray (n,), (n, 3)
-        One embedding of every vertex: ``x = sum_i bary[i] * x[mesh.t[i, element]]``.
-    element_nodes : ndarray (n_elements, 3)
-        Nodes of every element (``mesh.t.T``).
-    exact_points : list of (X, Y, W)
-        Exact homogeneous rest positions of the vertices.
+
+    and the vertex embedding of :class:`~cutfem.cutting.boundary_vertices.EmbeddedVertices`
+    (triangles: ``vertex_bary`` (n, 3), ``exact_points`` (X, Y, W)).
     """
 
     points: np.ndarray
@@ -52,10 +49,6 @@ class MaterialBoundary(EmbeddedVertices):
     segment_bary: np.ndarray
     segment_piece: np.ndarray
     segment_cut: np.ndarray
-    vertex_element: np.ndarray
-    vertex_bary: np.ndarray
-    element_nodes: np.ndarray
-    exact_points: list | None = None
 
     def length(self) -> float:
         """Total rest length."""

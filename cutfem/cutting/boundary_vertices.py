@@ -8,15 +8,33 @@ carrying nodes keeps the points on the two sides of a cut distinct, so they move
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..geometry.polygon import value
 from ..geometry.polyhedron import evaluate
 
 
+@dataclass(kw_only=True)
 class EmbeddedVertices:
-    """Vertex positions of a boundary record that embeds its vertices in the simulation mesh
-    (fields ``element_nodes``, ``vertex_element``, ``vertex_bary``)."""
+    """The embedding of a boundary record's vertices in the simulation mesh (the fields are
+    keyword-only, after the record's own).
+
+    Attributes
+    ----------
+    vertex_element, vertex_bary : ndarray (n,), (n, d + 1)
+        One embedding of every vertex: ``x = sum_i bary[i] * x[mesh.t[i, element]]``.
+    element_nodes : ndarray (n_elements, d + 1)
+        Nodes of every element (``mesh.t.T``).
+    exact_points : list of (X, Y, W) or (X, Y, Z, W)
+        Exact homogeneous rest positions of the vertices.
+    """
+
+    vertex_element: np.ndarray
+    vertex_bary: np.ndarray
+    element_nodes: np.ndarray
+    exact_points: list | None = None
 
     def positions(self, x: np.ndarray) -> np.ndarray:
         """Vertex positions for simulation-node positions ``x`` of shape (n_nodes, d)."""

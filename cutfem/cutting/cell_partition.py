@@ -12,9 +12,21 @@ from functools import cached_property
 
 
 class CellPartition:
-    """Mixin for the cells of one element: needs ``pieces``, ``piece_cell``, ``cell_material``,
-    :meth:`_piece_measure` (exact volume or area of a piece) and :meth:`_with_flags` (the same
-    partition with other material flags and origins)."""
+    """Mixin for the cells of one element: needs the attributes below, :meth:`_piece_measure`
+    (exact volume or area of a piece) and :meth:`_with_flags` (the same partition with other
+    material flags and origins).
+
+    Attributes
+    ----------
+    pieces : tuple
+        Exact convex partition of the element.
+    piece_cell : tuple of int
+        Cell of each piece; cells are numbered 0..n_cells-1 in order of first piece.
+    cell_material : tuple of bool
+        Whether each cell is material (False for cells removed by carving).
+    cell_origin : tuple of int
+        Cell of the previous state that each cell came from.
+    """
 
     @property
     def n_cells(self) -> int:

@@ -260,16 +260,8 @@ class TetCells(CellPartition):
     or as a flat state (:class:`~cutfem.cutting.flat.FlatState`: the compiled kernel); each form
     is made from the other when something asks for it.
 
-    Attributes
-    ----------
-    pieces : tuple of ConvexPiece
-        Exact convex partition of the tetrahedron.
-    piece_cell : tuple of int
-        Cell of each piece; cells are numbered 0..n_cells-1 in order of first piece.
-    cell_material : tuple of bool
-        Whether each cell is material (False for cells removed by carving).
-    cell_origin : tuple of int
-        Cell of the previous state that each cell came from.
+    The attributes of :class:`~cutfem.cutting.cell_partition.CellPartition`, the pieces
+    :class:`~cutfem.geometry.polyhedron.ConvexPiece` objects.
     """
 
     def __init__(self, pieces, piece_cell, cell_material, cell_origin, *, flat=None,

@@ -33,16 +33,8 @@ from .segments import CutSegment
 class TriCells(CellPartition):
     """The material cells of one triangle (the 2D counterpart of ``TetCells``).
 
-    Attributes
-    ----------
-    pieces : tuple of ConvexPolygon
-        Exact convex partition of the triangle.
-    piece_cell : tuple of int
-        Cell of each piece; cells are numbered 0..n_cells-1 in order of first piece.
-    cell_material : tuple of bool
-        Whether each cell is material (False for cells removed by carving).
-    cell_origin : tuple of int
-        Cell of the previous state that each cell came from.
+    The attributes of :class:`~cutfem.cutting.cell_partition.CellPartition`, the pieces
+    :class:`~cutfem.geometry.polygon.ConvexPolygon` objects.
     """
 
     pieces: tuple

@@ -40,12 +40,9 @@ class MaterialSurface(EmbeddedVertices):
         Barycentric coordinates of the triangle's vertices in ``triangle_element``.
     triangle_piece : ndarray (m,)
         Piece label of each triangle.
-    vertex_element, vertex_bary : ndarray (n,), (n, 4)
-        One embedding of every vertex: ``x = sum_i bary[i] * x[mesh.t[i, element]]``.
-    element_nodes : ndarray (n_elements, 4)
-        Nodes of every element (``mesh.t.T``).
-    exact_points : list of (X, Y, Z, W)
-        Exact homogeneous rest positions of the vertices.
+
+    and the vertex embedding of :class:`~cutfem.cutting.boundary_vertices.EmbeddedVertices`
+    (tetrahedra: ``vertex_bary`` (n, 4), ``exact_points`` (X, Y, Z, W)).
     """
 
     points: np.ndarray
@@ -53,10 +50,6 @@ class MaterialSurface(EmbeddedVertices):
     triangle_element: np.ndarray
     triangle_bary: np.ndarray
     triangle_piece: np.ndarray
-    vertex_element: np.ndarray
-    vertex_bary: np.ndarray
-    element_nodes: np.ndarray
-    exact_points: list | None = None
 
     def area(self) -> float:
         """Total rest area."""

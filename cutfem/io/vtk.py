@@ -167,19 +167,8 @@ def write_surface(path: str | os.PathLike, points, triangles,
 
 def write_lines(path: str | os.PathLike, points, segments,
                 point_data: Mapping | None = None, cell_data: Mapping | None = None) -> Path:
-    """Write line segments with data to a VTK polydata file (.vtp), atomically.
-
-    Parameters
-    ----------
-    path
-        Output file; should end in ``.vtp``.
-    points : (n, 3) array
-        Vertex positions.
-    segments : (m, 2) int array
-        Segments (VTK line cells).
-    point_data, cell_data : dict of name -> array
-        As in :func:`write_volume`.
-    """
+    """Write line segments with data to a VTK polydata file (.vtp), atomically: as
+    :func:`write_surface`, with ``segments`` (m, 2) int array written as VTK line cells."""
     return _write_polydata(path, points, segments, "lines", point_data, cell_data)
 
 
