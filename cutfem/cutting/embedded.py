@@ -341,26 +341,20 @@ class EmbeddedMesh:
 
     # ------------------------------------------------------------------ cutting
     def cut(self, surface, positions: np.ndarray | None = None) -> EmbeddedMesh:
-        """Cut with a triangle soup (a segment soup in 2D) and return the new mesh (this one
-        stays valid).
+        """Cut with a triangle soup (segments in 2D) and return the new mesh (this one stays).
 
         Parameters
         ----------
         surface : (points, triangles) | meshio.Mesh | pyvista.PolyData
-            Cutting triangles in world space: open or closed, self-intersecting, partly or
-            wholly outside the mesh. In 2D: (points (n, 2), segments (m, 2)) | ndarray (n, 2)
-            polyline | meshio.Mesh, open or closed polylines, self-intersecting, with
-            T-junctions, partly or wholly outside the mesh.
+            Cutting triangles in world space (segments in 2D, as ``as_segment_soup`` takes): open
+            or closed, self-intersecting, partly or wholly outside the mesh.
         positions : ndarray (n_nodes, dim), optional
             Current positions of the simulation nodes; the cut is placed against them and each
-            touched copy receives the triangles (segments) through its own affine map.
-            Default: rest.
+            touched copy receives the cut through its own affine map. Default: rest.
         """
-        pts, cells = self._as_soup(surface)
-        return self._cut(pts, cells, positions)
+        return self._cut(*self._as_soup(surface), positions)
 
-    #: Reads and checks a cut's soup: ``(points, cells)``.
-    _as_soup = staticmethod(as_triangle_soup)
+    _as_soup = staticmethod(as_triangle_soup)       # the cut's (points, cells), checked
 
     def _cut(self, pts, tris, positions) -> EmbeddedMesh:
         x = None if positions is None else self.check_positions(positions)
@@ -370,12 +364,10 @@ class EmbeddedMesh:
                                              insertions))
 
     def check_positions(self, positions) -> np.ndarray:
-        """``positions`` as a float array, checked to be finite node positions of this mesh
-        (n_nodes, dim)."""
+        """``positions`` as a float array (n_nodes, dim), checked to be finite node positions."""
         x = np.asarray(positions, dtype=float)
         if x.shape != (self.n_nodes, self.dim):
-            raise CutError(f"positions must have shape ({self.n_nodes}, {self.dim}), got "
-                           f"{x.shape}")
+            raise CutError(f"positions must have shape ({self.n_nodes}, {self.dim}), got {x.shape}")
         bad = np.flatnonzero(~np.all(np.isfinite(x), axis=1))
         if len(bad):
             raise CutError(f"positions: node {bad[0]} has a non-finite coordinate")
