@@ -12,17 +12,17 @@ exact affine map (current triangle to rest triangle).
 from __future__ import annotations
 
 import os
-from fractions import Fraction
 
 import numpy as np
 
 from ..errors import CutError
-from ..geometry.exact import float_to_fraction, homogeneous_from_floats, homogeneous_from_fractions
+from ..geometry.exact import homogeneous_from_floats
 from ..geometry.polygon import winding_number
 from ..io.vtk import write_embedded
 from ..mesh_input import as_tri_mesh
 from .boundary2d import MaterialBoundary, extract_boundary
 from .cells2d import TriCells, initial_cells, refine_cells
+from .distribution import world_to_rest
 from .embedded import EmbeddedMesh
 from .footprint import building_embedded
 from .fragments import fragments
@@ -91,20 +91,7 @@ class EmbeddedMesh2D(EmbeddedMesh):
         return sorted(self._states)
 
     # ------------------------------------------------------------------ cutting
-    def cut(self, cut, positions: np.ndarray | None = None) -> EmbeddedMesh2D:
-        """Cut with a segment soup and return the new mesh (this one stays valid).
-
-        Parameters
-        ----------
-        cut : (points (n, 2), segments (m, 2)) | ndarray (n, 2) polyline | meshio.Mesh
-            Cutting segments in world space: open or closed polylines, self-intersecting,
-            with T-junctions, partly or wholly outside the mesh.
-        positions : ndarray (n_nodes, 2), optional
-            Current positions of the simulation nodes; the cut is placed against them and each
-            touched copy receives the segments through its own affine map. Default: rest.
-        """
-        pts, segs = as_segment_soup(cut)
-        return self._cut(pts, segs, positions)
+    _as_soup = staticmethod(as_segment_soup)
 
     def _cut(self, pts, segs, positions) -> EmbeddedMesh2D:
         x = None if positions is None else self.check_positions(positions)
@@ -145,7 +132,7 @@ class EmbeddedMesh2D(EmbeddedMesh):
         for (i, j, src), (wi, wj) in zip(merged, partners, strict=True):
             for k in candidates(lo, hi, cur, pts[i], pts[j]).tolist():
                 if k not in maps:
-                    maps[k] = self._world_to_rest(k, cur[k])
+                    maps[k] = world_to_rest(self, k, cur[k], homogeneous=True)
                 f = maps[k]
                 seg = make_cut_segment(f(hp[i]), f(hp[j]), src,
                                        tuple(None if w is None else f(w) for w in (wi, wj)))
@@ -153,39 +140,6 @@ class EmbeddedMesh2D(EmbeddedMesh):
                     t = int(self.element_parent[k])
                     out.setdefault(t, []).append((seg, int(self.copy_cell[k])))
         return out
-
-    def check_positions(self, positions) -> np.ndarray:
-        """``positions`` as a float array, checked to be finite 2D node positions."""
-        x = np.asarray(positions, dtype=float)
-        if x.shape != (self.n_nodes, 2):
-            raise CutError(f"positions must have shape ({self.n_nodes}, 2), got {x.shape}")
-        bad = np.flatnonzero(~np.all(np.isfinite(x), axis=1))
-        if len(bad):
-            raise CutError(f"positions: node {bad[0]} has a non-finite coordinate")
-        return x
-
-    def _world_to_rest(self, copy: int, current: np.ndarray):
-        """Exact affine map (homogeneous point -> homogeneous point) from the copy's current
-        triangle to its rest triangle."""
-        top = self.topology
-        tri = top.T[self.element_parent[copy]]
-        rest = [[float_to_fraction(v) for v in top.X[i]] for i in tri]
-        cur = [[float_to_fraction(v) for v in p] for p in current]
-        D = [[cur[j + 1][i] - cur[0][i] for j in range(2)] for i in range(2)]
-        R = [[rest[j + 1][i] - rest[0][i] for j in range(2)] for i in range(2)]
-        det = D[0][0] * D[1][1] - D[0][1] * D[1][0]
-        if det == 0:
-            raise CutError(f"element {copy} (triangle {self.element_parent[copy]}) is flat in "
-                           "the given positions; cannot place a cut in it")
-        inv = [[D[1][1] / det, -D[0][1] / det], [-D[1][0] / det, D[0][0] / det]]
-        M = [[sum(R[i][k] * inv[k][j] for k in range(2)) for j in range(2)] for i in range(2)]
-
-        def apply(h):
-            q = [Fraction(h[0], h[2]) - cur[0][0], Fraction(h[1], h[2]) - cur[0][1]]
-            return homogeneous_from_fractions([rest[0][i] + M[i][0] * q[0] + M[i][1] * q[1]
-                                           for i in range(2)])
-
-        return apply
 
     def _carve_input(self, closed_polyline):
         """The validated closed polyline ``(points, segments)``, its exact winding number
