@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from ..mesh_input import mesh_counts
 from ..resources import Footprint, building, format_count
+from .kernels import kernel_name
 
 #: Peak bytes per original element of an uncut embedded mesh built from a mesh: its validated
 #: copy, the rest topology (faces sorted and made unique, neighbours, bounding boxes, element
@@ -19,11 +20,13 @@ from ..resources import Footprint, building, format_count
 PEAK_BYTES_PER_ELEMENT = {3: 880, 2: 580}
 KEPT_BYTES_PER_ELEMENT = {3: 760, 2: 580}
 
-#: Peak bytes of a cut per (tetrahedron, inserted polygon) pair: the exact convex pieces of the
-#: subdivision (Python integers and fractions), kept in the new mesh's states. Measured
-#: 14-15 KB per pair on plane cuts of 3e3 and 1.3e4 pairs; each cut mesh also splices its
-#: per-copy arrays (about 52 B per copy).
-BYTES_PER_CUT_PAIR = 16_000
+#: Peak bytes of a cut per (tetrahedron, inserted polygon) pair: on the pure-Python reference
+#: path the exact convex pieces of the subdivision (Python integers and fractions), kept in the
+#: new mesh's states, measured 14-15 KB per pair on plane cuts of 3e3 and 1.3e4 pairs; with the
+#: compiled kernel flat states (plane ids) and the glue decided on them, measured about 7 KB
+#: per pair (copies included) on the 8x8x8 cut of tests/test_resources.py. Each cut mesh also
+#: splices its per-copy arrays (about 52 B per copy).
+BYTES_PER_CUT_PAIR = {"reference": 16_000, "compiled": 8_000}
 BYTES_PER_COPY = 60
 
 
@@ -38,7 +41,8 @@ def uncut_footprint(n_elements: int, dim: int = 3) -> Footprint:
 def cut_footprint(pairs: int, n_elements: int) -> Footprint:
     """Estimated memory of a cut that inserts ``pairs`` (element, polygon) pairs into a mesh of
     ``n_elements`` copies (the new mesh is kept)."""
-    nbytes = BYTES_PER_CUT_PAIR * pairs + BYTES_PER_COPY * n_elements
+    path = "reference" if kernel_name() == "reference" else "compiled"
+    nbytes = BYTES_PER_CUT_PAIR[path] * pairs + BYTES_PER_COPY * n_elements
     return Footprint(nbytes, nbytes)
 
 
