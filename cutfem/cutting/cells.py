@@ -388,7 +388,7 @@ def _candidates(lo, hi, tri: CutTriangle) -> np.ndarray:
     vmin = d + np.minimum(a, b).sum(axis=1)
     vmax = d + np.maximum(a, b).sum(axis=1)
     scale = abs(d) + np.maximum(np.abs(a), np.abs(b)).sum(axis=1)
-    margin = 1e-9 * scale
+    margin = 1e-9 * scale + 1e-300          # the 1e-300 covers underflow
     return near[(vmin <= margin) & (vmax >= -margin)]
 
 

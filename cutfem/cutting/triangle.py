@@ -146,6 +146,16 @@ def float_plane(plane: tuple) -> tuple[float, float, float, float]:
 
 
 def _float_plane(plane) -> np.ndarray:
-    """Float coefficients of an integer plane, scaled to avoid overflow (for filters only)."""
+    """Float coefficients of an integer plane, scaled by a power of two to avoid overflow (for
+    filters only).
+
+    Each coefficient is the correctly rounded quotient ``v / 2^shift`` (Python's int / int), so
+    it carries a relative error of at most 2^-53 whatever the spread of the coefficients: the
+    filters' margins, relative to the magnitudes of the terms, rest on that. (Truncating the
+    low bits instead leaves an absolute error of one unit in every coefficient, which a small
+    coefficient times a small coordinate does not bound: a plane nearly ``x = 0`` lost its
+    other coefficients and a piece 1e-19 wide read as clearly outside it.)
+    """
     shift = max(0, max(abs(v).bit_length() for v in plane) - 60)
-    return np.array([v >> shift if v >= 0 else -((-v) >> shift) for v in plane], float)
+    den = 1 << shift
+    return np.array([v / den for v in plane], float)

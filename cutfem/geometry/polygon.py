@@ -378,10 +378,13 @@ def _cyclic_rows(a: np.ndarray, start: int, length: int) -> np.ndarray:
 
 
 def float_coefficients(line) -> tuple[float, float, float]:
-    """Float coefficients of an integer line scaled to avoid overflow (for filters only; the
-    truncation is far below the filters' margins)."""
+    """Float coefficients of an integer line scaled by a power of two to avoid overflow (for
+    filters only): each the correctly rounded quotient (relative error at most 2^-53, what the
+    filters' margins rest on; truncated low bits would leave an absolute error of one unit that
+    the margins do not bound near the origin)."""
     shift = max(0, max(abs(v).bit_length() for v in line) - 60)
-    return tuple(float(v >> shift if v >= 0 else -((-v) >> shift)) for v in line)
+    den = 1 << shift
+    return tuple(v / den for v in line)
 
 
 def _exact_area(verts) -> Fraction:
