@@ -13,11 +13,16 @@ each path alone, where the answers must be equal and every exact invariant must 
 
 from __future__ import annotations
 
+import os
 import random
+from contextlib import contextmanager
 from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
+from conftest import mesh_from_args, soup_of
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 
 import cutfem
 from cutfem.cutting.checks import check_invariants, surface_defects
@@ -117,3 +122,108 @@ def free_fall_cuts():
 def test_two_cuts_on_a_body_in_free_fall(monkeypatch):
     got = on_every_path(monkeypatch, free_fall_cuts)
     assert sum(got["volumes"], Fraction(0)) == 1
+
+
+# ---------------------------------------------------------------- relatives, generated
+#: offsets far below the fuzz corpus's (1e-12 to 1e-15): where float coefficients of exact
+#: planes through rounded points have entries 60 bits apart
+TINY = [0.0, 1e-17, -1e-18, 3e-19, -6e-19, 1e-19, 2.0 ** -62, -(2.0 ** -58)]
+
+grid = st.integers(-1, 5).map(lambda i: i / 4)
+tiny = st.sampled_from(TINY)
+coord = st.one_of(grid, st.builds(lambda g, e: g + e, grid, tiny),
+                  st.floats(-0.2, 1.2, allow_nan=False, width=64))
+
+
+@st.composite
+def near_face_triangle(draw):
+    """A triangle whose three vertices share one coordinate up to tiny offsets (nearly in, or
+    at a tiny angle to, a face, edge or vertex plane of the mesh), or three free points."""
+    if draw(st.booleans()):
+        return draw(st.tuples(*[st.tuples(coord, coord, coord)] * 3))
+    axis, level = draw(st.integers(0, 2)), draw(grid)
+    pts = []
+    for _ in range(3):
+        p = [draw(coord), draw(coord), draw(coord)]
+        p[axis] = level + draw(tiny)
+        pts.append(tuple(p))
+    return tuple(pts)
+
+
+@st.composite
+def near_face_strip(draw):
+    """Two triangles sharing an edge (a strip, as a blade or a crack front makes them), their
+    four vertices near one face, edge or vertex plane of the mesh (exactly coplanar when the
+    offsets are equal)."""
+    axis, level = draw(st.integers(0, 2)), draw(grid)
+    pts = []
+    for _ in range(4):
+        p = [draw(coord), draw(coord), draw(coord)]
+        p[axis] = level + draw(tiny)
+        pts.append(tuple(p))
+    return [(pts[0], pts[1], pts[2]), (pts[0], pts[2], pts[3])]
+
+
+def _area_positive(t):
+    a, b, c = (np.array(p, float) for p in t)
+    return np.linalg.norm(np.cross(b - a, c - a)) > 0
+
+
+def _strip_positive(tris):
+    return all(_area_positive(t) for t in tris)
+
+
+cut = st.one_of(st.lists(near_face_triangle().filter(_area_positive), min_size=1, max_size=4),
+                near_face_strip().filter(_strip_positive))
+#: rest, a free fall (uniform shift, rounding noise of 1e-18 on every node) or a small smooth
+#: deformation with the same noise
+motion = st.sampled_from(["rest", "fall", "smooth"])
+N = int(os.environ.get("CUTFEM_AGREEMENT_EXAMPLES", "0"))
+
+
+def positions(mesh, how: str, seed: int):
+    p = mesh.p.T
+    if how == "rest":
+        return None
+    noise = np.random.default_rng(seed).normal(scale=1e-18, size=p.shape)
+    if how == "fall":
+        return p + np.array([0.0, 0.0, -0.009]) + noise
+    return p + 0.01 * np.sin(2 * p[:, [1, 2, 0]]) + noise
+
+
+@contextmanager
+def kernel(name: str):
+    """``CUTFEM_KERNEL=name`` for a block (hypothesis runs many examples per test call)."""
+    old = os.environ.get("CUTFEM_KERNEL")
+    os.environ["CUTFEM_KERNEL"] = name
+    try:
+        yield
+    finally:
+        if old is None:
+            del os.environ["CUTFEM_KERNEL"]
+        else:
+            os.environ["CUTFEM_KERNEL"] = old
+
+
+@settings(max_examples=N or 6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(margs=st.tuples(st.sampled_from(["6tet", "5tet"]), st.integers(1, 2), st.just(0.0),
+                       st.just(0)),
+       cuts=st.lists(st.tuples(cut, motion), min_size=1, max_size=3),
+       seed=st.integers(0, 2 ** 16))
+def test_near_degenerate_cuts_agree(margs, cuts, seed):
+    emb = cutfem.EmbeddedMesh(mesh_from_args(margs))
+    # check mode raises on the first tetrahedron the two paths refine differently
+    with kernel("check"):
+        for k, (tris, how) in enumerate(cuts):
+            x = positions(emb.mesh, how, seed + k)
+            if x is not None:
+                # the cut is placed against the moved nodes: shifted with them
+                tris = [tuple(tuple(np.add(q, x[0] - emb.mesh.p.T[0])) for q in t)
+                        for t in tris]
+            try:
+                emb = emb.cut(soup_of(tris), positions=x)
+            except cutfem.SurfaceError as exc:
+                # the shift in float made a triangle's vertices collinear: not this input
+                assume("zero area" not in str(exc))
+                raise
+    assert check_invariants(emb) == []
