@@ -203,19 +203,28 @@ def run_adaptive(study: CrackStudy, route: str, max_levels: int,
     layered = LayeredMesh.tensor(*case.layered)
     background = layered.mesh if route == EST3D else layered
     start = time.perf_counter() - t0
+    solve_adaptive(background, [mod.CUT], lambda emb: build(case, emb),
+                   strategy="fronts" if route == FRONTS else "estimator", fraction=0.5,
+                   front_distance=0.5, max_levels=max_levels, max_dofs=MAX_DOFS,
+                   bisections=3, solve=solver_options,
+                   on_level=level_recorder(study, route, start, then=on_level))
+
+
+def level_recorder(study: CrackStudy, route: str, start: float,
+                   then: Callable | None = None) -> Callable:
+    """The ``on_level`` of :func:`solve_adaptive` that records every level of ``route``: its
+    time (level 0 with the ``start`` time before it) and the time so far; ``then(level)``, if
+    given, sees the level after it is recorded, and its answer (True: stop) is returned."""
     elapsed = [start]
 
-    def level_done(lev):
+    def on_level(lev):
         elapsed[0] += lev.times["total"]
         record(study, route, lev.level, lev.problem, lev.result.u, lev.estimate,
                lev.times["total"] + (start if lev.level == 0 else 0.0), elapsed[0],
                lev.min_dihedral, lev.times["estimate"])
-        return on_level(lev) if on_level is not None else None
+        return then(lev) if then is not None else None
 
-    solve_adaptive(background, [mod.CUT], lambda emb: build(case, emb),
-                   strategy="fronts" if route == FRONTS else "estimator", fraction=0.5,
-                   front_distance=0.5, max_levels=max_levels, max_dofs=MAX_DOFS,
-                   bisections=3, solve=solver_options, on_level=level_done)
+    return on_level
 
 
 def conforming(case: CrackCase, h: float):
@@ -254,17 +263,10 @@ def run_conforming_adaptive(study: CrackStudy, max_levels: int) -> None:
     t0 = time.perf_counter()
     mesh, fpts, ftris = conforming(case, case.tetgen_sizes[0])
     start = time.perf_counter() - t0
-    elapsed = [start]
-
-    def on_level(lev):
-        elapsed[0] += lev.times["total"]
-        record(study, CONF_EST, lev.level, lev.problem, lev.result.u, lev.estimate,
-               lev.times["total"] + (start if lev.level == 0 else 0.0), elapsed[0],
-               lev.min_dihedral, lev.times["estimate"])
-
     solve_adaptive(mesh, [], lambda emb: build(case, emb), max_levels=max_levels,
                    max_dofs=MAX_DOFS, fraction=0.5, bisections=3, solve=solver_options,
-                   on_level=on_level, embed=lambda m: split(m, fpts, ftris))
+                   on_level=level_recorder(study, CONF_EST, start),
+                   embed=lambda m: split(m, fpts, ftris))
 
 
 def run_study(case: CrackCase, quick: bool = False, routes: tuple = ROUTES,
