@@ -17,6 +17,8 @@ be carried to the new one:
   the validation report, nu = 0, one element through the width). Its tetrahedra are needles
   along z: their smallest dihedral angle shrinks with the in-plane size as it does in a uniform
   layered mesh of that size (:func:`min_dihedral` says by how much).
+  :meth:`LayeredMesh.bounded` repairs that: it halves the layers under needles and refines the
+  triangles of flat prisms until every tetrahedron has a given smallest dihedral angle.
 
 :func:`front_segments` finds the fronts of cut surfaces (edges with one incident triangle,
 clipped to the mesh's bounding box) and :func:`distance_to_segments` measures the distance of
@@ -39,18 +41,20 @@ _TET_FACES_OPPOSITE = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
 
 def min_dihedral(points: np.ndarray, tets: np.ndarray) -> float:
     """Smallest dihedral angle (degrees) over the tetrahedra ``points[tets]``."""
+    return float(tet_min_dihedral(points, tets).min()) if len(tets) else np.inf
+
+
+def tet_min_dihedral(points: np.ndarray, tets: np.ndarray) -> np.ndarray:
+    """Smallest dihedral angle (degrees) of every tetrahedron ``points[tets]``."""
     X = np.asarray(points, float)[np.asarray(tets)]
     normals = []
     for k, (i, j, m) in enumerate(_TET_FACES_OPPOSITE):
         nrm = np.cross(X[:, j] - X[:, i], X[:, m] - X[:, i])
         s = np.sign(np.einsum("ij,ij->i", nrm, X[:, i] - X[:, k]))          # outward
         normals.append(nrm * s[:, None] / np.linalg.norm(nrm, axis=1)[:, None])
-    worst = np.inf
-    for a in range(4):
-        for b in range(a + 1, 4):
-            cos = -np.einsum("ij,ij->i", normals[a], normals[b])
-            worst = min(worst, float(np.degrees(np.arccos(np.clip(cos, -1, 1))).min()))
-    return worst
+    cos = [-np.einsum("ij,ij->i", normals[a], normals[b])
+           for a in range(4) for b in range(a + 1, 4)]
+    return np.degrees(np.arccos(np.clip(np.max(cos, axis=0), -1, 1)))
 
 
 def mesh_min_dihedral(mesh: skfem.MeshTet) -> float:
@@ -235,6 +239,51 @@ class LayeredMesh:
         out = LayeredMesh(new_tri, self.z)
         return out, locate_in(self.mesh, out.mesh.p[:, out.mesh.t].mean(axis=1).T)
 
+    def bounded(self, min_angle: float, max_rounds: int = 12) -> LayeredMesh:
+        """This mesh with every tetrahedron's smallest dihedral angle at least ``min_angle``
+        degrees, where the cross-section allows it: layers are halved where a tetrahedron is
+        a needle (its layer thicker than its triangle, ``sqrt(2 area)``), triangles refined in
+        the plane (red-green-blue) where it is flat. Both only split, so the result is nested
+        in this mesh and conforming.
+
+        Extruding a triangle of smallest angle ``alpha`` through a layer of thickness ``H``
+        gives tetrahedra whose smallest dihedral angle is a function of ``alpha`` and the
+        aspect ``H / h`` alone, largest near aspect 1 (45 degrees for a right isosceles
+        triangle) and going to zero like ``h / H`` (needles) and ``H / h`` (flat tetrahedra).
+        A bound below that at aspect 1 is therefore reached by halving layers and refining
+        triangles; red-green-blue refinement keeps ``alpha`` bounded, so the bound does not
+        decay with the level. ``max_rounds`` caps the repair (a bound above what the
+        triangles' shapes allow is never reached: the mesh of the last round is returned and
+        :func:`mesh_min_dihedral` says what it has).
+        """
+        cur = self
+        for _ in range(max_rounds):
+            low = tet_min_dihedral(cur.mesh.p.T, cur.mesh.t.T) < min_angle
+            if not low.any():
+                break
+            tri = cur.tet_triangle()[low]
+            layer = np.flatnonzero(low) // (3 * cur.n_triangles)
+            thick = np.diff(cur.z)[layer]
+            needle = thick > _triangle_size(cur.triangles)[tri]
+            if needle.any():
+                split = np.unique(layer[needle])
+                mid = 0.5 * (cur.z[split] + cur.z[split + 1])
+                cur = LayeredMesh(cur.triangles, np.sort(np.concatenate([cur.z, mid])))
+                continue
+            with _quiet_skfem():
+                new_tri = cur.triangles.refined(np.unique(tri).astype(np.int32))
+            cur = LayeredMesh(skfem.MeshTri(np.ascontiguousarray(new_tri.p),
+                                            np.ascontiguousarray(new_tri.t), validate=False),
+                              cur.z)
+        return cur
+
+
+def _triangle_size(tri: skfem.MeshTri) -> np.ndarray:
+    """``sqrt(2 area)`` of every triangle (the leg of a right isosceles one)."""
+    X = tri.p.T[tri.t.T]
+    u, v = X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]
+    return np.sqrt(np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]))
+
 
 def front_segments(surfaces, bounds: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     """Front segments (k, 2, 3) of cut surfaces: their boundary edges (one incident triangle
@@ -302,4 +351,5 @@ def tet_size(mesh: skfem.MeshTet) -> np.ndarray:
 
 
 __all__ = ["LayeredMesh", "bisect", "distance_to_segments", "front_segments", "locate_in",
-           "mesh_min_dihedral", "min_dihedral", "tet_front_distance", "tet_size"]
+           "mesh_min_dihedral", "min_dihedral", "tet_front_distance", "tet_min_dihedral",
+           "tet_size"]

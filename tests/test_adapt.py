@@ -144,6 +144,59 @@ def test_layered_refinement_is_conforming_and_keeps_the_layers():
     assert np.min(ang) >= 20.0                      # red-green-blue keeps the angles bounded
 
 
+def _towards_the_dcb_front(lay, levels, bound=None):
+    """Refine the triangles under the tetrahedra nearest the DCB front (x = 40, y = 10)
+    ``levels`` times, with or without the angle bound; the meshes of every level."""
+    out = []
+    for _ in range(levels):
+        c2 = lay.mesh.p[:2, lay.mesh.t].mean(axis=1).T
+        d = np.hypot(c2[:, 0] - 40.0, c2[:, 1] - 10.0)
+        lay = lay.refined(np.flatnonzero(d <= np.quantile(d, 0.1)))[0]
+        if bound is not None:
+            lay = lay.bounded(bound)
+        out.append(lay)
+    return out
+
+
+def test_bounded_layers_keep_the_angle_bound_on_every_level():
+    """In-plane refinement alone makes needles whose angles halve with every level; with the
+    bound the layers are halved (and flat prisms refined) so that no level drops below it,
+    and the mesh stays a conforming layered partition of the box."""
+    start = LayeredMesh.tensor(np.linspace(0, 100, 11), [0.0, 6.0, 13.0, 20.0], [0.0, 10.0])
+    a0 = boundary_area(start.mesh)
+    plain = [mesh_min_dihedral(x.mesh) for x in _towards_the_dcb_front(start, 7)]
+    assert plain[-1] < 1.0 and np.all(np.diff(plain) <= 1e-12)           # needles
+    for bound, n in ((3.5, 7), (10.0, 4)):
+        levels = _towards_the_dcb_front(start, n, bound)
+        angles = [mesh_min_dihedral(x.mesh) for x in levels]
+        assert min(angles) >= bound
+        assert len(levels[-1].z) > 2                                       # layers halved
+        for lay in levels:
+            assert boundary_area(lay.mesh) == pytest.approx(a0, rel=1e-12)
+            assert volumes(lay.mesh).sum() == pytest.approx(20000.0, rel=1e-12)
+            assert np.all(volumes(lay.mesh) > 0)
+            np.testing.assert_array_equal(np.unique(lay.mesh.p[2]), lay.z)
+        # the bound costs layers, not resolution: the smallest triangle is the plain route's
+        assert np.min(_tri_area(levels[-1].triangles)) == pytest.approx(
+            np.min(_tri_area(_towards_the_dcb_front(start, n)[-1].triangles)))
+
+
+def _tri_area(tri):
+    X = tri.p[:, tri.t]
+    u, v = X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]
+    return 0.5 * np.abs(u[0] * v[1] - u[1] * v[0])
+
+
+def test_bounded_layers_refine_flat_prisms():
+    lay = LayeredMesh.tensor([0.0, 8.0, 16.0], [0.0, 8.0], np.linspace(0.0, 1.0, 5))
+    assert mesh_min_dihedral(lay.mesh) < 5.0                               # flat tetrahedra
+    fixed = lay.bounded(5.0)
+    assert mesh_min_dihedral(fixed.mesh) >= 5.0
+    np.testing.assert_array_equal(fixed.z, lay.z)                          # layers kept
+    assert fixed.n_triangles > lay.n_triangles
+    assert volumes(fixed.mesh).sum() == pytest.approx(128.0, rel=1e-12)
+
+
 def test_fronts_of_the_dcb_crack():
     mesh = cutfem.box_mesh(dcb.SIZE, dcb.cells(2))
     segs = front_segments([dcb.CUT], (mesh.p.min(axis=1), mesh.p.max(axis=1)))
@@ -155,14 +208,21 @@ def test_fronts_of_the_dcb_crack():
     assert len(front_segments([closed], (np.zeros(3), np.ones(3)))) == 0
 
 
-@pytest.mark.parametrize("refine", ["bisect", "layered"])
+def _refine(refine, lay, marked):
+    if refine == "bisect":
+        return bisect(lay.mesh, marked, 3)[0]
+    fine = lay.refined(marked)[0]
+    return (fine.bounded(5.0) if refine == "bounded" else fine).mesh
+
+
+@pytest.mark.parametrize("refine", ["bisect", "layered", "bounded"])
 def test_recut_after_refinement_is_exact(refine):
     lay = LayeredMesh.tensor(np.linspace(0, 100, 6), [0.0, 6.0, 13.0, 20.0], [0.0, 10.0])
     mesh = lay.mesh
     first = cutfem.EmbeddedMesh(mesh).cut(dcb.CUT)
     near = np.flatnonzero(tet_front_distance(mesh, front_segments(
         [dcb.CUT], (mesh.p.min(axis=1), mesh.p.max(axis=1)))) < 15)
-    fine = bisect(mesh, near, 3)[0] if refine == "bisect" else lay.refined(near)[0].mesh
+    fine = _refine(refine, lay, near)
     again = cutfem.EmbeddedMesh(fine).cut(dcb.CUT)
     assert again.n_elements > first.n_elements
     for emb in (first, again):
@@ -172,13 +232,13 @@ def test_recut_after_refinement_is_exact(refine):
                                                               + 2 * 600, rel=1e-12)
 
 
-@pytest.mark.parametrize("refine", ["bisect", "layered"])
+@pytest.mark.parametrize("refine", ["bisect", "layered", "bounded"])
 def test_conditioning_bounds_on_refined_meshes(refine):
     """As tests/test_conditioning.py: element integration within 10x of the uncut mesh,
     fragment integration within 10/min_fraction."""
     lay = LayeredMesh.box((2.0, 1.0, 1.0), (4, 2, 2))
     marked = np.flatnonzero(lay.mesh.p[0, lay.mesh.t].mean(axis=0) > 1.0)
-    mesh = bisect(lay.mesh, marked, 3)[0] if refine == "bisect" else lay.refined(marked)[0].mesh
+    mesh = _refine(refine, lay, marked)
     cut = (np.array([[1.3, -1, -1], [1.3 + 0.26, 2, -1], [1.3 + 0.4, 2, 2], [1.3 + 0.14, -1, 2]]),
            np.array([[0, 1, 2], [0, 2, 3]]))
 
@@ -229,6 +289,30 @@ def test_adaptive_dcb_reduces_the_error_with_effectivity_in_bounds():
     assert all(0.5 <= e <= 2.0 for e in eff)
     assert marked[-1] is None and all(len(m) for m in marked[:-1])
     assert levels[0].problem is None and levels[-1].problem is not None   # keep=False
+
+
+def test_adaptive_dcb_with_bounded_angles():
+    """The bounded route: every level's smallest dihedral angle at least the bound (the
+    in-plane route's drops below it from the third level on), the error falls, effectivity
+    in [0.5, 2]."""
+    lay = LayeredMesh.tensor(np.linspace(0, 100, 11), [0.0, 6.0, 13.0, 20.0], [0.0, 10.0])
+    out = []
+
+    def on_level(lev):
+        pb, u = lev.problem, lev.result.u
+        exact = np.sqrt(dcb.WORK_REFERENCE - 2 * pb.load_vector() @ u
+                        + lev.estimate.energy_norm**2)
+        out.append((abs(dcb.compliance(pb, u) / dcb.REFERENCE - 1), lev.estimate.eta / exact))
+
+    levels = solve_adaptive(lay, [dcb.CUT], dcb_problem, max_levels=3, min_dihedral=10.0,
+                            solve={"solver": "direct"}, on_level=on_level)
+    angles = [lv.min_dihedral for lv in levels]
+    assert len(levels) == 4 and min(angles) >= 10.0
+    assert len(np.unique(levels[-1].background.p[2])) > 2                 # layers halved
+    err, eff = zip(*out, strict=True)
+    assert np.all(np.diff(err) < 0) and all(0.5 <= e <= 2.0 for e in eff)
+    with pytest.raises(cutfem.CutfemError, match="min_dihedral"):
+        solve_adaptive(lay, [dcb.CUT], dcb_problem, min_dihedral=45.0)
 
 
 def test_adaptive_fronts_marks_the_band_around_the_front():

@@ -77,6 +77,37 @@ def test_adapt_scene_equals_the_python_run(tmp_path):
     np.testing.assert_allclose(s["probes"]["tip"]["displacement"], tip, rtol=1e-10)
 
 
+def test_adapt_scene_default_is_bounded_layers(tmp_path):
+    """A box mesh's default refinement keeps the scene's angle bound on every level and equals
+    the Python run with that bound; a mesh file defaults to bisection."""
+    spec = validate_scene_dict(dcb_scene({"max_levels": 2, "min_dihedral": 20.0}))
+    assert spec.adapt.refinement == "bounded-layers"
+    res = Scene(spec).run(None, progress="quiet")
+    lv = res.summary["adapt"]["levels"]
+    assert len(lv) == 3 and min(x["min_dihedral"] for x in lv) >= 20.0
+
+    def build(emb):
+        pb = Problem(emb, LinearElastic.from_E_nu(70000.0, 0.0), order=2,
+                     integration="fragment")
+        pb.add_dirichlet("x-")
+        pb.add_traction(UPPER, (0, 1.0, 0))
+        pb.add_traction(LOWER, (0, -1.0, 0))
+        return pb
+
+    crack = (np.array(CRACK), np.array([[0, 1, 2], [0, 2, 3]]))
+    plain = solve_adaptive(LayeredMesh.box((100, 20, 10), (10, 2, 1)), [crack], build,
+                           max_levels=2, solve={"solver": "direct"})
+    levels = solve_adaptive(LayeredMesh.box((100, 20, 10), (10, 2, 1)), [crack], build,
+                            max_levels=2, min_dihedral=20.0, solve={"solver": "direct"})
+    assert [x.n_dofs for x in levels] == [x["dofs"] for x in lv]
+    assert levels[-1].n_dofs > plain[-1].n_dofs and plain[-1].min_dihedral < 20.0
+    mesh = cutfem.box_mesh((1, 1, 1), (1, 1, 1))
+    meshio.write(tmp_path / "m.vtu", meshio.Mesh(mesh.p.T, [("tetra", mesh.t.T)]))
+    other = validate_scene_dict({**dcb_scene({}), "mesh": {"file": "m.vtu"}},
+                                base_dir=tmp_path)
+    assert other.adapt.refinement == "bisect"
+
+
 def test_estimate_only_on_demand(tmp_path):
     plain = Scene(dcb_scene()).run(None, progress="quiet").summary
     assert "error_estimate" in plain["effects"]["not_built"] and "error_estimate" not in plain
@@ -99,6 +130,10 @@ def test_estimate_only_on_demand(tmp_path):
     ({"adapt": {"strategy": "fronts", "target_error": 0.1}}, "adapt.target_error"),
     ({"adapt": {}, "time": {"dt": 0.1, "t_end": 1.0}}, "adapt"),
     ({"adapt": {"refinement": "layers"}, "mesh": {"file": "m.vtu"}}, "adapt.refinement"),
+    ({"adapt": {"refinement": "bounded-layers"}, "mesh": {"file": "m.vtu"}},
+     "adapt.refinement"),
+    ({"adapt": {"min_dihedral": 0.0}}, "adapt.min_dihedral"),
+    ({"adapt": {"min_dihedral": 45.0}}, "adapt.min_dihedral"),
 ])
 def test_bad_adapt_input(tmp_path, extra, key):
     scene = {**dcb_scene(), **extra}

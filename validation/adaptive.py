@@ -8,8 +8,13 @@ answer are timed in one run, each as a sequence of levels:
   virtual nodes);
 * ``adaptive, estimator`` / ``adaptive, fronts``: the same solver on a layered embedding mesh
   refined in the plane (:class:`cutfem.refine.LayeredMesh`) by the Zienkiewicz-Zhu estimate
-  (Doerfler fraction 0.5) or towards the crack front, re-cut exactly at every level
-  (:func:`cutfem.fem.solve_adaptive`);
+  (Doerfler fraction 0.5) or towards the crack front, its layers halved wherever the in-plane
+  refinement would make a tetrahedron's smallest dihedral angle drop below the case's bound
+  (``CrackCase.min_dihedral``: no lower than the finest uniform mesh's, so the adaptive meshes
+  are never worse shaped than the uniform ones they are compared with), re-cut exactly at
+  every level (:func:`cutfem.fem.solve_adaptive`);
+* ``adaptive, in-plane only``: the estimator route with the layers kept (one through the
+  width): the fewest DOFs, but needles along z whose angles shrink with every level;
 * ``adaptive 3D, estimator``: the estimator with isotropic bisection of the tetrahedra
   (:func:`cutfem.refine.bisect`), which keeps the element shapes;
 * ``conforming TetGen, uniform`` / ``conforming TetGen + estimator``: TetGen on the box with
@@ -58,10 +63,11 @@ TARGETS = (0.01, 0.005)
 UNIFORM = "uniform P2"
 EST = "adaptive, estimator"
 FRONTS = "adaptive, fronts"
+IN_PLANE = "adaptive, in-plane only (needles)"
 EST3D = "adaptive 3D bisection, estimator"
 CONF = "conforming TetGen, uniform"
 CONF_EST = "conforming TetGen + estimator"
-ROUTES = (UNIFORM, EST, FRONTS, EST3D, CONF, CONF_EST)
+ROUTES = (UNIFORM, EST, FRONTS, IN_PLANE, EST3D, CONF, CONF_EST)
 
 
 @dataclass
@@ -76,6 +82,7 @@ class CrackCase:
     uniform_levels: tuple
     uniform_quick: tuple
     tetgen_sizes: tuple       # target edge lengths of the conforming uniform sequence
+    min_dihedral: float       # degrees, bound of the adaptive layered meshes (EST, FRONTS)
 
 
 def cases() -> list[CrackCase]:
@@ -88,12 +95,14 @@ def cases() -> list[CrackCase]:
                    np.array([0.0, 10.0])),
                   (([0.0, 40.0, 100.0], [0.0, 10.0, 20.0], [0.0, 10.0]),
                    [(1, 10.0, (40.0, 100.0), (0.0, 10.0))]),
-                  (3, 5, 9, 13, 17, 25, 33), (3, 5), (10.0, 7.0, 5.0, 3.5, 2.5)),
+                  (3, 5, 9, 13, 17, 25, 33), (3, 5), (10.0, 7.0, 5.0, 3.5, 2.5),
+                  3.5),                   # uniform ny = 33 (0.44 %): 3.47 degrees
         CrackCase("edge_crack", edge_crack, edge_crack.deflection,
                   (x_ec, np.linspace(0.0, 20.0, 6), np.array([0.0, 10.0])),
                   (([0.0, 100.0, 200.0], [0.0, 8.0, 20.0], [0.0, 10.0]),
                    [(0, 100.0, (0.0, 8.0), (0.0, 10.0))]),
-                  (5, 10, 20, 30, 40, 50), (5, 10), (10.0, 7.0, 5.0, 3.5, 2.5)),
+                  (5, 10, 20, 30, 40, 50), (5, 10), (10.0, 7.0, 5.0, 3.5, 2.5),
+                  2.3),                   # uniform ny = 50 (0.49 %): 2.29 degrees
     ]
 
 
@@ -196,8 +205,9 @@ MAX_DOFS = 50_000
 
 def run_adaptive(study: CrackStudy, route: str, max_levels: int,
                  on_level: Callable | None = None) -> None:
-    """An adaptive virtual-node sequence (``EST``, ``FRONTS`` or ``EST3D``); ``on_level``
-    (optional) sees each level after it is recorded and stops the route by returning True."""
+    """An adaptive virtual-node sequence (``EST``, ``FRONTS``, ``IN_PLANE`` or ``EST3D``);
+    ``on_level`` (optional) sees each level after it is recorded and stops the route by
+    returning True."""
     case, mod = study.case, study.case.module
     t0 = time.perf_counter()
     layered = LayeredMesh.tensor(*case.layered)
@@ -207,6 +217,7 @@ def run_adaptive(study: CrackStudy, route: str, max_levels: int,
                    strategy="fronts" if route == FRONTS else "estimator", fraction=0.5,
                    front_distance=0.5, max_levels=max_levels, max_dofs=MAX_DOFS,
                    bisections=3, solve=solver_options,
+                   min_dihedral=case.min_dihedral if route in (EST, FRONTS) else None,
                    on_level=level_recorder(study, route, start, then=on_level))
 
 
@@ -280,6 +291,7 @@ def run_study(case: CrackCase, quick: bool = False, routes: tuple = ROUTES,
         UNIFORM: lambda: run_uniform(study, quick),
         EST: lambda: run_adaptive(study, EST, 3 if quick else 9),
         FRONTS: lambda: run_adaptive(study, FRONTS, 9),
+        IN_PLANE: lambda: run_adaptive(study, IN_PLANE, 9),
         EST3D: lambda: run_adaptive(study, EST3D, 4),
         CONF: lambda: run_conforming(study),
         CONF_EST: lambda: run_conforming_adaptive(study, 4),
@@ -360,7 +372,8 @@ def level_rows(study: CrackStudy) -> list[list[str]]:
 
 # ---------------------------------------------------------------------------- plots
 STYLE = {UNIFORM: ("#d62728", "s", "-"), EST: ("#2ca02c", "o", "-"),
-         FRONTS: ("#17becf", "^", "--"), EST3D: ("#9467bd", "D", "-"),
+         FRONTS: ("#17becf", "^", "--"), IN_PLANE: ("#bcbd22", "x", ":"),
+         EST3D: ("#9467bd", "D", "-"),
          CONF: ("#7f7f7f", "v", "-"), CONF_EST: ("#8c564b", "P", "--")}
 
 
@@ -411,8 +424,11 @@ def adaptive_section(out: str | Path, quick: bool) -> tuple[str, str]:
 
 _INTRO = ("Routes from the cut geometry to the answer for the crack cases, timed in one run: "
           "the uniform P2 sequence of the case, adaptive refinement of the embedding mesh "
-          "(estimator or fronts; in-plane refinement of a layered mesh, or isotropic 3D "
-          "bisection) re-cut exactly at every level, and conforming TetGen meshes with the "
+          "(estimator or fronts; in-plane refinement of a layered mesh with its layers halved "
+          "wherever a tetrahedron's smallest dihedral angle would drop below the case's bound, "
+          "which is no lower than the finest uniform mesh's; the same with the layers kept, "
+          "which makes needles; or isotropic 3D bisection) re-cut exactly at every level, "
+          "and conforming TetGen meshes with the "
           "crack as internal facets (uniform, or refined by the estimator). An adaptive "
           "route's time at a level is the sum over its levels. Speed-up: the uniform "
           "sequence's time to the same accuracy over the route's. Rate: slope of "

@@ -13,7 +13,8 @@ the first level does, so the cut geometry never depends on the refinement histor
 Refinement: :func:`cutfem.refine.bisect` for a tetrahedral background (marked tetrahedra
 bisected ``bisections`` times, 3 = one halving), :meth:`cutfem.refine.LayeredMesh.refined` for
 a layered one (one red refinement of the triangles under the marked tetrahedra = one halving in
-the plane).
+the plane), followed with ``min_dihedral`` by :meth:`cutfem.refine.LayeredMesh.bounded` (layers
+halved where the in-plane refinement made needles below that angle).
 
 Example
 -------
@@ -144,7 +145,8 @@ def solve_adaptive(background: skfem.MeshTet | LayeredMesh, surfaces: Sequence,
                    fraction: float = 0.5, max_levels: int = 6,
                    target_error: float | None = None, max_dofs: int | None = None,
                    front_distance: float = 1.0,
-                   bisections: int = 3, solve: dict | Callable | None = None,
+                   bisections: int = 3, min_dihedral: float | None = None,
+                   solve: dict | Callable | None = None,
                    embed: Callable | None = None,
                    on_level: Callable[[AdaptiveLevel], bool | None] | None = None,
                    keep: bool = False) -> list[AdaptiveLevel]:
@@ -174,6 +176,11 @@ def solve_adaptive(background: skfem.MeshTet | LayeredMesh, surfaces: Sequence,
         ``"fronts"``: refine tetrahedra within this many of their own sizes of a front.
     bisections : int
         Bisections of a marked tetrahedron per level (tetrahedral background; 3 halve it).
+    min_dihedral : float, optional
+        Layered background: keep every tetrahedron's smallest dihedral angle at least this
+        many degrees (:meth:`cutfem.refine.LayeredMesh.bounded`: layers halved under needles,
+        flat prisms refined in the plane); the first mesh included. None: in-plane refinement
+        only, the layers are kept (needles form as the triangles shrink).
     solve : dict or callable, optional
         Keyword arguments of :meth:`Problem.solve`, or ``solve(problem) -> dict`` of them.
     embed : callable, optional
@@ -191,7 +198,11 @@ def solve_adaptive(background: skfem.MeshTet | LayeredMesh, surfaces: Sequence,
     list of AdaptiveLevel
     """
     _check(strategy, fraction, max_levels, target_error, front_distance, bisections, max_dofs)
+    if min_dihedral is not None and not 0 < min_dihedral < 45:
+        raise CutfemError(f"adapt: min_dihedral must lie in (0, 45) degrees, got {min_dihedral}")
     layered = background if isinstance(background, LayeredMesh) else None
+    if layered is not None and min_dihedral is not None:
+        layered = layered.bounded(min_dihedral)
     mesh = layered.mesh if layered is not None else background
     surfaces = list(surfaces)
     segments = front_segments(surfaces, (mesh.p.min(axis=1), mesh.p.max(axis=1)))
@@ -231,6 +242,8 @@ def solve_adaptive(background: skfem.MeshTet | LayeredMesh, surfaces: Sequence,
         t0 = time.perf_counter()
         if layered is not None:
             layered, _ = layered.refined(lev.marked)
+            if min_dihedral is not None:
+                layered = layered.bounded(min_dihedral)
             mesh = layered.mesh
         else:
             mesh, _ = bisect(mesh, lev.marked, bisections)

@@ -21,16 +21,20 @@ def run_levels(spec: SceneSpec, mesh, bounds, embed, build) -> tuple[list, list[
     levels = solve_adaptive(
         adaptive_background(spec, mesh), surfaces, build, embed=embed, strategy=a.strategy,
         fraction=a.fraction, max_levels=a.max_levels, target_error=a.target_error,
-        front_distance=a.front_distance, bisections=a.bisections, solve=solve_options(spec),
+        front_distance=a.front_distance, bisections=a.bisections,
+        min_dihedral=a.min_dihedral if a.refinement == "bounded-layers" else None,
+        solve=solve_options(spec),
         on_level=lambda lev: records.append(level_record(lev)))
     return levels, records
 
 
 def adaptive_background(spec: SceneSpec, mesh):
     """The first embedding mesh: the ``[mesh]`` itself (``refinement = "bisect"``), or for
-    ``"layers"`` the box's cells as a layered mesh (squares cut by a diagonal, one layer per
-    cell in z), refined in the x-y plane."""
-    if spec.adapt.refinement == "layers":
+    ``"layers"`` and ``"bounded-layers"`` the box's cells as a layered mesh (squares cut by a
+    diagonal, one layer per cell in z), refined in the x-y plane (``"bounded-layers"``: its
+    layers halved wherever a tetrahedron's smallest dihedral angle would drop below
+    ``min_dihedral``)."""
+    if spec.adapt.refinement in ("layers", "bounded-layers"):
         b = spec.mesh.box
         return LayeredMesh.box(b.size, b.cells, b.origin)
     return mesh

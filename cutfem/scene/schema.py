@@ -209,9 +209,12 @@ def _finish_scene(v: dict, path: str, ctx: Context) -> dict:
         if v["fracture"] is not None:
             ctx.error("adapt", "adaptive refinement refines a fixed set of cuts; it cannot be "
                       "combined with [fracture] (cracks that the run makes)")
-        if adapt.refinement == "layers" and v["mesh"].box is None:
-            ctx.error("adapt.refinement", "\"layers\" refines a [mesh] box in its x-y plane; "
-                      "a mesh file needs \"bisect\"")
+        if adapt.refinement is None:
+            adapt = v["adapt"] = dataclasses.replace(
+                adapt, refinement="bisect" if v["mesh"].box is None else "bounded-layers")
+        if adapt.refinement != "bisect" and v["mesh"].box is None:
+            ctx.error("adapt.refinement", f"\"{adapt.refinement}\" refines a [mesh] box in "
+                      "its x-y plane; a mesh file needs \"bisect\"")
         if adapt.strategy == "fronts" and not any(not c.carve for c in v["cut"]):
             ctx.error("adapt.strategy", "\"fronts\" needs a [[cut]] (its fronts are refined)")
     v["output"] = _finish_output(v["output"], v, ctx)
@@ -406,6 +409,9 @@ OUTPUT = Table({
                   "and a PVD collection, or one XDMF file with its HDF5 data"),
 }, cls=OutputSpec)
 
+#: ``[adapt] refinement`` values (cutfem.scene.adapt.adaptive_background)
+REFINEMENTS = ("bounded-layers", "layers", "bisect")
+
 ADAPT = Table({
     "strategy": Key(String(("estimator", "fronts")), default="estimator",
                     doc="what marks the tetrahedra to refine"),
@@ -415,8 +421,13 @@ ADAPT = Table({
     "target_error": Key(_POSITIVE, doc="stop at this estimated relative energy error"),
     "front_distance": Key(_POSITIVE, default=1.0,
                           doc="fronts: refine within this many element sizes of a front"),
-    "refinement": Key(String(("bisect", "layers")), default="bisect",
-                      doc="tetrahedral bisection, or the x-y plane of a box mesh's layers"),
+    "refinement": Key(String(REFINEMENTS),
+                      doc="\"bounded-layers\" (default for a [mesh] box): the box's layers "
+                          "refined in the x-y plane and halved where the angles need it; "
+                          "\"layers\": in the plane only (needles); \"bisect\" (default "
+                          "for a mesh file): tetrahedral bisection"),
+    "min_dihedral": Key(Number(min=0.0, max=45.0, min_open=True, max_open=True), default=5.0,
+                        doc="bounded-layers: smallest dihedral angle kept (degrees)"),
     "bisections": Key(Integer(min=1), default=3, doc="bisections per level (bisect)"),
 }, cls=AdaptSpec, finish=_finish_adapt)
 

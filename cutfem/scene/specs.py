@@ -265,8 +265,9 @@ class AdaptSpec:
     max_levels: int = 4
     target_error: float | None = None
     front_distance: float = 1.0
-    refinement: str = "bisect"
+    refinement: str | None = None      # None: "bounded-layers" for a [mesh] box, else "bisect"
     bisections: int = 3
+    min_dihedral: float = 5.0
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,9 @@
 """Time to 1 % and 0.5 %: adaptive refinement of the embedding mesh against uniform P2 meshes.
 
 For the DCB and the edge crack (:mod:`validation.adaptive`): the estimator route (layered
-embedding mesh refined in the plane, re-cut at every level) until its error is below 0.5 %, and
+embedding mesh refined in the plane, its layers halved wherever a tetrahedron's smallest dihedral
+angle would drop below the case's bound, re-cut at every level) until its error is below 0.5 %,
+with the smallest dihedral angle of every level, and
 the uniform P2 levels of the case that bracket 1 % and 0.5 %, each timed from the geometry to
 the answer. Interleaved (adaptive, uniform, adaptive) and the adaptive time the best of the two,
 so that a change of the machine's load between them shows. The uniform time for an accuracy is
@@ -44,7 +46,7 @@ def adaptive_time(case, target):
         return abs(st.error) <= target
 
     A.run_adaptive(study, A.EST, 14, on_level=stop)
-    return hit
+    return hit, [s.min_dihedral for s in study.steps]
 
 
 def uniform_level(case, ny):
@@ -70,9 +72,9 @@ def main(argv=None) -> int:
     targets = (0.01,) if args.quick else A.TARGETS
     rows, checks = [], []
     for case in A.cases():
-        first = adaptive_time(case, min(targets))
+        first, angles = adaptive_time(case, min(targets))
         uni = {t: [uniform_level(case, ny) for ny in BRACKETS[case.name][t]] for t in targets}
-        second = adaptive_time(case, min(targets))
+        second, _ = adaptive_time(case, min(targets))
         for t in targets:
             ada = min((h[t] for h in (first, second) if t in h), key=lambda s: s.elapsed,
                       default=None)
@@ -89,6 +91,9 @@ def main(argv=None) -> int:
                    "uniform_level_dofs": None if reach is None else reach.dofs,
                    "uniform_level_error_pc": None if reach is None else 100 * reach.error,
                    "uniform_interp_s": interp,
+                   "adaptive_min_dihedral_per_level": [round(a, 3) for a in angles],
+                   "adaptive_dihedral_bound": case.min_dihedral,
+                   "uniform_level_min_dihedral": None if reach is None else reach.min_dihedral,
                    "speedup": None if (ada is None or ref is None) else ref / ada.elapsed}
             rows.append(row)
             print(" | ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
@@ -99,6 +104,14 @@ def main(argv=None) -> int:
                                "measured": "-" if row["speedup"] is None else
                                f"1/{row['speedup']:.1f}",
                                "met": bool(row["speedup"] and row["speedup"] >= 5)})
+                checks.append({"what": f"{case.name}: smallest dihedral angle of the adaptive "
+                                       "levels against the uniform mesh at 0.5 %",
+                               "target": f">= {case.min_dihedral} degrees (the bound), no "
+                                         "worse than the uniform mesh",
+                               "measured": f"{min(angles):.2f} degrees (uniform "
+                                           f"{row['uniform_level_min_dihedral']})",
+                               "met": bool(min(angles) >= case.min_dihedral and reach is not None
+                                           and min(angles) >= reach.min_dihedral)})
     write(__file__, title="Adaptive refinement against uniform P2: time to 1 % and 0.5 %",
           rows=rows, targets=checks,
           columns=[("case", "case"), ("target_pc", "target %"), ("adaptive_s", "adaptive [s]"),
