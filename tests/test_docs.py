@@ -362,7 +362,9 @@ def _schema_table(context: str):
 
 #: Defaults that depend on another key, documented as "`value` with `that`".
 CONDITIONAL = {("discretization", "min_fraction"): {"discretization": {"integration":
-                                                                        "fragment"}}}
+                                                                        "fragment"}},
+               # documented for a [mesh] box (BASE's); a mesh file gets "bisect"
+               ("adapt", "refinement"): {"adapt": {}}}
 #: Defaults that depend on the box's dimension, documented as `3D value` (2D: `2D value`).
 DIMENSIONAL = {("mesh.box", "pattern")}
 BASE_2D = {"mesh": {"box": {"size": [2.0, 1.0], "cells": [4, 2]}}, "planar": {},
