@@ -243,8 +243,9 @@ class LayeredMesh:
         """This mesh with every tetrahedron's smallest dihedral angle at least ``min_angle``
         degrees, where the cross-section allows it: layers are halved where a tetrahedron is
         a needle (its layer thicker than its triangle, ``sqrt(2 area)``), triangles refined in
-        the plane (red-green-blue) where it is flat. Both only split, so the result is nested
-        in this mesh and conforming.
+        the plane (red-green-blue) where it is flat. Both only split prisms, so the result is
+        conforming and every new prism lies in an old one (a new tetrahedron lies in an old
+        prism, not always in one of its three tetrahedra, as with :meth:`refined`).
 
         Extruding a triangle of smallest angle ``alpha`` through a layer of thickness ``H``
         gives tetrahedra whose smallest dihedral angle is a function of ``alpha`` and the
