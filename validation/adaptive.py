@@ -201,6 +201,9 @@ def run_uniform(study: CrackStudy, quick: bool, levels=None) -> None:
 
 #: DOF budget of an adaptive route (it stops at the first level above)
 MAX_DOFS = 50_000
+#: ... of the bounded routes: their layers double with the in-plane size at the front, so a
+#: level past 0.5 % costs 3D factorizations of 50k DOFs and more (minutes, for the rate alone)
+BOUNDED_MAX_DOFS = 15_000
 
 
 def run_adaptive(study: CrackStudy, route: str, max_levels: int,
@@ -215,7 +218,8 @@ def run_adaptive(study: CrackStudy, route: str, max_levels: int,
     start = time.perf_counter() - t0
     solve_adaptive(background, [mod.CUT], lambda emb: build(case, emb),
                    strategy="fronts" if route == FRONTS else "estimator", fraction=0.5,
-                   front_distance=0.5, max_levels=max_levels, max_dofs=MAX_DOFS,
+                   front_distance=0.5, max_levels=max_levels,
+                   max_dofs=BOUNDED_MAX_DOFS if route in (EST, FRONTS) else MAX_DOFS,
                    bisections=3, solve=solver_options,
                    min_dihedral=case.min_dihedral if route in (EST, FRONTS) else None,
                    on_level=level_recorder(study, route, start, then=on_level))
