@@ -12,12 +12,12 @@ partition changes, the material cells it defines do not.
 from __future__ import annotations
 
 from fractions import Fraction
-from functools import cached_property
 
 import numpy as np
 
 from ..geometry.planar import centroid, inside_closed, projection, to2d
 from ..geometry.polyhedron import ConvexPiece, Facet, evaluate
+from .cell_partition import CellPartition
 from .components import material_cells
 from .triangle import CutTriangle, float_plane
 
@@ -253,23 +253,15 @@ def _mark_covered(pieces, cells, insertions):
     return out
 
 
-class TetCells:
+class TetCells(CellPartition):
     """The material cells of one tetrahedron (immutable).
 
     Held as pieces (:class:`ConvexPiece` objects: the reference path, state files of format 1)
     or as a flat state (:class:`~cutfem.cutting.flat.FlatState`: the compiled kernel); each form
     is made from the other when something asks for it.
 
-    Attributes
-    ----------
-    pieces : tuple of ConvexPiece
-        Exact convex partition of the tetrahedron.
-    piece_cell : tuple of int
-        Cell of each piece; cells are numbered 0..n_cells-1 in order of first piece.
-    cell_material : tuple of bool
-        Whether each cell is material (False for cells removed by carving).
-    cell_origin : tuple of int
-        Cell of the previous state that each cell came from.
+    The attributes of :class:`~cutfem.cutting.cell_partition.CellPartition`, the pieces
+    :class:`~cutfem.geometry.polyhedron.ConvexPiece` objects.
     """
 
     def __init__(self, pieces, piece_cell, cell_material, cell_origin, *, flat=None,
@@ -280,6 +272,7 @@ class TetCells:
         self.cell_origin = tuple(cell_origin)
         self._flat = flat
         self._floats = None if volume_floats is None else tuple(volume_floats)
+        self._floats_done = False
 
     @classmethod
     def from_flat(cls, flat, cell_material, cell_origin, volume_floats=None) -> TetCells:
@@ -302,6 +295,11 @@ class TetCells:
     @property
     def n_pieces(self) -> int:
         return len(self._pieces) if self._pieces is not None else self._flat.n_pieces
+
+    @property
+    def flat(self):
+        """The cells' flat state when they are held as one (else None)."""
+        return self._flat
 
     def flat_state(self, table):
         """The cells' flat state, in plane ids of ``table`` (laid out from the pieces the first
@@ -330,42 +328,24 @@ class TetCells:
                 for n, (pc, c) in enumerate(zip(self.pieces, self.piece_cell, strict=True))
                 if key in pc.facets]
 
-    @property
-    def n_cells(self) -> int:
-        return len(self.cell_material)
+    def _with_flags(self, material: tuple, origin: tuple) -> TetCells:
+        return TetCells(self._pieces, self._piece_cell, material, origin, flat=self._flat,
+                        volume_floats=self._floats)
 
-    def material_cells(self) -> list[int]:
-        return [c for c, m in enumerate(self.cell_material) if m]
-
-    def cell_pieces(self, cell: int) -> list[ConvexPiece]:
-        return [p for p, c in zip(self.pieces, self.piece_cell, strict=True) if c == cell]
-
-    def with_material(self, material) -> TetCells:
-        """The same partition and cells with another material flag per cell (each cell its own
-        origin); volumes already computed are kept."""
-        out = TetCells(self._pieces, self._piece_cell, tuple(bool(m) for m in material),
-                       tuple(range(self.n_cells)), flat=self._flat, volume_floats=self._floats)
-        if len(out.cell_material) != self.n_cells:
-            raise ValueError(f"{len(out.cell_material)} material flags for {self.n_cells} cells")
-        if "cell_volumes" in self.__dict__:
-            out.__dict__["cell_volumes"] = self.cell_volumes
-        return out
-
-    @cached_property
-    def cell_volumes(self) -> tuple[Fraction, ...]:
-        """Exact volume of each cell (computed once per state)."""
-        vol = [Fraction(0)] * self.n_cells
-        for p, c in zip(self.pieces, self.piece_cell, strict=True):
-            vol[c] += p.volume()
-        return tuple(vol)
+    @staticmethod
+    def _piece_measure(piece: ConvexPiece) -> Fraction:
+        return piece.volume()
 
     @property
     def volume_floats(self) -> tuple[float, ...]:
         """The volume of each cell, the exact value rounded to nearest."""
-        if self._floats is None or any(v != v for v in self._floats):
-            exact = self.cell_volumes
-            self._floats = tuple(float(exact[c]) if self._floats is None or v != v else v
-                                 for c, v in enumerate(self._floats or exact))
+        if not self._floats_done:
+            # once per state: a scan per call made reading every cell's volume quadratic
+            if self._floats is None or any(v != v for v in self._floats):
+                exact = self.cell_volumes
+                self._floats = tuple(float(exact[c]) if self._floats is None or v != v else v
+                                     for c, v in enumerate(self._floats or exact))
+            self._floats_done = True
         return self._floats
 
 
@@ -388,7 +368,7 @@ def _candidates(lo, hi, tri: CutTriangle) -> np.ndarray:
     vmin = d + np.minimum(a, b).sum(axis=1)
     vmax = d + np.maximum(a, b).sum(axis=1)
     scale = abs(d) + np.maximum(np.abs(a), np.abs(b)).sum(axis=1)
-    margin = 1e-9 * scale
+    margin = 1e-9 * scale + 1e-300          # the 1e-300 covers underflow
     return near[(vmin <= margin) & (vmax >= -margin)]
 
 

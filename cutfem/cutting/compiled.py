@@ -51,6 +51,9 @@ def available() -> bool:
 
 #: The filter's error bound (relative to the permanent, absolute); tests may replace it.
 _BOUNDS = np.array([filters.REL_BOUND, filters.ABS_BOUND])
+#: The same bound for the glue across faces (:func:`face_pairs`), apart so that a test can
+#: break one without the other.
+_FACE_BOUNDS = np.array([filters.REL_BOUND, filters.ABS_BOUND])
 
 
 @lru_cache(maxsize=1 << 16)
@@ -131,11 +134,13 @@ def refine_batch(top, states, tets: list[int], insertions: dict) -> dict[int, Te
     sigma = np.zeros(n, np.int64)
     ins_ptr, ins_poly, ins_cell = np.zeros(n + 1, np.int64), [], []
     mat_ptr, mat, old = np.zeros(n + 1, np.int64), [], []
+    uncut = [i for i, t in enumerate(tets) if states.get(t) is None]
+    if uncut:
+        faces[uncut], sides[uncut], sigma[uncut] = top.face_ids_many([tets[i] for i in uncut])
     for i, t in enumerate(tets):
         st = states.get(t)
         if st is None:
             blobs.append(None)
-            faces[i], sides[i], sigma[i] = top.face_ids(t)
             material = (True,)
         else:
             blobs.append(st.flat_state(table).blob)
@@ -170,4 +175,33 @@ def refine_batch(top, states, tets: list[int], insertions: dict) -> dict[int, Te
     return out
 
 
-__all__ = ["available", "ckernel", "refine_batch"]
+def face_pairs(flats_a: list, flats_b: list, gids: np.ndarray, materials_a: list,
+               materials_b: list, traces: np.ndarray) -> list[set]:
+    """Material contiguity across faces, decided by the kernel on flat states (None for an
+    uncut side; all of one plane table): per face with plane id ``gids[k]``, with both
+    states, the pairs ``(cell a, cell b)`` whose uncovered facets on the face overlap with
+    positive area; with one, its material cells with an uncovered facet there (what
+    :mod:`cutfem.cutting.glue` computes from exact vertices, identically). ``traces``
+    (n, 3, 2): pairs of plane ids with the same trace on each face (they spare exact signs;
+    -1 where unknown)."""
+    table = next(f for f in [*flats_a, *flats_b] if f is not None).table
+    P, F, PS, _ = table.arrays()
+
+    def exact(kind, args):
+        return table.exact_sign(kind, args, ())
+
+    def blobs(flats):
+        return [None if f is None else f.blob for f in flats]
+
+    def flags(mats):
+        return [bytes(m or ()) for m in mats]
+
+    out, n_filtered, _ = ckernel().face_pairs(
+        P, F, PS, _FACE_BOUNDS, exact, blobs(flats_a), blobs(flats_b),
+        np.ascontiguousarray(gids, np.int64), flags(materials_a), flags(materials_b),
+        np.ascontiguousarray(traces, np.int64))
+    filters.add_filtered(n_filtered)
+    return out
+
+
+__all__ = ["available", "ckernel", "face_pairs", "refine_batch"]

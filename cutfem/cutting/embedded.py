@@ -44,7 +44,7 @@ from .copies import splice
 from .distribution import soup_insertions
 from .footprint import building_cut, building_embedded
 from .fragments import fragments
-from .glue import contiguous_cells, copy_pieces, uncovered_cells
+from .glue import copy_pieces, glued_pairs
 from .locate import locate
 from .material_surface import MaterialSurface, extract_surface
 from .parallel import refine_many
@@ -212,16 +212,21 @@ class EmbeddedMesh:
         keep = ~np.isin(face, faces)
         nf, na, nb = [], [], []
         cache = top.glue_cache
-        for f in faces.tolist():
-            a, b = int(top.pair_t1[f]), int(top.pair_t2[f])
-            sa, sb = out._states.get(a), out._states.get(b)
+        faces = faces.tolist()
+        ta, tb = top.pair_t1[faces].tolist(), top.pair_t2[faces].tolist()
+        sa = [out._states.get(a) for a in ta]
+        sb = [out._states.get(b) for b in tb]
+        todo = []
+        for k, f in enumerate(faces):
             hit = cache.get(f)
-            if hit is not None and hit[0] is sa and hit[1] is sb:
-                pairs = hit[2]
-            else:
-                pairs = out.face_pairs(f, a, b)
-                cache[f] = (sa, sb, pairs)     # states are immutable: reuse while unchanged
-            for ca, cb in pairs:
+            if not (hit is not None and hit[0] is sa[k] and hit[1] is sb[k]):
+                todo.append(k)
+        got = out.face_pairs_many([faces[k] for k in todo], [sa[k] for k in todo],
+                                  [sb[k] for k in todo])
+        for k, pairs in zip(todo, got, strict=True):
+            cache[faces[k]] = (sa[k], sb[k], pairs)  # states are immutable: reuse while unchanged
+        for f, a, b in zip(faces, ta, tb, strict=True):
+            for ca, cb in cache[f][2]:
                 nf.append(f)
                 na.append(out.local_copy(a, ca))
                 nb.append(out.local_copy(b, cb))
@@ -252,15 +257,16 @@ class EmbeddedMesh:
 
     def face_pairs(self, f: int, a: int, b: int) -> set:
         """Cell pairs glued across interior face ``f`` between tetrahedra ``a`` and ``b``."""
-        top = self._topology
-        sa, sb = self._states.get(a), self._states.get(b)
-        if any(st is not None and not any(st.cell_material) for st in (sa, sb)):
-            return set()                    # one side holds no material (carved away)
-        if sa is not None and sb is not None:
-            return contiguous_cells(sa, sb, top.face_key(a, int(top.pair_i1[f])))
-        if sa is not None:
-            return {(c, 0) for c in uncovered_cells(sa, top.face_key(a, int(top.pair_i1[f])))}
-        return {(0, c) for c in uncovered_cells(sb, top.face_key(b, int(top.pair_i2[f])))}
+        return self.face_pairs_many([f], [self._states.get(a)], [self._states.get(b)])[0]
+
+    def face_pairs_many(self, faces: list[int], states_a: list, states_b: list) -> list[set]:
+        """:meth:`face_pairs` of many interior faces, given the states on their two sides
+        (None: uncut), in one pass (:func:`cutfem.cutting.glue.glued_pairs`; a mesh of
+        another dimension glues face by face with its own :meth:`face_pairs`)."""
+        if self.dim != 3:
+            top = self._topology
+            return [self.face_pairs(f, int(top.pair_t1[f]), int(top.pair_t2[f])) for f in faces]
+        return glued_pairs(self._topology, faces, states_a, states_b)
 
     def state(self, t: int) -> TetCells:
         """The cells of tetrahedron ``t`` (an uncut tetrahedron has one)."""
@@ -349,19 +355,20 @@ class EmbeddedMesh:
 
     # ------------------------------------------------------------------ cutting
     def cut(self, surface, positions: np.ndarray | None = None) -> EmbeddedMesh:
-        """Cut with a triangle soup and return the new mesh (this one stays valid).
+        """Cut with a triangle soup (segments in 2D) and return the new mesh (this one stays).
 
         Parameters
         ----------
         surface : (points, triangles) | meshio.Mesh | pyvista.PolyData
-            Cutting triangles in world space: open or closed, self-intersecting, partly or
-            wholly outside the mesh.
-        positions : ndarray (n_nodes, 3), optional
+            Cutting triangles in world space (segments in 2D, as ``as_segment_soup`` takes): open
+            or closed, self-intersecting, partly or wholly outside the mesh.
+        positions : ndarray (n_nodes, dim), optional
             Current positions of the simulation nodes; the cut is placed against them and each
-            touched copy receives the triangles through its own affine map. Default: rest.
+            touched copy receives the cut through its own affine map. Default: rest.
         """
-        pts, tris = as_triangle_soup(surface)
-        return self._cut(pts, tris, positions)
+        return self._cut(*self._as_soup(surface), positions)
+
+    _as_soup = staticmethod(as_triangle_soup)       # the cut's (points, cells), checked
 
     def _cut(self, pts, tris, positions) -> EmbeddedMesh:
         x = None if positions is None else self.check_positions(positions)
@@ -371,10 +378,10 @@ class EmbeddedMesh:
                                              insertions))
 
     def check_positions(self, positions) -> np.ndarray:
-        """``positions`` as a float array, checked to be finite node positions of this mesh."""
+        """``positions`` as a float array (n_nodes, dim), checked to be finite node positions."""
         x = np.asarray(positions, dtype=float)
-        if x.shape != (self.n_nodes, 3):
-            raise CutError(f"positions must have shape ({self.n_nodes}, 3), got {x.shape}")
+        if x.shape != (self.n_nodes, self.dim):
+            raise CutError(f"positions must have shape ({self.n_nodes}, {self.dim}), got {x.shape}")
         bad = np.flatnonzero(~np.all(np.isfinite(x), axis=1))
         if len(bad):
             raise CutError(f"positions: node {bad[0]} has a non-finite coordinate")

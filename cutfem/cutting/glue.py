@@ -1,4 +1,12 @@
-"""Material contiguity across tetrahedron faces (paper section 3.4) and connected pieces."""
+"""Material contiguity across tetrahedron faces (paper section 3.4) and connected pieces.
+
+Two paths, with the same answers (:func:`glued_pairs`): states held flat (the compiled
+kernel's) are glued by the kernel on plane ids (:func:`cutfem.cutting.compiled.face_pairs`:
+identical facets by their vertices' defining planes, the others by a separating axis test with
+certified signs); the others here, from exact vertices (:func:`face_pairs`). With
+``CUTFEM_KERNEL=check`` both run on flat states and
+:class:`~cutfem.cutting.kernels.KernelMismatch` is raised where they differ.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +15,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from ..geometry.planar import convex_overlap
+from .kernels import KernelMismatch, kernel_name
 
 
 def face_facets(state, key) -> list[tuple[int, list, tuple, bool]]:
@@ -36,6 +45,12 @@ def _single_cell(state, key) -> int | None:
     return cell
 
 
+def _checked(fast: set, ref: set, face: int) -> None:
+    if fast != ref:
+        raise KernelMismatch(f"glue across the face {face}: compiled {sorted(fast)}, "
+                             f"reference {sorted(ref)}")
+
+
 def uncovered_cells(state, key) -> set[int]:
     """Material cells with an uncovered facet on a face (glued to an uncut neighbour, whose
     single piece covers the whole face)."""
@@ -43,8 +58,61 @@ def uncovered_cells(state, key) -> set[int]:
             if state.cell_material[c] and not covered}
 
 
+def face_pairs(top, f: int, sa, sb) -> set[tuple[int, int]]:
+    """Cell pairs glued across interior face ``f`` of ``top`` between the states ``sa`` and
+    ``sb`` of its tetrahedra (None: uncut, one cell 0), from exact vertices."""
+    if any(st is not None and not any(st.cell_material) for st in (sa, sb)):
+        return set()                    # one side holds no material (carved away)
+    a, b = int(top.pair_t1[f]), int(top.pair_t2[f])
+    if sa is not None and sb is not None:
+        return contiguous_cells(sa, sb, top.face_key(a, int(top.pair_i1[f])))
+    if sa is not None:
+        return {(c, 0) for c in uncovered_cells(sa, top.face_key(a, int(top.pair_i1[f])))}
+    return {(0, c) for c in uncovered_cells(sb, top.face_key(b, int(top.pair_i2[f])))}
+
+
+def glued_pairs(top, faces: list[int], states_a: list, states_b: list) -> list[set]:
+    """:func:`face_pairs` of many faces: where both sides are flat states (or uncut) of the
+    mesh's plane table, decided by the compiled kernel in one call
+    (:func:`cutfem.cutting.compiled.face_pairs`), and also from exact vertices, compared, with
+    ``CUTFEM_KERNEL=check``; elsewhere from exact vertices."""
+    out: list = [None] * len(faces)
+    fast = []
+    for k, (sa, sb) in enumerate(zip(states_a, states_b, strict=True)):
+        if any(st is not None and not any(st.cell_material) for st in (sa, sb)):
+            out[k] = set()
+        elif all(st is None or (st.flat is not None and st.flat.table is top.planes)
+                 for st in (sa, sb)):
+            fast.append(k)
+        else:
+            out[k] = face_pairs(top, faces[k], sa, sb)
+    if not fast:
+        return out
+    from .compiled import face_pairs as compiled_pairs
+
+    sa = [states_a[k] for k in fast]
+    sb = [states_b[k] for k in fast]
+    both = [a is not None and b is not None for a, b in zip(sa, sb, strict=True)]
+    gids, traces = top.face_planes([faces[k] for k in fast], both)
+    got = compiled_pairs([None if s is None else s.flat for s in sa],
+                         [None if s is None else s.flat for s in sb], gids,
+                         [None if s is None else s.cell_material for s in sa],
+                         [None if s is None else s.cell_material for s in sb], traces)
+    check = kernel_name() == "check"
+    for k, a, b, pairs in zip(fast, sa, sb, got, strict=True):
+        if a is None:
+            pairs = {(0, c) for c in pairs}
+        elif b is None:
+            pairs = {(c, 0) for c in pairs}
+        if check:
+            _checked(pairs, face_pairs(top, faces[k], a, b), faces[k])
+        out[k] = pairs
+    return out
+
+
 def contiguous_cells(state1, state2, key) -> set[tuple[int, int]]:
-    """Pairs (cell of 1, cell of 2) of material cells sharing an uncovered polygon on a face."""
+    """Pairs (cell of 1, cell of 2) of material cells sharing an uncovered polygon on a face,
+    from exact vertices and polygons (the reference of :func:`glued_pairs`)."""
     c1, c2 = _single_cell(state1, key), _single_cell(state2, key)
     if c1 is not None and c2 is not None:
         return {(c1, c2)}   # the pieces of each side tile the face: they overlap

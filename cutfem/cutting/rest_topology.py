@@ -14,83 +14,43 @@ from fractions import Fraction
 import numpy as np
 import skfem
 
-from ..geometry.exact import homogeneous_from_floats, orient3d, plane_key, plane_through
+from ..geometry.exact import orient3d, plane_key, plane_through
 from ..geometry.plane_table import PlaneTable
 from ..geometry.polyhedron import evaluate, signed_tet_volume, tetrahedron
-from .broadphase import ElementIndex
-from .nodes import NodeCollapse
+from .simplex_topology import SimplexTopology
 
 #: Local vertices of face ``i`` of a tetrahedron (the face opposite vertex ``i``).
 FACE_VERTICES = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
 
 
-class RestTopology:
+class RestTopology(SimplexTopology):
     """Connectivity and exact data of the original mesh, shared by all its cut versions.
+
+    The attributes of :class:`~cutfem.cutting.simplex_topology.SimplexTopology` (faces are
+    triangles, opposite each vertex), and
 
     Attributes
     ----------
-    mesh : skfem.MeshTet
-        The original mesh.
-    X, T : ndarray (n, 3), (m, 4)
-        Its nodes and tetrahedra.
-    XT, lo, hi : ndarray (m, 4, 3), (m, 3), (m, 3)
-        Vertices and bounding boxes of every tetrahedron.
     volume : ndarray (m,)
         Float volume of every tetrahedron.
-    tet_face, boundary_face : ndarray (m, 4)
-        Face index of each local face, and whether it lies on the mesh boundary.
-    pair_t1, pair_i1, pair_t2, pair_i2 : ndarray (f,)
-        Interior faces: the two tetrahedra and the local face index in each.
-    local1, local2 : ndarray (f, 3)
-        Local indices of the shared vertices, in matching order, in each tetrahedron.
-    tet_pair, neighbor : ndarray (m, 4)
-        Interior face of each local face and the tetrahedron across it (-1 on the boundary).
-    glue_cache : dict
-        Interior face -> (state a, state b, glued cell pairs), reused while both states stay.
     planes : PlaneTable
         The exact planes the cuts of this mesh meet (faces, cutting polygons' planes), by id.
     """
 
     def __init__(self, mesh: skfem.MeshTet):
-        self.mesh = mesh
-        self.X = np.ascontiguousarray(mesh.p.T)
-        self.T = np.ascontiguousarray(mesh.t.T)
-        m = len(self.T)
-        faces = np.sort(self.T[:, FACE_VERTICES], axis=2)
-        flat = faces.reshape(-1, 3)
-        _, inv, counts = np.unique(flat, axis=0, return_inverse=True, return_counts=True)
-        inv = inv.reshape(-1)
-        order = np.argsort(inv, kind="stable")
-        self.tet_face = inv.reshape(m, 4)
-        self.boundary_face = counts[inv].reshape(m, 4) == 1
-        interior = order[counts[inv[order]] == 2].reshape(-1, 2)
-        # faces ordered by their first tetrahedron: glued copy pairs then come nearly sorted
-        interior = interior[np.argsort(interior[:, 0] // 4, kind="stable")]
-        self.pair_t1, self.pair_i1 = interior[:, 0] // 4, interior[:, 0] % 4
-        self.pair_t2, self.pair_i2 = interior[:, 1] // 4, interior[:, 1] % 4
-        self.local1 = FACE_VERTICES[self.pair_i1]
-        v = self.T[self.pair_t1[:, None], self.local1]
-        self.local2 = np.argmax(self.T[self.pair_t2][:, None, :] == v[:, :, None], axis=2)
-        self.tet_pair = -np.ones((m, 4), dtype=np.int64)     # interior face of (t, i), or -1
-        self.tet_pair[self.pair_t1, self.pair_i1] = np.arange(len(self.pair_t1))
-        self.tet_pair[self.pair_t2, self.pair_i2] = np.arange(len(self.pair_t2))
-        self.neighbor = -np.ones((m, 4), dtype=np.int64)
-        self.neighbor[self.pair_t1, self.pair_i1] = self.pair_t2
-        self.neighbor[self.pair_t2, self.pair_i2] = self.pair_t1
+        super().__init__(mesh, FACE_VERTICES)
         a, b, c, d = (self.X[self.T[:, i]] for i in range(4))
         self.volume = np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a) / 6.0
-        self._hv: dict[int, tuple] = {}
-        self.glue_cache: dict[int, tuple] = {}
-        self._index = None
-        self._nodes = None
         self._piece: dict[int, tuple] = {}
         self._face_keys: dict[int, tuple] = {}
         self._face_ids: dict[int, int] = {}
+        # per face: its plane's id in the table (-1: not yet made) and the orientation of its
+        # key against plane_through of its nodes in ascending order (see face_ids_many)
+        n_faces = int(self.tet_face.max()) + 1 if len(self.T) else 0
+        self._face_gid = np.full(n_faces, -1, dtype=np.int64)
+        self._face_orient = np.zeros(n_faces, dtype=np.int8)
         self._sigma = None
         self.planes = PlaneTable()
-        self.XT = self.X[self.T]
-        self.lo = self.XT.min(axis=1)
-        self.hi = self.XT.max(axis=1)
 
     #: Spatial dimension.
     dim = 3
@@ -100,33 +60,6 @@ class RestTopology:
         original node ``node_parent[n]``, element nodes ``element_nodes`` (4, m)."""
         return skfem.MeshTet(np.ascontiguousarray(self.X[node_parent].T), element_nodes,
                              validate=False)
-
-    @property
-    def n_tets(self) -> int:
-        """Number of original tetrahedra."""
-        return len(self.T)
-
-    @property
-    def nodes(self) -> NodeCollapse:
-        """Slot grouping of the uncut mesh (built on first use)."""
-        if self._nodes is None:
-            self._nodes = NodeCollapse(self.T, len(self.X), self.pair_t1, self.pair_t2,
-                                       self.local1, self.local2, self.tet_pair)
-        return self._nodes
-
-    @property
-    def index(self) -> ElementIndex:
-        """Spatial index of the rest tetrahedra (built on first use)."""
-        if self._index is None:
-            self._index = ElementIndex(self.XT)
-        return self._index
-
-    def hvert(self, v: int) -> tuple:
-        """Exact homogeneous coordinates of original node ``v`` (cached)."""
-        h = self._hv.get(v)
-        if h is None:
-            h = self._hv[v] = homogeneous_from_floats(self.X[v])
-        return h
 
     def tet_piece(self, t: int):
         """(initial piece, face planes oriented inside-positive) of tetrahedron t."""
@@ -144,6 +77,12 @@ class RestTopology:
             got = self._piece[t] = (tetrahedron(verts, planes, fverts), planes)
         return got
 
+    def element_planes(self, t: int) -> tuple[list, list]:
+        """(exact vertices, face planes) of tetrahedron ``t``: plane ``i`` opposite vertex
+        ``i`` and positive inside (its value is proportional to barycentric coordinate ``i``)."""
+        piece, planes = self.tet_piece(t)
+        return piece.verts, planes
+
     def _face_plane(self, t: int, i: int, verts: list) -> tuple:
         """The plane key of face ``i`` of tetrahedron ``t`` (shared by the tetrahedra on both
         sides of the face, so computed once per face)."""
@@ -158,9 +97,7 @@ class RestTopology:
         """The uncut tetrahedron ``t`` for the compiled kernel: the plane-table ids of its face
         planes (face ``i`` opposite vertex ``i``), the side of each that holds the
         tetrahedron, and the sign of its orientation ``det[x1 - x0, x2 - x0, x3 - x0]``."""
-        if self._sigma is None:
-            xt = self.XT
-            self._sigma = orient3d(xt[:, 0], xt[:, 1], xt[:, 2], xt[:, 3])
+        sigma = self._orientations()
         verts = [self.hvert(v) for v in self.T[t].tolist()]
         ids, sides = [], []
         for i in range(4):
@@ -171,11 +108,98 @@ class RestTopology:
                 gid = self._face_ids[f] = self.planes.id(key)
             ids.append(gid)
             sides.append(1 if evaluate(key, verts[i]) > 0 else -1)
-        return ids, sides, int(self._sigma[t])
+        return ids, sides, int(sigma[t])
+
+    def _orientations(self) -> np.ndarray:
+        """The exact sign of every tetrahedron's orientation ``det[x1 - x0, x2 - x0, x3 - x0]``
+        (computed once)."""
+        if self._sigma is None:
+            xt = self.XT
+            self._sigma = orient3d(xt[:, 0], xt[:, 1], xt[:, 2], xt[:, 3])
+        return self._sigma
+
+    def _make_face_planes(self, faces: np.ndarray, nodes: np.ndarray) -> None:
+        """Plane ids and key orientations of faces (each once, with its nodes ascending)."""
+        for f, (a, b, c) in zip(faces.tolist(), nodes.tolist(), strict=True):
+            p = plane_through(self.hvert(a), self.hvert(b), self.hvert(c))
+            key = self._face_keys.get(f)
+            if key is None:
+                key = self._face_keys[f] = plane_key(p)
+            gid = self._face_ids.get(f)
+            if gid is None:
+                gid = self._face_ids[f] = self.planes.id(key)
+            self._face_gid[f] = gid
+            self._face_orient[f] = 1 if key == p else -1
+
+    def _gids(self, t: np.ndarray, i: np.ndarray) -> np.ndarray:
+        """Plane ids of faces ``i`` of tetrahedra ``t`` (made where new)."""
+        f = self.tet_face[t, i]
+        new = self._face_gid[f] < 0
+        if new.any():
+            fs, first = np.unique(f[new], return_index=True)
+            tn, jn = t[new][first], i[new][first]
+            self._make_face_planes(fs, np.sort(self.T[tn[:, None], FACE_VERTICES[jn]], axis=1))
+        return self._face_gid[f]
+
+    def face_planes(self, faces, both=None) -> tuple[np.ndarray, np.ndarray]:
+        """Plane ids of interior faces (n,) and, per face where ``both`` (a mask; default
+        none), the ids of the pairs of planes with the same trace on it (n, 3, 2; -1
+        elsewhere): for each of its edges, the faces of its two tetrahedra through that edge
+        (both meet the face's plane in the edge's line)."""
+        faces = np.asarray(faces, dtype=np.int64).reshape(-1)
+        a, b = self.pair_t1[faces], self.pair_t2[faces]
+        gid = self._gids(a, self.pair_i1[faces])
+        traces = -np.ones((len(faces), 3, 2), dtype=np.int64)
+        if both is not None:
+            both = np.asarray(both, dtype=bool)
+            ab, bb = a[both], b[both]
+            ta = self._gids(np.repeat(ab, 3), self.local1[faces[both]].reshape(-1))
+            tb = self._gids(np.repeat(bb, 3), self.local2[faces[both]].reshape(-1))
+            traces[both] = np.stack([ta, tb], axis=1).reshape(-1, 3, 2)
+        return gid, traces
+
+    def face_ids_many(self, tets) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`face_ids` of many uncut tetrahedra at once: ids (n, 4), sides (n, 4) and
+        orientations (n,).
+
+        Only the planes of faces met for the first time are made (exact integers, once per
+        face); the sides come without exact evaluation. With ``P = plane_through(a, b, c)``
+        of the face's nodes in ascending order, ``P . d`` and ``orient3d(a, b, c, d)`` are the
+        same alternating function of the four points up to a positive factor (the W of the
+        homogeneous points are positive), so the side of face ``i`` that holds vertex ``i``
+        is ``orientation of the key against P * parity of the permutation (a, b, c, vertex i)
+        of the tetrahedron's vertices * orientation of the tetrahedron``, all exact.
+        """
+        tets = np.asarray(tets, dtype=np.int64).reshape(-1)
+        sigma = self._orientations()[tets].astype(np.int64)
+        faces = self.tet_face[tets]
+        local = np.broadcast_to(FACE_VERTICES, (len(tets), 4, 3))
+        order = np.argsort(self.T[tets][:, FACE_VERTICES], axis=2, kind="stable")
+        local = np.take_along_axis(local, order, axis=2)       # face nodes, ascending
+        new = self._face_gid[faces] < 0
+        if new.any():
+            fs, first = np.unique(faces[new], return_index=True)
+            rows = np.nonzero(new)
+            t_new, i_new = tets[rows[0][first]], rows[1][first]
+            nodes = self.T[t_new[:, None], local[rows[0][first], i_new]]
+            self._make_face_planes(fs, nodes)
+        seq = np.concatenate([local, np.broadcast_to(np.arange(4)[None, :, None],
+                                                     (len(tets), 4, 1))], axis=2)
+        inversions = sum((seq[:, :, x] > seq[:, :, y]).astype(np.int64)
+                         for x in range(4) for y in range(x + 1, 4))
+        parity = 1 - 2 * (inversions % 2)
+        sides = self._face_orient[faces].astype(np.int64) * parity * sigma[:, None]
+        # a flat tetrahedron (orientation 0) has every vertex on the opposite face's plane:
+        # face_ids reads that side as -1
+        sides[sides == 0] = -1
+        return self._face_gid[faces], sides, sigma
 
     def face_key(self, t: int, i: int) -> tuple:
         """Orientation-free plane key of face ``i`` of tetrahedron ``t``."""
-        return plane_key(self.tet_piece(t)[1][i])
+        key = self._face_keys.get(int(self.tet_face[t, i]))
+        if key is None:
+            key = self._face_plane(t, i, [self.hvert(v) for v in self.T[t].tolist()])
+        return key
 
     def exact_volume(self, t: int) -> Fraction:
         """Exact volume of tetrahedron ``t``."""

@@ -12,9 +12,9 @@ the file and the key path (array indices count from 0), for example::
 
     scene.toml: load[1].acceleration: expected 3 numbers, got 2
 
-Public API: :func:`load_scene`, :func:`validate_scene_dict` (and :func:`scene_to_dict` and the
-spec classes, re-exported from :mod:`cutfem.scene.specs`). The format is documented key by key
-in ``docs/scene.md``.
+Public API: :func:`load_scene`, :func:`validate_scene_dict`; the spec classes and
+:func:`~cutfem.scene.specs.scene_to_dict` are those of :mod:`cutfem.scene.specs` (``cutfem.scene``
+exports both). The format is documented key by key in ``docs/scene.md``.
 """
 
 from __future__ import annotations
@@ -38,16 +38,12 @@ from .schema2d import PLANAR, POLYLINE, SEGMENTS, check_planar_carve, finish_box
 from .schema_cuts import BLADE, FRACTURE, finish_box_region
 from .specs import (
     AdaptSpec,
-    BladeSpec,
     BoundarySpec,
     BoxMeshSpec,
     BoxRegionSpec,
     CutSpec,
     DiscretizationSpec,
-    FractureSpec,
     GravityLoad,
-    InitialCrackSpec,
-    LoadSpec,
     MaterialSpec,
     MeshSpec,
     OutputSpec,
@@ -62,7 +58,6 @@ from .specs import (
     TimeSpec,
     TractionLoad,
     TrianglesSpec,
-    scene_to_dict,
 )
 from .validator import (
     Boolean,
@@ -77,6 +72,7 @@ from .validator import (
     Tables,
     Tagged,
     check_document,
+    check_indices,
     join_path,
     read_toml,
     vec3,
@@ -84,13 +80,8 @@ from .validator import (
 )
 
 __all__ = [
-    "MODELS", "MODEL_ALIASES", "OUTPUT_FIELDS", "SCENE_SCHEMA", "SIDES", "AdaptSpec",
-    "BladeSpec", "BoundarySpec", "BoxMeshSpec", "BoxRegionSpec", "CutSpec",
-    "DiscretizationSpec", "FractureSpec", "GravityLoad", "InitialCrackSpec", "Key", "LoadSpec",
-    "MaterialSpec", "MeshSpec", "OutputSpec", "PlaneCutSpec", "PlaneRegionSpec",
-    "PointLoadSpec", "ProbeSpec", "RegionSpec", "SceneSpec", "SolverSpec", "SpringLoad", "Table",
-    "Tables", "Tagged", "TimeSpec", "TractionLoad", "TrianglesSpec", "load_scene",
-    "scene_to_dict", "validate_scene_dict",
+    "MODELS", "MODEL_ALIASES", "OUTPUT_FIELDS", "SCENE_SCHEMA", "SIDES", "Key", "Table", "Tables",
+    "Tagged", "load_scene", "validate_scene_dict",
 ]
 
 
@@ -136,15 +127,7 @@ def _finish_discretization(v: dict, path: str, ctx: Context) -> dict:
 
 
 def _finish_triangles(v: dict, path: str, ctx: Context) -> dict:
-    n = len(v["points"])
-    for i, tri in enumerate(v["triangles"]):
-        bad = [j for j in tri if j >= n]
-        if bad:
-            ctx.error(f"{path}.triangles[{i}]", f"index {bad[0]} out of range: there are "
-                      f"{n} points")
-        elif len(set(tri)) != 3:
-            ctx.error(f"{path}.triangles[{i}]", f"expected 3 distinct indices, got {list(tri)}")
-    return v
+    return check_indices(v, "triangles", path, ctx)
 
 
 def _finish_cut(v: dict, path: str, ctx: Context) -> dict:
@@ -209,9 +192,12 @@ def _finish_scene(v: dict, path: str, ctx: Context) -> dict:
         if v["fracture"] is not None:
             ctx.error("adapt", "adaptive refinement refines a fixed set of cuts; it cannot be "
                       "combined with [fracture] (cracks that the run makes)")
-        if adapt.refinement == "layers" and v["mesh"].box is None:
-            ctx.error("adapt.refinement", "\"layers\" refines a [mesh] box in its x-y plane; "
-                      "a mesh file needs \"bisect\"")
+        if adapt.refinement is None:
+            adapt = v["adapt"] = dataclasses.replace(
+                adapt, refinement="bisect" if v["mesh"].box is None else "bounded-layers")
+        if adapt.refinement != "bisect" and v["mesh"].box is None:
+            ctx.error("adapt.refinement", f"\"{adapt.refinement}\" refines a [mesh] box in "
+                      "its x-y plane; a mesh file needs \"bisect\"")
         if adapt.strategy == "fronts" and not any(not c.carve for c in v["cut"]):
             ctx.error("adapt.strategy", "\"fronts\" needs a [[cut]] (its fronts are refined)")
     v["output"] = _finish_output(v["output"], v, ctx)
@@ -406,6 +392,9 @@ OUTPUT = Table({
                   "and a PVD collection, or one XDMF file with its HDF5 data"),
 }, cls=OutputSpec)
 
+#: ``[adapt] refinement`` values (cutfem.scene.adapt.adaptive_background)
+REFINEMENTS = ("bounded-layers", "layers", "bisect")
+
 ADAPT = Table({
     "strategy": Key(String(("estimator", "fronts")), default="estimator",
                     doc="what marks the tetrahedra to refine"),
@@ -415,8 +404,13 @@ ADAPT = Table({
     "target_error": Key(_POSITIVE, doc="stop at this estimated relative energy error"),
     "front_distance": Key(_POSITIVE, default=1.0,
                           doc="fronts: refine within this many element sizes of a front"),
-    "refinement": Key(String(("bisect", "layers")), default="bisect",
-                      doc="tetrahedral bisection, or the x-y plane of a box mesh's layers"),
+    "refinement": Key(String(REFINEMENTS),
+                      doc="\"bounded-layers\" (default for a [mesh] box): the box's layers "
+                          "refined in the x-y plane and halved where the angles need it; "
+                          "\"layers\": in the plane only (needles); \"bisect\" (default "
+                          "for a mesh file): tetrahedral bisection"),
+    "min_dihedral": Key(Number(min=0.0, max=45.0, min_open=True, max_open=True), default=5.0,
+                        doc="bounded-layers: smallest dihedral angle kept (degrees)"),
     "bisections": Key(Integer(min=1), default=3, doc="bisections per level (bisect)"),
 }, cls=AdaptSpec, finish=_finish_adapt)
 

@@ -13,6 +13,14 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePath
 from typing import Any
 
+__all__ = [
+    "AdaptSpec", "BladeSpec", "BoundarySpec", "BoxMeshSpec", "BoxRegionSpec", "CutSpec",
+    "DiscretizationSpec", "FractureSpec", "GravityLoad", "InitialCrackSpec", "LoadSpec",
+    "MaterialSpec", "MeshSpec", "OutputSpec", "PlanarSpec", "PlaneCutSpec", "PlaneRegionSpec",
+    "PointLoadSpec", "PolylineSpec", "ProbeSpec", "RegionSpec", "SceneSpec", "SegmentsSpec",
+    "SolverSpec", "SpringLoad", "TimeSpec", "TractionLoad", "TrianglesSpec", "scene_to_dict",
+]
+
 
 @dataclass(frozen=True)
 class BoxMeshSpec:
@@ -268,8 +276,9 @@ class AdaptSpec:
     max_levels: int = 4
     target_error: float | None = None
     front_distance: float = 1.0
-    refinement: str = "bisect"
+    refinement: str | None = None      # None: "bounded-layers" for a [mesh] box, else "bisect"
     bisections: int = 3
+    min_dihedral: float = 5.0
 
 
 @dataclass(frozen=True)
