@@ -29,8 +29,8 @@ import numpy as np
 
 from ..errors import CutError
 from ..geometry.exact import homogeneous_from_floats, plane_through
+from .cells import holds_cut
 from .distribution import copies_meeting_box
-from .embedded import holds_cut
 
 
 def _as_points(value, what: str) -> np.ndarray:

@@ -431,3 +431,8 @@ def _refine_pieces_reference(state: TetCells, insertions) -> tuple[list, list] |
     if not touched:
         return None
     return pieces, cells
+
+
+def holds_cut(st: TetCells) -> bool:
+    """Whether a tetrahedron's cells hold a cut (split, or with a cut on a face)."""
+    return len(st.pieces) > 1 or any(f.covered for pc in st.pieces for f in pc.facets.values())

@@ -39,7 +39,7 @@ from ..geometry.winding import winding_number
 from ..io.vtk import write_embedded
 from ..mesh_input import as_tet_mesh, mesh_dimension
 from . import state_io
-from .cells import TetCells, initial_cells
+from .cells import TetCells, holds_cut, initial_cells
 from .copies import splice
 from .distribution import soup_insertions
 from .footprint import building_cut, building_embedded
@@ -52,11 +52,6 @@ from .rest_topology import RestTopology
 from .soup import as_triangle_soup, check_closed
 
 _TINY = float(np.nextafter(0.0, 1.0))
-
-
-def holds_cut(st: TetCells) -> bool:
-    """Whether a tetrahedron's cells hold a cut (split, or with a cut on a face)."""
-    return len(st.pieces) > 1 or any(f.covered for pc in st.pieces for f in pc.facets.values())
 
 
 class EmbeddedMesh:
@@ -128,8 +123,7 @@ class EmbeddedMesh:
         m = len(top.T)
         self._topology = top
         self._states = {}
-        self._is_cut = np.zeros(m, dtype=bool)
-        self.changed = np.zeros(0, dtype=np.int64)
+        self._is_cut, self.changed = np.zeros(m, dtype=bool), np.zeros(0, dtype=np.int64)
         self._counts = np.ones(m, dtype=np.int64)
         self._offset = np.arange(m + 1, dtype=np.int64)
         self._cell_local = {}
@@ -189,9 +183,8 @@ class EmbeddedMesh:
             [self.copy_of(t, st.cell_origin[c]) for c in mc]
             for t, st, mc in zip(tets.tolist(), states, mats, strict=True)])
         out._glue = self._glue_update(out, tets)
-        is_cut = out._is_cut
         nodes, out._node_count, shift, region = top.nodes.update(
-            tets, is_cut, out._counts, out._offset, out._cut_pairs(),
+            tets, out._is_cut, out._counts, out._offset, out._cut_pairs(),
             (self.copy_nodes.T, self.node_parent, self._node_count, old))
         out._set_nodes(nodes, np.repeat(np.arange(len(top.X)), out._node_count))
         node_origin = np.arange(out.n_nodes) - shift[out.node_parent]
@@ -240,8 +233,7 @@ class EmbeddedMesh:
         The pairs come as ``(pa, pb, la, lb)``: the two copies and the local indices of the
         shared vertices in each.
         """
-        top = self._topology
-        is_cut = self._is_cut
+        top, is_cut = self._topology, self._is_cut
         return ~is_cut[top.pair_t1] & ~is_cut[top.pair_t2], self._cut_pairs()
 
     def cut_mask(self) -> np.ndarray:
