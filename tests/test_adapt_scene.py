@@ -28,6 +28,15 @@ UPPER = {"box": {"min": [100, 10, -1], "max": [100, 20, 11]}}
 LOWER = {"box": {"min": [100, 0, -1], "max": [100, 10, 11]}}
 
 
+def build_dcb(emb):
+    """The Python problem of :func:`dcb_scene`: clamped at x-, opened by tractions at the end."""
+    pb = Problem(emb, LinearElastic.from_E_nu(70000.0, 0.0), order=2, integration="fragment")
+    pb.add_dirichlet("x-")
+    pb.add_traction(UPPER, (0, 1.0, 0))
+    pb.add_traction(LOWER, (0, -1.0, 0))
+    return pb
+
+
 def dcb_scene(adapt: dict | None = None):
     scene = {"mesh": {"box": {"size": [100, 20, 10], "cells": [10, 2, 1]}},
              "material": {"E": 70000.0, "nu": 0.0},
@@ -59,16 +68,8 @@ def test_adapt_scene_equals_the_python_run(tmp_path):
     assert len(est) == s["counts"]["elements"]
     assert np.sqrt(np.sum(est**2)) == pytest.approx(lv[-1]["energy_error"], rel=1e-12)
 
-    def build(emb):
-        pb = Problem(emb, LinearElastic.from_E_nu(70000.0, 0.0), order=2,
-                     integration="fragment")
-        pb.add_dirichlet("x-")
-        pb.add_traction(UPPER, (0, 1.0, 0))
-        pb.add_traction(LOWER, (0, -1.0, 0))
-        return pb
-
     crack = (np.array(CRACK), np.array([[0, 1, 2], [0, 2, 3]]))
-    levels = solve_adaptive(LayeredMesh.box((100, 20, 10), (10, 2, 1)), [crack], build,
+    levels = solve_adaptive(LayeredMesh.box((100, 20, 10), (10, 2, 1)), [crack], build_dcb,
                             max_levels=2, solve={"solver": "direct"})
     assert [x.n_dofs for x in levels] == [x["dofs"] for x in lv]
     last = levels[-1]
@@ -86,18 +87,10 @@ def test_adapt_scene_default_is_bounded_layers(tmp_path):
     lv = res.summary["adapt"]["levels"]
     assert len(lv) == 3 and min(x["min_dihedral"] for x in lv) >= 20.0
 
-    def build(emb):
-        pb = Problem(emb, LinearElastic.from_E_nu(70000.0, 0.0), order=2,
-                     integration="fragment")
-        pb.add_dirichlet("x-")
-        pb.add_traction(UPPER, (0, 1.0, 0))
-        pb.add_traction(LOWER, (0, -1.0, 0))
-        return pb
-
     crack = (np.array(CRACK), np.array([[0, 1, 2], [0, 2, 3]]))
-    plain = solve_adaptive(LayeredMesh.box((100, 20, 10), (10, 2, 1)), [crack], build,
+    plain = solve_adaptive(LayeredMesh.box((100, 20, 10), (10, 2, 1)), [crack], build_dcb,
                            max_levels=2, solve={"solver": "direct"})
-    levels = solve_adaptive(LayeredMesh.box((100, 20, 10), (10, 2, 1)), [crack], build,
+    levels = solve_adaptive(LayeredMesh.box((100, 20, 10), (10, 2, 1)), [crack], build_dcb,
                             max_levels=2, min_dihedral=20.0, solve={"solver": "direct"})
     assert [x.n_dofs for x in levels] == [x["dofs"] for x in lv]
     assert levels[-1].n_dofs > plain[-1].n_dofs and plain[-1].min_dihedral < 20.0

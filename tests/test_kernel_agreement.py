@@ -135,19 +135,24 @@ coord = st.one_of(grid, st.builds(lambda g, e: g + e, grid, tiny),
                   st.floats(-0.2, 1.2, allow_nan=False, width=64))
 
 
+def near_plane_points(draw, n: int) -> list[tuple]:
+    """``n`` points whose coordinate along one axis is one mesh level up to tiny offsets."""
+    axis, level = draw(st.integers(0, 2)), draw(grid)
+    pts = []
+    for _ in range(n):
+        p = [draw(coord), draw(coord), draw(coord)]
+        p[axis] = level + draw(tiny)
+        pts.append(tuple(p))
+    return pts
+
+
 @st.composite
 def near_face_triangle(draw):
     """A triangle whose three vertices share one coordinate up to tiny offsets (nearly in, or
     at a tiny angle to, a face, edge or vertex plane of the mesh), or three free points."""
     if draw(st.booleans()):
         return draw(st.tuples(*[st.tuples(coord, coord, coord)] * 3))
-    axis, level = draw(st.integers(0, 2)), draw(grid)
-    pts = []
-    for _ in range(3):
-        p = [draw(coord), draw(coord), draw(coord)]
-        p[axis] = level + draw(tiny)
-        pts.append(tuple(p))
-    return tuple(pts)
+    return tuple(near_plane_points(draw, 3))
 
 
 @st.composite
@@ -155,12 +160,7 @@ def near_face_strip(draw):
     """Two triangles sharing an edge (a strip, as a blade or a crack front makes them), their
     four vertices near one face, edge or vertex plane of the mesh (exactly coplanar when the
     offsets are equal)."""
-    axis, level = draw(st.integers(0, 2)), draw(grid)
-    pts = []
-    for _ in range(4):
-        p = [draw(coord), draw(coord), draw(coord)]
-        p[axis] = level + draw(tiny)
-        pts.append(tuple(p))
+    pts = near_plane_points(draw, 4)
     return [(pts[0], pts[1], pts[2]), (pts[0], pts[2], pts[3])]
 
 

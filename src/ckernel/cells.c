@@ -118,15 +118,9 @@ static int centroid_side(Kern *k, const i64 *slots, i64 n, i64 s, i64 orient)
             for (int j = 0; j < 3; j++)
                 PyTuple_SET_ITEM(args, 2 + 3 * x + j, PyLong_FromLongLong(k->pl[v[j]]));
         }
-    } else if (k->threaded && k->exc[0] == NULL) {
-        PyErr_Fetch(&k->exc[0], &k->exc[1], &k->exc[2]);
     }
-    if (k->threaded)
-        PyGILState_Release(g);
-    if (args == NULL) {
-        k->err = 1;
+    if (!ck_args_built(k, args, g))
         return 0;
-    }
     return ck_exact_args(k, args);
 }
 
@@ -230,15 +224,7 @@ static int facets_overlap(Kern *k, i64 a, i64 fa, i64 b, i64 fb, i64 t)
         i64 r0 = FAF(FA_, 3), rl = FAF(FA_, 4), q0 = FAF(FB, 3), ql = FAF(FB, 4);
         for (i64 x = 0; x < rl; x++) {
             i64 u = PRK(A, 0) + k->RG[r0 + x], w = PRK(A, 0) + k->RG[r0 + (x + 1) % rl];
-            i64 q = -1, side = 0;
-            for (i64 g = PRK(A, 2); g < PRK(A, 3); g++) {
-                i64 pl = FAF(g, 0);
-                if (pl != t && has(k, u, pl) && has(k, w, pl)) {
-                    q = pl;
-                    side = FAF(g, 1);
-                    break;
-                }
-            }
+            i64 side = 0, q = edge_trace(k, A, u, w, t, &side);
             if (q < 0)
                 continue;
             int sep = 1;

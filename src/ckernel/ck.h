@@ -238,8 +238,36 @@ static inline int vsign(Kern *k, i64 slot, i64 s)
     return det4_sign(k, v[0], v[1], v[2], s) * (int)v[3];
 }
 
+/* After the arguments of an exact call are built (under the GIL a threaded kernel took in g):
+ * keep a failure's exception for the calling thread and release the GIL; 0 on failure, with
+ * err set. */
+static inline int ck_args_built(Kern *k, PyObject *args, PyGILState_STATE g)
+{
+    if (args == NULL && k->threaded && k->exc[0] == NULL)
+        PyErr_Fetch(&k->exc[0], &k->exc[1], &k->exc[2]);
+    if (k->threaded)
+        PyGILState_Release(g);
+    if (args == NULL)
+        k->err = 1;
+    return args != NULL;
+}
+
 #define PRK(p, j) (k->PR[6 * (p) + (j)])
 #define FAF(f, j) (k->FA[5 * (f) + (j)])
+
+/* The edge line through ring vertices u and w of a facet of piece p on plane t is the trace of
+ * p's other facet that holds both: its plane, with that facet's side in *side; -1 if none. */
+static inline i64 edge_trace(const Kern *k, i64 p, i64 u, i64 w, i64 t, i64 *side)
+{
+    for (i64 g = PRK(p, 2); g < PRK(p, 3); g++) {
+        i64 pl = FAF(g, 0);
+        if (pl != t && has(k, u, pl) && has(k, w, pl)) {
+            *side = FAF(g, 1);
+            return pl;
+        }
+    }
+    return -1;
+}
 
 /* ------------------------------------------------------------------------ refinement */
 typedef struct {

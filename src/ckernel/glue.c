@@ -122,15 +122,7 @@ static int separated_by(side_t *a, const open_t *fa, side_t *b, const open_t *fb
     i64 base_b = kb->PR[6 * fb->piece];
     for (i64 x = 0; x < rl; x++) {
         i64 u = PRK(A, 0) + k->RG[r0 + x], w = PRK(A, 0) + k->RG[r0 + (x + 1) % rl];
-        i64 q = -1, side = 0;
-        for (i64 g = PRK(A, 2); g < PRK(A, 3); g++) {
-            i64 pl = FAF(g, 0);
-            if (pl != a->t && has(k, u, pl) && has(k, w, pl)) {
-                q = pl;
-                side = FAF(g, 1);
-                break;
-            }
-        }
+        i64 side = 0, q = edge_trace(k, A, u, w, a->t, &side);
         if (q < 0)
             continue;
         int sep = 1;

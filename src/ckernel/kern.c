@@ -275,14 +275,8 @@ int ck_exact(Kern *k, i64 kind, i64 a, i64 b, i64 c, i64 d)
     else
         args = Py_BuildValue("(LLLL)", (long long)k->pl[a], (long long)k->pl[b],
                              (long long)k->pl[c], (long long)k->pl[d]);
-    if (args == NULL && k->threaded && k->exc[0] == NULL)
-        PyErr_Fetch(&k->exc[0], &k->exc[1], &k->exc[2]);
-    if (k->threaded)
-        PyGILState_Release(g);
-    if (args == NULL) {
-        k->err = 1;
+    if (!ck_args_built(k, args, g))
         return 0;
-    }
     int s = call_exact(k, kind, args);
     if (!k->err)
         known_insert(k, key, s);
