@@ -8,7 +8,7 @@ and says so in one warning at the first cut (:mod:`cutfem.cutting.compiled`).
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
-SOURCES = ("module", "kern", "pieces", "cells", "volume", "state", "glue")
+SOURCES = ("module", "kern", "pieces", "cells", "volume", "state", "glue", "boxes")
 
 
 class BuildExt(build_ext):

@@ -9,7 +9,8 @@
   copy's exact material volume, ``element_parent``, the glued node numbering and the material
   surface area.
 * A filter bound broken on purpose makes the check fail, in the refinement and in the glue
-  across faces (which the compiled path decides on plane ids, :func:`compiled.face_pairs`).
+  across faces (which the compiled path decides on plane ids, :func:`compiled.face_pairs`);
+  so do the certified boxes of the refinement and of the components made too small.
 * The certified predicates agree with exact integer signs on random and degenerate rows.
 """
 
@@ -123,6 +124,27 @@ def test_a_broken_glue_bound_is_caught(monkeypatch):
     monkeypatch.setattr(compiled, "_FACE_BOUNDS", np.array([-1.0, -1.0]))
     with pytest.raises(KernelMismatch, match="glue across the face"):
         _deformed()
+
+
+@pytest.mark.parametrize("which", [0, 1], ids=["refinement", "facets"])
+def test_a_broken_box_bound_is_caught(which, monkeypatch):
+    # the certified float boxes that let the refinement skip a piece a polygon cannot touch,
+    # and the components skip facets that cannot overlap, each made 1e-9 too small: in the
+    # blade cut a polygon touches pieces (and facets touch across the blade's plane) within
+    # that distance, the box rejects them and the check finds the pieces (or cells) differ
+    margins = np.zeros(2)
+    margins[which] = -1e-9
+    monkeypatch.setattr(compiled, "_BOX_MARGINS", margins)
+    with pytest.raises(KernelMismatch):
+        _blade()
+
+
+def test_box_rejections_give_the_reference_answers_on_a_touching_cut(monkeypatch):
+    # the same blade cut with the certified boxes (margins 0): the touching pieces and facets
+    # the broken boxes above reject are left to the exact tests, and both paths agree
+    monkeypatch.setattr(compiled, "_BOX_MARGINS", np.zeros(2))
+    fast, ref = both(monkeypatch, _blade)
+    assert fast == ref
 
 
 @pytest.mark.parametrize("kind", ["6tet", "bcc"])

@@ -56,6 +56,12 @@ _BOUNDS = np.array([filters.REL_BOUND, filters.ABS_BOUND])
 _FACE_BOUNDS = np.array([filters.REL_BOUND, filters.ABS_BOUND])
 
 
+#: Added to the radii of the certified float boxes that let the refinement skip a piece a
+#: polygon cannot touch and the components skip two facets that cannot overlap (refinement,
+#: facets); 0: the certified boxes. Tests make them negative to see a box too small caught.
+_BOX_MARGINS = np.array([0.0, 0.0])
+
+
 @lru_cache(maxsize=1 << 16)
 def _oriented(plane: tuple) -> tuple[tuple, int]:
     """(key, orientation): the plane is ``orientation * key``."""
@@ -159,8 +165,9 @@ def refine_batch(top, states, tets: list[int], insertions: dict) -> dict[int, Te
     def exact(kind, args):
         return table.exact_sign(kind, args, points)
 
+    bounds = np.concatenate([_BOUNDS, _BOX_MARGINS])
     results, n_filtered, _ = ckernel().refine_batch(
-        P, F, PS, D, Q, G.view(np.uint8), _BOUNDS, exact, *polys.arrays(), blobs, faces,
+        P, F, PS, D, Q, G.view(np.uint8), bounds, exact, *polys.arrays(), blobs, faces,
         sides, sigma, ins_ptr, np.array(ins_poly, np.int64), np.array(ins_cell, np.int64),
         mat_ptr, np.array(mat, np.uint8))
     filters.add_filtered(n_filtered)

@@ -240,6 +240,17 @@ static int facets_overlap(Kern *k, i64 a, i64 fa, i64 b, i64 fb, i64 t)
     return 1;
 }
 
+/* Are two facet boxes (has a box, lo[3], hi[3]) both known and strictly apart? */
+static int boxes_apart(const double *a, const double *b)
+{
+    if (a[0] == 0 || b[0] == 0)
+        return 0;
+    for (int i = 1; i <= 3; i++)
+        if (a[3 + i] < b[i] || b[3 + i] < a[i])
+            return 1;
+    return 0;
+}
+
 typedef struct {
     i64 plane, cell, piece, facet;
 } entry_t;
@@ -268,6 +279,7 @@ int ck_components(Kern *k, const i64 *live, const i64 *cells, i64 nlive, i64 *la
         ne += PRK(live[i], 3) - PRK(live[i], 2);
     i64 *parent = malloc(sizeof(i64) * (size_t)(2 * nlive + 1));
     entry_t *e = malloc(sizeof(entry_t) * (size_t)(ne + 1));
+    double *fbox = NULL;
     int rc = -1;
     if (parent == NULL || e == NULL) {
         ck_fail_nomem(k);
@@ -283,6 +295,20 @@ int ck_components(Kern *k, const i64 *live, const i64 *cells, i64 nlive, i64 *la
                 e[ne++] = (entry_t){FAF(f, 0), cells[i], i, f};
     }
     qsort(e, (size_t)ne, sizeof(entry_t), entry_cmp);
+    /* certified boxes of the facets (fbox[7 x]: has a box, lo[3], hi[3]): two facets on one
+     * plane with disjoint boxes are disjoint convex polygons, which the separating axis test
+     * of facets_overlap always separates (one of them has an edge whose line leaves the other
+     * on its closed outer side) */
+    fbox = malloc(sizeof(double) * (size_t)(7 * ne + 1));
+    if (fbox == NULL) {
+        ck_fail_nomem(k);
+        goto done;
+    }
+    for (i64 x = 0; x < ne; x++) {
+        i64 p = live[e[x].piece], f = e[x].facet;
+        fbox[7 * x] = ck_slots_box(k, PRK(p, 0), k->RG + FAF(f, 3), FAF(f, 4),
+                                   k->T->box_m[1], fbox + 7 * x + 1);
+    }
     for (i64 g0 = 0; g0 < ne;) {
         i64 g1 = g0;
         while (g1 < ne && e[g1].plane == e[g0].plane && e[g1].cell == e[g0].cell)
@@ -294,7 +320,7 @@ int ck_components(Kern *k, const i64 *live, const i64 *cells, i64 nlive, i64 *la
                 if (FAF(e[y].facet, 1) >= 0)
                     continue;
                 i64 ra = find(parent, e[x].piece), rb = find(parent, e[y].piece);
-                if (ra == rb)
+                if (ra == rb || boxes_apart(fbox + 7 * x, fbox + 7 * y))
                     continue;
                 int ov = facets_overlap(k, live[e[x].piece], e[x].facet, live[e[y].piece],
                                         e[y].facet, e[x].plane);
@@ -322,5 +348,6 @@ int ck_components(Kern *k, const i64 *live, const i64 *cells, i64 nlive, i64 *la
 done:
     free(parent);
     free(e);
+    free(fbox);
     return rc;
 }

@@ -54,6 +54,8 @@ typedef struct {
     i64 nq;
     double rel, abs_;  /* the filter's bound */
     PyObject *cb;      /* exact(kind, args) -> sign, with global plane ids */
+    double box_m[2];   /* added to the certified box radii (refinement, facets): 0; tests
+                        * make them negative to check that a box too small is caught */
 } Table;
 
 /* One task: the refinement of one tetrahedron's pieces. */
@@ -80,6 +82,8 @@ typedef struct {
     i64 *FA;  i64 nf, cap_f;              /* 5 per facet: plane, side, covered, ring, length */
     i64 *RG;  i64 nr, cap_r;
     i64 *PR;  i64 npc, cap_p;             /* 6 per piece: slots, facets, input index, root */
+    double *VB; i64 cap_vb;               /* 7 per vertex: state (0 unknown, 1 box, 2 none),
+                                           * then a certified box lo[3], hi[3] (boxes.c) */
 } Kern;
 
 /* ------------------------------------------------------------------------ memory */
@@ -118,10 +122,10 @@ static inline int det3_sign(Kern *k, i64 p, i64 q, i64 r)
     return ck_exact(k, Q_DET3, p, q, r, -1);
 }
 
-/* det[p; q; r; s] of four local planes in float, with its permanent (the error scale). */
-static inline double det4_float(const Kern *k, i64 p, i64 q, i64 r, i64 s, double *perm_out)
+/* det[A; B; C; D] of four rows in float, with its permanent (the error scale). */
+static inline double det4_rows(const double *A, const double *B, const double *C,
+                               const double *D, double *perm_out)
 {
-    const double *A = k->LP + 4 * p, *B = k->LP + 4 * q, *C = k->LP + 4 * r, *D = k->LP + 4 * s;
     double a0 = A[0], a1 = A[1], a2 = A[2], a3 = A[3];
     double b0 = B[0], b1 = B[1], b2 = B[2], b3 = B[3];
     double c0 = C[0], c1 = C[1], c2 = C[2], c3 = C[3];
@@ -138,6 +142,12 @@ static inline double det4_float(const Kern *k, i64 p, i64 q, i64 r, i64 s, doubl
     double v13 = fabs(c1 * d3) + fabs(c3 * d1), v23 = fabs(c2 * d3) + fabs(c3 * d2);
     *perm_out = u01 * v23 + u02 * v13 + u03 * v12 + u12 * v03 + u13 * v02 + u23 * v01;
     return s01 * t23 - s02 * t13 + s03 * t12 + s12 * t03 - s13 * t02 + s23 * t01;
+}
+
+/* det[p; q; r; s] of four local planes in float, with its permanent (the error scale). */
+static inline double det4_float(const Kern *k, i64 p, i64 q, i64 r, i64 s, double *perm_out)
+{
+    return det4_rows(k->LP + 4 * p, k->LP + 4 * q, k->LP + 4 * r, k->LP + 4 * s, perm_out);
 }
 
 /* det3 of the normals of local planes p, q, r in float, with its permanent. */
@@ -285,6 +295,12 @@ typedef struct {
 i64 ck_facet_index(const Kern *k, i64 p, i64 s);
 i64 ck_with_covered(Kern *k, i64 p, i64 f);
 int ck_insert(Kern *k, i64 p, const Poly *y, ivec *out);
+
+/* ------------------------------------------------------------------------ boxes */
+/* Certified float boxes (boxes.c): each holds the exact point set it stands for. */
+int ck_slots_box(Kern *k, i64 base, const i64 *idx, i64 n, double margin, double *box);
+int ck_box_side(const Kern *k, i64 s, const double *box);
+int ck_insert_rejects(Kern *k, i64 p, const Poly *y);
 
 /* ------------------------------------------------------------------------ cells */
 int ck_initial(Kern *k, const i64 *faces, const i64 *sides, int sigma);

@@ -236,7 +236,9 @@ PyDoc_STRVAR(refine_batch_doc,
 "\n"
 "Refine the tetrahedra of a batch. The plane table: scaled float rows P (n, 4), whether the\n"
 "filter may use them F, the sign of the dropped normal component PS, double-double rows D\n"
-"(n, 8); the polygons' points Q (W > 0) and G; the filter's bound BND; exact(kind, args),\n"
+"(n, 8); the polygons' points Q (W > 0) and G; the filter's bound BND (rel, abs, and\n"
+"optionally two margins added to the certified boxes' radii: refinement, facets; 0 when\n"
+"absent); exact(kind, args),\n"
 "called with global plane ids for every sign the filter cannot certify. Per polygon: its\n"
 "plane and orientation, whether an edge has no splitting plane, and as CSR ranges its\n"
 "splitting edge planes (-1: none) and orientations, prism planes and orientations, points.\n"
@@ -273,6 +275,8 @@ static PyObject *py_refine_batch(PyObject *self, PyObject *args)
     const double *bnd = B[B_BND].b.buf;
     Table T = {B[B_P].b.buf, B[B_F].b.buf, B[B_PS].b.buf, B[B_D].b.buf, (i64)B[B_F].b.len,
                B[B_Q].b.buf, B[B_G].b.buf, (i64)B[B_G].b.len, bnd[0], bnd[1], cb};
+    if (B[B_BND].b.len >= 4 * 8)
+        T.box_m[0] = bnd[2], T.box_m[1] = bnd[3];
     const i64 *ppl = B[B_PPL].b.buf;
     Polys Y = {ppl, B[B_POR].b.buf, B[B_EPT].b.buf, B[B_EID].b.buf, B[B_EOR].b.buf,
                B[B_RPT].b.buf, B[B_RID].b.buf, B[B_ROR].b.buf, B[B_TPT].b.buf, B[B_TPS].b.buf,

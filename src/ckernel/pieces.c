@@ -371,6 +371,8 @@ int ck_insert(Kern *k, i64 p, const Poly *y, ivec *out)
                 return 0;
         }
     }
+    if (ck_insert_rejects(k, p, y))
+        return 0;
     i64 a0 = PRK(p, 0), a1 = PRK(p, 1);
     i64 *sg = malloc(sizeof(i64) * (size_t)(a1 - a0 + 1));
     if (sg == NULL) {
