@@ -24,21 +24,30 @@
 
 static const double U = 0x1p-53;
 
+/* Record i (7 doubles: state 0 unknown, 1 box, 2 none; lo[3], hi[3]) of a cache that grows
+ * with zeroed (unknown) records; NULL when out of memory (then: no box). */
+static double *record(double **cache, i64 *cap, i64 i)
+{
+    if (7 * (i + 1) > *cap) {
+        i64 old = *cap, c = old > 0 ? old : 7 * 64;
+        while (c < 7 * (i + 1))
+            c *= 2;
+        double *nb = realloc(*cache, sizeof(double) * (size_t)c);
+        if (nb == NULL)
+            return NULL;
+        memset(nb + old, 0, sizeof(double) * (size_t)(c - old));
+        *cache = nb;
+        *cap = c;
+    }
+    return *cache + 7 * i;
+}
+
 /* The box of vertex v (lo[3], hi[3]), or NULL when it has none. */
 static const double *vertex_box(Kern *k, i64 v)
 {
-    if (7 * (v + 1) > k->cap_vb) {
-        i64 old = k->cap_vb, cap = old > 0 ? old : 7 * 64;
-        while (cap < 7 * (v + 1))
-            cap *= 2;
-        double *nb = realloc(k->VB, sizeof(double) * (size_t)cap);
-        if (nb == NULL)
-            return NULL;               /* no box: the exact path decides */
-        memset(nb + old, 0, sizeof(double) * (size_t)(cap - old));
-        k->VB = nb;
-        k->cap_vb = cap;
-    }
-    double *b = k->VB + 7 * v;
+    double *b = record(&k->VB, &k->cap_vb, v);
+    if (b == NULL)
+        return NULL;
     if (b[0] == 1.0)
         return b + 1;
     if (b[0] == 2.0)
@@ -88,6 +97,22 @@ int ck_slots_box(Kern *k, i64 base, const i64 *idx, i64 n, double margin, double
     return n > 0;
 }
 
+/* The box of piece p grown by margin (pieces are immutable records: cached); 1, or 0 when it
+ * has none. */
+static int piece_box(Kern *k, i64 p, double margin, double *box)
+{
+    double *b = record(&k->PB, &k->cap_pb, p);
+    if (b == NULL)
+        return 0;
+    if (b[0] == 0.0)
+        b[0] = ck_slots_box(k, PRK(p, 0), NULL, PRK(p, 1) - PRK(p, 0), 0.0, b + 1) ? 1.0 : 2.0;
+    if (b[0] != 1.0)
+        return 0;
+    for (int i = 0; i < 3; i++)
+        box[i] = b[1 + i] - margin, box[3 + i] = b[4 + i] + margin;
+    return 1;
+}
+
 /* Sign of local plane s over the whole box when certified (+1, -1), else 0. */
 int ck_box_side(const Kern *k, i64 s, const double *box)
 {
@@ -119,7 +144,7 @@ int ck_box_side(const Kern *k, i64 s, const double *box)
 int ck_insert_rejects(Kern *k, i64 p, const Poly *y)
 {
     double box[6];
-    if (!ck_slots_box(k, PRK(p, 0), NULL, PRK(p, 1) - PRK(p, 0), k->T->box_m[0], box))
+    if (!piece_box(k, p, k->T->box_m[0], box))
         return 0;
     if (ck_box_side(k, y->t, box) != 0)
         return 1;

@@ -84,6 +84,7 @@ typedef struct {
     i64 *PR;  i64 npc, cap_p;             /* 6 per piece: slots, facets, input index, root */
     double *VB; i64 cap_vb;               /* 7 per vertex: state (0 unknown, 1 box, 2 none),
                                            * then a certified box lo[3], hi[3] (boxes.c) */
+    double *PB; i64 cap_pb;               /* 7 per piece: the same, of its vertices */
 } Kern;
 
 /* ------------------------------------------------------------------------ memory */

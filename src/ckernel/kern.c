@@ -71,8 +71,8 @@ void ck_free(Kern *k)
 {
     free(k->VT), free(k->SV), free(k->SB), free(k->FA), free(k->RG), free(k->PR);
     free(k->kn), free(k->pl), free(k->LP), free(k->LF), free(k->LPS), free(k->hmap);
-    free(k->VB);
-    k->VB = NULL, k->cap_vb = 0;
+    free(k->VB), free(k->PB);
+    k->VB = k->PB = NULL, k->cap_vb = k->cap_pb = 0;
     k->VT = k->SV = k->FA = k->RG = k->PR = k->pl = k->LPS = k->hmap = NULL;
     k->SB = NULL, k->kn = NULL, k->LP = NULL, k->LF = NULL;
 }

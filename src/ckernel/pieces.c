@@ -363,6 +363,8 @@ static int apart(Kern *k, i64 p, const i64 *sg, const Poly *y)
  * when touched, 0 when the polygon does not meet the piece in 2D, -1 on error. */
 int ck_insert(Kern *k, i64 p, const Poly *y, ivec *out)
 {
+    if (ck_insert_rejects(k, p, y))
+        return 0;
     for (i64 j = 0; j < y->ne; j++) {
         i64 e = y->eidx[j];
         if (e >= 0 && e != y->t) {
@@ -371,8 +373,6 @@ int ck_insert(Kern *k, i64 p, const Poly *y, ivec *out)
                 return 0;
         }
     }
-    if (ck_insert_rejects(k, p, y))
-        return 0;
     i64 a0 = PRK(p, 0), a1 = PRK(p, 1);
     i64 *sg = malloc(sizeof(i64) * (size_t)(a1 - a0 + 1));
     if (sg == NULL) {
