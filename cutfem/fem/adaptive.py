@@ -13,8 +13,9 @@ the first level does, so the cut geometry never depends on the refinement histor
 Refinement: :func:`cutfem.refine.bisect` for a tetrahedral background (marked tetrahedra
 bisected ``bisections`` times, 3 = one halving), :meth:`cutfem.refine.LayeredMesh.refined` for
 a layered one (one red refinement of the triangles under the marked tetrahedra = one halving in
-the plane), followed with ``min_dihedral`` by :meth:`cutfem.refine.LayeredMesh.bounded` (layers
-halved where the in-plane refinement made needles below that angle).
+the plane), followed with ``min_dihedral`` by its ``bounded`` (:class:`cutfem.refine.LayeredMesh`:
+layers halved through the whole mesh where the in-plane refinement made needles below that
+angle; :class:`cutfem.refine.LocalLayeredMesh`: z-steps halved only in the needles' columns).
 
 Example
 -------
@@ -42,6 +43,7 @@ from ..cutting.embedded import EmbeddedMesh
 from ..errors import CutfemError
 from ..refine import (
     LayeredMesh,
+    LocalLayeredMesh,
     bisect,
     front_segments,
     mesh_min_dihedral,
@@ -154,7 +156,7 @@ def solve_adaptive(background: skfem.MeshTet | LayeredMesh, surfaces: Sequence,
 
     Parameters
     ----------
-    background : skfem.MeshTet or LayeredMesh
+    background : skfem.MeshTet, LayeredMesh or LocalLayeredMesh
         The first embedding mesh.
     surfaces : sequence of (points, triangles)
         Cut, in this order, into every level's background (``EmbeddedMesh.cut``).
@@ -178,9 +180,11 @@ def solve_adaptive(background: skfem.MeshTet | LayeredMesh, surfaces: Sequence,
         Bisections of a marked tetrahedron per level (tetrahedral background; 3 halve it).
     min_dihedral : float, optional
         Layered background: keep every tetrahedron's smallest dihedral angle at least this
-        many degrees (:meth:`cutfem.refine.LayeredMesh.bounded`: layers halved under needles,
-        flat prisms refined in the plane); the first mesh included. None: in-plane refinement
-        only, the layers are kept (needles form as the triangles shrink).
+        many degrees, the first mesh included (:meth:`cutfem.refine.LayeredMesh.bounded`:
+        layers halved under needles, through the whole cross-section;
+        :meth:`cutfem.refine.LocalLayeredMesh.bounded`: the z-steps halved only in the columns
+        of the needles, with a 2:1 transition; both refine flat prisms in the plane). None:
+        in-plane refinement only, the layers are kept (needles form as the triangles shrink).
     solve : dict or callable, optional
         Keyword arguments of :meth:`Problem.solve`, or ``solve(problem) -> dict`` of them.
     embed : callable, optional
@@ -200,7 +204,8 @@ def solve_adaptive(background: skfem.MeshTet | LayeredMesh, surfaces: Sequence,
     _check(strategy, fraction, max_levels, target_error, front_distance, bisections, max_dofs)
     if min_dihedral is not None and not 0 < min_dihedral < 45:
         raise CutfemError(f"adapt: min_dihedral must lie in (0, 45) degrees, got {min_dihedral}")
-    layered = background if isinstance(background, LayeredMesh) else None
+    layered = (background if isinstance(background, (LayeredMesh, LocalLayeredMesh))
+               else None)
     if layered is not None and min_dihedral is not None:
         layered = layered.bounded(min_dihedral)
     mesh = layered.mesh if layered is not None else background
