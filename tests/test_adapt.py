@@ -22,6 +22,7 @@ import cutfem
 from cutfem.fem import LinearElastic, Problem, doerfler, estimate_error, solve_adaptive
 from cutfem.refine import (
     LayeredMesh,
+    LocalLayeredMesh,
     bisect,
     front_segments,
     locate_in,
@@ -211,11 +212,16 @@ def test_fronts_of_the_dcb_crack():
 def _refine(refine, lay, marked):
     if refine == "bisect":
         return bisect(lay.mesh, marked, 3)[0]
+    if refine == "local":                           # twice in the plane: local z-steps
+        fine, anc = LocalLayeredMesh(lay.triangles, lay.z).refined(marked)
+        fine = fine.refined(np.flatnonzero(np.isin(anc, marked)))[0].bounded(12.0)
+        assert fine.levels.max() > 0 and fine.levels.min() == 0
+        return fine.mesh
     fine = lay.refined(marked)[0]
     return (fine.bounded(5.0) if refine == "bounded" else fine).mesh
 
 
-@pytest.mark.parametrize("refine", ["bisect", "layered", "bounded"])
+@pytest.mark.parametrize("refine", ["bisect", "layered", "bounded", "local"])
 def test_recut_after_refinement_is_exact(refine):
     lay = LayeredMesh.tensor(np.linspace(0, 100, 6), [0.0, 6.0, 13.0, 20.0], [0.0, 10.0])
     mesh = lay.mesh
@@ -232,7 +238,7 @@ def test_recut_after_refinement_is_exact(refine):
                                                               + 2 * 600, rel=1e-12)
 
 
-@pytest.mark.parametrize("refine", ["bisect", "layered", "bounded"])
+@pytest.mark.parametrize("refine", ["bisect", "layered", "bounded", "local"])
 def test_conditioning_bounds_on_refined_meshes(refine):
     """As tests/test_conditioning.py: element integration within 10x of the uncut mesh,
     fragment integration within 10/min_fraction."""

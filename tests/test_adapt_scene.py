@@ -20,7 +20,7 @@ import pytest
 import cutfem
 from cutfem.cli import main
 from cutfem.fem import LinearElastic, Problem, estimate_error, solve_adaptive
-from cutfem.refine import LayeredMesh
+from cutfem.refine import LayeredMesh, LocalLayeredMesh
 from cutfem.scene import Scene, validate_scene_dict
 
 CRACK = [[40.0, 10.0, -5.0], [105.0, 10.0, -5.0], [105.0, 10.0, 15.0], [40.0, 10.0, 15.0]]
@@ -78,19 +78,25 @@ def test_adapt_scene_equals_the_python_run(tmp_path):
     np.testing.assert_allclose(s["probes"]["tip"]["displacement"], tip, rtol=1e-10)
 
 
-def test_adapt_scene_default_is_bounded_layers(tmp_path):
-    """A box mesh's default refinement keeps the scene's angle bound on every level and equals
-    the Python run with that bound; a mesh file defaults to bisection."""
-    spec = validate_scene_dict(dcb_scene({"max_levels": 2, "min_dihedral": 20.0}))
-    assert spec.adapt.refinement == "bounded-layers"
+@pytest.mark.parametrize("refinement", [None, "bounded-layers"])
+def test_adapt_scene_bounded_refinements(tmp_path, refinement):
+    """A box mesh's default refinement (local layers) and the bounded layers keep the scene's
+    angle bound on every level and equal the Python run with that bound and that mesh class; a
+    mesh file defaults to bisection."""
+    adapt = {"max_levels": 2, "min_dihedral": 20.0}
+    if refinement is not None:
+        adapt["refinement"] = refinement
+    spec = validate_scene_dict(dcb_scene(adapt))
+    assert spec.adapt.refinement == (refinement or "local-layers")
     res = Scene(spec).run(None, progress="quiet")
     lv = res.summary["adapt"]["levels"]
     assert len(lv) == 3 and min(x["min_dihedral"] for x in lv) >= 20.0
 
     crack = (np.array(CRACK), np.array([[0, 1, 2], [0, 2, 3]]))
-    plain = solve_adaptive(LayeredMesh.box((100, 20, 10), (10, 2, 1)), [crack], build_dcb,
+    cls = LocalLayeredMesh if refinement is None else LayeredMesh
+    plain = solve_adaptive(cls.box((100, 20, 10), (10, 2, 1)), [crack], build_dcb,
                            max_levels=2, solve={"solver": "direct"})
-    levels = solve_adaptive(LayeredMesh.box((100, 20, 10), (10, 2, 1)), [crack], build_dcb,
+    levels = solve_adaptive(cls.box((100, 20, 10), (10, 2, 1)), [crack], build_dcb,
                             max_levels=2, min_dihedral=20.0, solve={"solver": "direct"})
     assert [x.n_dofs for x in levels] == [x["dofs"] for x in lv]
     assert levels[-1].n_dofs > plain[-1].n_dofs and plain[-1].min_dihedral < 20.0
@@ -124,6 +130,8 @@ def test_estimate_only_on_demand(tmp_path):
     ({"adapt": {}, "time": {"dt": 0.1, "t_end": 1.0}}, "adapt"),
     ({"adapt": {"refinement": "layers"}, "mesh": {"file": "m.vtu"}}, "adapt.refinement"),
     ({"adapt": {"refinement": "bounded-layers"}, "mesh": {"file": "m.vtu"}},
+     "adapt.refinement"),
+    ({"adapt": {"refinement": "local-layers"}, "mesh": {"file": "m.vtu"}},
      "adapt.refinement"),
     ({"adapt": {"min_dihedral": 0.0}}, "adapt.min_dihedral"),
     ({"adapt": {"min_dihedral": 45.0}}, "adapt.min_dihedral"),

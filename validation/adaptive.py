@@ -47,7 +47,7 @@ import cutfem
 from cutfem.fem import solve_adaptive
 from cutfem.fem.estimate import estimate_error
 from cutfem.mesh_input import make_tet_mesh
-from cutfem.refine import LayeredMesh, mesh_min_dihedral
+from cutfem.refine import LayeredMesh, LocalLayeredMesh, mesh_min_dihedral
 
 from .cases import _common as c
 from .cases import dcb, edge_crack
@@ -62,12 +62,13 @@ TARGETS = (0.01, 0.005)
 
 UNIFORM = "uniform P2"
 EST = "adaptive, estimator"
+EST_LOCAL = "adaptive, estimator (local layers)"
 FRONTS = "adaptive, fronts"
 IN_PLANE = "adaptive, in-plane only (needles)"
 EST3D = "adaptive 3D bisection, estimator"
 CONF = "conforming TetGen, uniform"
 CONF_EST = "conforming TetGen + estimator"
-ROUTES = (UNIFORM, EST, FRONTS, IN_PLANE, EST3D, CONF, CONF_EST)
+ROUTES = (UNIFORM, EST, EST_LOCAL, FRONTS, IN_PLANE, EST3D, CONF, CONF_EST)
 
 
 @dataclass
@@ -213,7 +214,7 @@ def run_adaptive(study: CrackStudy, route: str, max_levels: int,
     returning True."""
     case, mod = study.case, study.case.module
     t0 = time.perf_counter()
-    layered = LayeredMesh.tensor(*case.layered)
+    layered = (LocalLayeredMesh if route == EST_LOCAL else LayeredMesh).tensor(*case.layered)
     background = layered.mesh if route == EST3D else layered
     start = time.perf_counter() - t0
     solve_adaptive(background, [mod.CUT], lambda emb: build(case, emb),
@@ -221,7 +222,7 @@ def run_adaptive(study: CrackStudy, route: str, max_levels: int,
                    front_distance=0.5, max_levels=max_levels,
                    max_dofs=BOUNDED_MAX_DOFS if route in (EST, FRONTS) else MAX_DOFS,
                    bisections=3, solve=solver_options,
-                   min_dihedral=case.min_dihedral if route in (EST, FRONTS) else None,
+                   min_dihedral=case.min_dihedral if route in (EST, EST_LOCAL, FRONTS) else None,
                    on_level=level_recorder(study, route, start, then=on_level))
 
 
@@ -294,6 +295,7 @@ def run_study(case: CrackCase, quick: bool = False, routes: tuple = ROUTES,
     runners = {
         UNIFORM: lambda: run_uniform(study, quick),
         EST: lambda: run_adaptive(study, EST, 3 if quick else 9),
+        EST_LOCAL: lambda: run_adaptive(study, EST_LOCAL, 3 if quick else 12),
         FRONTS: lambda: run_adaptive(study, FRONTS, 9),
         IN_PLANE: lambda: run_adaptive(study, IN_PLANE, 9),
         EST3D: lambda: run_adaptive(study, EST3D, 4),
@@ -376,6 +378,7 @@ def level_rows(study: CrackStudy) -> list[list[str]]:
 
 # ---------------------------------------------------------------------------- plots
 STYLE = {UNIFORM: ("#d62728", "s", "-"), EST: ("#2ca02c", "o", "-"),
+         EST_LOCAL: ("#1f77b4", "*", "-"),
          FRONTS: ("#17becf", "^", "--"), IN_PLANE: ("#bcbd22", "x", ":"),
          EST3D: ("#9467bd", "D", "-"),
          CONF: ("#7f7f7f", "v", "-"), CONF_EST: ("#8c564b", "P", "--")}

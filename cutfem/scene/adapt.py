@@ -8,9 +8,12 @@ scratch at every level; the last level's solution is the run's result.
 from __future__ import annotations
 
 from ..fem import solve_adaptive
-from ..refine import LayeredMesh
+from ..refine import LayeredMesh, LocalLayeredMesh
 from .build import cut_surface
 from .specs import SceneSpec
+
+#: the refinements that keep ``min_dihedral``
+BOUNDED = ("local-layers", "bounded-layers")
 
 
 def run_levels(spec: SceneSpec, mesh, bounds, embed, build) -> tuple[list, list[dict]]:
@@ -22,7 +25,7 @@ def run_levels(spec: SceneSpec, mesh, bounds, embed, build) -> tuple[list, list[
         adaptive_background(spec, mesh), surfaces, build, embed=embed, strategy=a.strategy,
         fraction=a.fraction, max_levels=a.max_levels, target_error=a.target_error,
         front_distance=a.front_distance, bisections=a.bisections,
-        min_dihedral=a.min_dihedral if a.refinement == "bounded-layers" else None,
+        min_dihedral=a.min_dihedral if a.refinement in BOUNDED else None,
         solve=solve_options(spec),
         on_level=lambda lev: records.append(level_record(lev)))
     return levels, records
@@ -30,13 +33,16 @@ def run_levels(spec: SceneSpec, mesh, bounds, embed, build) -> tuple[list, list[
 
 def adaptive_background(spec: SceneSpec, mesh):
     """The first embedding mesh: the ``[mesh]`` itself (``refinement = "bisect"``), or for
-    ``"layers"`` and ``"bounded-layers"`` the box's cells as a layered mesh (squares cut by a
-    diagonal, one layer per cell in z), refined in the x-y plane (``"bounded-layers"``: its
-    layers halved wherever a tetrahedron's smallest dihedral angle would drop below
-    ``min_dihedral``)."""
-    if spec.adapt.refinement in ("layers", "bounded-layers"):
+    the layered refinements the box's cells as a layered mesh (squares cut by a diagonal, one
+    layer per cell in z), refined in the x-y plane: ``"layers"`` keeps the layers,
+    ``"bounded-layers"`` halves whole layers wherever a tetrahedron's smallest dihedral angle
+    would drop below ``min_dihedral``, ``"local-layers"`` (a
+    :class:`~cutfem.refine.LocalLayeredMesh`) halves the z-steps only in those columns."""
+    r = spec.adapt.refinement
+    if r in ("layers", "bounded-layers", "local-layers"):
         b = spec.mesh.box
-        return LayeredMesh.box(b.size, b.cells, b.origin)
+        return (LocalLayeredMesh if r == "local-layers" else LayeredMesh).box(
+            b.size, b.cells, b.origin)
     return mesh
 
 
@@ -58,4 +64,4 @@ def level_record(lev) -> dict:
             "seconds": {k: float(v) for k, v in lev.times.items()}}
 
 
-__all__ = ["adaptive_background", "level_record", "run_levels", "solve_options"]
+__all__ = ["BOUNDED", "adaptive_background", "level_record", "run_levels", "solve_options"]

@@ -194,7 +194,7 @@ def _finish_scene(v: dict, path: str, ctx: Context) -> dict:
                       "combined with [fracture] (cracks that the run makes)")
         if adapt.refinement is None:
             adapt = v["adapt"] = dataclasses.replace(
-                adapt, refinement="bisect" if v["mesh"].box is None else "bounded-layers")
+                adapt, refinement="bisect" if v["mesh"].box is None else "local-layers")
         if adapt.refinement != "bisect" and v["mesh"].box is None:
             ctx.error("adapt.refinement", f"\"{adapt.refinement}\" refines a [mesh] box in "
                       "its x-y plane; a mesh file needs \"bisect\"")
@@ -393,7 +393,7 @@ OUTPUT = Table({
 }, cls=OutputSpec)
 
 #: ``[adapt] refinement`` values (cutfem.scene.adapt.adaptive_background)
-REFINEMENTS = ("bounded-layers", "layers", "bisect")
+REFINEMENTS = ("local-layers", "bounded-layers", "layers", "bisect")
 
 ADAPT = Table({
     "strategy": Key(String(("estimator", "fronts")), default="estimator",
@@ -405,12 +405,15 @@ ADAPT = Table({
     "front_distance": Key(_POSITIVE, default=1.0,
                           doc="fronts: refine within this many element sizes of a front"),
     "refinement": Key(String(REFINEMENTS),
-                      doc="\"bounded-layers\" (default for a [mesh] box): the box's layers "
-                          "refined in the x-y plane and halved where the angles need it; "
-                          "\"layers\": in the plane only (needles); \"bisect\" (default "
-                          "for a mesh file): tetrahedral bisection"),
+                      doc="\"local-layers\" (default for a [mesh] box): the box's layers "
+                          "refined in the x-y plane, their z-steps halved only in the "
+                          "columns where the angles need it; \"bounded-layers\": the same "
+                          "with whole layers halved; \"layers\": in the plane only "
+                          "(needles); \"bisect\" (default for a mesh file): tetrahedral "
+                          "bisection"),
     "min_dihedral": Key(Number(min=0.0, max=45.0, min_open=True, max_open=True), default=5.0,
-                        doc="bounded-layers: smallest dihedral angle kept (degrees)"),
+                        doc="local-layers, bounded-layers: smallest dihedral angle kept "
+                            "(degrees)"),
     "bisections": Key(Integer(min=1), default=3, doc="bisections per level (bisect)"),
 }, cls=AdaptSpec, finish=_finish_adapt)
 

@@ -276,7 +276,7 @@ class AdaptSpec:
     max_levels: int = 4
     target_error: float | None = None
     front_distance: float = 1.0
-    refinement: str | None = None      # None: "bounded-layers" for a [mesh] box, else "bisect"
+    refinement: str | None = None      # None: "local-layers" for a [mesh] box, else "bisect"
     bisections: int = 3
     min_dihedral: float = 5.0
 
