@@ -19,6 +19,10 @@ be carried to the new one:
   layered mesh of that size (:func:`min_dihedral` says by how much).
   :meth:`LayeredMesh.bounded` repairs that: it halves the layers under needles and refines the
   triangles of flat prisms until every tetrahedron has a given smallest dihedral angle.
+* :class:`LocalLayeredMesh` is the same with a number of z-steps per in-plane vertex (2:1
+  balanced between neighbours), tetrahedralized column by column by a sweep whose order is
+  global (conforming, no hanging nodes): its :meth:`LocalLayeredMesh.bounded` halves the
+  z-steps only in the columns of the needles, so that the thin steps stay near a crack front.
 
 :func:`front_segments` finds the fronts of cut surfaces (edges with one incident triangle,
 clipped to the mesh's bounding box) and :func:`distance_to_segments` measures the distance of

@@ -6,13 +6,16 @@ answer are timed in one run, each as a sequence of levels:
 
 * ``uniform``: the case's own P2 fragment sequence (box meshes, one cell through the width,
   virtual nodes);
-* ``adaptive, estimator`` / ``adaptive, fronts``: the same solver on a layered embedding mesh
-  refined in the plane (:class:`cutfem.refine.LayeredMesh`) by the Zienkiewicz-Zhu estimate
-  (Doerfler fraction 0.5) or towards the crack front, its layers halved wherever the in-plane
+* ``adaptive, estimator``: the same solver on a layered embedding mesh with local z-steps
+  (:class:`cutfem.refine.LocalLayeredMesh`) refined in the plane by the Zienkiewicz-Zhu
+  estimate (Doerfler fraction 0.5), its z-steps halved in the columns where the in-plane
   refinement would make a tetrahedron's smallest dihedral angle drop below the case's bound
   (``CrackCase.min_dihedral``: no lower than the finest uniform mesh's, so the adaptive meshes
   are never worse shaped than the uniform ones they are compared with), re-cut exactly at
   every level (:func:`cutfem.fem.solve_adaptive`);
+* ``adaptive, estimator (bounded layers)`` / ``adaptive, fronts``: the same with global layers
+  (:class:`cutfem.refine.LayeredMesh`, whole layers halved where the bound needs it), by the
+  estimate or towards the crack front;
 * ``adaptive, in-plane only``: the estimator route with the layers kept (one through the
   width): the fewest DOFs, but needles along z whose angles shrink with every level;
 * ``adaptive 3D, estimator``: the estimator with isotropic bisection of the tetrahedra
@@ -62,13 +65,13 @@ TARGETS = (0.01, 0.005)
 
 UNIFORM = "uniform P2"
 EST = "adaptive, estimator"
-EST_LOCAL = "adaptive, estimator (local layers)"
+EST_BOUNDED = "adaptive, estimator (bounded layers)"
 FRONTS = "adaptive, fronts"
 IN_PLANE = "adaptive, in-plane only (needles)"
 EST3D = "adaptive 3D bisection, estimator"
 CONF = "conforming TetGen, uniform"
 CONF_EST = "conforming TetGen + estimator"
-ROUTES = (UNIFORM, EST, EST_LOCAL, FRONTS, IN_PLANE, EST3D, CONF, CONF_EST)
+ROUTES = (UNIFORM, EST, EST_BOUNDED, FRONTS, IN_PLANE, EST3D, CONF, CONF_EST)
 
 
 @dataclass
@@ -202,27 +205,33 @@ def run_uniform(study: CrackStudy, quick: bool, levels=None) -> None:
 
 #: DOF budget of an adaptive route (it stops at the first level above)
 MAX_DOFS = 50_000
-#: ... of the bounded routes: their layers double with the in-plane size at the front, so a
-#: level past 0.5 % costs 3D factorizations of 50k DOFs and more (minutes, for the rate alone)
+#: ... of the routes with global bounded layers: their layers double with the in-plane size at
+#: the front, so a level past 0.5 % costs 3D factorizations of 50k DOFs and more (minutes, for
+#: the rate alone)
 BOUNDED_MAX_DOFS = 15_000
+
+
+#: the routes that keep the case's angle bound
+BOUNDED_ROUTES = (EST, EST_BOUNDED, FRONTS)
 
 
 def run_adaptive(study: CrackStudy, route: str, max_levels: int,
                  on_level: Callable | None = None) -> None:
-    """An adaptive virtual-node sequence (``EST``, ``FRONTS``, ``IN_PLANE`` or ``EST3D``);
+    """An adaptive virtual-node sequence (``EST``, ``EST_BOUNDED``, ``FRONTS``, ``IN_PLANE`` or
+    ``EST3D``);
     ``on_level`` (optional) sees each level after it is recorded and stops the route by
     returning True."""
     case, mod = study.case, study.case.module
     t0 = time.perf_counter()
-    layered = (LocalLayeredMesh if route == EST_LOCAL else LayeredMesh).tensor(*case.layered)
+    layered = (LocalLayeredMesh if route == EST else LayeredMesh).tensor(*case.layered)
     background = layered.mesh if route == EST3D else layered
     start = time.perf_counter() - t0
     solve_adaptive(background, [mod.CUT], lambda emb: build(case, emb),
                    strategy="fronts" if route == FRONTS else "estimator", fraction=0.5,
                    front_distance=0.5, max_levels=max_levels,
-                   max_dofs=BOUNDED_MAX_DOFS if route in (EST, FRONTS) else MAX_DOFS,
+                   max_dofs=BOUNDED_MAX_DOFS if route in (EST_BOUNDED, FRONTS) else MAX_DOFS,
                    bisections=3, solve=solver_options,
-                   min_dihedral=case.min_dihedral if route in (EST, EST_LOCAL, FRONTS) else None,
+                   min_dihedral=case.min_dihedral if route in BOUNDED_ROUTES else None,
                    on_level=level_recorder(study, route, start, then=on_level))
 
 
@@ -294,8 +303,8 @@ def run_study(case: CrackCase, quick: bool = False, routes: tuple = ROUTES,
         routes = tuple(r for r in routes if r in (UNIFORM, EST))
     runners = {
         UNIFORM: lambda: run_uniform(study, quick),
-        EST: lambda: run_adaptive(study, EST, 3 if quick else 9),
-        EST_LOCAL: lambda: run_adaptive(study, EST_LOCAL, 3 if quick else 12),
+        EST: lambda: run_adaptive(study, EST, 3 if quick else 14),
+        EST_BOUNDED: lambda: run_adaptive(study, EST_BOUNDED, 9),
         FRONTS: lambda: run_adaptive(study, FRONTS, 9),
         IN_PLANE: lambda: run_adaptive(study, IN_PLANE, 9),
         EST3D: lambda: run_adaptive(study, EST3D, 4),
@@ -378,7 +387,7 @@ def level_rows(study: CrackStudy) -> list[list[str]]:
 
 # ---------------------------------------------------------------------------- plots
 STYLE = {UNIFORM: ("#d62728", "s", "-"), EST: ("#2ca02c", "o", "-"),
-         EST_LOCAL: ("#1f77b4", "*", "-"),
+         EST_BOUNDED: ("#1f77b4", "*", "--"),
          FRONTS: ("#17becf", "^", "--"), IN_PLANE: ("#bcbd22", "x", ":"),
          EST3D: ("#9467bd", "D", "-"),
          CONF: ("#7f7f7f", "v", "-"), CONF_EST: ("#8c564b", "P", "--")}
@@ -431,9 +440,10 @@ def adaptive_section(out: str | Path, quick: bool) -> tuple[str, str]:
 
 _INTRO = ("Routes from the cut geometry to the answer for the crack cases, timed in one run: "
           "the uniform P2 sequence of the case, adaptive refinement of the embedding mesh "
-          "(estimator or fronts; in-plane refinement of a layered mesh with its layers halved "
-          "wherever a tetrahedron's smallest dihedral angle would drop below the case's bound, "
-          "which is no lower than the finest uniform mesh's; the same with the layers kept, "
+          "(estimator or fronts; in-plane refinement of a layered mesh with its z-steps halved "
+          "in the columns where a tetrahedron's smallest dihedral angle would drop below the "
+          "case's bound, which is no lower than the finest uniform mesh's; the same with whole "
+          "layers halved (bounded layers; the fronts route too); the same with the layers kept, "
           "which makes needles; or isotropic 3D bisection) re-cut exactly at every level, "
           "and conforming TetGen meshes with the "
           "crack as internal facets (uniform, or refined by the estimator). An adaptive "
