@@ -293,13 +293,14 @@ class LocalLayeredMesh:
     ``a < b < c`` and its three vertical lines) is swept from its bottom triangle upwards: the
     steps of the three lines are taken in the order of a global key that depends on the step
     alone (its mid-height in units of half the finest step, then the vertex index), and each
-    step of line ``v`` emits the tetrahedron (the current nodes of ``a``, ``b``, ``c``; the next
-    node of ``v``) and advances ``v``. Every tetrahedron has a vertical edge on one line and a
-    point on each other line, so its volume is (step length) x (triangle area) / 3 > 0. The
-    lateral strip between two lines is triangulated by the interleaving of their steps, which
-    is the restriction of the global order: both columns that share the strip agree, so the
-    mesh is conforming with no hanging nodes. With equal levels everywhere the sweep is the
-    split of :class:`LayeredMesh` (the same points and tetrahedra, in the same order).
+    step of line ``v`` emits the tetrahedron (the current nodes of ``a``, ``b``, ``c``, in the
+    order they were reached; the next node of ``v``) and advances ``v``. Every tetrahedron has
+    a vertical edge on one line and a point on each other line, so its volume is (step length)
+    x (triangle area) / 3 > 0. The lateral strip between two lines is triangulated by the
+    interleaving of their steps, which is the restriction of the global order: both columns
+    that share the strip agree, so the mesh is conforming with no hanging nodes. With equal
+    levels everywhere the sweep is the split of :class:`LayeredMesh` (the same points and
+    tetrahedra, in the same order).
 
     Parameters
     ----------
@@ -384,7 +385,8 @@ class LocalLayeredMesh:
         tri = np.unique(self.tet_triangle()[np.asarray(marked, dtype=np.int64)])
         if len(tri) == 0:
             return self, np.arange(self.mesh.t.shape[1])
-        out = LocalLayeredMesh(*_refined_section(self.triangles, tri, self.levels, self.z))
+        new_tri, levels = _refined_section(self.triangles, tri, self.levels)
+        out = LocalLayeredMesh(new_tri, self.z, levels)
         return out, locate_in(self.mesh, out.mesh.p[:, out.mesh.t].mean(axis=1).T)
 
     def bounded(self, min_angle: float, max_rounds: int = 24) -> LocalLayeredMesh:
@@ -409,8 +411,8 @@ class LocalLayeredMesh:
                                          corners.shape)
                 cur = cur.raised(corners.ravel(), target.ravel())
                 continue
-            cur = LocalLayeredMesh(*_refined_section(cur.triangles, np.unique(tri),
-                                                     cur.levels, cur.z))
+            new_tri, levels = _refined_section(cur.triangles, np.unique(tri), cur.levels)
+            cur = LocalLayeredMesh(new_tri, cur.z, levels)
         return cur
 
 
@@ -427,9 +429,9 @@ def balanced_levels(triangles: skfem.MeshTri, levels: np.ndarray) -> np.ndarray:
             return lv
 
 
-def _refined_section(triangles: skfem.MeshTri, tri: np.ndarray, levels: np.ndarray,
-                     z: np.ndarray) -> tuple[skfem.MeshTri, np.ndarray, np.ndarray]:
-    """``(new triangles, z, new levels)``: red-green-blue refinement of the triangles ``tri``;
+def _refined_section(triangles: skfem.MeshTri, tri: np.ndarray,
+                     levels: np.ndarray) -> tuple[skfem.MeshTri, np.ndarray]:
+    """``(new triangles, new levels)``: red-green-blue refinement of the triangles ``tri``;
     the old vertices keep their numbers (scikit-fem appends the new ones), a new vertex is an
     edge midpoint and gets the larger level of that edge's ends."""
     from scipy.spatial import cKDTree
@@ -448,7 +450,7 @@ def _refined_section(triangles: skfem.MeshTri, tri: np.ndarray, levels: np.ndarr
     if np.any(dist > 1e-9 * scale):
         raise MeshError("in-plane refinement made a vertex that is no edge midpoint")
     lv = np.concatenate([levels, np.maximum(levels[edges[0, e]], levels[edges[1, e]])])
-    return new, z, lv
+    return new, lv
 
 
 def _column_sweep(p2: np.ndarray, tris: np.ndarray, z: np.ndarray, levels: np.ndarray):

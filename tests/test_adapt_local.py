@@ -211,3 +211,11 @@ def test_adaptive_dcb_with_local_layers():
     assert len(np.unique(levels[-1].background.p[2, far])) == 2
     err, eff = zip(*out, strict=True)
     assert np.all(np.diff(err) < 0) and all(0.5 <= e <= 2.0 for e in eff)
+
+
+def test_local_layers_input_errors():
+    tri = LayeredMesh.box((1.0, 1.0, 1.0), (1, 1, 1)).triangles
+    for z, levels in (([0.0, 0.0], None), ([1.0], None), ([0.0, 1.0], [0, 0, 0]),
+                      ([0.0, 1.0], [0, -1, 0, 0])):
+        with pytest.raises(cutfem.MeshError, match="local layered mesh"):
+            LocalLayeredMesh(tri, z, levels)
