@@ -147,6 +147,47 @@ def test_box_rejections_give_the_reference_answers_on_a_touching_cut(monkeypatch
     assert fast == ref
 
 
+def _sphere_carve():
+    import pyvista as pv
+
+    s = pv.Sphere(radius=0.37, center=(0.5013, 0.4987, 0.5021), theta_resolution=12,
+                  phi_resolution=12).triangulate().clean()
+    soup = (np.asarray(s.points, float), s.faces.reshape(-1, 4)[:, 1:].astype(np.int64))
+    return cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (3, 3, 3), "bcc")).carve(soup)
+
+
+@pytest.mark.parametrize("make", [_sphere_carve, _carve], ids=["sphere", "octahedron"])
+def test_zeros_by_construction_give_the_same_answers(make, monkeypatch):
+    # a closed soup asks for the sign of a plane at a vertex it was built through, and of
+    # determinants of four planes through one vertex or three through one edge: 0 by how the
+    # planes were made. With those decided without arithmetic the answers are those of the
+    # reference path (check mode compares every refinement) and of the callback deciding them
+    counts, got = {}, {}
+    for on in (True, False):
+        monkeypatch.setattr(compiled, "_BY_CONSTRUCTION", on)
+        filters.reset_stats()
+        got[on] = answers(make())
+        counts[on] = filters.stats()
+    assert got[True] == got[False]
+    assert counts[True]["by_construction"] > 0 and counts[False]["by_construction"] == 0
+    assert counts[True]["exact"] < counts[False]["exact"]
+
+
+def test_broken_incidences_are_caught(monkeypatch):
+    # incidences that claim every plane of the batch passes through every polygon vertex: signs
+    # that are not 0 read as 0, and the check finds the pieces differ from the reference's
+    def everywhere(self):
+        planes = sorted({p for p, _ in self.on})
+        n = len(self.points)
+        ptr = np.zeros(max(planes) + 2, dtype=np.int64)
+        ptr[np.array(planes) + 1] = n
+        return np.cumsum(ptr), np.tile(np.arange(n, dtype=np.int64), len(planes))
+
+    monkeypatch.setattr(compiled._Polygons, "incidences", everywhere)
+    with pytest.raises(KernelMismatch):
+        _sphere_carve()
+
+
 @pytest.mark.parametrize("kind", ["6tet", "bcc"])
 def test_face_planes_of_many_tetrahedra_match_one_at_a_time(kind):
     # the vectorised sides (key orientation x permutation parity x tetrahedron orientation)

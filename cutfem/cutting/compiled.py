@@ -61,6 +61,11 @@ _FACE_BOUNDS = np.array([filters.REL_BOUND, filters.ABS_BOUND])
 #: facets); 0: the certified boxes. Tests make them negative to see a box too small caught.
 _BOX_MARGINS = np.array([0.0, 0.0])
 
+#: Decide the signs that the planes' construction makes 0 (a determinant of four planes built
+#: through one soup vertex, a plane at a vertex it was built through) without the exact
+#: callback. False: every such sign goes to the callback (tests compare the two).
+_BY_CONSTRUCTION = True
+
 
 @lru_cache(maxsize=1 << 16)
 def _oriented(plane: tuple) -> tuple[tuple, int]:
@@ -79,6 +84,7 @@ class _Polygons:
         self.point_index: dict = {}
         self.plane, self.orient, self.loose = [], [], []
         self.edges, self.prism, self.pts = [], [], []
+        self.on: list[tuple[int, int]] = []        # (plane id, point) built through it
 
     def __call__(self, tri) -> int:
         i = self.index.get(id(tri))
@@ -100,7 +106,30 @@ class _Polygons:
                 self.points.append(h)
             pts.append(k)
         self.pts.append(pts)
+        self._record_incidences(i)
         return i
+
+    def _record_incidences(self, i: int) -> None:
+        """The points polygon ``i``'s planes were built through: its plane through every
+        vertex, its edge and prism planes through their edge's two ends
+        (:func:`cutfem.cutting.triangle.make_cut_polygon`)."""
+        pts, n = self.pts[i], len(self.pts[i])
+        self.on.extend((self.plane[i], q) for q in pts)
+        for k in range(n):
+            ends = (pts[k], pts[(k + 1) % n])
+            for plane in (self.edges[i][k][0], self.prism[i][k][0]):
+                if plane >= 0:
+                    self.on.extend((plane, q) for q in ends)
+
+    def incidences(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(inc_ptr, inc_pts)``: CSR over plane ids of the sorted points each plane was
+        built through (the kernel decides signs these make 0 without arithmetic)."""
+        if not self.on:
+            return np.zeros(1, np.int64), np.zeros(0, np.int64)
+        pairs = np.unique(np.array(self.on, dtype=np.int64), axis=0)
+        ptr = np.zeros(int(pairs[-1, 0]) + 2, dtype=np.int64)
+        np.add.at(ptr, pairs[:, 0] + 1, 1)
+        return np.cumsum(ptr), np.ascontiguousarray(pairs[:, 1])
 
     def arrays(self) -> tuple:
         i64 = np.int64
@@ -166,11 +195,13 @@ def refine_batch(top, states, tets: list[int], insertions: dict) -> dict[int, Te
         return table.exact_sign(kind, args, points)
 
     bounds = np.concatenate([_BOUNDS, _BOX_MARGINS])
-    results, n_filtered, _ = ckernel().refine_batch(
+    inc_ptr, inc_pts = polys.incidences() if _BY_CONSTRUCTION else (np.zeros(1, np.int64),) * 2
+    results, n_filtered, _, n_zero = ckernel().refine_batch(
         P, F, PS, D, Q, G.view(np.uint8), bounds, exact, *polys.arrays(), blobs, faces,
         sides, sigma, ins_ptr, np.array(ins_poly, np.int64), np.array(ins_cell, np.int64),
-        mat_ptr, np.array(mat, np.uint8))
+        mat_ptr, np.array(mat, np.uint8), inc_ptr, inc_pts)
     filters.add_filtered(n_filtered)
+    filters.add_by_construction(n_zero)
     out = {}
     for t, got, material in zip(tets, results, old, strict=True):
         if got is None:

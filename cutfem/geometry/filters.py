@@ -42,7 +42,7 @@ ABS_BOUND = 2.0 ** -1000
 #: Scaled entries below this (but nonzero) make a row unfilterable.
 TINY_ENTRY = 2.0 ** -900
 
-_STATS = np.zeros(2, dtype=np.int64)          # [decided in float, decided exactly]
+_STATS = np.zeros(3, dtype=np.int64)   # [in float, exactly, 0 by construction (no arithmetic)]
 
 
 @lru_cache(maxsize=1 << 18)
@@ -119,15 +119,24 @@ def add_filtered(n: int) -> None:
     _STATS[0] += n
 
 
+def add_by_construction(n: int) -> None:
+    """Count ``n`` signs known to be 0 from how their planes were built (a determinant of
+    planes built through one point; a plane at a point it was built through)."""
+    _STATS[2] += n
+
+
 def stats() -> dict:
-    """Signs decided so far: in float, exactly, and the exact fraction."""
-    f, e = int(_STATS[0]), int(_STATS[1])
-    return {"filtered": f, "exact": e, "exact_fraction": e / (f + e) if f + e else 0.0}
+    """Signs decided so far: in float, exactly (integer arithmetic), 0 by construction, and
+    the fraction decided exactly (``exact`` over all three)."""
+    f, e, z = (int(v) for v in _STATS)
+    total = f + e + z
+    return {"filtered": f, "exact": e, "by_construction": z,
+            "exact_fraction": e / total if total else 0.0}
 
 
 def reset_stats() -> None:
     _STATS[:] = 0
 
 
-__all__ = ["ABS_BOUND", "REL_BOUND", "count_exact", "det3", "exact_sign", "float_row",
-           "float_rows", "meet", "reset_stats", "stats"]
+__all__ = ["ABS_BOUND", "REL_BOUND", "add_by_construction", "count_exact", "det3", "exact_sign",
+           "float_row", "float_rows", "meet", "reset_stats", "stats"]

@@ -56,6 +56,12 @@ typedef struct {
     PyObject *cb;      /* exact(kind, args) -> sign, with global plane ids */
     double box_m[2];   /* added to the certified box radii (refinement, facets): 0; tests
                         * make them negative to check that a box too small is caught */
+    /* Incidences by construction: for global plane g < ni, IX[IP[g]:IP[g+1]] are the batch
+     * points (sorted) that g was built through. Planes sharing such a point meet there
+     * exactly, so a determinant of four of them, or one of them at that point, is 0 with no
+     * arithmetic (closed soups ask this for every shared vertex). ni = 0: none known. */
+    const i64 *IP, *IX;
+    i64 ni;
 } Table;
 
 /* One task: the refinement of one tetrahedron's pieces. */
@@ -64,7 +70,8 @@ typedef struct {
     int threaded;      /* take the GIL around the callback */
     int err;           /* an error is pending: unwind */
     PyObject *exc[3];  /* the error, fetched when it happened in a worker thread */
-    i64 n_filtered, n_exact;
+    i64 n_filtered, n_exact, n_zero;   /* signs: by the filter, by the callback, 0 by
+                                         * construction */
     known_t *kn;
     i64 kn_cap, kn_n;
     /* local planes: global ids, gathered rows, and the map back */

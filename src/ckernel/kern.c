@@ -250,12 +250,75 @@ int ck_exact_args(Kern *k, PyObject *args)
     return call_exact(k, Q_CENTROID, args);
 }
 
-/* A sign the filter left open (local planes; for Q_DOT, b is a point of the batch):
- * remembered, or computed exactly by the callback. */
+static int in_sorted(const i64 *x, i64 n, i64 v)
+{
+    i64 lo = 0, hi = n;
+    while (lo < hi) {
+        i64 mid = lo + (hi - lo) / 2;
+        if (x[mid] < v)
+            lo = mid + 1;
+        else
+            hi = mid;
+    }
+    return lo < n && x[lo] == v;
+}
+
+/* How many points the planes g[i] (i in mask) were all built through, counting to 2 at most. */
+static int common_points(const Table *T, const i64 *g, int mask)
+{
+    int first = -1, found = 0;
+    for (int i = 0; i < 4; i++)
+        if ((mask >> i) & 1 && (first < 0 || T->IP[g[i] + 1] - T->IP[g[i]]
+                                              < T->IP[g[first] + 1] - T->IP[g[first]]))
+            first = i;
+    for (i64 j = T->IP[g[first]]; j < T->IP[g[first] + 1] && found < 2; j++) {
+        int all = 1;
+        for (int i = 0; i < 4 && all; i++)
+            if ((mask >> i) & 1 && i != first)
+                all = in_sorted(T->IX + T->IP[g[i]], T->IP[g[i] + 1] - T->IP[g[i]], T->IX[j]);
+        found += all;
+    }
+    return found;
+}
+
+/* Is the sign 0 by construction? Q_DOT: plane a was built through point b. Q_DET4: the four
+ * planes were built through one point (a null vector of their matrix), or three of them
+ * through two distinct points, i.e. a line L (then the four meet where L meets the fourth, at
+ * infinity if parallel: the direction of L is a null vector). */
+static int zero_by_construction(const Kern *k, i64 kind, i64 a, i64 b, i64 c, i64 d)
+{
+    const Table *T = k->T;
+    if (T->ni == 0 || (kind != Q_DOT && kind != Q_DET4))
+        return 0;
+    if (kind == Q_DOT) {
+        i64 g = k->pl[a];
+        return g < T->ni && in_sorted(T->IX + T->IP[g], T->IP[g + 1] - T->IP[g], b);
+    }
+    i64 g[4] = {k->pl[a], k->pl[b], k->pl[c], k->pl[d]};
+    int known = 0;                         /* planes with incidences */
+    for (int i = 0; i < 4; i++)
+        if (g[i] < T->ni && T->IP[g[i] + 1] > T->IP[g[i]])
+            known |= 1 << i;
+    if (known == 15 && common_points(T, g, 15) >= 1)
+        return 1;
+    for (int skip = 0; skip < 4; skip++) {
+        int three = 15 & ~(1 << skip);
+        if ((known & three) == three && common_points(T, g, three) >= 2)
+            return 1;
+    }
+    return 0;
+}
+
+/* A sign the filter left open (local planes; for Q_DOT, b is a point of the batch): zero by
+ * construction, remembered, or computed exactly by the callback. */
 int ck_exact(Kern *k, i64 kind, i64 a, i64 b, i64 c, i64 d)
 {
     if (k->err)
         return 0;
+    if (zero_by_construction(k, kind, a, b, c, d)) {
+        k->n_zero++;
+        return 0;
+    }
     i64 key[5] = {kind, a, b, c, d};
     if (k->kn_cap) {
         u64 m = (u64)k->kn_cap - 1, h = hash5(key) & m;

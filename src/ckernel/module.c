@@ -60,7 +60,7 @@ typedef struct {
     i64 *origin;
     double *vol;
     i64 ncell;
-    i64 n_filtered, n_exact;
+    i64 n_filtered, n_exact, n_zero;
     int err;
     PyObject *exc[3];
 } Task;
@@ -197,6 +197,7 @@ static int refine_task(const Table *T, const Polys *Y, Task *t, int threaded)
 done:
     t->n_filtered = k->n_filtered;
     t->n_exact = k->n_exact;
+    t->n_zero = k->n_zero;
     if (rc < 0 || k->err) {
         rc = -1;
         t->err = 1;
@@ -232,7 +233,7 @@ static const Py_ssize_t B_ITEM[NB] = {
 PyDoc_STRVAR(refine_batch_doc,
 "refine_batch(P, F, PS, D, Q, G, BND, exact, poly_plane, poly_orient, poly_loose, e_ptr,\n"
 "             e_idx, e_ori, r_ptr, r_idx, r_ori, t_ptr, t_pts, states, faces, sides, sigma,\n"
-"             ins_ptr, ins_poly, ins_cell, mat_ptr, mat)\n"
+"             ins_ptr, ins_poly, ins_cell, mat_ptr, mat[, inc_ptr, inc_pts])\n"
 "\n"
 "Refine the tetrahedra of a batch. The plane table: scaled float rows P (n, 4), whether the\n"
 "filter may use them F, the sign of the dropped normal component PS, double-double rows D\n"
@@ -244,23 +245,28 @@ PyDoc_STRVAR(refine_batch_doc,
 "splitting edge planes (-1: none) and orientations, prism planes and orientations, points.\n"
 "Per task: its flat state (bytes) or None (the uncut tetrahedron with face planes faces[t],\n"
 "inside sides[t] and orientation sigma[t]), its insertions (polygon, cell) and the material\n"
-"flag of its old cells, as CSR ranges.\n"
+"flag of its old cells, as CSR ranges. Optionally the incidences by construction: for global\n"
+"plane g < len(inc_ptr) - 1, inc_pts[inc_ptr[g]:inc_ptr[g + 1]] are the batch points (sorted)\n"
+"the plane was built through; a sign those decide is 0 with no arithmetic.\n"
 "\n"
-"Returns (results, n_filtered, n_exact): per task None (untouched) or (state, origin,\n"
+"Returns (results, n_filtered, n_exact, n_zero): per task None (untouched) or (state, origin,\n"
 "volumes): the new flat state, the old cell of every new cell (int64) and every cell's\n"
-"volume rounded to nearest (float64; NaN where the certified bound cannot decide it).");
+"volume rounded to nearest (float64; NaN where the certified bound cannot decide it);\n"
+"n_zero the signs found 0 by construction.");
 
 static PyObject *py_refine_batch(PyObject *self, PyObject *args)
 {
-    PyObject *obj[NB], *cb, *states;
-    buf_t B[NB];
+    PyObject *obj[NB], *cb, *states, *inc[2] = {NULL, NULL};
+    buf_t B[NB], BI[2];
     memset(B, 0, sizeof(B));
-    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOOOOOOOOOOOOOOO", &obj[B_P], &obj[B_F],
+    memset(BI, 0, sizeof(BI));
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOOOOOOOOOOOOOOO|OO", &obj[B_P], &obj[B_F],
                           &obj[B_PS], &obj[B_D], &obj[B_Q], &obj[B_G], &obj[B_BND], &cb,
                           &obj[B_PPL], &obj[B_POR], &obj[B_PLO], &obj[B_EPT], &obj[B_EID],
                           &obj[B_EOR], &obj[B_RPT], &obj[B_RID], &obj[B_ROR], &obj[B_TPT],
                           &obj[B_TPS], &states, &obj[B_FACE], &obj[B_SIDE], &obj[B_SIG],
-                          &obj[B_IPT], &obj[B_IPO], &obj[B_ICE], &obj[B_MPT], &obj[B_MAT]))
+                          &obj[B_IPT], &obj[B_IPO], &obj[B_ICE], &obj[B_MPT], &obj[B_MAT],
+                          &inc[0], &inc[1]))
         return NULL;
     if (!PyCallable_Check(cb) || !PyList_Check(states)) {
         PyErr_SetString(PyExc_TypeError, "refine_batch: exact must be callable, states a list");
@@ -277,6 +283,19 @@ static PyObject *py_refine_batch(PyObject *self, PyObject *args)
                B[B_Q].b.buf, B[B_G].b.buf, (i64)B[B_G].b.len, bnd[0], bnd[1], cb};
     if (B[B_BND].b.len >= 4 * 8)
         T.box_m[0] = bnd[2], T.box_m[1] = bnd[3];
+    if (inc[0] != NULL && inc[1] != NULL) {
+        if (get(inc[0], &BI[0], 8, "inc_ptr") < 0 || get(inc[1], &BI[1], 8, "inc_pts") < 0) {
+            release(B, NB), release(BI, 2);
+            return NULL;
+        }
+        T.IP = BI[0].b.buf, T.IX = BI[1].b.buf;
+        T.ni = BI[0].b.len >= 16 ? (i64)(BI[0].b.len / 8) - 1 : 0;
+        if (T.ni > 0 && (T.IP[T.ni] > (i64)(BI[1].b.len / 8) || T.IP[0] != 0)) {
+            PyErr_SetString(PyExc_ValueError, "refine_batch: inc_ptr does not fit inc_pts");
+            release(B, NB), release(BI, 2);
+            return NULL;
+        }
+    }
     const i64 *ppl = B[B_PPL].b.buf;
     Polys Y = {ppl, B[B_POR].b.buf, B[B_EPT].b.buf, B[B_EID].b.buf, B[B_EOR].b.buf,
                B[B_RPT].b.buf, B[B_RID].b.buf, B[B_ROR].b.buf, B[B_TPT].b.buf, B[B_TPS].b.buf,
@@ -290,12 +309,12 @@ static PyObject *py_refine_batch(PyObject *self, PyObject *args)
         || B[B_SIG].b.len < (Py_ssize_t)(8 * ntask) || B[B_IPT].b.len < 8 * (ntask + 1)
         || B[B_MPT].b.len < 8 * (ntask + 1)) {
         PyErr_SetString(PyExc_ValueError, "refine_batch: per-task arrays too short");
-        release(B, NB);
+        release(B, NB), release(BI, 2);
         return NULL;
     }
     Task *tasks = calloc((size_t)ntask + 1, sizeof(Task));
     if (tasks == NULL) {
-        release(B, NB);
+        release(B, NB), release(BI, 2);
         return PyErr_NoMemory();
     }
     for (Py_ssize_t i = 0; i < ntask; i++) {
@@ -313,10 +332,10 @@ static PyObject *py_refine_batch(PyObject *self, PyObject *args)
         t->ins_poly = ipo + ipt[i], t->ins_cell = ice + ipt[i], t->nins = ipt[i + 1] - ipt[i];
         t->mat = mat + mpt[i], t->nmat = mpt[i + 1] - mpt[i];
     }
-    i64 nfil = 0, nex = 0;
+    i64 nfil = 0, nex = 0, nzero = 0;
     for (Py_ssize_t i = 0; i < ntask; i++) {
         int rc = refine_task(&T, &Y, &tasks[i], 0);
-        nfil += tasks[i].n_filtered, nex += tasks[i].n_exact;
+        nfil += tasks[i].n_filtered, nex += tasks[i].n_exact, nzero += tasks[i].n_zero;
         if (rc < 0) {
             if (!PyErr_Occurred())
                 PyErr_SetString(PyExc_RuntimeError, "refine_batch failed");
@@ -342,13 +361,15 @@ static PyObject *py_refine_batch(PyObject *self, PyObject *args)
         PyList_SET_ITEM(list, i, item);
         task_free(t);
     }
-    result = Py_BuildValue("(OLL)", list, (long long)nfil, (long long)nex);
+    result = Py_BuildValue("(OLLL)", list, (long long)nfil, (long long)nex,
+                           (long long)nzero);
 fail:
     Py_XDECREF(list);
     for (Py_ssize_t i = 0; i < ntask; i++)
         task_free(&tasks[i]);
     free(tasks);
     release(B, NB);
+    release(BI, 2);
     return result;
 }
 
