@@ -20,9 +20,9 @@ import scipy.sparse as sp
 
 import cutfem
 from cutfem.fem import LinearElastic, Problem, doerfler, estimate_error, solve_adaptive
+from cutfem.local_layers import LocalLayeredMesh
 from cutfem.refine import (
     LayeredMesh,
-    LocalLayeredMesh,
     bisect,
     front_segments,
     locate_in,

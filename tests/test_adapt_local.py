@@ -1,4 +1,4 @@
-"""Layered meshes with z-steps local to the crack front (:class:`cutfem.refine.LocalLayeredMesh`).
+"""Layered meshes with z-steps local to the crack front (:mod:`cutfem.local_layers`).
 
 * with equal levels everywhere the column sweep is the split of :class:`LayeredMesh`, bit for
   bit (points, tetrahedra, their order);
@@ -19,7 +19,8 @@ import pytest
 
 import cutfem
 from cutfem.fem import LinearElastic, Problem, solve_adaptive
-from cutfem.refine import LayeredMesh, LocalLayeredMesh, balanced_levels, mesh_min_dihedral
+from cutfem.local_layers import LocalLayeredMesh, balanced_levels
+from cutfem.refine import LayeredMesh, mesh_min_dihedral
 from cutfem.validation.cases import _common as c
 from cutfem.validation.cases import dcb
 

@@ -20,7 +20,8 @@ import pytest
 import cutfem
 from cutfem.cli import main
 from cutfem.fem import LinearElastic, Problem, estimate_error, solve_adaptive
-from cutfem.refine import LayeredMesh, LocalLayeredMesh
+from cutfem.local_layers import LocalLayeredMesh
+from cutfem.refine import LayeredMesh
 from cutfem.scene import Scene, validate_scene_dict
 
 CRACK = [[40.0, 10.0, -5.0], [105.0, 10.0, -5.0], [105.0, 10.0, 15.0], [40.0, 10.0, 15.0]]

@@ -31,6 +31,7 @@ LAYERS = {
     "cutfem.errors": 0, "cutfem.resources": 0, "cutfem.progress": 0, "cutfem.version": 0,
     "cutfem.io": 0,
     "cutfem.geometry": 1, "cutfem.mesh_input": 1, "cutfem.box_meshes": 1, "cutfem.refine": 1,
+    "cutfem.local_layers": 1,
     "cutfem.cutting": 2, "cutfem.examples": 2,
     "cutfem.fem": 3,
     "cutfem.scene": 4, "cutfem.render": 4,

@@ -7,7 +7,7 @@ answer are timed in one run, each as a sequence of levels:
 * ``uniform``: the case's own P2 fragment sequence (box meshes, one cell through the width,
   virtual nodes);
 * ``adaptive, estimator``: the same solver on a layered embedding mesh with local z-steps
-  (:class:`cutfem.refine.LocalLayeredMesh`) refined in the plane by the Zienkiewicz-Zhu
+  (:class:`cutfem.local_layers.LocalLayeredMesh`) refined in the plane by the Zienkiewicz-Zhu
   estimate (Doerfler fraction 0.5), its z-steps halved in the columns where the in-plane
   refinement would make a tetrahedron's smallest dihedral angle drop below the case's bound
   (``CrackCase.min_dihedral``: no lower than the finest uniform mesh's, so the adaptive meshes
@@ -49,8 +49,9 @@ import numpy as np
 import cutfem
 from cutfem.fem import solve_adaptive
 from cutfem.fem.estimate import estimate_error
+from cutfem.local_layers import LocalLayeredMesh
 from cutfem.mesh_input import make_tet_mesh
-from cutfem.refine import LayeredMesh, LocalLayeredMesh, mesh_min_dihedral
+from cutfem.refine import LayeredMesh, mesh_min_dihedral
 
 from .cases import _common as c
 from .cases import dcb, edge_crack

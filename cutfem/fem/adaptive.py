@@ -15,7 +15,7 @@ bisected ``bisections`` times, 3 = one halving), :meth:`cutfem.refine.LayeredMes
 a layered one (one red refinement of the triangles under the marked tetrahedra = one halving in
 the plane), followed with ``min_dihedral`` by its ``bounded`` (:class:`cutfem.refine.LayeredMesh`:
 layers halved through the whole mesh where the in-plane refinement made needles below that
-angle; :class:`cutfem.refine.LocalLayeredMesh`: z-steps halved only in the needles' columns).
+angle; :class:`cutfem.local_layers.LocalLayeredMesh`: z-steps halved only in the needles' columns).
 
 Example
 -------
@@ -41,9 +41,9 @@ import skfem
 
 from ..cutting.embedded import EmbeddedMesh
 from ..errors import CutfemError
+from ..local_layers import LocalLayeredMesh
 from ..refine import (
     LayeredMesh,
-    LocalLayeredMesh,
     bisect,
     front_segments,
     mesh_min_dihedral,
@@ -182,7 +182,7 @@ def solve_adaptive(background: skfem.MeshTet | LayeredMesh, surfaces: Sequence,
         Layered background: keep every tetrahedron's smallest dihedral angle at least this
         many degrees, the first mesh included (:meth:`cutfem.refine.LayeredMesh.bounded`:
         layers halved under needles, through the whole cross-section;
-        :meth:`cutfem.refine.LocalLayeredMesh.bounded`: the z-steps halved only in the columns
+        :meth:`cutfem.local_layers.LocalLayeredMesh.bounded`: the z-steps halved only in the columns
         of the needles, with a 2:1 transition; both refine flat prisms in the plane). None:
         in-plane refinement only, the layers are kept (needles form as the triangles shrink).
     solve : dict or callable, optional

@@ -8,7 +8,8 @@ scratch at every level; the last level's solution is the run's result.
 from __future__ import annotations
 
 from ..fem import solve_adaptive
-from ..refine import LayeredMesh, LocalLayeredMesh
+from ..local_layers import LocalLayeredMesh
+from ..refine import LayeredMesh
 from .build import cut_surface
 from .specs import SceneSpec
 
@@ -37,7 +38,7 @@ def adaptive_background(spec: SceneSpec, mesh):
     layer per cell in z), refined in the x-y plane: ``"layers"`` keeps the layers,
     ``"bounded-layers"`` halves whole layers wherever a tetrahedron's smallest dihedral angle
     would drop below ``min_dihedral``, ``"local-layers"`` (a
-    :class:`~cutfem.refine.LocalLayeredMesh`) halves the z-steps only in those columns."""
+    :class:`~cutfem.local_layers.LocalLayeredMesh`) halves the z-steps only in those columns."""
     r = spec.adapt.refinement
     if r in ("layers", "bounded-layers", "local-layers"):
         b = spec.mesh.box
