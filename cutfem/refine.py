@@ -19,6 +19,8 @@ be carried to the new one:
   layered mesh of that size (:func:`min_dihedral` says by how much).
   :meth:`LayeredMesh.bounded` repairs that: it halves the layers under needles and refines the
   triangles of flat prisms until every tetrahedron has a given smallest dihedral angle.
+* :class:`cutfem.local_layers.LocalLayeredMesh` is the same with a number of z-steps per
+  in-plane vertex, whose ``bounded`` halves the z-steps only in the columns of the needles.
 
 :func:`front_segments` finds the fronts of cut surfaces (edges with one incident triangle,
 clipped to the mesh's bounding box) and :func:`distance_to_segments` measures the distance of
@@ -75,7 +77,9 @@ def _quiet_skfem():
         log.setLevel(level)
 
 
-def _contiguous_tet(p: np.ndarray, t: np.ndarray) -> skfem.MeshTet:
+def tet_mesh(p: np.ndarray, t: np.ndarray) -> skfem.MeshTet:
+    """A ``skfem.MeshTet`` of the points (3, n) and tetrahedra (4, m) as given (contiguous
+    arrays, not validated: the callers build them conforming)."""
     return skfem.MeshTet(np.ascontiguousarray(p, dtype=float),
                          np.ascontiguousarray(t, dtype=np.int64), validate=False)
 
@@ -139,7 +143,7 @@ def bisect(mesh: skfem.MeshTet, marked: np.ndarray,
             break
         with _quiet_skfem():
             new = current.refined(marked.astype(np.int32))
-        new = _contiguous_tet(new.p, new.t)
+        new = tet_mesh(new.p, new.t)
         parent = locate_in(current, new.p[:, new.t].mean(axis=1).T)
         flag = np.zeros(current.t.shape[1], dtype=bool)
         flag[marked] = True
@@ -211,7 +215,7 @@ class LayeredMesh:
         d = np.einsum("ij,ij->i", np.cross(P[t[1]] - P[t[0]], P[t[2]] - P[t[0]]),
                       P[t[3]] - P[t[0]])
         t[:, d < 0] = t[[0, 2, 1, 3]][:, d < 0]
-        return _contiguous_tet(p, t)
+        return tet_mesh(p, t)
 
     @property
     def n_triangles(self) -> int:
@@ -265,7 +269,7 @@ class LayeredMesh:
             tri = cur.tet_triangle()[low]
             layer = np.flatnonzero(low) // (3 * cur.n_triangles)
             thick = np.diff(cur.z)[layer]
-            needle = thick > _triangle_size(cur.triangles)[tri]
+            needle = thick > triangle_size(cur.triangles)[tri]
             if needle.any():
                 split = np.unique(layer[needle])
                 mid = 0.5 * (cur.z[split] + cur.z[split + 1])
@@ -279,11 +283,20 @@ class LayeredMesh:
         return cur
 
 
-def _triangle_size(tri: skfem.MeshTri) -> np.ndarray:
+def triangle_size(tri: skfem.MeshTri) -> np.ndarray:
     """``sqrt(2 area)`` of every triangle (the leg of a right isosceles one)."""
     X = tri.p.T[tri.t.T]
     u, v = X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]
     return np.sqrt(np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]))
+
+
+def refined_triangles(tri: skfem.MeshTri, marked: np.ndarray) -> skfem.MeshTri:
+    """scikit-fem's red-green-blue refinement of the ``marked`` triangles (conforming; the old
+    vertices keep their numbers, the new ones are edge midpoints appended after them)."""
+    with _quiet_skfem():
+        new = tri.refined(np.asarray(marked, dtype=np.int32))
+    return skfem.MeshTri(np.ascontiguousarray(new.p), np.ascontiguousarray(new.t),
+                         validate=False)
 
 
 def front_segments(surfaces, bounds: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
@@ -352,5 +365,5 @@ def tet_size(mesh: skfem.MeshTet) -> np.ndarray:
 
 
 __all__ = ["LayeredMesh", "bisect", "distance_to_segments", "front_segments", "locate_in",
-           "mesh_min_dihedral", "min_dihedral", "tet_front_distance", "tet_min_dihedral",
-           "tet_size"]
+           "mesh_min_dihedral", "min_dihedral", "refined_triangles", "tet_front_distance",
+           "tet_mesh", "tet_min_dihedral", "tet_size", "triangle_size"]
