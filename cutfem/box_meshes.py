@@ -31,39 +31,106 @@ def _grid(size, cells, origin):
     return pts, vid
 
 
-def _cube_corners(vid, i, j, k):
-    """Corner ids of cube (i, j, k) indexed by local bits (dx, dy, dz) -> 4*dx + 2*dy + dz."""
-    return [vid(i + dx, j + dy, k + dz) for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)]
+def _strictly_increasing_axes(size, cells, origin) -> bool:
+    """Are the grid coordinates strictly increasing along every axis? Then each cube is an
+    axis-aligned box of positive extents, the image of the unit cube under a positive
+    diagonal scaling, and a tetrahedron of it has exactly the orientation of its pattern in
+    the unit cube (no flat or inverted element can arise)."""
+    return all(bool(np.all(np.diff(np.linspace(o, o + s, n + 1)) > 0))
+               for o, s, n in zip(origin, size, cells, strict=True))
 
 
 # Local corner index: 4*dx + 2*dy + dz.
-_FIVE = [(0, 4, 2, 1), (6, 4, 2, 7), (5, 4, 1, 7), (3, 2, 1, 7), (4, 2, 1, 7)]
-_FIVE_MIRROR = [(4, 0, 6, 5), (2, 0, 6, 3), (1, 0, 5, 3), (7, 6, 5, 3), (0, 6, 5, 3)]
+_FIVE = np.array([(0, 4, 2, 1), (6, 4, 2, 7), (5, 4, 1, 7), (3, 2, 1, 7), (4, 2, 1, 7)])
+_FIVE_MIRROR = np.array([(4, 0, 6, 5), (2, 0, 6, 3), (1, 0, 5, 3), (7, 6, 5, 3),
+                         (0, 6, 5, 3)])
+
+
+def _kuhn_pattern() -> np.ndarray:
+    """The six Kuhn tetrahedra of the unit cube, in the order of the permutations of the
+    axes: each is the chain of corners from 0 to 7 that raises the axes in that order."""
+    tets = []
+    for perm in itertools.permutations(range(3)):
+        bits, chain = [0, 0, 0], [0]
+        for axis in perm:
+            bits[axis] = 1
+            chain.append(4 * bits[0] + 2 * bits[1] + bits[2])
+        tets.append(chain)
+    return np.array(tets)
+
+
+_SIX = _kuhn_pattern()
+
+
+def _cube_offsets(cells) -> tuple[np.ndarray, np.ndarray]:
+    """Grid id of corner (0, 0, 0) of every cube (cubes in the order i, j, k, k fastest),
+    and the offset of each local corner ``4*dx + 2*dy + dz`` from it."""
+    nx, ny, nz = cells
+    i, j, k = np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij")
+    base = ((i * (ny + 1) + j) * (nz + 1) + k).ravel()
+    bits = np.array([(dx, dy, dz) for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)])
+    offsets = bits @ np.array([(ny + 1) * (nz + 1), nz + 1, 1])
+    return base, offsets
+
+
+def _unit_orientation(local: np.ndarray) -> np.ndarray:
+    """Sign of the orientation of tetrahedra given by local cube corners (k, 4), in the unit
+    cube (coordinates 0 and 1: the float determinant is exact)."""
+    bits = np.array([(dx, dy, dz) for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)], float)
+    v = bits[local]
+    return np.sign(np.linalg.det(v[:, 1:] - v[:, :1])).astype(np.int64)
+
+
+#: The tetrahedra of a cube in local corners, per pattern: 6tet's six, then 5tet's five of
+#: an even cube followed by the five of an odd (mirrored) one.
+_PATTERN_ROWS = {"6tet": _SIX, "5tet": np.vstack([_FIVE, _FIVE_MIRROR])}
+
+
+def _pattern_rows(cells, pattern: str) -> tuple[np.ndarray, np.ndarray]:
+    """Per tetrahedron of a 5tet or 6tet grid: the grid id of its cube's corner (0, 0, 0) and
+    its row in ``_PATTERN_ROWS[pattern]`` (cubes in the order i, j, k, k fastest; in each the
+    pattern's tetrahedra in order)."""
+    base, _ = _cube_offsets(cells)
+    if pattern == "6tet":
+        row = np.tile(np.arange(6), len(base))
+    else:
+        nx, ny, nz = cells
+        i, j, k = np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij")
+        odd = ((i + j + k) % 2).ravel()
+        row = (5 * odd[:, None] + np.arange(5)).ravel()
+    return np.repeat(base, len(row) // max(len(base), 1)), row
+
+
+def _pattern_tets(size, cells, origin, pattern: str):
+    """Points and tetrahedra (as the pattern lists their corners) of a 5tet or 6tet grid."""
+    pts, _ = _grid(size, cells, origin)
+    base, row = _pattern_rows(cells, pattern)
+    return pts, base[:, None] + _cube_offsets(cells)[1][_PATTERN_ROWS[pattern][row]]
 
 
 def _five_tet(size, cells, origin):
-    pts, vid = _grid(size, cells, origin)
-    tets = []
-    for i, j, k in itertools.product(*(range(n) for n in cells)):
-        c = _cube_corners(vid, i, j, k)
-        pattern = _FIVE if (i + j + k) % 2 == 0 else _FIVE_MIRROR
-        tets.extend([c[a], c[b], c[d], c[e]] for a, b, d, e in pattern)
-    return pts, np.array(tets)
+    return _pattern_tets(size, cells, origin, "5tet")
 
 
 def _six_tet(size, cells, origin):
-    pts, vid = _grid(size, cells, origin)
-    tets = []
-    for i, j, k in itertools.product(*(range(n) for n in cells)):
-        c = _cube_corners(vid, i, j, k)
-        for perm in itertools.permutations(range(3)):
-            bits = [0, 0, 0]
-            chain = [c[0]]
-            for axis in perm:
-                bits[axis] = 1
-                chain.append(c[4 * bits[0] + 2 * bits[1] + bits[2]])
-            tets.append(chain)
-    return pts, np.array(tets)
+    return _pattern_tets(size, cells, origin, "6tet")
+
+
+def _oriented_grid_mesh(size, cells, origin, pattern: str) -> skfem.MeshTet:
+    """The mesh ``make_tet_mesh(pts, tets, orient=True)`` makes of a 5tet or 6tet grid whose
+    axes increase strictly, without running its checks, which it passes by construction:
+    every index is in range and used, no element repeats a node, and each element's exact
+    orientation is that of its pattern row in the unit cube (see
+    :func:`_strictly_increasing_axes`), so the inverted rows get vertices 2 and 3 swapped as
+    the check would swap them."""
+    pts, _ = _grid(size, cells, origin)
+    base, row = _pattern_rows(cells, pattern)
+    rows = _PATTERN_ROWS[pattern].copy()
+    inverted = _unit_orientation(rows) < 0
+    rows[inverted, 2], rows[inverted, 3] = rows[inverted, 3], rows[inverted, 2].copy()
+    tets = base[:, None] + _cube_offsets(cells)[1][rows[row]]
+    return skfem.MeshTet(np.array(pts.T, order="C"), np.array(tets.T, order="C"),
+                         validate=False)
 
 
 def _bcc(size, cells, origin):
@@ -232,8 +299,11 @@ def box_mesh(size: Sequence[float] = (1.0, 1.0, 1.0), cells: Sequence[int] = (1,
     origin = (0.0, 0.0, 0.0) if origin is None else origin
     size, cells = _checked_box(size, cells, pattern, 3)
     builder = {"5tet": _five_tet, "6tet": _six_tet, "bcc": _bcc}[pattern]
+    origin = tuple(float(o) for o in origin)
     with building(_what(cells, pattern), box_mesh_footprint(cells, pattern).peak):
-        pts, tets = builder(size, cells, tuple(float(o) for o in origin))
+        if pattern != "bcc" and not perturb and _strictly_increasing_axes(size, cells, origin):
+            return _oriented_grid_mesh(size, cells, origin, pattern)
+        pts, tets = builder(size, cells, origin)
         if perturb:
             pts = _perturbed(pts, size, cells, origin, perturb, seed)
         return make_tet_mesh(pts, tets, orient=True)

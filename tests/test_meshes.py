@@ -6,6 +6,7 @@ import pytest
 
 import cutfem
 from cutfem.geometry.exact import orient3d
+from cutfem.mesh_input import make_tet_mesh
 
 
 @pytest.mark.parametrize("pattern,per_cube", [("5tet", 5), ("6tet", 6), ("bcc", None)])
@@ -23,6 +24,57 @@ def test_box_mesh_fills_box_conformingly(pattern, per_cube):
     assert counts.max() == 2                      # conforming: no face used three times
     bnd = faces[np.isin(np.arange(len(faces)), np.flatnonzero(counts == 1))]
     assert len(bnd) > 0
+
+
+def _plain_grid_tets(size, cells, origin, pattern):
+    """The reference generator: cube by cube, tetrahedron by tetrahedron, in Python loops
+    (the generator box_mesh had before it was vectorised)."""
+    import itertools
+    axes = [np.linspace(o, o + s, n + 1) for o, s, n in zip(origin, size, cells, strict=True)]
+    X, Y, Z = np.meshgrid(*axes, indexing="ij")
+    pts = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
+    nx, ny, nz = cells
+    five = [(0, 4, 2, 1), (6, 4, 2, 7), (5, 4, 1, 7), (3, 2, 1, 7), (4, 2, 1, 7)]
+    mirror = [(4, 0, 6, 5), (2, 0, 6, 3), (1, 0, 5, 3), (7, 6, 5, 3), (0, 6, 5, 3)]
+    tets = []
+    for i, j, k in itertools.product(range(nx), range(ny), range(nz)):
+        c = [((i + dx) * (ny + 1) + j + dy) * (nz + 1) + k + dz
+             for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)]
+        if pattern == "5tet":
+            rows = five if (i + j + k) % 2 == 0 else mirror
+            tets.extend([c[a] for a in row] for row in rows)
+            continue
+        for perm in itertools.permutations(range(3)):
+            bits, chain = [0, 0, 0], [c[0]]
+            for axis in perm:
+                bits[axis] = 1
+                chain.append(c[4 * bits[0] + 2 * bits[1] + bits[2]])
+            tets.append(chain)
+    return make_tet_mesh(pts, np.array(tets), orient=True)
+
+
+@pytest.mark.parametrize("pattern", ["5tet", "6tet"])
+@pytest.mark.parametrize("size,cells,origin", [
+    ((1.0, 1.0, 1.0), (1, 1, 1), (0.0, 0.0, 0.0)),
+    ((2.0, 1.0, 3.0), (2, 3, 4), (0.0, 0.0, 0.0)),
+    ((0.3, 7.0, 1e-3), (5, 1, 3), (-1.0, 0.1, 2.5)),
+    ((1.0, 1.0, 1.0), (7, 6, 5), (0.5037, -0.25, 1.0 / 3.0))])
+def test_vectorised_grid_is_the_plain_one(pattern, size, cells, origin):
+    """The vectorised 5tet/6tet generator, which skips the exact checks (it passes them by
+    construction), gives the very arrays of the cube-by-cube loops validated by
+    make_tet_mesh(orient=True): same nodes, same elements in the same order and vertex
+    order."""
+    ref = _plain_grid_tets(size, cells, origin, pattern)
+    got = cutfem.box_mesh(size, cells, pattern, origin=origin)
+    assert np.array_equal(got.p, ref.p)
+    assert got.t.dtype == ref.t.dtype and np.array_equal(got.t, ref.t)
+
+
+def test_grid_with_flat_cubes_still_checked():
+    """Cells too thin for float coordinates make flat tetrahedra: the generator does not
+    skip the checks then, and says so."""
+    with pytest.raises(cutfem.MeshError, match="flat"):
+        cutfem.box_mesh((1e-300, 1.0, 1.0), (4, 1, 1), "6tet", origin=(1.0, 0.0, 0.0))
 
 
 def test_perturbed_mesh_stays_valid_and_boxed():
