@@ -17,19 +17,37 @@ from .broadphase import ElementIndex
 from .nodes import NodeCollapse
 
 
-def _face_ranks(faces: np.ndarray, n_nodes: int) -> tuple[np.ndarray, np.ndarray]:
-    """(rank of each face among the distinct sorted faces, how often each distinct one occurs);
-    ``faces`` (k, d) holds each face's sorted vertex ids."""
-    if faces.shape[1] == 2:
-        # one int64 key per edge: a 1D unique is many times faster than np.unique(axis=0)
-        keys = faces[:, 0] * np.int64(n_nodes) + faces[:, 1]
-        order = np.argsort(keys, kind="stable")
-        first = np.r_[True, keys[order][1:] != keys[order][:-1]]
-        inv = np.empty(len(keys), dtype=np.int64)
-        inv[order] = np.cumsum(first) - 1
-        return inv, np.bincount(inv)
-    _, inv, counts = np.unique(faces, axis=0, return_inverse=True, return_counts=True)
-    return inv.reshape(-1), counts
+def _face_keys(faces: np.ndarray, n_nodes: int) -> np.ndarray | None:
+    """One int64 key per face, increasing in the lexicographic order of the sorted vertex
+    rows ``faces`` (k, d): the row's digits in base ``n_nodes``; None when they do not fit."""
+    d = faces.shape[1]
+    if n_nodes ** d >= 2 ** 63:
+        return None
+    keys = faces[:, 0].astype(np.int64)
+    for j in range(1, d):
+        keys = keys * np.int64(n_nodes) + faces[:, j]
+    return keys
+
+
+def _face_ranks(faces: np.ndarray, n_nodes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rank of each face among the distinct sorted faces, how often each distinct one occurs,
+    an order that sorts the faces by rank); ``faces`` (k, d) holds each face's sorted vertex
+    ids. The ranks are those of ``np.unique(faces, axis=0)`` (lexicographic order); within
+    one rank the order is arbitrary."""
+    keys = _face_keys(faces, n_nodes)
+    if keys is None:
+        # too many nodes for one key per face: the (slower) row-wise unique
+        _, inv, counts = np.unique(faces, axis=0, return_inverse=True, return_counts=True)
+        inv = inv.reshape(-1)
+        return inv, counts, np.argsort(inv, kind="stable")
+    # a 1D sort is many times faster than np.unique(axis=0); ties need no stable order
+    order = np.argsort(keys)
+    sorted_keys = keys[order]
+    first = np.r_[True, sorted_keys[1:] != sorted_keys[:-1]]
+    inv = np.empty(len(keys), dtype=np.int64)
+    inv[order] = np.cumsum(first) - 1
+    counts = np.diff(np.r_[np.flatnonzero(first), len(keys)])
+    return inv, counts, order
 
 
 class SimplexTopology:
@@ -61,11 +79,11 @@ class SimplexTopology:
         self.T = np.ascontiguousarray(mesh.t.T)
         m, k = self.T.shape
         faces = np.sort(self.T[:, face_vertices], axis=2).reshape(-1, k - 1)
-        inv, counts = _face_ranks(faces, len(self.X))
-        order = np.argsort(inv, kind="stable")
+        inv, counts, order = _face_ranks(faces, len(self.X))
         self.tet_face = inv.reshape(m, k)
         self.boundary_face = counts[inv].reshape(m, k) == 1
-        interior = order[counts[inv[order]] == 2].reshape(-1, 2)
+        # the two sides of each interior face, the lower local slot first
+        interior = np.sort(order[counts[inv[order]] == 2].reshape(-1, 2), axis=1)
         # faces ordered by their first element: glued copy pairs then come nearly sorted
         interior = interior[np.argsort(interior[:, 0] // k, kind="stable")]
         self.pair_t1, self.pair_i1 = interior[:, 0] // k, interior[:, 0] % k
