@@ -75,3 +75,60 @@ def test_face_ranks_are_those_of_unique_rows():
         assert np.array_equal(got_counts, counts)
         assert np.all(np.diff(got_inv[order]) >= 0)
         assert sorted(order.tolist()) == list(range(len(faces)))
+
+
+def _plain_splice(old, offset, tets, segments):
+    """The reference: the untouched runs and the new segments concatenated one by one."""
+    parts, prev = [], 0
+    for t, seg in zip(tets.tolist(), segments, strict=True):
+        parts.append(old[..., prev:offset[t]])
+        parts.append(np.asarray(seg, dtype=old.dtype).reshape(old.shape[:-1] + (-1,)))
+        prev = int(offset[t + 1])
+    parts.append(old[..., prev:])
+    return np.concatenate(parts, axis=-1)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_splice_equals_the_run_by_run_concatenation(seed):
+    """Random copy layouts (tetrahedra with 0 to 3 copies), random changed sets (none, the
+    first, the last, all), 1D and (4, n) per-copy arrays."""
+    from cutfem.cutting.copies import splice
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(1, 40))
+    counts = rng.integers(0, 4, m)
+    offset = np.r_[0, np.cumsum(counts)]
+    choice = [np.zeros(0, dtype=np.int64), np.array([0]), np.array([m - 1]), np.arange(m),
+              np.flatnonzero(rng.random(m) < 0.3)][seed % 5]
+    new_counts = rng.integers(0, 4, len(choice))
+    for shape in ((), (4,)):
+        old = rng.integers(0, 1000, shape + (int(offset[-1]),))
+        segments = [rng.integers(-99, 0, shape + (int(c),)) for c in new_counts]
+        flat = (np.concatenate(segments, axis=-1) if segments
+                else np.zeros(shape + (0,), dtype=np.int64))
+        got = splice(old, offset, choice, flat, new_counts)
+        assert np.array_equal(got, _plain_splice(old, offset, choice, segments))
+
+
+@pytest.mark.parametrize("normal", [(1.0, 0.1, 0.05), (1.0, 0.0, 0.0)])
+def test_scan_and_spatial_index_give_the_same_cut(monkeypatch, normal):
+    """A cut whose polygons' boxes take the scan, and the same cut through the spatial index
+    for every polygon: the same tetrahedra, cells, copies and nodes (a tilted plane, and one
+    on a grid plane, which touches element boxes on their sides)."""
+    from cutfem.cutting.simplex_topology import SimplexTopology
+    from cutfem.examples import plane_square
+    mesh = cutfem.box_mesh((1, 1, 1), (6, 6, 6), "6tet")
+    centre = [0.5037, 0.5, 0.5] if normal[1] else [0.5, 0.5, 0.5]
+    surface = plane_square(centre, list(normal), 2.0)
+    got = {}
+    for share in (-1.0, 2.0):                     # always scan, never scan
+        monkeypatch.setattr(SimplexTopology, "SCAN_FRACTION", share)
+        cut = cutfem.EmbeddedMesh(mesh).cut(surface)
+        got[share] = cut
+    a, b = got[-1.0], got[2.0]
+    assert a.cut_tetrahedra() == b.cut_tetrahedra() and len(a.cut_tetrahedra()) > 0
+    assert np.array_equal(a.changed, b.changed)
+    for key in ("element_parent", "copy_cell", "node_parent", "copy_origin", "node_origin"):
+        assert np.array_equal(getattr(a, key), getattr(b, key)), key
+    assert np.array_equal(a.mesh.t, b.mesh.t)
+    assert [a.material_volume_exact(k) for k in range(a.n_elements)] == [
+        b.material_volume_exact(k) for k in range(b.n_elements)]

@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 
-def splice(old: np.ndarray, offset: np.ndarray, tets: np.ndarray, segments: list) -> np.ndarray:
+def splice(old: np.ndarray, offset: np.ndarray, tets: np.ndarray, values,
+           lengths: np.ndarray) -> np.ndarray:
     """``old`` (per copy along its last axis) with the copies of ``tets`` replaced.
 
     Parameters
@@ -23,20 +24,30 @@ def splice(old: np.ndarray, offset: np.ndarray, tets: np.ndarray, segments: list
         First copy of every tetrahedron in the old mesh.
     tets : ndarray (k,)
         Changed tetrahedra, increasing.
-    segments : list of k arrays (..., n_new_copies_of_t)
-        The new per-copy values of each changed tetrahedron (any length, zero included).
+    values : array_like (..., sum(lengths))
+        The new per-copy values of the changed tetrahedra, one after the other.
+    lengths : ndarray (k,)
+        How many copies each changed tetrahedron has now (zero included).
 
     Returns
     -------
     ndarray (..., n_copies_new)
+        The untouched runs moved in one masked copy, the new values in another.
     """
-    parts, prev = [], 0
-    for t, seg in zip(tets.tolist(), segments, strict=True):
-        parts.append(old[..., prev:offset[t]])
-        parts.append(np.asarray(seg, dtype=old.dtype).reshape(old.shape[:-1] + (-1,)))
-        prev = int(offset[t + 1])
-    parts.append(old[..., prev:])
-    return np.concatenate(parts, axis=-1)
+    tets = np.asarray(tets, dtype=np.int64)
+    lengths = np.asarray(lengths, dtype=np.int64)
+    values = np.asarray(values, dtype=old.dtype).reshape(old.shape[:-1] + (-1,))
+    n_old = old.shape[-1]
+    start, had = offset[tets], offset[tets + 1] - offset[tets]
+    new_start = start + np.r_[0, np.cumsum(lengths - had)[:-1]]
+    keep = np.ones(n_old, dtype=bool)
+    keep[ranges(start, had)] = False
+    fresh = np.zeros(n_old - int(had.sum()) + int(lengths.sum()), dtype=bool)
+    fresh[ranges(new_start, lengths)] = True
+    out = np.empty(old.shape[:-1] + fresh.shape, dtype=old.dtype)
+    out[..., ~fresh] = old[..., keep]
+    out[..., fresh] = values
+    return out
 
 
 def ranges(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:

@@ -52,7 +52,9 @@ def _rest_insertions(emb, pts, tris, hp, partners) -> dict[int, list]:
     for ring, specs, s in merge_coplanar(hp, tris, partners):
         how = [w if w is None or isinstance(w, str) else hp[w] for w in specs]
         tri = make_cut_polygon([hp[v] for v in ring], s, how)
-        for t in candidates(top.lo, top.hi, top.XT, pts[ring], top.index):
+        poly = pts[ring]
+        index = top.index_for(poly.min(axis=0), poly.max(axis=0))
+        for t in candidates(top.lo, top.hi, top.XT, poly, index):
             st = emb.states.get(int(t))
             cells = st.material_cells() if st is not None else [0]
             insertions.setdefault(int(t), []).extend((tri, c) for c in cells)

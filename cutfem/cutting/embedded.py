@@ -169,19 +169,18 @@ class EmbeddedMesh:
         out._cell_local = {**self._cell_local, **{
             t: {c: k for k, c in enumerate(mc)} for t, mc in zip(tets.tolist(), mats,
                                                                  strict=True)}}
-        old = self._offset
-        out.element_parent = splice(self.element_parent, old, tets,
-                                    [np.full(len(mc), t) for t, mc in zip(tets, mats,
-                                                                          strict=True)])
-        out.copy_cell = splice(self.copy_cell, old, tets, mats)
+        old, lengths = self._offset, out._counts[tets]
+        out.element_parent = splice(self.element_parent, old, tets, np.repeat(tets, lengths),
+                                    lengths)
+        out.copy_cell = splice(self.copy_cell, old, tets, [c for mc in mats for c in mc], lengths)
         # a positive exact volume never rounds to zero (it would vanish from the mass)
         out.material_volume = splice(self.material_volume, old, tets, [
-            [max(st.volume_floats[c], _TINY) for c in mc]
-            for st, mc in zip(states, mats, strict=True)])
+            max(st.volume_floats[c], _TINY) for st, mc in zip(states, mats, strict=True)
+            for c in mc], lengths)
         out.parent_volume = top.volume
         out.copy_origin = splice(np.arange(self.n_elements), old, tets, [
-            [self.copy_of(t, st.cell_origin[c]) for c in mc]
-            for t, st, mc in zip(tets.tolist(), states, mats, strict=True)])
+            self.copy_of(t, st.cell_origin[c])
+            for t, st, mc in zip(tets.tolist(), states, mats, strict=True) for c in mc], lengths)
         out._glue = self._glue_update(out, tets)
         nodes, out._node_count, shift, region = top.nodes.update(
             tets, out._is_cut, out._counts, out._offset, out._cut_pairs(),

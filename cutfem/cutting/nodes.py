@@ -135,8 +135,8 @@ class NodeCollapse:
         shift = start - np.r_[0, np.cumsum(old_count)[:-1]]
         moved = np.take(shift[old_parent], old_nodes)
         moved += old_nodes
-        nodes = splice(moved, old_offset, changed,
-                       [np.zeros((self.k, counts[t]), dtype=np.int64) for t in changed.tolist()])
+        nodes = splice(moved, old_offset, changed, np.zeros((self.k, int(counts[changed].sum())),
+                                                             dtype=np.int64), counts[changed])
         nodes[slots[hit] % self.k, slots[hit] // self.k] = start[parent[hit]] + rank
         return nodes, node_count, shift, region_copies
 

@@ -97,7 +97,7 @@ class RestTopology(SimplexTopology):
         """The uncut tetrahedron ``t`` for the compiled kernel: the plane-table ids of its face
         planes (face ``i`` opposite vertex ``i``), the side of each that holds the
         tetrahedron, and the sign of its orientation ``det[x1 - x0, x2 - x0, x3 - x0]``."""
-        sigma = self._orientations()
+        sigma = int(self._orientations(np.array([t]))[0])
         verts = [self.hvert(v) for v in self.T[t].tolist()]
         ids, sides = [], []
         for i in range(4):
@@ -108,15 +108,19 @@ class RestTopology(SimplexTopology):
                 gid = self._face_ids[f] = self.planes.id(key)
             ids.append(gid)
             sides.append(1 if evaluate(key, verts[i]) > 0 else -1)
-        return ids, sides, int(sigma[t])
+        return ids, sides, sigma
 
-    def _orientations(self) -> np.ndarray:
-        """The exact sign of every tetrahedron's orientation ``det[x1 - x0, x2 - x0, x3 - x0]``
-        (computed once)."""
+    def _orientations(self, tets: np.ndarray) -> np.ndarray:
+        """The exact sign of the orientation ``det[x1 - x0, x2 - x0, x3 - x0]`` of tetrahedra
+        ``tets`` (each computed once, when first asked)."""
         if self._sigma is None:
-            xt = self.XT
-            self._sigma = orient3d(xt[:, 0], xt[:, 1], xt[:, 2], xt[:, 3])
-        return self._sigma
+            self._sigma = np.full(len(self.T), 2, dtype=np.int8)       # 2: not yet known
+        tets = np.asarray(tets, dtype=np.int64)
+        new = tets[self._sigma[tets] == 2]
+        if len(new):
+            xt = self.XT[new]
+            self._sigma[new] = orient3d(xt[:, 0], xt[:, 1], xt[:, 2], xt[:, 3])
+        return self._sigma[tets].astype(np.int64)
 
     def _make_face_planes(self, faces: np.ndarray, nodes: np.ndarray) -> None:
         """Plane ids and key orientations of faces (each once, with its nodes ascending)."""
@@ -171,7 +175,7 @@ class RestTopology(SimplexTopology):
         of the tetrahedron's vertices * orientation of the tetrahedron``, all exact.
         """
         tets = np.asarray(tets, dtype=np.int64).reshape(-1)
-        sigma = self._orientations()[tets].astype(np.int64)
+        sigma = self._orientations(tets)
         faces = self.tet_face[tets]
         local = np.broadcast_to(FACE_VERTICES, (len(tets), 4, 3))
         order = np.argsort(self.T[tets][:, FACE_VERTICES], axis=2, kind="stable")

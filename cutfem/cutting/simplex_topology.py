@@ -103,6 +103,7 @@ class SimplexTopology:
         self.glue_cache: dict[int, tuple] = {}
         self._hv: dict[int, tuple] = {}
         self._index = None
+        self._extent = None
         self._nodes = None
 
     @property
@@ -124,6 +125,24 @@ class SimplexTopology:
         if self._index is None:
             self._index = ElementIndex(self.XT)
         return self._index
+
+    #: A box query whose box may hold more than this fraction of the elements scans their
+    #: boxes instead of asking (and first building) the spatial index: both give the same
+    #: elements in the same order, the scan is then cheaper.
+    SCAN_FRACTION = 1 / 16
+
+    def index_for(self, qlo: np.ndarray, qhi: np.ndarray) -> ElementIndex | None:
+        """The spatial index for a query of the box ``[qlo, qhi]``, or None where scanning
+        every element's box costs about as much (the box may meet a good share of them):
+        an over-estimate of that share, from the extent of the box widened by the largest
+        element box against the extent of the mesh."""
+        if self._extent is None:
+            lo, hi = self.X.min(axis=0), self.X.max(axis=0)
+            self._extent = lo, hi, (self.hi - self.lo).max(axis=0)
+        lo, hi, cell = self._extent
+        span = np.minimum(qhi + cell, hi) - np.maximum(qlo - cell, lo)
+        share = float(np.prod(np.clip(span / np.maximum(hi - lo, 1e-300), 0.0, 1.0)))
+        return None if share > self.SCAN_FRACTION else self.index
 
     def hvert(self, v: int) -> tuple:
         """Exact homogeneous coordinates of original node ``v`` (cached)."""
