@@ -39,7 +39,7 @@ class RestTopology(SimplexTopology):
 
     def __init__(self, mesh: skfem.MeshTet):
         super().__init__(mesh, FACE_VERTICES)
-        a, b, c, d = (self.X[self.T[:, i]] for i in range(4))
+        a, b, c, d = (self.XT[:, i] for i in range(4))
         self.volume = np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a) / 6.0
         self._piece: dict[int, tuple] = {}
         self._face_keys: dict[int, tuple] = {}

@@ -29,6 +29,40 @@ def _face_keys(faces: np.ndarray, n_nodes: int) -> np.ndarray | None:
     return keys
 
 
+def _sorted_faces(T: np.ndarray, face_vertices: np.ndarray) -> np.ndarray:
+    """The vertex ids of every local face of every element, ascending (m * k, k - 1): the
+    rows of ``np.sort(T[:, face_vertices], axis=2)``, sorted column-wise by compare-exchange
+    (one vectorised min and max per pair), which is many times faster than sorting 3-rows."""
+    m, k = T.shape
+    out = np.empty((m, k, k - 1), dtype=T.dtype)
+    for i, verts in enumerate(face_vertices):
+        col = [T[:, j] for j in verts]
+        for x, y in ((0, 1), (1, 2), (0, 1))[:1 if k == 3 else 3]:
+            col[x], col[y] = np.minimum(col[x], col[y]), np.maximum(col[x], col[y])
+        for j, c in enumerate(col):
+            out[:, i, j] = c
+    return out.reshape(-1, k - 1)
+
+
+def _stable_order(values: np.ndarray) -> np.ndarray:
+    """``np.argsort(values, kind="stable")`` of non-negative integers: one sort of
+    ``value * n + position`` when that fits in int64 (a plain sort is much faster than a
+    stable argsort)."""
+    n = len(values)
+    if n == 0 or int(values.max()) >= 2 ** 62 // max(n, 1):
+        return np.argsort(values, kind="stable")
+    return np.sort(values.astype(np.int64) * n + np.arange(n)) % n
+
+
+def _positions_in(rows: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Position of each of ``values[f]`` (f, d) in ``rows[f]`` (f, k), every value present
+    once: ``np.argmax(rows[:, None, :] == values[:, :, None], axis=2)`` column by column."""
+    out = np.zeros(values.shape, dtype=np.int64)
+    for c in range(1, rows.shape[1]):
+        out += c * (rows[:, c:c + 1] == values)
+    return out
+
+
 def _face_ranks(faces: np.ndarray, n_nodes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(rank of each face among the distinct sorted faces, how often each distinct one occurs,
     an order that sorts the faces by rank); ``faces`` (k, d) holds each face's sorted vertex
@@ -78,19 +112,18 @@ class SimplexTopology:
         self.X = np.ascontiguousarray(mesh.p.T)
         self.T = np.ascontiguousarray(mesh.t.T)
         m, k = self.T.shape
-        faces = np.sort(self.T[:, face_vertices], axis=2).reshape(-1, k - 1)
-        inv, counts, order = _face_ranks(faces, len(self.X))
+        inv, counts, order = _face_ranks(_sorted_faces(self.T, face_vertices), len(self.X))
         self.tet_face = inv.reshape(m, k)
         self.boundary_face = counts[inv].reshape(m, k) == 1
         # the two sides of each interior face, the lower local slot first
         interior = np.sort(order[counts[inv[order]] == 2].reshape(-1, 2), axis=1)
         # faces ordered by their first element: glued copy pairs then come nearly sorted
-        interior = interior[np.argsort(interior[:, 0] // k, kind="stable")]
+        interior = interior[_stable_order(interior[:, 0] // k)]
         self.pair_t1, self.pair_i1 = interior[:, 0] // k, interior[:, 0] % k
         self.pair_t2, self.pair_i2 = interior[:, 1] // k, interior[:, 1] % k
         self.local1 = face_vertices[self.pair_i1]
-        v = self.T[self.pair_t1[:, None], self.local1]
-        self.local2 = np.argmax(self.T[self.pair_t2][:, None, :] == v[:, :, None], axis=2)
+        self.local2 = _positions_in(self.T[self.pair_t2], self.T[self.pair_t1[:, None],
+                                                                self.local1])
         self.tet_pair = -np.ones((m, k), dtype=np.int64)     # interior face of (t, i), or -1
         self.tet_pair[self.pair_t1, self.pair_i1] = np.arange(len(self.pair_t1))
         self.tet_pair[self.pair_t2, self.pair_i2] = np.arange(len(self.pair_t2))
@@ -98,8 +131,11 @@ class SimplexTopology:
         self.neighbor[self.pair_t1, self.pair_i1] = self.pair_t2
         self.neighbor[self.pair_t2, self.pair_i2] = self.pair_t1
         self.XT = self.X[self.T]
-        self.lo = self.XT.min(axis=1)
-        self.hi = self.XT.max(axis=1)
+        # the corners one at a time: a reduction over a short middle axis is slow
+        self.lo, self.hi = self.XT[:, 0].copy(), self.XT[:, 0].copy()
+        for j in range(1, k):
+            np.minimum(self.lo, self.XT[:, j], out=self.lo)
+            np.maximum(self.hi, self.XT[:, j], out=self.hi)
         self.glue_cache: dict[int, tuple] = {}
         self._hv: dict[int, tuple] = {}
         self._index = None
