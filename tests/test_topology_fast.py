@@ -132,3 +132,14 @@ def test_scan_and_spatial_index_give_the_same_cut(monkeypatch, normal):
     assert np.array_equal(a.mesh.t, b.mesh.t)
     assert [a.material_volume_exact(k) for k in range(a.n_elements)] == [
         b.material_volume_exact(k) for k in range(b.n_elements)]
+
+
+@pytest.mark.parametrize("labels", [[0, 0, 1, 0, 2, 1], [1, 0, 0], [0, 2, 1, 1], [0, 1, -1],
+                                    [3, 3, 0], [0], []])
+def test_first_uses_are_those_of_unique(labels):
+    """The shortcut for labels numbered by first use, and the sort for any others."""
+    from cutfem.cutting.nodes import _first_uses
+    labels = np.array(labels, dtype=np.int64)
+    _, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
+    got_first, got_inverse = _first_uses(labels)
+    assert np.array_equal(got_first, first) and np.array_equal(got_inverse, inverse.reshape(-1))

@@ -32,9 +32,26 @@ def _rank_within_parent(parent: np.ndarray, first: np.ndarray):
     return rank, sorted_parent[starts], np.diff(np.r_[starts, len(order)])
 
 
+def _first_uses(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(labels, return_index=True, return_inverse=True)[1:]``. Component labels
+    usually come numbered in the order of their first slot (scipy's labelling does): then the
+    first uses are where a label exceeds all before it and the labels are their own ranks,
+    without a sort; checked, else the sort."""
+    if len(labels):
+        new = np.empty(len(labels), dtype=bool)
+        new[0] = True
+        new[1:] = labels[1:] > np.maximum.accumulate(labels)[:-1]
+        first = np.flatnonzero(new)
+        if labels[0] == 0 and labels.min() >= 0 and np.array_equal(labels[first],
+                                                                  np.arange(len(first))):
+            return first, labels
+    _, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
+    return first, inverse.reshape(-1)
+
+
 def _groups(labels: np.ndarray, slot_parent: np.ndarray, slot_index: np.ndarray):
     """Per slot: rank of its group within its parent node; per parent: number of groups."""
-    _, first_pos, inverse = np.unique(labels, return_index=True, return_inverse=True)
+    first_pos, inverse = _first_uses(labels)
     first = slot_index[first_pos]              # slot_index is increasing: first use in order
     rank, parents, counts = _rank_within_parent(slot_parent[first_pos], first)
     return rank[inverse.reshape(-1)], parents, counts

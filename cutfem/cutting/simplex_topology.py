@@ -44,16 +44,6 @@ def _sorted_faces(T: np.ndarray, face_vertices: np.ndarray) -> np.ndarray:
     return out.reshape(-1, k - 1)
 
 
-def _stable_order(values: np.ndarray) -> np.ndarray:
-    """``np.argsort(values, kind="stable")`` of non-negative integers: one sort of
-    ``value * n + position`` when that fits in int64 (a plain sort is much faster than a
-    stable argsort)."""
-    n = len(values)
-    if n == 0 or int(values.max()) >= 2 ** 62 // max(n, 1):
-        return np.argsort(values, kind="stable")
-    return np.sort(values.astype(np.int64) * n + np.arange(n)) % n
-
-
 def _positions_in(rows: np.ndarray, values: np.ndarray) -> np.ndarray:
     """Position of each of ``values[f]`` (f, d) in ``rows[f]`` (f, k), every value present
     once: ``np.argmax(rows[:, None, :] == values[:, :, None], axis=2)`` column by column."""
@@ -118,7 +108,7 @@ class SimplexTopology:
         # the two sides of each interior face, the lower local slot first
         interior = np.sort(order[counts[inv[order]] == 2].reshape(-1, 2), axis=1)
         # faces ordered by their first element: glued copy pairs then come nearly sorted
-        interior = interior[_stable_order(interior[:, 0] // k)]
+        interior = interior[np.argsort(interior[:, 0] // k, kind="stable")]
         self.pair_t1, self.pair_i1 = interior[:, 0] // k, interior[:, 0] % k
         self.pair_t2, self.pair_i2 = interior[:, 1] // k, interior[:, 1] % k
         self.local1 = face_vertices[self.pair_i1]
