@@ -23,6 +23,30 @@ from .simplex_topology import SimplexTopology
 FACE_VERTICES = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
 
 
+def _on(plane: tuple, h: tuple) -> bool:
+    """Does the homogeneous point lie on the integer plane (exactly)?"""
+    return plane[0] * h[0] + plane[1] * h[1] + plane[2] * h[2] + plane[3] * h[3] == 0
+
+
+def _value_sign(plane: tuple, h: tuple) -> int:
+    """Sign of the plane's integer form at a homogeneous point."""
+    v = plane[0] * h[0] + plane[1] * h[1] + plane[2] * h[2] + plane[3] * h[3]
+    return (v > 0) - (v < 0)
+
+
+def _coplanar_groups(X: np.ndarray, nodes: np.ndarray) -> list[int]:
+    """A group number per triangle ``nodes`` (k, 3): triangles that look coplanar in floats
+    (unit normal up to sign and offset, rounded to 2^-24) share one. Only a hint: nothing is
+    decided by it, each member is checked exactly against its group's plane."""
+    a, b, c = X[nodes[:, 0]], X[nodes[:, 1]], X[nodes[:, 2]]
+    n = np.cross(b - a, c - a)
+    n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+    big = np.argmax(np.abs(n), axis=1)
+    n *= np.where(n[np.arange(len(n)), big] < 0, -1.0, 1.0)[:, None]
+    rows = np.round(np.column_stack([n, np.einsum("ij,ij->i", n, a)]) * 2.0 ** 24)
+    return np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1).tolist()
+
+
 class RestTopology(SimplexTopology):
     """Connectivity and exact data of the original mesh, shared by all its cut versions.
 
@@ -122,18 +146,41 @@ class RestTopology(SimplexTopology):
             self._sigma[new] = orient3d(xt[:, 0], xt[:, 1], xt[:, 2], xt[:, 3])
         return self._sigma[tets].astype(np.int64)
 
-    def _make_face_planes(self, faces: np.ndarray, nodes: np.ndarray) -> None:
-        """Plane ids and key orientations of faces (each once, with its nodes ascending)."""
-        for f, (a, b, c) in zip(faces.tolist(), nodes.tolist(), strict=True):
-            p = plane_through(self.hvert(a), self.hvert(b), self.hvert(c))
-            key = self._face_keys.get(f)
-            if key is None:
-                key = self._face_keys[f] = plane_key(p)
-            gid = self._face_ids.get(f)
-            if gid is None:
-                gid = self._face_ids[f] = self.planes.id(key)
-            self._face_gid[f] = gid
-            self._face_orient[f] = 1 if key == p else -1
+    def _make_face_planes(self, faces: np.ndarray, nodes: np.ndarray,
+                          opposite: np.ndarray) -> None:
+        """Plane ids and key orientations of faces (each once, with its nodes ascending, and
+        the node of a tetrahedron of it opposite the face).
+
+        The exact plane of a face is made once per group of faces that look coplanar in
+        floats, from the first; every other face of the group is checked to have its three
+        nodes on that plane exactly (then it is the face's plane: a face of a tetrahedron
+        that is not flat has three points off a line) and gets its own plane made only if
+        not. The orientation of the key against ``P = plane_through`` of the ascending nodes
+        is the sign of ``P . d`` (that of ``orient3d(a, b, c, d)``) times that of
+        ``key . d``, ``d`` the opposite node: both exact.
+        """
+        if len(faces) == 0:
+            return
+        used, local = np.unique(np.column_stack([nodes, opposite]), return_inverse=True)
+        hv = [self.hvert(v) for v in used.tolist()]
+        gid = np.empty(len(faces), dtype=np.int64)
+        key_sign = np.empty(len(faces), dtype=np.int64)
+        made: dict[int, tuple] = {}
+        for k, g, f, (a, b, c, d) in zip(range(len(faces)), _coplanar_groups(self.X, nodes),
+                                         faces.tolist(), local.reshape(-1, 4).tolist(),
+                                         strict=True):
+            ha, hb, hc = hv[a], hv[b], hv[c]
+            got = made.get(g)
+            if got is None or not (_on(got[0], ha) and _on(got[0], hb) and _on(got[0], hc)):
+                key = self._face_keys.get(f) or plane_key(plane_through(ha, hb, hc))
+                got = (key, self.planes.id(key))
+                made.setdefault(g, got)
+            self._face_keys[f] = got[0]
+            self._face_ids[f] = gid[k] = got[1]
+            key_sign[k] = _value_sign(got[0], hv[d])
+        xa, xb, xc, xd = (self.X[v] for v in (nodes[:, 0], nodes[:, 1], nodes[:, 2], opposite))
+        self._face_gid[faces] = gid
+        self._face_orient[faces] = key_sign * orient3d(xa, xb, xc, xd)
 
     def _gids(self, t: np.ndarray, i: np.ndarray) -> np.ndarray:
         """Plane ids of faces ``i`` of tetrahedra ``t`` (made where new)."""
@@ -142,7 +189,8 @@ class RestTopology(SimplexTopology):
         if new.any():
             fs, first = np.unique(f[new], return_index=True)
             tn, jn = t[new][first], i[new][first]
-            self._make_face_planes(fs, np.sort(self.T[tn[:, None], FACE_VERTICES[jn]], axis=1))
+            self._make_face_planes(fs, np.sort(self.T[tn[:, None], FACE_VERTICES[jn]], axis=1),
+                                   self.T[tn, jn])
         return self._face_gid[f]
 
     def face_planes(self, faces, both=None) -> tuple[np.ndarray, np.ndarray]:
@@ -186,7 +234,7 @@ class RestTopology(SimplexTopology):
             rows = np.nonzero(new)
             t_new, i_new = tets[rows[0][first]], rows[1][first]
             nodes = self.T[t_new[:, None], local[rows[0][first], i_new]]
-            self._make_face_planes(fs, nodes)
+            self._make_face_planes(fs, nodes, self.T[t_new, i_new])
         seq = np.concatenate([local, np.broadcast_to(np.arange(4)[None, :, None],
                                                      (len(tets), 4, 1))], axis=2)
         inversions = sum((seq[:, :, x] > seq[:, :, y]).astype(np.int64)
