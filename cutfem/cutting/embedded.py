@@ -175,12 +175,13 @@ class EmbeddedMesh:
         out.copy_cell = splice(self.copy_cell, old, tets, [c for mc in mats for c in mc], lengths)
         # a positive exact volume never rounds to zero (it would vanish from the mass)
         out.material_volume = splice(self.material_volume, old, tets, [
-            max(st.volume_floats[c], _TINY) for st, mc in zip(states, mats, strict=True)
-            for c in mc], lengths)
+            max(vf[c], _TINY) for vf, mc in zip([st.volume_floats for st in states], mats,
+                                                strict=True) for c in mc], lengths)
         out.parent_volume = top.volume
+        was = zip(old[tets].tolist(), map(self._cell_local.get, tets.tolist()), strict=True)
         out.copy_origin = splice(np.arange(self.n_elements), old, tets, [
-            self.copy_of(t, st.cell_origin[c])
-            for t, st, mc in zip(tets.tolist(), states, mats, strict=True) for c in mc], lengths)
+            b + (0 if w is None else w[st.cell_origin[c]])
+            for (b, w), st, mc in zip(was, states, mats, strict=True) for c in mc], lengths)
         out._glue = self._glue_update(out, tets)
         nodes, out._node_count, shift, region = top.nodes.update(
             tets, out._is_cut, out._counts, out._offset, out._cut_pairs(),
@@ -217,11 +218,12 @@ class EmbeddedMesh:
                                   [sb[k] for k in todo])
         for k, pairs in zip(todo, got, strict=True):
             cache[faces[k]] = (sa[k], sb[k], pairs)  # states are immutable: reuse while unchanged
-        for f, a, b in zip(faces, ta, tb, strict=True):
+        local = out._cell_local                  # local_copy, looked up once per face
+        for f, la, lb in zip(faces, map(local.get, ta), map(local.get, tb), strict=True):
             for ca, cb in cache[f][2]:
                 nf.append(f)
-                na.append(out.local_copy(a, ca))
-                nb.append(out.local_copy(b, cb))
+                na.append(0 if la is None else la[ca])
+                nb.append(0 if lb is None else lb[cb])
         return (np.concatenate([face[keep], np.array(nf, dtype=np.int64)]),
                 np.concatenate([ka[keep], np.array(na, dtype=np.int64)]),
                 np.concatenate([kb[keep], np.array(nb, dtype=np.int64)]))
