@@ -48,15 +48,18 @@ def plane_cut(n: int) -> None:
 
 def first_cut(n: int) -> None:
     warm_up()
-    w0 = time.perf_counter()
+    marks = [(time.perf_counter(), time.process_time())]
     mesh = cutfem.box_mesh((1, 1, 1), (n, n, n), "6tet")
-    w1 = time.perf_counter()
+    marks.append((time.perf_counter(), time.process_time()))
     emb = cutfem.EmbeddedMesh(mesh)
-    w2 = time.perf_counter()
+    marks.append((time.perf_counter(), time.process_time()))
     cut = emb.cut(plane_square(*SURFACE))
-    w3 = time.perf_counter()
+    marks.append((time.perf_counter(), time.process_time()))
+    (w0, c0), (w1, c1), (w2, c2), (w3, c3) = marks
     emit({"tets": int(emb.n_elements), "cut_tets": len(cut.cut_tetrahedra()),
-          "box_mesh_s": w1 - w0, "embed_s": w2 - w1, "cut_s": w3 - w2, "wall_s": w3 - w0})
+          "box_mesh_s": w1 - w0, "embed_s": w2 - w1, "cut_s": w3 - w2, "wall_s": w3 - w0,
+          "box_mesh_cpu_s": c1 - c0, "embed_cpu_s": c2 - c1, "cut_cpu_s": c3 - c2,
+          "cpu_s": c3 - c0})
 
 
 def main(argv=None) -> list[dict]:
@@ -73,7 +76,7 @@ def main(argv=None) -> list[dict]:
     args = parser.parse_args(argv)
     print(f"machine: {platform.machine()}, python {platform.python_version()}")
     print(f"{'tets':>8s} {'cut tets':>9s} {'before s':>9s} {'wall s':>7s} {'speed-up':>8s} "
-          f"{'MB before':>9s} {'MB':>6s} {'exact %':>8s}")
+          f"{'CPU bef.':>8s} {'CPU s':>6s} {'MB before':>9s} {'MB':>6s} {'exact %':>8s}")
     rows = []
     for n in args.sizes:
         before, after = side_by_side(__file__, ["plane", str(n)], repeat=args.runs,
@@ -84,6 +87,7 @@ def main(argv=None) -> list[dict]:
         rows.append(row)
         print(f"{row['tets']:8d} {row['cut_tets']:9d} {row.get('before_wall_s', np.nan):9.2f} "
               f"{row['wall_s']:7.2f} {row.get('speedup_wall_s') or np.nan:8.2f} "
+              f"{row.get('before_cpu_s', np.nan):8.2f} {row['cpu_s']:6.2f} "
               f"{row.get('before_peak_mb', np.nan):9.0f} {row['peak_mb']:6.0f} "
               f"{row['exact_percent']:8.4f}", flush=True)
     fit = scaling(rows, "cut_tets", "wall_s", "plane cut: wall s against cut tetrahedra")
@@ -91,7 +95,8 @@ def main(argv=None) -> list[dict]:
         print(f"fitted exponent of time against cut tetrahedra: {fit['exponent']:.2f}")
     big = max(rows, key=lambda r: r["tets"])
     targets = [{"what": f"a plane through {big['tets']} elements ({big['cut_tets']} cut)",
-                "target": "<= 2 s at 1M elements", "measured": f"{big['wall_s']:.2f} s wall",
+                "target": "<= 2 s at 1M elements",
+                "measured": f"{big['wall_s']:.2f} s wall, {big['cpu_s']:.2f} s CPU",
                 "met": big["tets"] >= 950_000 and big["wall_s"] <= 2.0},
                {"what": "time against cut tetrahedra", "target": "exponent close to 1",
                 "measured": "n/a" if fit["exponent"] is None else f"{fit['exponent']:.2f}",
@@ -100,15 +105,24 @@ def main(argv=None) -> list[dict]:
     if args.first_cut:
         before, after = side_by_side(__file__, ["first", str(args.first_cut)], repeat=1,
                                      before=not args.no_before)
-        first = merge(before, after, keys=("wall_s", "box_mesh_s", "embed_s", "cut_s"))
+        keys = ("wall_s", "box_mesh_s", "embed_s", "cut_s")
+        first = merge(before, after, keys=keys + tuple(
+            k for k in ("cpu_s", "box_mesh_cpu_s", "embed_cpu_s", "cut_cpu_s")
+            if before is None or k in before))
         extra["first_cut"] = first
-        print(f"first cut of {first['tets']} elements: box_mesh {first['box_mesh_s']:.2f} s, "
-              f"EmbeddedMesh {first['embed_s']:.2f} s, plane {first['cut_s']:.2f} s, total "
-              f"{first['wall_s']:.2f} s (before {first.get('before_wall_s', np.nan):.2f} s); "
-              f"peak {first['peak_mb']:.0f} MB (before {first.get('before_peak_mb', np.nan):.0f})")
+        print(f"first cut of {first['tets']} elements (wall s, CPU s): box_mesh "
+              f"{first['box_mesh_s']:.2f} / {first['box_mesh_cpu_s']:.2f}, EmbeddedMesh "
+              f"{first['embed_s']:.2f} / {first['embed_cpu_s']:.2f}, plane {first['cut_s']:.2f} "
+              f"/ {first['cut_cpu_s']:.2f}, total {first['wall_s']:.2f} / {first['cpu_s']:.2f} "
+              f"(before: wall {first.get('before_wall_s', np.nan):.2f} = box_mesh "
+              f"{first.get('before_box_mesh_s', np.nan):.2f} + EmbeddedMesh "
+              f"{first.get('before_embed_s', np.nan):.2f} + plane "
+              f"{first.get('before_cut_s', np.nan):.2f}, CPU "
+              f"{first.get('before_cpu_s', np.nan):.2f}); peak {first['peak_mb']:.0f} MB "
+              f"(before {first.get('before_peak_mb', np.nan):.0f})")
         targets.append({"what": f"first cut of a {first['tets']}-element box (box_mesh, "
                                 "EmbeddedMesh, one tilted plane)", "target": "<= 3 s in all",
-                        "measured": f"{first['wall_s']:.2f} s wall",
+                        "measured": f"{first['wall_s']:.2f} s wall, {first['cpu_s']:.2f} s CPU",
                         "met": first["tets"] >= 950_000 and first["wall_s"] <= 3.0})
     write(__file__, title="Cutting throughput: one plane through box meshes", rows=rows,
           targets=targets, scalings=[fit], extra=extra,
