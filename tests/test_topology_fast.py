@@ -166,3 +166,22 @@ def test_face_planes_by_coplanar_groups_equal_one_plane_per_face(pattern, origin
         p = plane_through(fast.hvert(a), fast.hvert(b), fast.hvert(c))
         key = fast.planes.keys[fast._face_gid[f]]
         assert key == plane_key(p) and fast._face_orient[f] == (1 if key == p else -1)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_candidates_per_node_equal_per_element_vertex(seed):
+    """The broad phase's plane-side filter worked out per node and gathered, against the same
+    filter per element vertex, for random polygons large and small, some on grid planes."""
+    from cutfem.cutting.broadphase import candidates
+    mesh = cutfem.box_mesh((1, 1, 1), (6, 5, 4), "6tet", perturb=0.1 * (seed % 2), seed=seed)
+    top = RestTopology(mesh)
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        c, u, v = rng.random(3), rng.standard_normal(3), rng.standard_normal(3)
+        if rng.random() < 0.3:
+            c[rng.integers(3)], u, v = 0.5, np.eye(3)[[1, 2, 0][seed % 3]], np.eye(3)[seed % 3]
+        size = rng.choice([0.05, 0.4, 2.0])
+        poly = c + size * np.array([u, v, -u, -v], float)
+        a = candidates(top.lo, top.hi, top.XT, poly)
+        b = candidates(top.lo, top.hi, top.XT, poly, None, (top.X, top.T))
+        assert np.array_equal(a, b)

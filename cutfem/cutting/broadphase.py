@@ -53,7 +53,7 @@ def boxes_meeting(lo: np.ndarray, hi: np.ndarray, qlo: np.ndarray, qhi: np.ndarr
 
 
 def candidates(lo: np.ndarray, hi: np.ndarray, verts: np.ndarray, tri: np.ndarray,
-               index: ElementIndex | None = None) -> np.ndarray:
+               index: ElementIndex | None = None, nodes: tuple | None = None) -> np.ndarray:
     """Indices of elements that may meet a triangle (or a planar convex polygon).
 
     Parameters
@@ -66,6 +66,10 @@ def candidates(lo: np.ndarray, hi: np.ndarray, verts: np.ndarray, tri: np.ndarra
         Vertices of the triangle or polygon (floats, exact), in order around it.
     index : ElementIndex, optional
         Spatial index over the same elements, to avoid scanning all of them.
+    nodes : (X (N, 3), T (m, 4)), optional
+        The nodes and elements ``verts`` comes from (``verts == X[T]``): where the box holds
+        many elements, the side of the polygon's plane is worked out once per node and
+        gathered (the same float values as per element vertex).
     """
     near = boxes_meeting(lo, hi, tri.min(axis=0), tri.max(axis=0), index)
     if len(near) == 0:
@@ -73,15 +77,26 @@ def candidates(lo: np.ndarray, hi: np.ndarray, verts: np.ndarray, tri: np.ndarra
     a = tri[0]
     rel_tri = tri - a
     n = np.cross(rel_tri[1:-1], rel_tri[2:]).sum(axis=0)      # twice the area vector
-    rel = verts[near] - a                                   # (k, 4, 3)
-    s = rel @ n
     # |error| <= c * eps * (sum of |u| |v| over the fan) * |x - a|; 1e-9 is far above that
     fan = float(np.sum(np.linalg.norm(rel_tri[1:-1], axis=1) * np.linalg.norm(rel_tri[2:],
                                                                            axis=1)))
-    margin = 1e-9 * fan * np.abs(rel).sum(axis=2)
+    if nodes is None or 4 * len(near) < len(nodes[0]):        # few elements: per vertex
+        rel = verts[near] - a                               # (k, 4, 3)
+        s, margin = _side(rel, n), 1e-9 * fan * np.abs(rel).sum(axis=2)
+    else:
+        X, T = nodes
+        used = T[near]
+        s_node, margin_node = _side(X - a, n), 1e-9 * fan * np.abs(X - a).sum(axis=1)
+        s, margin = s_node[used], margin_node[used]
     keep = np.any(s <= margin, axis=1) & np.any(s >= -margin, axis=1)
-    near, rel = near[keep], rel[keep]
-    return near[~_outside_prism(rel, rel_tri, n)]
+    near = near[keep]
+    return near[~_outside_prism(verts[near] - a, rel_tri, n)]
+
+
+def _side(rel: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """``rel @ n`` over the last axis, summed in one fixed order whatever the shape (so per
+    node and per element vertex give the same floats)."""
+    return (rel[..., 0] * n[0] + rel[..., 1] * n[1]) + rel[..., 2] * n[2]
 
 
 def _outside_prism(rel: np.ndarray, poly: np.ndarray, n: np.ndarray) -> np.ndarray:

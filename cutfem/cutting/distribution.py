@@ -54,7 +54,7 @@ def _rest_insertions(emb, pts, tris, hp, partners) -> dict[int, list]:
         tri = make_cut_polygon([hp[v] for v in ring], s, how)
         poly = pts[ring]
         index = top.index_for(poly.min(axis=0), poly.max(axis=0))
-        for t in candidates(top.lo, top.hi, top.XT, poly, index):
+        for t in candidates(top.lo, top.hi, top.XT, poly, index, (top.X, top.T)):
             st = emb.states.get(int(t))
             cells = st.material_cells() if st is not None else [0]
             insertions.setdefault(int(t), []).extend((tri, c) for c in cells)
