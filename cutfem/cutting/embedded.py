@@ -203,7 +203,6 @@ class EmbeddedMesh:
         faces = np.unique(faces[faces >= 0])
         face, ka, kb = self._glue
         keep = ~np.isin(face, faces)
-        nf, na, nb = [], [], []
         cache = top.glue_cache
         faces = faces.tolist()
         ta, tb = top.pair_t1[faces].tolist(), top.pair_t2[faces].tolist()
@@ -219,14 +218,12 @@ class EmbeddedMesh:
         for k, pairs in zip(todo, got, strict=True):
             cache[faces[k]] = (sa[k], sb[k], pairs)  # states are immutable: reuse while unchanged
         local = out._cell_local                  # local_copy, looked up once per face
-        for f, la, lb in zip(faces, map(local.get, ta), map(local.get, tb), strict=True):
-            for ca, cb in cache[f][2]:
-                nf.append(f)
-                na.append(0 if la is None else la[ca])
-                nb.append(0 if lb is None else lb[cb])
-        return (np.concatenate([face[keep], np.array(nf, dtype=np.int64)]),
-                np.concatenate([ka[keep], np.array(na, dtype=np.int64)]),
-                np.concatenate([kb[keep], np.array(nb, dtype=np.int64)]))
+        new = np.array([(f, 0 if la is None else la[ca], 0 if lb is None else lb[cb])
+                        for f, la, lb in zip(faces, map(local.get, ta), map(local.get, tb),
+                                             strict=True)
+                        for ca, cb in cache[f][2]], dtype=np.int64).reshape(-1, 3)
+        return (np.concatenate([face[keep], new[:, 0]]), np.concatenate([ka[keep], new[:, 1]]),
+                np.concatenate([kb[keep], new[:, 2]]))
 
     def glue_pairs(self):
         """Faces between uncut tetrahedra (a mask) and the glued copy pairs across the others.
