@@ -91,7 +91,7 @@ class NodeCollapse:
         self._tet_pairs = tet_pair
         order = np.argsort(T.ravel(), kind="stable")
         self._node_tets = order // k                               # tets around each node ...
-        self._node_start = np.searchsorted(T.ravel()[order], np.arange(n_nodes + 1))  # ... CSR
+        self._node_start = np.r_[0, np.cumsum(np.bincount(T.ravel(), minlength=n_nodes))]
 
     def tets_around(self, nodes: np.ndarray) -> np.ndarray:
         """Tetrahedra that have a vertex among ``nodes`` (sorted, unique)."""

@@ -106,7 +106,9 @@ class SimplexTopology:
         self.tet_face = inv.reshape(m, k)
         self.boundary_face = counts[inv].reshape(m, k) == 1
         # the two sides of each interior face, the lower local slot first
-        interior = np.sort(order[counts[inv[order]] == 2].reshape(-1, 2), axis=1)
+        pairs = order[counts[inv[order]] == 2].reshape(-1, 2)
+        interior = np.column_stack([np.minimum(pairs[:, 0], pairs[:, 1]),
+                                    np.maximum(pairs[:, 0], pairs[:, 1])])
         # faces ordered by their first element: glued copy pairs then come nearly sorted
         interior = interior[np.argsort(interior[:, 0] // k, kind="stable")]
         self.pair_t1, self.pair_i1 = interior[:, 0] // k, interior[:, 0] % k
