@@ -228,6 +228,10 @@ def _perturbed(pts, size, cells, origin, perturb: float, seed) -> np.ndarray:
 #: docs/performance.md).
 PEAK_BYTES_PER_ELEMENT = {3: 360, 2: 200}
 PEAK_BYTES_PER_NODE = {3: 40, 2: 24}
+#: The same for an unperturbed 5tet or 6tet grid, built by arrays without the checks (the
+#: index array, its pattern rows and the int32 copy of the mesh): 102-111 B per tetrahedron
+#: measured at 2.5e4-3.8e5 elements.
+GRID_PEAK_BYTES_PER_ELEMENT = 115
 
 
 def box_mesh_counts(cells: Sequence[int], pattern: str | None = None) -> tuple[int, int]:
@@ -249,12 +253,15 @@ def box_mesh_counts(cells: Sequence[int], pattern: str | None = None) -> tuple[i
     return grid, (5 if pattern == "5tet" else 6) * boxes
 
 
-def box_mesh_footprint(cells: Sequence[int], pattern: str | None = None) -> Footprint:
+def box_mesh_footprint(cells: Sequence[int], pattern: str | None = None,
+                       perturb: float = 0.0) -> Footprint:
     """Estimated memory of :func:`box_mesh`: the peak while generating, and the mesh kept
     (float64 points, int64 elements)."""
     nodes, elements = box_mesh_counts(cells, pattern)
     dim = len(tuple(cells))
-    return Footprint(PEAK_BYTES_PER_ELEMENT[dim] * elements + PEAK_BYTES_PER_NODE[dim] * nodes,
+    grid = dim == 3 and (pattern or "6tet") in ("5tet", "6tet") and not perturb
+    per_element = GRID_PEAK_BYTES_PER_ELEMENT if grid else PEAK_BYTES_PER_ELEMENT[dim]
+    return Footprint(per_element * elements + PEAK_BYTES_PER_NODE[dim] * nodes,
                      8 * dim * nodes + 8 * (dim + 1) * elements)
 
 
@@ -300,7 +307,7 @@ def box_mesh(size: Sequence[float] = (1.0, 1.0, 1.0), cells: Sequence[int] = (1,
     size, cells = _checked_box(size, cells, pattern, 3)
     builder = {"5tet": _five_tet, "6tet": _six_tet, "bcc": _bcc}[pattern]
     origin = tuple(float(o) for o in origin)
-    with building(_what(cells, pattern), box_mesh_footprint(cells, pattern).peak):
+    with building(_what(cells, pattern), box_mesh_footprint(cells, pattern, perturb).peak):
         if pattern != "bcc" and not perturb and _strictly_increasing_axes(size, cells, origin):
             return _oriented_grid_mesh(size, cells, origin, pattern)
         pts, tets = builder(size, cells, origin)

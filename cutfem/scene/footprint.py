@@ -34,7 +34,7 @@ def scene_footprint(spec: SceneSpec, n_nodes: int, n_elements: int, dim: int = 3
     """The estimated memory of each stage of a run of ``spec`` on a mesh of ``n_nodes`` and
     ``n_elements`` (before cuts), in the order the run builds them."""
     box = spec.mesh.box
-    mesh = (box_mesh_footprint(box.cells, box.pattern) if box is not None else
+    mesh = (box_mesh_footprint(box.cells, box.pattern, box.perturb) if box is not None else
             validation_footprint(n_nodes, n_elements, dim))
     stages = [("mesh generation" if box is not None else "mesh validation", mesh),
               ("embedded mesh", uncut_footprint(n_elements, dim))]
