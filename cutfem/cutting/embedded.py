@@ -169,19 +169,19 @@ class EmbeddedMesh:
         out._cell_local = {**self._cell_local, **{
             t: {c: k for k, c in enumerate(mc)} for t, mc in zip(tets.tolist(), mats,
                                                                  strict=True)}}
-        old = self._offset
-        out.element_parent = splice(self.element_parent, old, tets,
-                                    [np.full(len(mc), t) for t, mc in zip(tets, mats,
-                                                                          strict=True)])
-        out.copy_cell = splice(self.copy_cell, old, tets, mats)
+        old, lengths = self._offset, out._counts[tets]
+        out.element_parent = splice(self.element_parent, old, tets, np.repeat(tets, lengths),
+                                    lengths)
+        out.copy_cell = splice(self.copy_cell, old, tets, [c for mc in mats for c in mc], lengths)
         # a positive exact volume never rounds to zero (it would vanish from the mass)
         out.material_volume = splice(self.material_volume, old, tets, [
-            [max(st.volume_floats[c], _TINY) for c in mc]
-            for st, mc in zip(states, mats, strict=True)])
+            max(vf[c], _TINY) for vf, mc in zip([st.volume_floats for st in states], mats,
+                                                strict=True) for c in mc], lengths)
         out.parent_volume = top.volume
+        was = zip(old[tets].tolist(), map(self._cell_local.get, tets.tolist()), strict=True)
         out.copy_origin = splice(np.arange(self.n_elements), old, tets, [
-            [self.copy_of(t, st.cell_origin[c]) for c in mc]
-            for t, st, mc in zip(tets.tolist(), states, mats, strict=True)])
+            b + (0 if w is None else w[st.cell_origin[c]])
+            for (b, w), st, mc in zip(was, states, mats, strict=True) for c in mc], lengths)
         out._glue = self._glue_update(out, tets)
         nodes, out._node_count, shift, region = top.nodes.update(
             tets, out._is_cut, out._counts, out._offset, out._cut_pairs(),
@@ -203,7 +203,6 @@ class EmbeddedMesh:
         faces = np.unique(faces[faces >= 0])
         face, ka, kb = self._glue
         keep = ~np.isin(face, faces)
-        nf, na, nb = [], [], []
         cache = top.glue_cache
         faces = faces.tolist()
         ta, tb = top.pair_t1[faces].tolist(), top.pair_t2[faces].tolist()
@@ -218,14 +217,13 @@ class EmbeddedMesh:
                                   [sb[k] for k in todo])
         for k, pairs in zip(todo, got, strict=True):
             cache[faces[k]] = (sa[k], sb[k], pairs)  # states are immutable: reuse while unchanged
-        for f, a, b in zip(faces, ta, tb, strict=True):
-            for ca, cb in cache[f][2]:
-                nf.append(f)
-                na.append(out.local_copy(a, ca))
-                nb.append(out.local_copy(b, cb))
-        return (np.concatenate([face[keep], np.array(nf, dtype=np.int64)]),
-                np.concatenate([ka[keep], np.array(na, dtype=np.int64)]),
-                np.concatenate([kb[keep], np.array(nb, dtype=np.int64)]))
+        local = out._cell_local                  # local_copy, looked up once per face
+        new = np.array([(f, 0 if la is None else la[ca], 0 if lb is None else lb[cb])
+                        for f, la, lb in zip(faces, map(local.get, ta), map(local.get, tb),
+                                             strict=True)
+                        for ca, cb in cache[f][2]], dtype=np.int64).reshape(-1, 3)
+        return (np.concatenate([face[keep], new[:, 0]]), np.concatenate([ka[keep], new[:, 1]]),
+                np.concatenate([kb[keep], new[:, 2]]))
 
     def glue_pairs(self):
         """Faces between uncut tetrahedra (a mask) and the glued copy pairs across the others.

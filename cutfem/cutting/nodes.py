@@ -32,9 +32,26 @@ def _rank_within_parent(parent: np.ndarray, first: np.ndarray):
     return rank, sorted_parent[starts], np.diff(np.r_[starts, len(order)])
 
 
+def _first_uses(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(labels, return_index=True, return_inverse=True)[1:]``. Component labels
+    usually come numbered in the order of their first slot (scipy's labelling does): then the
+    first uses are where a label exceeds all before it and the labels are their own ranks,
+    without a sort; checked, else the sort."""
+    if len(labels):
+        new = np.empty(len(labels), dtype=bool)
+        new[0] = True
+        new[1:] = labels[1:] > np.maximum.accumulate(labels)[:-1]
+        first = np.flatnonzero(new)
+        if labels[0] == 0 and labels.min() >= 0 and np.array_equal(labels[first],
+                                                                  np.arange(len(first))):
+            return first, labels
+    _, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
+    return first, inverse.reshape(-1)
+
+
 def _groups(labels: np.ndarray, slot_parent: np.ndarray, slot_index: np.ndarray):
     """Per slot: rank of its group within its parent node; per parent: number of groups."""
-    _, first_pos, inverse = np.unique(labels, return_index=True, return_inverse=True)
+    first_pos, inverse = _first_uses(labels)
     first = slot_index[first_pos]              # slot_index is increasing: first use in order
     rank, parents, counts = _rank_within_parent(slot_parent[first_pos], first)
     return rank[inverse.reshape(-1)], parents, counts
@@ -74,7 +91,7 @@ class NodeCollapse:
         self._tet_pairs = tet_pair
         order = np.argsort(T.ravel(), kind="stable")
         self._node_tets = order // k                               # tets around each node ...
-        self._node_start = np.searchsorted(T.ravel()[order], np.arange(n_nodes + 1))  # ... CSR
+        self._node_start = np.r_[0, np.cumsum(np.bincount(T.ravel(), minlength=n_nodes))]
 
     def tets_around(self, nodes: np.ndarray) -> np.ndarray:
         """Tetrahedra that have a vertex among ``nodes`` (sorted, unique)."""
@@ -135,8 +152,8 @@ class NodeCollapse:
         shift = start - np.r_[0, np.cumsum(old_count)[:-1]]
         moved = np.take(shift[old_parent], old_nodes)
         moved += old_nodes
-        nodes = splice(moved, old_offset, changed,
-                       [np.zeros((self.k, counts[t]), dtype=np.int64) for t in changed.tolist()])
+        nodes = splice(moved, old_offset, changed, np.zeros((self.k, int(counts[changed].sum())),
+                                                             dtype=np.int64), counts[changed])
         nodes[slots[hit] % self.k, slots[hit] // self.k] = start[parent[hit]] + rank
         return nodes, node_count, shift, region_copies
 

@@ -17,19 +17,61 @@ from .broadphase import ElementIndex
 from .nodes import NodeCollapse
 
 
-def _face_ranks(faces: np.ndarray, n_nodes: int) -> tuple[np.ndarray, np.ndarray]:
-    """(rank of each face among the distinct sorted faces, how often each distinct one occurs);
-    ``faces`` (k, d) holds each face's sorted vertex ids."""
-    if faces.shape[1] == 2:
-        # one int64 key per edge: a 1D unique is many times faster than np.unique(axis=0)
-        keys = faces[:, 0] * np.int64(n_nodes) + faces[:, 1]
-        order = np.argsort(keys, kind="stable")
-        first = np.r_[True, keys[order][1:] != keys[order][:-1]]
-        inv = np.empty(len(keys), dtype=np.int64)
-        inv[order] = np.cumsum(first) - 1
-        return inv, np.bincount(inv)
-    _, inv, counts = np.unique(faces, axis=0, return_inverse=True, return_counts=True)
-    return inv.reshape(-1), counts
+def _face_keys(faces: np.ndarray, n_nodes: int) -> np.ndarray | None:
+    """One int64 key per face, increasing in the lexicographic order of the sorted vertex
+    rows ``faces`` (k, d): the row's digits in base ``n_nodes``; None when they do not fit."""
+    d = faces.shape[1]
+    if n_nodes ** d >= 2 ** 63:
+        return None
+    keys = faces[:, 0].astype(np.int64)
+    for j in range(1, d):
+        keys = keys * np.int64(n_nodes) + faces[:, j]
+    return keys
+
+
+def _sorted_faces(T: np.ndarray, face_vertices: np.ndarray) -> np.ndarray:
+    """The vertex ids of every local face of every element, ascending (m * k, k - 1): the
+    rows of ``np.sort(T[:, face_vertices], axis=2)``, sorted column-wise by compare-exchange
+    (one vectorised min and max per pair), which is many times faster than sorting 3-rows."""
+    m, k = T.shape
+    out = np.empty((m, k, k - 1), dtype=T.dtype)
+    for i, verts in enumerate(face_vertices):
+        col = [T[:, j] for j in verts]
+        for x, y in ((0, 1), (1, 2), (0, 1))[:1 if k == 3 else 3]:
+            col[x], col[y] = np.minimum(col[x], col[y]), np.maximum(col[x], col[y])
+        for j, c in enumerate(col):
+            out[:, i, j] = c
+    return out.reshape(-1, k - 1)
+
+
+def _positions_in(rows: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Position of each of ``values[f]`` (f, d) in ``rows[f]`` (f, k), every value present
+    once: ``np.argmax(rows[:, None, :] == values[:, :, None], axis=2)`` column by column."""
+    out = np.zeros(values.shape, dtype=np.int64)
+    for c in range(1, rows.shape[1]):
+        out += c * (rows[:, c:c + 1] == values)
+    return out
+
+
+def _face_ranks(faces: np.ndarray, n_nodes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rank of each face among the distinct sorted faces, how often each distinct one occurs,
+    an order that sorts the faces by rank); ``faces`` (k, d) holds each face's sorted vertex
+    ids. The ranks are those of ``np.unique(faces, axis=0)`` (lexicographic order); within
+    one rank the order is arbitrary."""
+    keys = _face_keys(faces, n_nodes)
+    if keys is None:
+        # too many nodes for one key per face: the (slower) row-wise unique
+        _, inv, counts = np.unique(faces, axis=0, return_inverse=True, return_counts=True)
+        inv = inv.reshape(-1)
+        return inv, counts, np.argsort(inv, kind="stable")
+    # a 1D sort is many times faster than np.unique(axis=0); ties need no stable order
+    order = np.argsort(keys)
+    sorted_keys = keys[order]
+    first = np.r_[True, sorted_keys[1:] != sorted_keys[:-1]]
+    inv = np.empty(len(keys), dtype=np.int64)
+    inv[order] = np.cumsum(first) - 1
+    counts = np.diff(np.r_[np.flatnonzero(first), len(keys)])
+    return inv, counts, order
 
 
 class SimplexTopology:
@@ -60,19 +102,20 @@ class SimplexTopology:
         self.X = np.ascontiguousarray(mesh.p.T)
         self.T = np.ascontiguousarray(mesh.t.T)
         m, k = self.T.shape
-        faces = np.sort(self.T[:, face_vertices], axis=2).reshape(-1, k - 1)
-        inv, counts = _face_ranks(faces, len(self.X))
-        order = np.argsort(inv, kind="stable")
+        inv, counts, order = _face_ranks(_sorted_faces(self.T, face_vertices), len(self.X))
         self.tet_face = inv.reshape(m, k)
         self.boundary_face = counts[inv].reshape(m, k) == 1
-        interior = order[counts[inv[order]] == 2].reshape(-1, 2)
+        # the two sides of each interior face, the lower local slot first
+        pairs = order[counts[inv[order]] == 2].reshape(-1, 2)
+        interior = np.column_stack([np.minimum(pairs[:, 0], pairs[:, 1]),
+                                    np.maximum(pairs[:, 0], pairs[:, 1])])
         # faces ordered by their first element: glued copy pairs then come nearly sorted
         interior = interior[np.argsort(interior[:, 0] // k, kind="stable")]
         self.pair_t1, self.pair_i1 = interior[:, 0] // k, interior[:, 0] % k
         self.pair_t2, self.pair_i2 = interior[:, 1] // k, interior[:, 1] % k
         self.local1 = face_vertices[self.pair_i1]
-        v = self.T[self.pair_t1[:, None], self.local1]
-        self.local2 = np.argmax(self.T[self.pair_t2][:, None, :] == v[:, :, None], axis=2)
+        self.local2 = _positions_in(self.T[self.pair_t2], self.T[self.pair_t1[:, None],
+                                                                self.local1])
         self.tet_pair = -np.ones((m, k), dtype=np.int64)     # interior face of (t, i), or -1
         self.tet_pair[self.pair_t1, self.pair_i1] = np.arange(len(self.pair_t1))
         self.tet_pair[self.pair_t2, self.pair_i2] = np.arange(len(self.pair_t2))
@@ -80,11 +123,15 @@ class SimplexTopology:
         self.neighbor[self.pair_t1, self.pair_i1] = self.pair_t2
         self.neighbor[self.pair_t2, self.pair_i2] = self.pair_t1
         self.XT = self.X[self.T]
-        self.lo = self.XT.min(axis=1)
-        self.hi = self.XT.max(axis=1)
+        # the corners one at a time: a reduction over a short middle axis is slow
+        self.lo, self.hi = self.XT[:, 0].copy(), self.XT[:, 0].copy()
+        for j in range(1, k):
+            np.minimum(self.lo, self.XT[:, j], out=self.lo)
+            np.maximum(self.hi, self.XT[:, j], out=self.hi)
         self.glue_cache: dict[int, tuple] = {}
         self._hv: dict[int, tuple] = {}
         self._index = None
+        self._extent = None
         self._nodes = None
 
     @property
@@ -106,6 +153,24 @@ class SimplexTopology:
         if self._index is None:
             self._index = ElementIndex(self.XT)
         return self._index
+
+    #: A box query whose box may hold more than this fraction of the elements scans their
+    #: boxes instead of asking (and first building) the spatial index: both give the same
+    #: elements in the same order, the scan is then cheaper.
+    SCAN_FRACTION = 1 / 16
+
+    def index_for(self, qlo: np.ndarray, qhi: np.ndarray) -> ElementIndex | None:
+        """The spatial index for a query of the box ``[qlo, qhi]``, or None where scanning
+        every element's box costs about as much (the box may meet a good share of them):
+        an over-estimate of that share, from the extent of the box widened by the largest
+        element box against the extent of the mesh."""
+        if self._extent is None:
+            lo, hi = self.X.min(axis=0), self.X.max(axis=0)
+            self._extent = lo, hi, (self.hi - self.lo).max(axis=0)
+        lo, hi, cell = self._extent
+        span = np.minimum(qhi + cell, hi) - np.maximum(qlo - cell, lo)
+        share = float(np.prod(np.clip(span / np.maximum(hi - lo, 1e-300), 0.0, 1.0)))
+        return None if share > self.SCAN_FRACTION else self.index
 
     def hvert(self, v: int) -> tuple:
         """Exact homogeneous coordinates of original node ``v`` (cached)."""
