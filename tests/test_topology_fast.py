@@ -88,11 +88,16 @@ def _plain_splice(old, offset, tets, segments):
     return np.concatenate(parts, axis=-1)
 
 
+@pytest.mark.parametrize("path", ["runs", "masked"])
 @pytest.mark.parametrize("seed", range(6))
-def test_splice_equals_the_run_by_run_concatenation(seed):
+def test_splice_equals_the_run_by_run_concatenation(seed, path, monkeypatch):
     """Random copy layouts (tetrahedra with 0 to 3 copies), random changed sets (none, the
-    first, the last, all), 1D and (4, n) per-copy arrays."""
+    first, the last, all), 1D and (4, n) per-copy arrays; by slices (few changed tetrahedra)
+    and by masks (many)."""
+    from cutfem.cutting import copies
     from cutfem.cutting.copies import splice
+
+    monkeypatch.setattr(copies, "RUNS_MAX", 10**9 if path == "runs" else -1)
     rng = np.random.default_rng(seed)
     m = int(rng.integers(1, 40))
     counts = rng.integers(0, 4, m)

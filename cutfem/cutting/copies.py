@@ -37,8 +37,35 @@ def splice(old: np.ndarray, offset: np.ndarray, tets: np.ndarray, values,
     tets = np.asarray(tets, dtype=np.int64)
     lengths = np.asarray(lengths, dtype=np.int64)
     values = np.asarray(values, dtype=old.dtype).reshape(old.shape[:-1] + (-1,))
-    n_old = old.shape[-1]
     start, had = offset[tets], offset[tets + 1] - offset[tets]
+    if len(tets) <= RUNS_MAX:
+        return _splice_runs(old, start, had, values, lengths)
+    return _splice_masked(old, start, had, values, lengths)
+
+
+#: Up to this many changed tetrahedra (a blade step, a small cut) the untouched runs are moved
+#: as slices (memory copies); beyond it, where a slice per run costs more in Python than it
+#: saves, by two boolean masks over the whole array.
+RUNS_MAX = 2000
+
+
+def _splice_runs(old, start, had, values, lengths) -> np.ndarray:
+    """:func:`splice` by slices: the runs between changed tetrahedra, then their values."""
+    out = np.empty(old.shape[:-1] + (old.shape[-1] - int(had.sum()) + int(lengths.sum()),),
+                   dtype=old.dtype)
+    src = dst = used = 0
+    for s, h, n in zip(start.tolist(), had.tolist(), lengths.tolist(), strict=True):
+        out[..., dst:dst + s - src] = old[..., src:s]
+        dst += s - src
+        out[..., dst:dst + n] = values[..., used:used + n]
+        dst, used, src = dst + n, used + n, s + h
+    out[..., dst:] = old[..., src:]
+    return out
+
+
+def _splice_masked(old, start, had, values, lengths) -> np.ndarray:
+    """:func:`splice` by two boolean masks (many changed tetrahedra)."""
+    n_old = old.shape[-1]
     new_start = start + np.r_[0, np.cumsum(lengths - had)[:-1]]
     keep = np.ones(n_old, dtype=bool)
     keep[ranges(start, had)] = False
