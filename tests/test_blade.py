@@ -408,3 +408,27 @@ def test_a_step_that_breaks_the_invariants_stops_the_run(monkeypatch):
     monkeypatch.undo()
     res = _falling_block_run(cells=2, dt=0.2, t_end=0.6, x0=-0.23, check=False)[0]
     assert res.checks == {"blade": 0, "fracture": 0}
+
+
+@pytest.mark.parametrize("where", ["on faces", "tilted", "partial"])
+def test_holds_cut_from_flat_arrays_equals_from_pieces(where, monkeypatch):
+    # holds_cut reads the piece count and the facets' coverage flags of the flat state; the
+    # pieces say the same for every state of a cut on mesh faces (one piece per tetrahedron,
+    # covered facets), a tilted plane and a cut ending inside the mesh
+    from cutfem.cutting import cells
+    from cutfem.examples import plane_square
+
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (4, 4, 4), "6tet"))
+    size = {"on faces": 2.0, "tilted": 2.0, "partial": 0.6}[where]
+    normal = (0.0, 0.0, 1.0) if where == "on faces" else (0.2, 0.1, 1.0)
+    cut = emb.cut(plane_square([0.5, 0.5, 0.5], normal, size))
+    states = [cut.state(t) for t in range(emb.mesh.t.shape[1])]
+    assert any(st.flat is not None for st in states)
+    monkeypatch.setattr(cells, "FLAT_HOLDS_CUT", True)
+    fast = [cells.holds_cut(st) for st in states]
+    monkeypatch.setattr(cells, "FLAT_HOLDS_CUT", False)
+    plain = [cells.holds_cut(st) for st in states]
+    assert fast == plain
+    assert any(plain)
+    if where == "on faces":
+        assert all(st.n_pieces == 1 for st in states)      # covered faces only, no split

@@ -434,5 +434,16 @@ def _refine_pieces_reference(state: TetCells, insertions) -> tuple[list, list] |
 
 
 def holds_cut(st: TetCells) -> bool:
-    """Whether a tetrahedron's cells hold a cut (split, or with a cut on a face)."""
+    """Whether a tetrahedron's cells hold a cut (split, or with a cut on a face): read from the
+    flat state's piece count and facet coverage flags when the cells are held as one (no piece
+    is made), else from the pieces."""
+    flat = st.flat
+    if flat is not None and FLAT_HOLDS_CUT:
+        a = flat.arrays()
+        return a.npc > 1 or bool(a.FA[:, 2].any())
     return len(st.pieces) > 1 or any(f.covered for pc in st.pieces for f in pc.facets.values())
+
+
+#: Answer :func:`holds_cut` from the flat arrays (False: always from the pieces; the tests
+#: compare the two).
+FLAT_HOLDS_CUT = True
