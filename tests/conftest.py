@@ -38,3 +38,29 @@ def soup_of(tris):
     pts = np.array([p for t in tris for p in t], float)
     return pts, np.arange(len(pts)).reshape(-1, 3)
 
+
+def triangle_areas(tri) -> np.ndarray:
+    """Areas of the triangles of a ``skfem.MeshTri``."""
+    X = tri.p[:, tri.t]
+    u, v = X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]
+    return 0.5 * np.abs(u[0] * v[1] - u[1] * v[0])
+
+
+def dcb_problem(emb):
+    """The double cantilever beam of the validation report on a cut mesh (P2, fragment
+    integration, aluminium E = 70000 MPa, nu = 0, clamped at x-, opening load)."""
+    from cutfem.fem import LinearElastic
+    from cutfem.validation.cases import _common, dcb
+
+    pb = _common.problem(emb, LinearElastic.from_E_nu(70000.0, 0.0), 2, "fragment")
+    pb.add_dirichlet("x-")
+    dcb.load(pb)
+    return pb
+
+
+def dcb_energy_error(pb, u, energy_norm: float) -> float:
+    """The exact energy-norm error of a DCB solution ``u`` from the work of the load on the
+    exact solution: ``|u* - u|^2 = W* - 2 f.u + |u|^2`` (Galerkin)."""
+    from cutfem.validation.cases import dcb
+
+    return float(np.sqrt(dcb.WORK_REFERENCE - 2 * pb.load_vector() @ u + energy_norm**2))

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from conftest import dcb_energy_error, dcb_problem, triangle_areas
 
 import cutfem
 from cutfem.fem import LinearElastic, Problem, doerfler, estimate_error, solve_adaptive
@@ -84,7 +85,7 @@ def test_estimate_effectivity_on_the_dcb():
     dcb.load(pb)
     res = pb.solve(solver="direct")
     est = estimate_error(pb, res.u)
-    exact = np.sqrt(dcb.WORK_REFERENCE - 2 * pb.load_vector() @ res.u + est.energy_norm**2)
+    exact = dcb_energy_error(pb, res.u, est.energy_norm)
     assert 0.5 <= est.eta / exact <= 2.0
     assert est.element.shape == (emb.n_elements,)
     assert est.per_parent(emb).shape == (emb.base_mesh.t.shape[1],)
@@ -178,14 +179,8 @@ def test_bounded_layers_keep_the_angle_bound_on_every_level():
             assert np.all(volumes(lay.mesh) > 0)
             np.testing.assert_array_equal(np.unique(lay.mesh.p[2]), lay.z)
         # the bound costs layers, not resolution: the smallest triangle is the plain route's
-        assert np.min(_tri_area(levels[-1].triangles)) == pytest.approx(
-            np.min(_tri_area(_towards_the_dcb_front(start, n)[-1].triangles)))
-
-
-def _tri_area(tri):
-    X = tri.p[:, tri.t]
-    u, v = X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]
-    return 0.5 * np.abs(u[0] * v[1] - u[1] * v[0])
+        assert np.min(triangle_areas(levels[-1].triangles)) == pytest.approx(
+            np.min(triangle_areas(_towards_the_dcb_front(start, n)[-1].triangles)))
 
 
 def test_bounded_layers_refine_flat_prisms():
@@ -268,13 +263,6 @@ def test_conditioning_bounds_on_refined_meshes(refine):
 
 
 # ---------------------------------------------------------------------------- adaptive loop
-def dcb_problem(emb):
-    pb = c.problem(emb, MAT, 2, "fragment")
-    pb.add_dirichlet("x-")
-    dcb.load(pb)
-    return pb
-
-
 def test_adaptive_dcb_reduces_the_error_with_effectivity_in_bounds():
     lay = LayeredMesh.tensor(np.linspace(0, 100, 11), [0.0, 6.0, 13.0, 20.0], [0.0, 10.0])
     out = []
@@ -282,8 +270,7 @@ def test_adaptive_dcb_reduces_the_error_with_effectivity_in_bounds():
     def on_level(lev):
         pb, u = lev.problem, lev.result.u
         err = abs(dcb.compliance(pb, u) - dcb.REFERENCE) / dcb.REFERENCE
-        exact = np.sqrt(dcb.WORK_REFERENCE - 2 * pb.load_vector() @ u
-                        + lev.estimate.energy_norm**2)
+        exact = dcb_energy_error(pb, u, lev.estimate.energy_norm)
         out.append((lev.n_dofs, err, lev.estimate.eta / exact, lev.marked))
 
     levels = solve_adaptive(lay, [dcb.CUT], dcb_problem, max_levels=2,
@@ -306,8 +293,7 @@ def test_adaptive_dcb_with_bounded_angles():
 
     def on_level(lev):
         pb, u = lev.problem, lev.result.u
-        exact = np.sqrt(dcb.WORK_REFERENCE - 2 * pb.load_vector() @ u
-                        + lev.estimate.energy_norm**2)
+        exact = dcb_energy_error(pb, u, lev.estimate.energy_norm)
         out.append((abs(dcb.compliance(pb, u) / dcb.REFERENCE - 1), lev.estimate.eta / exact))
 
     levels = solve_adaptive(lay, [dcb.CUT], dcb_problem, max_levels=3, min_dihedral=10.0,

@@ -16,12 +16,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import dcb_energy_error, dcb_problem, triangle_areas
 
 import cutfem
 from cutfem.fem import LinearElastic, Problem, solve_adaptive
 from cutfem.local_layers import LocalLayeredMesh, balanced_levels
 from cutfem.refine import LayeredMesh, mesh_min_dihedral
-from cutfem.validation.cases import _common as c
 from cutfem.validation.cases import dcb
 
 DCB_X, DCB_Y, DCB_Z = np.linspace(0, 100, 11), [0.0, 6.0, 13.0, 20.0], [0.0, 10.0]
@@ -146,14 +146,8 @@ def test_local_layers_keep_the_angle_bound_on_every_level():
         far = np.hypot(last.triangles.p[0] - 40.0, last.triangles.p[1] - 10.0) > 40.0
         assert np.all(last.levels[far] == 0)
         assert last.mesh.t.shape[1] < 0.7 * glob[-1].mesh.t.shape[1]
-        area = [np.min(_tri_area(x.triangles)) for x in (last, glob[-1])]
+        area = [np.min(triangle_areas(x.triangles)) for x in (last, glob[-1])]
         assert area[0] == pytest.approx(area[1])
-
-
-def _tri_area(tri):
-    X = tri.p[:, tri.t]
-    u, v = X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]
-    return 0.5 * np.abs(u[0] * v[1] - u[1] * v[0])
 
 
 def test_local_layers_refine_flat_prisms_in_the_plane():
@@ -185,20 +179,12 @@ def test_refined_carries_levels_to_the_midpoints_and_ancestors():
     assert_conforming(fine.mesh, 8.0)
 
 
-def dcb_problem(emb):
-    pb = c.problem(emb, LinearElastic.from_E_nu(70000.0, 0.0), 2, "fragment")
-    pb.add_dirichlet("x-")
-    dcb.load(pb)
-    return pb
-
-
 def test_adaptive_dcb_with_local_layers():
     out = []
 
     def on_level(lev):
         pb, u = lev.problem, lev.result.u
-        exact = np.sqrt(dcb.WORK_REFERENCE - 2 * pb.load_vector() @ u
-                        + lev.estimate.energy_norm**2)
+        exact = dcb_energy_error(pb, u, lev.estimate.energy_norm)
         out.append((abs(dcb.compliance(pb, u) / dcb.REFERENCE - 1), lev.estimate.eta / exact))
 
     levels = solve_adaptive(LocalLayeredMesh.tensor(DCB_X, DCB_Y, DCB_Z), [dcb.CUT],

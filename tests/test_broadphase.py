@@ -3,29 +3,16 @@
 :func:`cutfem.cutting.broadphase.candidates` decides in floats with a margin; it may keep too
 many elements, never too few. Here each element has one vertex within rounding of a generic
 plane (a point of the plane rounded to floats, so on either side by ~1e-17), the others
-clearly on one side: the exact sides (rational arithmetic on the float inputs) say which
+clearly on one side: the exact sides (:func:`cutfem.geometry.exact.orient3d`) say which
 elements the plane crosses or touches, and every one of them must be a candidate, with the
 nodes per element vertex and gathered per node.
 """
-
-from fractions import Fraction
 
 import numpy as np
 import pytest
 
 from cutfem.cutting.broadphase import candidates
-
-
-def _exact_side(tri: np.ndarray, x: np.ndarray) -> int:
-    """Sign of orient3d(tri[0], tri[1], tri[2], x) in rational arithmetic."""
-    a, b, c = ([Fraction(float(v)) for v in p] for p in tri)
-    d = [Fraction(float(v)) for v in x]
-    u = [b[i] - a[i] for i in range(3)]
-    v = [c[i] - a[i] for i in range(3)]
-    w = [d[i] - a[i] for i in range(3)]
-    det = (u[0] * (v[1] * w[2] - v[2] * w[1]) - u[1] * (v[0] * w[2] - v[2] * w[0])
-           + u[2] * (v[0] * w[1] - v[1] * w[0]))
-    return (det > 0) - (det < 0)
+from cutfem.geometry.exact import orient3d
 
 
 def _near_plane_elements(seed: int, n: int = 300):
@@ -46,7 +33,8 @@ def _near_plane_elements(seed: int, n: int = 300):
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_every_crossed_element_is_a_candidate(seed):
     tri, verts, X, T = _near_plane_elements(seed)
-    sides = np.array([[_exact_side(tri, x) for x in v] for v in verts])
+    flat = verts.reshape(-1, 3)
+    sides = orient3d(*(np.broadcast_to(p, flat.shape) for p in tri), flat).reshape(-1, 4)
     meets = np.flatnonzero(np.any(sides <= 0, axis=1) & np.any(sides >= 0, axis=1))
     assert len(meets) > 50                        # about half: the vertex below or on it
     lo, hi = verts.min(axis=1), verts.max(axis=1)
