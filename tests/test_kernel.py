@@ -147,6 +147,47 @@ def test_box_rejections_give_the_reference_answers_on_a_touching_cut(monkeypatch
     assert fast == ref
 
 
+def _through_nodes():
+    # a triangle through three nodes of a perturbed mesh, and a larger one in its plane: signs
+    # exactly 0 at those nodes, on planes with long integer coefficients
+    mesh = cutfem.box_mesh((1, 1, 1), (3, 3, 3), "6tet", perturb=0.15, seed=3)
+    tri = mesh.p.T[[5, 40, 22]]
+    pts = np.vstack([tri, tri.mean(axis=0) + 3.0 * (tri - tri.mean(axis=0))])
+    return cutfem.EmbeddedMesh(mesh).cut((pts, np.array([[0, 1, 2], [3, 4, 5]])))
+
+
+def _tilted_square():
+    # the two triangles of a tilted square are not exactly coplanar (its corners are rounded):
+    # determinants with both planes are tiny but not 0, beyond float64, within double-double
+    mesh = cutfem.box_mesh((1, 1, 1), (6, 6, 6), "6tet")
+    return cutfem.EmbeddedMesh(mesh).cut(plane_square([0.5013, 0.4987, 0.5021],
+                                                      [0.3, 0.2, 1.0], 2.0))
+
+
+@pytest.mark.parametrize("make", [_tilted_square, _through_nodes], ids=["square", "nodes"])
+def test_double_double_stage_gives_the_same_answers(make, monkeypatch):
+    # the second filter (det4 of double-double rows, certified running bound) on and off: the
+    # same answers, each checked against the reference path, and fewer exact callbacks with it
+    counts, got = {}, {}
+    for bound in (1.0, 0.0):
+        monkeypatch.setattr(compiled, "_DD_BOUND", bound)
+        filters.reset_stats()
+        got[bound] = answers(make())
+        counts[bound] = filters.stats()["exact"]
+    assert got[1.0] == got[0.0]
+    if make is _tilted_square:
+        assert counts[1.0] < 0.5 * counts[0.0]
+
+
+def test_a_broken_double_double_bound_is_caught(monkeypatch):
+    # the double-double stage trusting every computed sign: the exact zeros at the nodes the
+    # triangle passes through come out of the rounded rows as tiny values of either sign, and
+    # the check finds the pieces differ
+    monkeypatch.setattr(compiled, "_DD_BOUND", -1.0)
+    with pytest.raises(KernelMismatch):
+        _through_nodes()
+
+
 def _sphere_carve():
     import pyvista as pv
 

@@ -61,6 +61,12 @@ _FACE_BOUNDS = np.array([filters.REL_BOUND, filters.ABS_BOUND])
 #: facets); 0: the certified boxes. Tests make them negative to see a box too small caught.
 _BOX_MARGINS = np.array([0.0, 0.0])
 
+#: The determinants of four planes that float64 leaves open are tried again in double-double
+#: arithmetic from the table's rows, with a certified running bound (``src/ckernel/volume.c``),
+#: before the exact callback: 1 the bound as computed, 0 off; tests make it negative (every
+#: computed sign trusted) to see a bound too small caught.
+_DD_BOUND = 1.0
+
 #: Decide the signs that the planes' construction makes 0 (a determinant of four planes built
 #: through one soup vertex, a plane at a vertex it was built through) without the exact
 #: callback. False: every such sign goes to the callback (tests compare the two).
@@ -194,7 +200,7 @@ def refine_batch(top, states, tets: list[int], insertions: dict) -> dict[int, Te
     def exact(kind, args):
         return table.exact_sign(kind, args, points)
 
-    bounds = np.concatenate([_BOUNDS, _BOX_MARGINS])
+    bounds = np.concatenate([_BOUNDS, _BOX_MARGINS, [_DD_BOUND]])
     inc_ptr, inc_pts = polys.incidences() if _BY_CONSTRUCTION else (np.zeros(1, np.int64),) * 2
     results, n_filtered, _, n_zero = ckernel().refine_batch(
         P, F, PS, D, Q, G.view(np.uint8), bounds, exact, *polys.arrays(), blobs, faces,

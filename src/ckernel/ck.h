@@ -62,6 +62,8 @@ typedef struct {
      * arithmetic (closed soups ask this for every shared vertex). ni = 0: none known. */
     const i64 *IP, *IX;
     i64 ni;
+    double dd_bound;   /* multiplier of the double-double det4 stage's bound (volume.c): 1;
+                        * 0: the stage is off (no double-double rows); tests make it < 0 */
 } Table;
 
 /* One task: the refinement of one tetrahedron's pieces. */
@@ -316,6 +318,7 @@ int ck_mark_covered(Kern *k, i64 *live, const i64 *cells, i64 nlive, const Poly 
                     i64 nins);
 int ck_components(Kern *k, const i64 *live, const i64 *cells, i64 nlive, i64 *labels,
                   i64 *origin, i64 *ncell);
+int ck_det4_dd(const Kern *k, i64 a, i64 b, i64 c, i64 d);
 int ck_volumes(Kern *k, const i64 *live, const i64 *labels, i64 nlive, i64 ncell, double *out);
 
 #endif

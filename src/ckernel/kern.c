@@ -319,6 +319,13 @@ int ck_exact(Kern *k, i64 kind, i64 a, i64 b, i64 c, i64 d)
         k->n_zero++;
         return 0;
     }
+    if (kind == Q_DET4) {
+        int s = ck_det4_dd(k, a, b, c, d);
+        if (s != 0) {
+            k->n_filtered++;
+            return s;
+        }
+    }
     i64 key[5] = {kind, a, b, c, d};
     if (k->kn_cap) {
         u64 m = (u64)k->kn_cap - 1, h = hash5(key) & m;

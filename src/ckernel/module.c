@@ -239,7 +239,8 @@ PyDoc_STRVAR(refine_batch_doc,
 "filter may use them F, the sign of the dropped normal component PS, double-double rows D\n"
 "(n, 8); the polygons' points Q (W > 0) and G; the filter's bound BND (rel, abs, and\n"
 "optionally two margins added to the certified boxes' radii: refinement, facets; 0 when\n"
-"absent); exact(kind, args),\n"
+"absent; and the multiplier of the double-double det4 stage's bound, 1; absent or 0: off);\n"
+"exact(kind, args),\n"
 "called with global plane ids for every sign the filter cannot certify. Per polygon: its\n"
 "plane and orientation, whether an edge has no splitting plane, and as CSR ranges its\n"
 "splitting edge planes (-1: none) and orientations, prism planes and orientations, points.\n"
@@ -283,6 +284,8 @@ static PyObject *py_refine_batch(PyObject *self, PyObject *args)
                B[B_Q].b.buf, B[B_G].b.buf, (i64)B[B_G].b.len, bnd[0], bnd[1], cb};
     if (B[B_BND].b.len >= 4 * 8)
         T.box_m[0] = bnd[2], T.box_m[1] = bnd[3];
+    if (B[B_BND].b.len >= 5 * 8)
+        T.dd_bound = bnd[4];
     if (inc[0] != NULL && inc[1] != NULL) {
         if (get(inc[0], &BI[0], 8, "inc_ptr") < 0 || get(inc[1], &BI[1], 8, "inc_pts") < 0) {
             release(B, NB), release(BI, 2);

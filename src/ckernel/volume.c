@@ -267,3 +267,52 @@ done:
     free(coords), free(have), free(cell), free(bad), free(ops);
     return rc;
 }
+
+/* The sign of det[a; b; c; d] of four local planes from the table's double-double rows, with
+ * the running bound of this file's arithmetic: +-1 when the bound (times T->dd_bound, enlarged
+ * by 2^-20 for its own rounding) separates the value from zero, 0 when it cannot (or a value
+ * leaves the handled range, or the stage is off: no rows, dd_bound 0). A second filter for
+ * the signs float64 leaves open, e.g. two nearly coincident planes of neighbouring cutting
+ * triangles; what it leaves open goes to the exact callback. Tests make dd_bound negative
+ * (every computed sign trusted) to see a bound too small caught. */
+int ck_det4_dd(const Kern *k, i64 a, i64 b, i64 c, i64 d)
+{
+    const Table *T = k->T;
+    if (T->D == NULL || !(T->dd_bound != 0.0))
+        return 0;
+    const i64 ids[4] = {a, b, c, d};
+    de m[4][4];
+    for (int i = 0; i < 4; i++) {
+        const double *row = T->D + 8 * k->pl[ids[i]];
+        for (int j = 0; j < 4; j++) {
+            m[i][j] = entry(row, j);
+            if (!in_range(m[i][j]))
+                return 0;
+        }
+    }
+    de s[6], t[6];
+    static const int I[6] = {0, 0, 0, 1, 1, 2}, J[6] = {1, 2, 3, 2, 3, 3};
+    for (int x = 0; x < 6; x++) {
+        s[x] = sub(mul(m[0][I[x]], m[1][J[x]]), mul(m[0][J[x]], m[1][I[x]]));
+        t[x] = sub(mul(m[2][I[x]], m[3][J[x]]), mul(m[2][J[x]], m[3][I[x]]));
+        if (!in_range(s[x]) || !in_range(t[x]))
+            return 0;
+    }
+    /* s01 t23 - s02 t13 + s03 t12 + s12 t03 - s13 t02 + s23 t01 */
+    de terms[6] = {mul(s[0], t[5]), neg(mul(s[1], t[4])), mul(s[2], t[3]),
+                   mul(s[3], t[2]), neg(mul(s[4], t[1])), mul(s[5], t[0])};
+    de det = terms[0];
+    for (int x = 0; x < 6; x++)
+        if (!in_range(terms[x]))
+            return 0;
+    for (int x = 1; x < 6; x++)
+        det = add(det, terms[x]);
+    if (!in_range(det))
+        return 0;
+    if (T->dd_bound < 0.0)
+        return (det.h > 0.0) - (det.h < 0.0);
+    double err = det.e * (1 + 0x1p-20) * T->dd_bound + TINY;
+    if (fabs(det.h) - fabs(det.l) > err)
+        return det.h > 0.0 ? 1 : -1;
+    return 0;
+}
