@@ -32,6 +32,12 @@ class CellPartition:
     def n_cells(self) -> int:
         return len(self.cell_material)
 
+    @property
+    def flat(self):
+        """The compiled kernel's flat state of the cells, or None (held as pieces; the 2D cells
+        always are)."""
+        return None
+
     def material_cells(self) -> list[int]:
         return [c for c, m in enumerate(self.cell_material) if m]
 
