@@ -236,11 +236,7 @@ class LayeredMesh:
         tri = np.unique(self.tet_triangle()[marked])
         if len(tri) == 0:
             return self, np.arange(self.mesh.t.shape[1])
-        with _quiet_skfem():
-            new_tri = self.triangles.refined(tri.astype(np.int32))
-        new_tri = skfem.MeshTri(np.ascontiguousarray(new_tri.p),
-                                np.ascontiguousarray(new_tri.t), validate=False)
-        out = LayeredMesh(new_tri, self.z)
+        out = LayeredMesh(refined_triangles(self.triangles, tri), self.z)
         return out, locate_in(self.mesh, out.mesh.p[:, out.mesh.t].mean(axis=1).T)
 
     def bounded(self, min_angle: float, max_rounds: int = 12) -> LayeredMesh:
@@ -275,11 +271,7 @@ class LayeredMesh:
                 mid = 0.5 * (cur.z[split] + cur.z[split + 1])
                 cur = LayeredMesh(cur.triangles, np.sort(np.concatenate([cur.z, mid])))
                 continue
-            with _quiet_skfem():
-                new_tri = cur.triangles.refined(np.unique(tri).astype(np.int32))
-            cur = LayeredMesh(skfem.MeshTri(np.ascontiguousarray(new_tri.p),
-                                            np.ascontiguousarray(new_tri.t), validate=False),
-                              cur.z)
+            cur = LayeredMesh(refined_triangles(cur.triangles, np.unique(tri)), cur.z)
         return cur
 
 

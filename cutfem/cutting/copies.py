@@ -32,7 +32,8 @@ def splice(old: np.ndarray, offset: np.ndarray, tets: np.ndarray, values,
     Returns
     -------
     ndarray (..., n_copies_new)
-        The untouched runs moved in one masked copy, the new values in another.
+        The untouched runs moved as slices when few tetrahedra change (up to
+        :data:`RUNS_MAX`), else in one masked copy, and the new values put between them.
     """
     tets = np.asarray(tets, dtype=np.int64)
     lengths = np.asarray(lengths, dtype=np.int64)
