@@ -18,6 +18,7 @@ from .errors import MeshError
 from .refine import (
     LayeredMesh,
     locate_in,
+    positively_oriented,
     refined_triangles,
     tet_mesh,
     tet_min_dihedral,
@@ -239,10 +240,8 @@ def _column_sweep(p2: np.ndarray, tris: np.ndarray, z: np.ndarray, levels: np.nd
     t = np.vstack([cur.T, nxt[None]])
     o = np.lexsort((s_v, s_tri, s_mid))                      # by height, triangle, vertex
     t, s_tri, s_v = t[:, o], s_tri[o], s_v[o]
-    P = p.T
-    d = np.einsum("ij,ij->i", np.cross(P[t[1]] - P[t[0]], P[t[2]] - P[t[0]]), P[t[3]] - P[t[0]])
-    t[:, d < 0] = t[[0, 2, 1, 3]][:, d < 0]
-    step = P[nxt[o], 2] - P[number[start[s_v] + s_i[o]], 2]
+    t = positively_oriented(p, t)
+    step = p[2, nxt[o]] - p[2, number[start[s_v] + s_i[o]]]
     return tet_mesh(p, t), s_tri, s_v, step
 
 

@@ -77,6 +77,15 @@ def _quiet_skfem():
         log.setLevel(level)
 
 
+def positively_oriented(p: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The tetrahedra ``t`` (4, m) of the points ``p`` (3, n), those of negative volume with
+    their vertices 1 and 2 swapped (in place; the layered constructions make none flat)."""
+    P = p.T
+    d = np.einsum("ij,ij->i", np.cross(P[t[1]] - P[t[0]], P[t[2]] - P[t[0]]), P[t[3]] - P[t[0]])
+    t[:, d < 0] = t[[0, 2, 1, 3]][:, d < 0]
+    return t
+
+
 def tet_mesh(p: np.ndarray, t: np.ndarray) -> skfem.MeshTet:
     """A ``skfem.MeshTet`` of the points (3, n) and tetrahedra (4, m) as given (contiguous
     arrays, not validated: the callers build them conforming)."""
@@ -211,11 +220,7 @@ class LayeredMesh:
                                   np.stack([b + lo, c + lo, a + up, b + up]),
                                   np.stack([c + lo, a + up, b + up, c + up])], axis=1))
         t = np.concatenate([x.reshape(4, -1, order="F") for x in tets], axis=1)
-        P = p.T
-        d = np.einsum("ij,ij->i", np.cross(P[t[1]] - P[t[0]], P[t[2]] - P[t[0]]),
-                      P[t[3]] - P[t[0]])
-        t[:, d < 0] = t[[0, 2, 1, 3]][:, d < 0]
-        return tet_mesh(p, t)
+        return tet_mesh(p, positively_oriented(p, t))
 
     @property
     def n_triangles(self) -> int:
@@ -357,5 +362,5 @@ def tet_size(mesh: skfem.MeshTet) -> np.ndarray:
 
 
 __all__ = ["LayeredMesh", "bisect", "distance_to_segments", "front_segments", "locate_in",
-           "mesh_min_dihedral", "min_dihedral", "refined_triangles", "tet_front_distance",
-           "tet_mesh", "tet_min_dihedral", "tet_size", "triangle_size"]
+           "mesh_min_dihedral", "min_dihedral", "positively_oriented", "refined_triangles",
+           "tet_front_distance", "tet_mesh", "tet_min_dihedral", "tet_size", "triangle_size"]
