@@ -400,7 +400,7 @@ def plots(study: CrackStudy, out: Path) -> dict:
     files = {}
     for key, x_of, xlabel in (("time", lambda s: s.elapsed, "wall time from the geometry [s]"),
                               ("dofs", lambda s: s.dofs, "DOFs")):
-        fig, ax = plt.subplots(figsize=(6.0, 4.2))
+        fig, ax = plt.subplots(figsize=(8.4, 4.2))
         for r in ROUTES:
             st = [s for s in study.route(r) if s.error != 0]
             if st:
@@ -411,7 +411,7 @@ def plots(study: CrackStudy, out: Path) -> dict:
             ax.axhline(t, color="grey", ls=":", lw=0.8)
         files[key] = finish_plot(plt, fig, ax, out / f"adaptive_{study.case.name}_{key}.png",
                                  xlabel, f"{study.case.name}: accuracy against {key}",
-                                 ylabel="|relative error|")
+                                 ylabel="|relative error|", legend_outside=True)
     return files
 
 

@@ -49,13 +49,17 @@ def pyplot():
 
 
 def finish_plot(plt, fig, ax, path: Path, xlabel: str, title: str,
-                ylabel: str = "relative error") -> Path:
-    """Labels, grid and legend of a log-log plot, then save and close it."""
+                ylabel: str = "relative error", legend_outside: bool = False) -> Path:
+    """Labels, grid and legend of a log-log plot, then save and close it. ``legend_outside``:
+    the legend right of the axes (many series: inside, it would hide some of their points)."""
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
+    if legend_outside:
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+    else:
+        ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
