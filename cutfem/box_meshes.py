@@ -11,7 +11,7 @@ import numpy as np
 import skfem
 
 from .errors import MeshError
-from .mesh_input import make_tet_mesh, make_tri_mesh
+from .mesh_input import make_tet_mesh, make_tri_mesh, mark_checked
 from .resources import Footprint, building, format_count
 
 PATTERNS = ("5tet", "6tet", "bcc")
@@ -129,8 +129,8 @@ def _oriented_grid_mesh(size, cells, origin, pattern: str) -> skfem.MeshTet:
     inverted = _unit_orientation(rows) < 0
     rows[inverted, 2], rows[inverted, 3] = rows[inverted, 3], rows[inverted, 2].copy()
     tets = base[:, None] + _cube_offsets(cells)[1][rows[row]]
-    return skfem.MeshTet(np.array(pts.T, order="C"), np.array(tets.T, order="C"),
-                         validate=False)
+    return mark_checked(skfem.MeshTet(np.array(pts.T, order="C"), np.array(tets.T, order="C"),
+                                      validate=False))
 
 
 def _bcc(size, cells, origin):

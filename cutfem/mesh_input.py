@@ -8,8 +8,10 @@ volume cells and that coordinate is zero everywhere (a planar mesh written by a 
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import io
 import os
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -155,7 +157,54 @@ def make_tet_mesh(points, tets, orient: bool = False, where: str = "mesh") -> sk
     """A validated ``skfem.MeshTet`` from node coordinates (n, 3) and tetrahedra (m, 4)."""
     p, t = check_tet_mesh(points, tets, where=where, orient=orient)
     # copies: the mesh never shares memory with the caller's arrays
-    return skfem.MeshTet(np.array(p.T, order="C"), np.array(t.T, order="C"), validate=False)
+    return mark_checked(skfem.MeshTet(np.array(p.T, order="C"), np.array(t.T, order="C"),
+                                      validate=False))
+
+
+#: The meshes cutfem validated (or built valid by construction), held weakly: id -> (a weak
+#: reference, a digest of the arrays as checked). Nothing a user does to such a mesh afterwards
+#: passes for checked: the digest of the arrays' contents, shapes and types is taken again at
+#: each use and compared.
+_CHECKED: dict[int, tuple] = {}
+
+
+def _digest(mesh: skfem.Mesh) -> bytes:
+    h = hashlib.sha256()
+    for a in (mesh.p, mesh.t):
+        h.update(f"{type(a).__name__} {a.dtype.str} {a.shape};".encode())
+        h.update(np.ascontiguousarray(a).data)
+    return h.digest()
+
+
+def mark_checked(mesh: skfem.Mesh) -> skfem.Mesh:
+    """Record that ``mesh`` (whose checks it passes, by validation or by construction) is valid
+    as it is now: :func:`as_tet_mesh` and :func:`as_tri_mesh` then copy it without checking it
+    again, as long as its arrays are unchanged (see :func:`is_checked`). Returns ``mesh``."""
+    key = id(mesh)
+
+    def forget(ref, key=key):
+        if _CHECKED.get(key, (None,))[0] is ref:
+            del _CHECKED[key]
+
+    _CHECKED[key] = (weakref.ref(mesh, forget), _digest(mesh))
+    return mesh
+
+
+def is_checked(mesh) -> bool:
+    """Is ``mesh`` one that :func:`mark_checked` recorded, with its arrays as they were then?
+    (A mesh changed since, or built elsewhere, is not: the checks run on it.)"""
+    got = _CHECKED.get(id(mesh))
+    return got is not None and got[0]() is mesh and got[1] == _digest(mesh)
+
+
+def _checked_copy(mesh: skfem.Mesh, mesh_type: type) -> skfem.Mesh:
+    """The mesh the checks would return for a mesh recorded valid: a copy (it passes them as
+    it is, its elements positively oriented, its arrays float and int64)."""
+    p = np.array(mesh.p, dtype=float, order="C")
+    t = np.array(mesh.t, dtype=np.int64, order="C")
+    if mesh_type is skfem.MeshTri:
+        return skfem.MeshTri(p, t, sort_t=False, validate=False)
+    return mesh_type(p, t, validate=False)
 
 
 def as_tet_mesh(mesh, orient: bool = False) -> skfem.MeshTet:
@@ -168,6 +217,8 @@ def _as_mesh(mesh, orient: bool, mesh_type: type, make, from_meshio, what: str, 
              cells: str):
     """The mesh of :func:`as_tet_mesh` or :func:`as_tri_mesh`."""
     if isinstance(mesh, mesh_type):
+        if is_checked(mesh):
+            return _checked_copy(mesh, mesh_type)
         return make(mesh.p.T, mesh.t.T, orient=orient)
     if hasattr(mesh, "points") and hasattr(mesh, "cells"):
         return from_meshio(mesh, "meshio.Mesh", orient)
@@ -223,8 +274,8 @@ def check_tri_mesh(points, tris, where: str = "mesh", orient: bool = False):
 def make_tri_mesh(points, tris, orient: bool = False, where: str = "mesh") -> skfem.MeshTri:
     """A validated ``skfem.MeshTri`` from node coordinates (n, 2) and triangles (m, 3)."""
     p, t = check_tri_mesh(points, tris, where=where, orient=orient)
-    return skfem.MeshTri(np.array(p.T, order="C"), np.array(t.T, order="C"),
-                         sort_t=False, validate=False)
+    return mark_checked(skfem.MeshTri(np.array(p.T, order="C"), np.array(t.T, order="C"),
+                                      sort_t=False, validate=False))
 
 
 def as_tri_mesh(mesh, orient: bool = False) -> skfem.MeshTri:

@@ -71,21 +71,38 @@ def face_pairs(top, f: int, sa, sb) -> set[tuple[int, int]]:
     return {(0, c) for c in uncovered_cells(sb, top.face_key(b, int(top.pair_i2[f])))}
 
 
+#: How :func:`glued_pairs` glues a face by the state on one side: no material on it (nothing
+#: glued), uncut or flat on the mesh's plane table (the compiled kernel can), other (exact
+#: vertices).
+_CARVED, _FLAT, _OTHER = 0, 1, 2
+
+
+def _side_kinds(top, states_a: list, states_b: list) -> tuple[np.ndarray, np.ndarray]:
+    """The kind (``_CARVED``, ``_FLAT``, ``_OTHER``) of every face's state on each side, each
+    distinct state classified once (a state borders up to four faces)."""
+    kinds = {id(None): _FLAT}
+    for st in (*states_a, *states_b):
+        if id(st) not in kinds:
+            kinds[id(st)] = (_CARVED if not any(st.cell_material) else
+                             _FLAT if st.flat is not None and st.flat.table is top.planes else
+                             _OTHER)
+    return (np.array([kinds[id(st)] for st in states_a], dtype=np.int8).reshape(-1),
+            np.array([kinds[id(st)] for st in states_b], dtype=np.int8).reshape(-1))
+
+
 def glued_pairs(top, faces: list[int], states_a: list, states_b: list) -> list[set]:
     """:func:`face_pairs` of many faces: where both sides are flat states (or uncut) of the
     mesh's plane table, decided by the compiled kernel in one call
     (:func:`cutfem.cutting.compiled.face_pairs`), and also from exact vertices, compared, with
     ``CUTFEM_KERNEL=check``; elsewhere from exact vertices."""
     out: list = [None] * len(faces)
-    fast = []
-    for k, (sa, sb) in enumerate(zip(states_a, states_b, strict=True)):
-        if any(st is not None and not any(st.cell_material) for st in (sa, sb)):
-            out[k] = set()
-        elif all(st is None or (st.flat is not None and st.flat.table is top.planes)
-                 for st in (sa, sb)):
-            fast.append(k)
-        else:
-            out[k] = face_pairs(top, faces[k], sa, sb)
+    kind_a, kind_b = _side_kinds(top, states_a, states_b)
+    carved = (kind_a == _CARVED) | (kind_b == _CARVED)
+    for k in np.flatnonzero(carved).tolist():
+        out[k] = set()
+    for k in np.flatnonzero(~carved & ((kind_a == _OTHER) | (kind_b == _OTHER))).tolist():
+        out[k] = face_pairs(top, faces[k], states_a[k], states_b[k])
+    fast = np.flatnonzero(~carved & (kind_a == _FLAT) & (kind_b == _FLAT)).tolist()
     if not fast:
         return out
     from .compiled import face_pairs as compiled_pairs
@@ -140,16 +157,40 @@ def contiguous_cells(state1, state2, key) -> set[tuple[int, int]]:
     return pairs
 
 
-def graph_components(n: int, a: np.ndarray, b: np.ndarray) -> tuple[int, np.ndarray]:
-    """Connected components of the undirected graph on ``n`` vertices with edges ``a[k] - b[k]``.
+def graph_components(n: int, a: np.ndarray, b: np.ndarray,
+                     compiled: bool | None = None) -> tuple[int, np.ndarray]:
+    """Connected components of the undirected graph on ``n`` vertices with edges ``a[k] - b[k]``:
+    their number and each vertex's label, components numbered in the order of their least
+    vertex (scipy's labelling).
 
-    One direction per edge in CSR form: weak connectivity is the undirected one, and this skips
-    scipy's duplicate summing of a COO graph.
+    By the compiled kernel's union-find where it is built (``compiled`` None or True), else by
+    scipy (``compiled=False``, the reference): the same labels.
     """
+    a = np.ascontiguousarray(a, dtype=np.int64)
+    b = np.ascontiguousarray(b, dtype=np.int64)
+    if compiled is not False:
+        mod = _ckernel()
+        if mod is not None:
+            labels = np.empty(n, dtype=np.int64)
+            return mod.components(n, a, b, labels), labels
+        if compiled:
+            raise ImportError("graph_components: the compiled kernel is not built")
+    # one direction per edge in CSR form: weak connectivity is the undirected one, and this
+    # skips scipy's duplicate summing of a COO graph
     order = np.argsort(a, kind="stable")
-    indptr = np.searchsorted(a[order], np.arange(n + 1))
+    indptr = np.r_[0, np.cumsum(np.bincount(a, minlength=n))]
     g = sp.csr_matrix((np.ones(len(order), dtype=np.int8), b[order], indptr), shape=(n, n))
     return connected_components(g, directed=True, connection="weak")
+
+
+def _ckernel():
+    """The compiled extension module, or None where it is not built (no warning here: the
+    first cut says so)."""
+    try:
+        from .compiled import ckernel
+        return ckernel()
+    except ImportError:
+        return None
 
 
 def copy_pieces(n_copies: int, pair_a: np.ndarray, pair_b: np.ndarray) -> tuple[int, np.ndarray]:

@@ -34,6 +34,14 @@ def _value_sign(plane: tuple, h: tuple) -> int:
     return (v > 0) - (v < 0)
 
 
+def _shared_axis(X: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """Per triangle ``nodes`` (k, 3): the axis whose coordinate its three nodes share exactly
+    (equal floats), or -1 (a triangle that is not flat shares at most one)."""
+    a, b, c = X[nodes[:, 0]], X[nodes[:, 1]], X[nodes[:, 2]]
+    same = (a == b) & (b == c)
+    return np.where(same.any(axis=1), np.argmax(same, axis=1), -1)
+
+
 def _coplanar_groups(X: np.ndarray, nodes: np.ndarray) -> list[int]:
     """A group number per triangle ``nodes`` (k, 3): triangles that look coplanar in floats
     (unit normal up to sign and offset, rounded to 2^-24) share one. Only a hint: nothing is
@@ -161,6 +169,50 @@ class RestTopology(SimplexTopology):
         """
         if len(faces) == 0:
             return
+        gid = np.empty(len(faces), dtype=np.int64)
+        key_sign = np.empty(len(faces), dtype=np.int64)
+        axis = _shared_axis(self.X, nodes)
+        for a in range(3):
+            on = np.flatnonzero(axis == a)
+            if len(on):
+                gid[on], key_sign[on] = self._axis_face_planes(faces[on], nodes[on],
+                                                               opposite[on], a)
+        rest = np.flatnonzero(axis < 0)
+        if len(rest):
+            gid[rest], key_sign[rest] = self._grouped_face_planes(faces[rest], nodes[rest],
+                                                                  opposite[rest])
+        xa, xb, xc, xd = (self.X[v] for v in (nodes[:, 0], nodes[:, 1], nodes[:, 2], opposite))
+        self._face_gid[faces] = gid
+        self._face_orient[faces] = key_sign * orient3d(xa, xb, xc, xd)
+
+    def _axis_face_planes(self, faces: np.ndarray, nodes: np.ndarray, opposite: np.ndarray,
+                          a: int) -> tuple[np.ndarray, np.ndarray]:
+        """Plane ids and ``key . d`` signs of faces whose three nodes have one coordinate
+        ``a`` exactly (floats equal): each lies on the plane ``x_a = c`` (it is the face's
+        plane, a face of a tetrahedron that is not flat has three points off a line), made
+        exactly once per value ``c``. Its key is ``(.., 2^j, .., -n)`` with ``c = n / 2^j``,
+        positive along axis ``a`` (plane_key), so at the opposite node ``d`` the key's sign is
+        that of ``d_a - c``: a comparison of floats, exact."""
+        c = self.X[nodes[:, 0], a]
+        values, first, inverse = np.unique(c, return_index=True, return_inverse=True)
+        ids = []
+        for f, (i, j, k) in zip(faces[first].tolist(), nodes[first].tolist(), strict=True):
+            key = self._face_keys.get(f) or plane_key(plane_through(
+                self.hvert(i), self.hvert(j), self.hvert(k)))
+            ids.append((key, self.planes.id(key)))
+        inverse = inverse.reshape(-1)
+        keys = [ids[g][0] for g in inverse.tolist()]
+        gid = np.array([g for _, g in ids], dtype=np.int64)[inverse]
+        flist = faces.tolist()
+        self._face_keys.update(zip(flist, keys, strict=True))
+        self._face_ids.update(zip(flist, gid.tolist(), strict=True))
+        d = self.X[opposite, a]
+        return gid, (d > c).astype(np.int64) - (d < c)
+
+    def _grouped_face_planes(self, faces: np.ndarray, nodes: np.ndarray,
+                             opposite: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Plane ids and ``key . d`` signs of faces, one exact plane per group of faces that
+        look coplanar in floats, every other member checked on it exactly."""
         used, local = np.unique(np.column_stack([nodes, opposite]), return_inverse=True)
         hv = [self.hvert(v) for v in used.tolist()]
         gid = np.empty(len(faces), dtype=np.int64)
@@ -178,9 +230,7 @@ class RestTopology(SimplexTopology):
             self._face_keys[f] = got[0]
             self._face_ids[f] = gid[k] = got[1]
             key_sign[k] = _value_sign(got[0], hv[d])
-        xa, xb, xc, xd = (self.X[v] for v in (nodes[:, 0], nodes[:, 1], nodes[:, 2], opposite))
-        self._face_gid[faces] = gid
-        self._face_orient[faces] = key_sign * orient3d(xa, xb, xc, xd)
+        return gid, key_sign
 
     def _gids(self, t: np.ndarray, i: np.ndarray) -> np.ndarray:
         """Plane ids of faces ``i`` of tetrahedra ``t`` (made where new)."""

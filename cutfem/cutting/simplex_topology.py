@@ -44,12 +44,18 @@ def _sorted_faces(T: np.ndarray, face_vertices: np.ndarray) -> np.ndarray:
     return out.reshape(-1, k - 1)
 
 
-def _positions_in(rows: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """Position of each of ``values[f]`` (f, d) in ``rows[f]`` (f, k), every value present
-    once: ``np.argmax(rows[:, None, :] == values[:, :, None], axis=2)`` column by column."""
-    out = np.zeros(values.shape, dtype=np.int64)
-    for c in range(1, rows.shape[1]):
-        out += c * (rows[:, c:c + 1] == values)
+def _positions_in(T: np.ndarray, t: np.ndarray, values: list) -> np.ndarray:
+    """Position in element ``T[t[f]]`` of each of the vertex ids ``values[j][f]`` (d arrays of
+    f), every value present there once: ``np.argmax(T[t][:, None, :] == values.T[:, :, None],
+    axis=2)``, column by column from flat gathers (a 2D gather of rows is slower)."""
+    k = T.shape[1]
+    flat, base = T.ravel(), k * t
+    cols = [flat[base + c] for c in range(1, k)]
+    out = np.zeros((len(t), len(values)), dtype=np.int64)
+    for j, v in enumerate(values):
+        o = out[:, j]
+        for c, col in enumerate(cols, start=1):
+            o += c * (col == v)
     return out
 
 
@@ -64,14 +70,70 @@ def _face_ranks(faces: np.ndarray, n_nodes: int) -> tuple[np.ndarray, np.ndarray
         _, inv, counts = np.unique(faces, axis=0, return_inverse=True, return_counts=True)
         inv = inv.reshape(-1)
         return inv, counts, np.argsort(inv, kind="stable")
-    # a 1D sort is many times faster than np.unique(axis=0); ties need no stable order
-    order = np.argsort(keys)
+    # a 1D sort is many times faster than np.unique(axis=0); ties need no stable order, but
+    # the stable sort is the faster one here (the faces of neighbouring elements come close)
+    order = np.argsort(keys, kind="stable")
     sorted_keys = keys[order]
     first = np.r_[True, sorted_keys[1:] != sorted_keys[:-1]]
     inv = np.empty(len(keys), dtype=np.int64)
     inv[order] = np.cumsum(first) - 1
     counts = np.diff(np.r_[np.flatnonzero(first), len(keys)])
     return inv, counts, order
+
+
+def face_structure(T: np.ndarray, face_vertices: np.ndarray, n_nodes: int,
+                   compiled: bool | None = None) -> tuple:
+    """The faces of elements ``T`` (m, k), face ``i`` of an element opposite its vertex ``i``
+    (local vertices ``face_vertices[i]``): ``(tet_face, boundary_face, pair_t1, pair_i1,
+    pair_t2, pair_i2, local2, tet_pair)`` as :class:`SimplexTopology` holds them (a face met
+    twice is an interior pair, the lower slot first, pairs ordered by their first element and
+    then by face rank; a face met more than twice is neither boundary nor pair).
+
+    By the compiled kernel where it is built (``compiled`` None or True; one pass of buckets
+    by least vertex), else (``compiled=False``, the reference) by sorting packed face keys:
+    the same arrays.
+    """
+    m, k = T.shape
+    mod = None if compiled is False else _ckernel()
+    if mod is None and compiled:
+        raise ImportError("face_structure: the compiled kernel is not built")
+    if mod is not None:
+        bound = m * k // 2
+        tet_face, tet_pair = np.empty((m, k), np.int64), np.empty((m, k), np.int64)
+        boundary = np.empty((m, k), dtype=bool)
+        p_t1, p_i1, p_t2, p_i2 = (np.empty(bound, np.int64) for _ in range(4))
+        local2 = np.empty((bound, k - 1), np.int64)
+        _, n = mod.face_topology(np.ascontiguousarray(T),
+                                 np.ascontiguousarray(face_vertices, np.int64), n_nodes,
+                                 tet_face, boundary, p_t1, p_i1, p_t2, p_i2, local2, tet_pair)
+        return (tet_face, boundary, p_t1[:n], p_i1[:n], p_t2[:n], p_i2[:n], local2[:n],
+                tet_pair)
+    inv, counts, order = _face_ranks(_sorted_faces(T, face_vertices), n_nodes)
+    # the two sides of each interior face, the lower local slot first
+    pairs = order[np.repeat(counts == 2, counts)].reshape(-1, 2)
+    interior = np.column_stack([np.minimum(pairs[:, 0], pairs[:, 1]),
+                                np.maximum(pairs[:, 0], pairs[:, 1])])
+    # faces ordered by their first element: glued copy pairs then come nearly sorted
+    interior = interior[np.argsort(interior[:, 0] // k, kind="stable")]
+    pair_t1, pair_i1 = interior[:, 0] // k, interior[:, 0] % k
+    pair_t2, pair_i2 = interior[:, 1] // k, interior[:, 1] % k
+    flat, base = T.ravel(), k * pair_t1
+    local1 = face_vertices[pair_i1]
+    local2 = _positions_in(T, pair_t2, [flat[base + local1[:, j]] for j in range(k - 1)])
+    tet_pair = -np.ones((m, k), dtype=np.int64)     # interior face of (t, i), or -1
+    tet_pair[pair_t1, pair_i1] = np.arange(len(pair_t1))
+    tet_pair[pair_t2, pair_i2] = np.arange(len(pair_t2))
+    return (inv.reshape(m, k), (counts == 1)[inv].reshape(m, k), pair_t1, pair_i1, pair_t2,
+            pair_i2, local2, tet_pair)
+
+
+def _ckernel():
+    """The compiled extension module, or None where it is not built."""
+    try:
+        from .compiled import ckernel
+        return ckernel()
+    except ImportError:
+        return None
 
 
 class SimplexTopology:
@@ -102,23 +164,10 @@ class SimplexTopology:
         self.X = np.ascontiguousarray(mesh.p.T)
         self.T = np.ascontiguousarray(mesh.t.T)
         m, k = self.T.shape
-        inv, counts, order = _face_ranks(_sorted_faces(self.T, face_vertices), len(self.X))
-        self.tet_face = inv.reshape(m, k)
-        self.boundary_face = counts[inv].reshape(m, k) == 1
-        # the two sides of each interior face, the lower local slot first
-        pairs = order[counts[inv[order]] == 2].reshape(-1, 2)
-        interior = np.column_stack([np.minimum(pairs[:, 0], pairs[:, 1]),
-                                    np.maximum(pairs[:, 0], pairs[:, 1])])
-        # faces ordered by their first element: glued copy pairs then come nearly sorted
-        interior = interior[np.argsort(interior[:, 0] // k, kind="stable")]
-        self.pair_t1, self.pair_i1 = interior[:, 0] // k, interior[:, 0] % k
-        self.pair_t2, self.pair_i2 = interior[:, 1] // k, interior[:, 1] % k
+        (tet_face, self.boundary_face, self.pair_t1, self.pair_i1, self.pair_t2, self.pair_i2,
+         self.local2, self.tet_pair) = face_structure(self.T, face_vertices, len(self.X))
+        self.tet_face = tet_face
         self.local1 = face_vertices[self.pair_i1]
-        self.local2 = _positions_in(self.T[self.pair_t2], self.T[self.pair_t1[:, None],
-                                                                self.local1])
-        self.tet_pair = -np.ones((m, k), dtype=np.int64)     # interior face of (t, i), or -1
-        self.tet_pair[self.pair_t1, self.pair_i1] = np.arange(len(self.pair_t1))
-        self.tet_pair[self.pair_t2, self.pair_i2] = np.arange(len(self.pair_t2))
         self.neighbor = -np.ones((m, k), dtype=np.int64)
         self.neighbor[self.pair_t1, self.pair_i1] = self.pair_t2
         self.neighbor[self.pair_t2, self.pair_i2] = self.pair_t1

@@ -390,3 +390,249 @@ out:
         PyBuffer_Release(&B[i]);
     return result;
 }
+
+/* Connected components of an undirected graph on n vertices, edges a[k] - b[k] (union-find:
+ * every root is the least vertex of its tree, path halving), labelled by least vertex: a
+ * component's label is the number of components whose least vertex comes before its own, which
+ * is scipy's connected_components labelling. Writes the labels into `labels` (int64, n) and
+ * returns the number of components. */
+PyObject *ck_py_components(PyObject *self, PyObject *args)
+{
+    (void)self;
+    long long n;
+    PyObject *oa, *ob, *ol;
+    if (!PyArg_ParseTuple(args, "LOOO", &n, &oa, &ob, &ol))
+        return NULL;
+    Py_buffer A, B, L;
+    if (PyObject_GetBuffer(oa, &A, PyBUF_C_CONTIGUOUS) < 0)
+        return NULL;
+    if (PyObject_GetBuffer(ob, &B, PyBUF_C_CONTIGUOUS) < 0) {
+        PyBuffer_Release(&A);
+        return NULL;
+    }
+    if (PyObject_GetBuffer(ol, &L, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) {
+        PyBuffer_Release(&A);
+        PyBuffer_Release(&B);
+        return NULL;
+    }
+    PyObject *result = NULL;
+    i64 *root = NULL;
+    if (n < 0 || A.len != B.len || A.len % 8 != 0 || L.len != 8 * n) {
+        PyErr_SetString(PyExc_ValueError, "components: arrays of the wrong size");
+        goto out;
+    }
+    const i64 *a = A.buf, *b = B.buf;
+    i64 *lab = L.buf, ne = (i64)(A.len / 8);
+    for (i64 e = 0; e < ne; e++)
+        if (a[e] < 0 || a[e] >= n || b[e] < 0 || b[e] >= n) {
+            PyErr_SetString(PyExc_ValueError, "components: a vertex out of range");
+            goto out;
+        }
+    root = malloc(sizeof(i64) * (size_t)(n > 0 ? n : 1));
+    if (root == NULL) {
+        PyErr_NoMemory();
+        goto out;
+    }
+    for (i64 i = 0; i < n; i++)
+        root[i] = i;
+    for (i64 e = 0; e < ne; e++) {
+        i64 x = a[e], y = b[e];
+        while (root[x] != x) {
+            root[x] = root[root[x]];
+            x = root[x];
+        }
+        while (root[y] != y) {
+            root[y] = root[root[y]];
+            y = root[y];
+        }
+        if (x < y)
+            root[y] = x;
+        else if (y < x)
+            root[x] = y;
+    }
+    i64 count = 0;
+    for (i64 i = 0; i < n; i++) {
+        i64 r = i;
+        while (root[r] != r)
+            r = root[r];
+        /* r <= i: a root is the least vertex of its component, labelled when first met */
+        lab[i] = r == i ? count++ : lab[r];
+    }
+    result = PyLong_FromLongLong((long long)count);
+out:
+    free(root);
+    PyBuffer_Release(&A);
+    PyBuffer_Release(&B);
+    PyBuffer_Release(&L);
+    return result;
+}
+
+/* Faces of a simplex mesh (see face_topology_doc in module.c). A face slot s = k t + i is
+ * face i (opposite vertex i) of element t; its vertices sorted ascending are its key. */
+typedef struct {
+    i64 b, c, s;       /* second and third sorted vertex (c = -1 in 2D), the slot */
+} slot_t;
+
+static int slot_cmp(const void *x, const void *y)
+{
+    const slot_t *p = x, *q = y;
+    if (p->b != q->b)
+        return p->b < q->b ? -1 : 1;
+    if (p->c != q->c)
+        return p->c < q->c ? -1 : 1;
+    return p->s < q->s ? -1 : p->s > q->s;
+}
+
+static void sort_slots(slot_t *v, i64 n)
+{
+    if (n > 64) {
+        qsort(v, (size_t)n, sizeof(slot_t), slot_cmp);
+        return;
+    }
+    for (i64 i = 1; i < n; i++) {
+        slot_t x = v[i];
+        i64 j = i;
+        while (j > 0 && slot_cmp(&v[j - 1], &x) > 0) {
+            v[j] = v[j - 1];
+            j--;
+        }
+        v[j] = x;
+    }
+}
+
+PyObject *ck_py_face_topology(PyObject *self, PyObject *args)
+{
+    (void)self;
+    PyObject *obj[10];
+    long long nn;
+    if (!PyArg_ParseTuple(args, "OOLOOOOOOOO", &obj[0], &obj[1], &nn, &obj[2], &obj[3],
+                          &obj[4], &obj[5], &obj[6], &obj[7], &obj[8], &obj[9]))
+        return NULL;
+    /* T, face_vertices, then outputs: tet_face, boundary, p_t1, p_i1, p_t2, p_i2, local2,
+     * tet_pair (neighbor is made from the pairs in Python) */
+    Py_buffer B[10];
+    int held = 0;
+    PyObject *result = NULL;
+    i64 *start = NULL, *pair_s = NULL, *tcount = NULL;
+    slot_t *bucket = NULL;
+    for (; held < 10; held++)
+        if (PyObject_GetBuffer(obj[held], &B[held],
+                               held < 2 ? PyBUF_C_CONTIGUOUS | PyBUF_FORMAT
+                                        : PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0)
+            goto out;
+    Py_ssize_t tsize = B[0].itemsize;
+    if (B[0].ndim != 2 || (tsize != 4 && tsize != 8) || B[1].ndim != 2
+        || B[1].itemsize != 8 || B[1].shape[0] != B[0].shape[1]
+        || B[1].shape[1] != B[0].shape[1] - 1 || (B[0].shape[1] != 3 && B[0].shape[1] != 4)) {
+        PyErr_SetString(PyExc_ValueError, "face_topology: elements (m, 3 or 4) of int32/int64 "
+                        "and face vertices (k, k - 1) of int64");
+        goto out;
+    }
+    i64 m = (i64)B[0].shape[0], k = (i64)B[0].shape[1], ns = m * k, d = k - 1;
+    const int32_t *t32 = tsize == 4 ? B[0].buf : NULL;
+    const i64 *t64 = tsize == 8 ? B[0].buf : NULL;
+    const i64 *fv = B[1].buf;
+    i64 *tet_face = B[2].buf, *p_t1 = B[4].buf, *p_i1 = B[5].buf, *p_t2 = B[6].buf;
+    i64 *p_i2 = B[7].buf, *local2 = B[8].buf, *tet_pair = B[9].buf;
+    uint8_t *boundary = B[3].buf;
+    i64 np_max = ns / 2;
+    if (B[2].len != 8 * ns || B[3].len != ns || B[9].len != 8 * ns || B[4].len != 8 * np_max
+        || B[5].len != 8 * np_max || B[6].len != 8 * np_max || B[7].len != 8 * np_max
+        || B[8].len != 8 * d * np_max) {
+        PyErr_SetString(PyExc_ValueError, "face_topology: outputs of the wrong size");
+        goto out;
+    }
+#define TV(s) (t32 != NULL ? (i64)t32[s] : t64[s])
+    for (i64 s = 0; s < ns; s++)
+        if (TV(s) < 0 || TV(s) >= nn) {
+            PyErr_SetString(PyExc_ValueError, "face_topology: a node index out of range");
+            goto out;
+        }
+    start = calloc((size_t)nn + 2, sizeof(i64));
+    bucket = malloc(sizeof(slot_t) * (size_t)(ns + 1));
+    pair_s = malloc(sizeof(i64) * (size_t)(2 * np_max + 2));
+    tcount = calloc((size_t)m + 2, sizeof(i64));
+    if (start == NULL || bucket == NULL || pair_s == NULL || tcount == NULL) {
+        PyErr_NoMemory();
+        goto out;
+    }
+    /* bucket the slots by their least vertex (stable), with their other two sorted */
+    for (i64 s = 0; s < ns; s++) {
+        const i64 *f = fv + d * (s % k), base = k * (s / k);
+        i64 least = TV(base + f[0]);
+        for (i64 j = 1; j < d; j++)
+            if (TV(base + f[j]) < least)
+                least = TV(base + f[j]);
+        start[least + 1]++;
+    }
+    for (i64 v = 0; v < nn; v++)
+        start[v + 1] += start[v];
+    for (i64 s = 0; s < ns; s++) {
+        const i64 *f = fv + d * (s % k), base = k * (s / k);
+        i64 v[3];
+        for (i64 j = 0; j < d; j++)
+            v[j] = TV(base + f[j]);
+        for (i64 x = 1; x < d; x++)        /* insertion sort of 2 or 3 values */
+            for (i64 y = x; y > 0 && v[y - 1] > v[y]; y--) {
+                i64 w = v[y];
+                v[y] = v[y - 1];
+                v[y - 1] = w;
+            }
+        bucket[start[v[0]]++] = (slot_t){v[1], d == 3 ? v[2] : -1, s};
+    }
+    for (i64 v = nn; v > 0; v--)
+        start[v] = start[v - 1];
+    start[0] = 0;
+    /* within a bucket by (second, third vertex, slot): lexicographic ranks, runs of equals */
+    i64 rank = 0, npairs = 0;
+    for (i64 v = 0; v < nn; v++) {
+        slot_t *b = bucket + start[v];
+        i64 n = start[v + 1] - start[v];
+        sort_slots(b, n);
+        for (i64 x = 0; x < n;) {
+            i64 y = x + 1;
+            while (y < n && b[y].b == b[x].b && b[y].c == b[x].c)
+                y++;
+            for (i64 z = x; z < y; z++) {
+                tet_face[b[z].s] = rank;
+                boundary[b[z].s] = y - x == 1;
+                tet_pair[b[z].s] = -1;
+            }
+            if (y - x == 2) {
+                pair_s[2 * npairs] = b[x].s;       /* the lower slot first */
+                pair_s[2 * npairs + 1] = b[x + 1].s;
+                tcount[b[x].s / k + 1]++;
+                npairs++;
+            }
+            rank++;
+            x = y;
+        }
+    }
+    /* the pairs ordered by their first element, stably (then by rank) */
+    for (i64 t = 0; t < m; t++)
+        tcount[t + 1] += tcount[t];
+    for (i64 p = 0; p < npairs; p++) {
+        i64 s1 = pair_s[2 * p], s2 = pair_s[2 * p + 1];
+        i64 q = tcount[s1 / k]++;
+        i64 t1 = s1 / k, i1 = s1 % k, t2 = s2 / k, i2 = s2 % k;
+        p_t1[q] = t1, p_i1[q] = i1, p_t2[q] = t2, p_i2[q] = i2;
+        tet_pair[s1] = q, tet_pair[s2] = q;
+        for (i64 j = 0; j < d; j++) {
+            i64 w = TV(k * t1 + fv[d * i1 + j]), pos = 0;
+            for (i64 c = 1; c < k; c++)
+                if (TV(k * t2 + c) == w)
+                    pos = c;
+            local2[d * q + j] = pos;
+        }
+    }
+#undef TV
+    result = Py_BuildValue("(LL)", (long long)rank, (long long)npairs);
+out:
+    free(start);
+    free(bucket);
+    free(pair_s);
+    free(tcount);
+    for (int i = 0; i < held; i++)
+        PyBuffer_Release(&B[i]);
+    return result;
+}

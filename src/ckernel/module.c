@@ -435,6 +435,8 @@ static PyObject *py_sign(PyObject *self, PyObject *args)
 }
 
 PyObject *ck_py_face_pairs(PyObject *self, PyObject *args);
+PyObject *ck_py_components(PyObject *self, PyObject *args);
+PyObject *ck_py_face_topology(PyObject *self, PyObject *args);
 
 PyDoc_STRVAR(face_pairs_doc,
 "face_pairs(P, F, PS, BND, exact, states_a, states_b, faces, materials_a, materials_b, traces)\n"
@@ -449,9 +451,32 @@ PyDoc_STRVAR(face_pairs_doc,
 "same trace on it (the two tetrahedra's faces through each of its edges; -1: unknown), so\n"
 "that a vertex on one is known to be on the other without an exact sign.");
 
+PyDoc_STRVAR(components_doc,
+"components(n, a, b, labels) -> count\n"
+"\n"
+"Connected components of the undirected graph on n vertices with edges a[k] - b[k] (int64\n"
+"arrays): writes each vertex's component label into labels (int64, n), components numbered in\n"
+"the order of their least vertex (scipy's connected_components labelling), and returns their\n"
+"number (src/ckernel/glue.c).");
+
+PyDoc_STRVAR(face_topology_doc,
+"face_topology(T, face_vertices, n_nodes, tet_face, boundary, pair_t1, pair_i1, pair_t2,\n"
+"              pair_i2, local2, tet_pair) -> (n_faces, n_pairs)\n"
+"\n"
+"The faces of a simplex mesh T (m, k) (int32 or int64; k = 4 or 3, face i opposite vertex i,\n"
+"its local vertices face_vertices[i]), written into the outputs: tet_face (m k, int64) the\n"
+"rank of each face among the distinct sorted vertex rows (np.unique(axis=0)'s), boundary\n"
+"(m k, bool) whether it is met once, and the faces met twice as pairs (the first n_pairs of\n"
+"each pair output, sized m k // 2): the lower slot's element and face, then the other's,\n"
+"ordered by the first element and then by rank; local2 (m k // 2, k - 1) the position in the\n"
+"second element of each of face_vertices[pair_i1] of the first; tet_pair (m k) the pair of\n"
+"each slot or -1 (src/ckernel/glue.c).");
+
 static PyMethodDef methods[] = {
     {"refine_batch", py_refine_batch, METH_VARARGS, refine_batch_doc},
     {"face_pairs", ck_py_face_pairs, METH_VARARGS, face_pairs_doc},
+    {"components", ck_py_components, METH_VARARGS, components_doc},
+    {"face_topology", ck_py_face_topology, METH_VARARGS, face_topology_doc},
     {"sign", py_sign, METH_VARARGS, sign_doc},
     {NULL, NULL, 0, NULL},
 };
