@@ -17,6 +17,7 @@ import skfem
 
 import cutfem
 import cutfem.cutting.glue as glue
+import cutfem.cutting.nodes as nodes
 import cutfem.cutting.rest_topology as rest_topology
 import cutfem.cutting.simplex_topology as simplex_topology
 import cutfem.mesh_input as mesh_input
@@ -88,6 +89,25 @@ def test_compiled_face_structure_in_2d_and_odd_meshes():
     ring = np.arange(1, fan + 1)
     _same_faces(np.column_stack([np.zeros(fan, int), ring, np.roll(ring, -1),
                                  np.full(fan, fan + 1)]), FACE_VERTICES, fan + 2)
+
+
+@needs_kernel
+@pytest.mark.parametrize("name", ["6tet", "bcc", "2d", "odd"])
+def test_compiled_node_elements_equal_a_stable_sort(name):
+    """The elements around each node by the compiled counting sort against the stable sort
+    of the slots (an unused node, int32 and int64 elements)."""
+    if name == "2d":
+        T, n = np.ascontiguousarray(cutfem.box_mesh((1, 1), (4, 3)).t.T), 20
+    elif name == "odd":
+        T, n = np.array([[0, 1, 2, 3], [0, 1, 2, 4], [1, 0, 2, 5], [5, 6, 7, 9]]), 11
+    else:
+        mesh = dict(_tet_meshes())[name]
+        T, n = np.ascontiguousarray(mesh.t.T), mesh.p.shape[1]
+    for elements in (T, T[::-1].astype(np.int64)):
+        got = nodes.node_elements(elements, n, compiled=True)
+        want = nodes.node_elements(elements, n, compiled=False)
+        for x, y in zip(got, want, strict=True):
+            assert x.dtype == y.dtype and np.array_equal(x, y)
 
 
 def _same_faces(T, face_vertices, n_nodes):
@@ -225,8 +245,9 @@ def _box_soup(lo, hi):
 def _plain_paths(monkeypatch):
     """Every fast path of the first cut off: scipy components, the sorted face keys, the
     checks run on every mesh, no axis-aligned face planes."""
-    monkeypatch.setattr(glue, "_ckernel", lambda: None)
-    monkeypatch.setattr(simplex_topology, "_ckernel", lambda: None)
+    monkeypatch.setattr(glue, "kernel_module", lambda: None)
+    monkeypatch.setattr(simplex_topology, "kernel_module", lambda: None)
+    monkeypatch.setattr(nodes, "kernel_module", lambda: None)
     monkeypatch.setattr(mesh_input, "is_checked", lambda mesh: False)
     monkeypatch.setattr(rest_topology, "_shared_axis",
                         lambda X, nodes: np.full(len(nodes), -1, dtype=np.int64))
@@ -264,3 +285,16 @@ def test_first_cut_with_every_fast_path_equals_every_plain_path(pattern, surface
             assert np.array_equal(getattr(ta, attr), getattr(tb, attr)), attr
         assert check_invariants(a) == []
     assert fast[1].n_elements > fast[0].n_elements
+
+
+def test_tet_volumes_equal_the_cross_product_formula():
+    """The float volumes with the cross product written out, against ``np.cross`` and
+    ``np.einsum`` as before: the same floats (random tetrahedra over many scales, a grid)."""
+    from cutfem.cutting.rest_topology import tet_volumes
+    rng = np.random.default_rng(7)
+    XT = rng.standard_normal((20000, 4, 3)) * 10.0 ** rng.integers(-8, 9, (20000, 1, 1))
+    mesh = cutfem.box_mesh((1, 1, 1), (4, 4, 4), "5tet", origin=(0.1, 0.2, 0.3))
+    for xt in (XT, mesh.p.T[mesh.t.T]):
+        a, b, c, d = (xt[:, i] for i in range(4))
+        want = np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a) / 6.0
+        assert np.array_equal(tet_volumes(xt), want)

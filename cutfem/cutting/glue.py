@@ -80,14 +80,16 @@ _CARVED, _FLAT, _OTHER = 0, 1, 2
 def _side_kinds(top, states_a: list, states_b: list) -> tuple[np.ndarray, np.ndarray]:
     """The kind (``_CARVED``, ``_FLAT``, ``_OTHER``) of every face's state on each side, each
     distinct state classified once (a state borders up to four faces)."""
-    kinds = {id(None): _FLAT}
-    for st in (*states_a, *states_b):
-        if id(st) not in kinds:
-            kinds[id(st)] = (_CARVED if not any(st.cell_material) else
-                             _FLAT if st.flat is not None and st.flat.table is top.planes else
-                             _OTHER)
-    return (np.array([kinds[id(st)] for st in states_a], dtype=np.int8).reshape(-1),
-            np.array([kinds[id(st)] for st in states_b], dtype=np.int8).reshape(-1))
+    def kind(st) -> int:
+        if st is None:
+            return _FLAT
+        if not any(st.cell_material):
+            return _CARVED
+        return _FLAT if st.flat is not None and st.flat.table is top.planes else _OTHER
+
+    kinds = {id(st): kind(st) for st in {*states_a, *states_b}}
+    return (np.fromiter(map(kinds.__getitem__, map(id, states_a)), np.int8, len(states_a)),
+            np.fromiter(map(kinds.__getitem__, map(id, states_b)), np.int8, len(states_b)))
 
 
 def glued_pairs(top, faces: list[int], states_a: list, states_b: list) -> list[set]:
@@ -169,7 +171,7 @@ def graph_components(n: int, a: np.ndarray, b: np.ndarray,
     a = np.ascontiguousarray(a, dtype=np.int64)
     b = np.ascontiguousarray(b, dtype=np.int64)
     if compiled is not False:
-        mod = _ckernel()
+        mod = kernel_module()
         if mod is not None:
             labels = np.empty(n, dtype=np.int64)
             return mod.components(n, a, b, labels), labels
@@ -183,7 +185,7 @@ def graph_components(n: int, a: np.ndarray, b: np.ndarray,
     return connected_components(g, directed=True, connection="weak")
 
 
-def _ckernel():
+def kernel_module():
     """The compiled extension module, or None where it is not built (no warning here: the
     first cut says so)."""
     try:

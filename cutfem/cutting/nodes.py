@@ -17,7 +17,25 @@ from __future__ import annotations
 import numpy as np
 
 from .copies import member, ranges, splice
-from .glue import graph_components
+from .glue import graph_components, kernel_module
+
+
+def node_elements(T: np.ndarray, n_nodes: int,
+                  compiled: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The elements around each node: ``(start, elements)``, those at node ``v`` being
+    ``elements[start[v]:start[v + 1]]`` in the order of their slots. By the compiled kernel's
+    counting sort where it is built (``compiled`` None or True), else by a stable argsort of the
+    slots (``compiled=False``, the reference): the same arrays."""
+    m, k = T.shape
+    mod = None if compiled is False else kernel_module()
+    if mod is None and compiled:
+        raise ImportError("node_elements: the compiled kernel is not built")
+    if mod is not None:
+        start, elements = np.empty(n_nodes + 1, np.int64), np.empty(m * k, np.int64)
+        mod.node_elements(np.ascontiguousarray(T), n_nodes, start, elements)
+        return start, elements
+    order = np.argsort(T.ravel(), kind="stable")
+    return np.r_[0, np.cumsum(np.bincount(T.ravel(), minlength=n_nodes))], order // k
 
 
 def _rank_within_parent(parent: np.ndarray, first: np.ndarray):
@@ -89,9 +107,7 @@ class NodeCollapse:
         self.base_count = np.zeros(n_nodes, dtype=np.int64)
         self.base_count[parents] = counts
         self._tet_pairs = tet_pair
-        order = np.argsort(T.ravel(), kind="stable")
-        self._node_tets = order // k                               # tets around each node ...
-        self._node_start = np.r_[0, np.cumsum(np.bincount(T.ravel(), minlength=n_nodes))]
+        self._node_start, self._node_tets = node_elements(T, n_nodes)
 
     def tets_around(self, nodes: np.ndarray) -> np.ndarray:
         """Tetrahedra that have a vertex among ``nodes`` (sorted, unique)."""

@@ -55,6 +55,19 @@ def _coplanar_groups(X: np.ndarray, nodes: np.ndarray) -> list[int]:
     return np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1).tolist()
 
 
+def tet_volumes(XT: np.ndarray) -> np.ndarray:
+    """Float volumes of tetrahedra ``XT`` (m, 4, 3): ``np.einsum("ij,ij->i", np.cross(b - a,
+    c - a), d - a) / 6``, the same floats, with the cross product's components written out
+    as ``np.cross`` forms them (without its conversions of the inputs)."""
+    a = XT[:, 0]
+    u, v = XT[:, 1] - a, XT[:, 2] - a
+    n = np.empty_like(u)
+    n[:, 0] = u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1]
+    n[:, 1] = u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2]
+    n[:, 2] = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    return np.einsum("ij,ij->i", n, XT[:, 3] - a) / 6.0
+
+
 class RestTopology(SimplexTopology):
     """Connectivity and exact data of the original mesh, shared by all its cut versions.
 
@@ -71,8 +84,7 @@ class RestTopology(SimplexTopology):
 
     def __init__(self, mesh: skfem.MeshTet):
         super().__init__(mesh, FACE_VERTICES)
-        a, b, c, d = (self.XT[:, i] for i in range(4))
-        self.volume = np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a) / 6.0
+        self.volume = tet_volumes(self.XT)
         self._piece: dict[int, tuple] = {}
         self._face_keys: dict[int, tuple] = {}
         self._face_ids: dict[int, int] = {}

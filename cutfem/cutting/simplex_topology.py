@@ -14,6 +14,7 @@ import numpy as np
 
 from ..geometry.exact import homogeneous_from_floats
 from .broadphase import ElementIndex
+from .glue import kernel_module
 from .nodes import NodeCollapse
 
 
@@ -85,29 +86,30 @@ def face_structure(T: np.ndarray, face_vertices: np.ndarray, n_nodes: int,
                    compiled: bool | None = None) -> tuple:
     """The faces of elements ``T`` (m, k), face ``i`` of an element opposite its vertex ``i``
     (local vertices ``face_vertices[i]``): ``(tet_face, boundary_face, pair_t1, pair_i1,
-    pair_t2, pair_i2, local2, tet_pair)`` as :class:`SimplexTopology` holds them (a face met
-    twice is an interior pair, the lower slot first, pairs ordered by their first element and
-    then by face rank; a face met more than twice is neither boundary nor pair).
+    pair_t2, pair_i2, local2, tet_pair, neighbor)`` as :class:`SimplexTopology` holds them (a
+    face met twice is an interior pair, the lower slot first, pairs ordered by their first
+    element and then by face rank; a face met more than twice is neither boundary nor pair).
 
     By the compiled kernel where it is built (``compiled`` None or True; one pass of buckets
     by least vertex), else (``compiled=False``, the reference) by sorting packed face keys:
     the same arrays.
     """
     m, k = T.shape
-    mod = None if compiled is False else _ckernel()
+    mod = None if compiled is False else kernel_module()
     if mod is None and compiled:
         raise ImportError("face_structure: the compiled kernel is not built")
     if mod is not None:
         bound = m * k // 2
-        tet_face, tet_pair = np.empty((m, k), np.int64), np.empty((m, k), np.int64)
+        tet_face, tet_pair, neighbor = (np.empty((m, k), np.int64) for _ in range(3))
         boundary = np.empty((m, k), dtype=bool)
         p_t1, p_i1, p_t2, p_i2 = (np.empty(bound, np.int64) for _ in range(4))
         local2 = np.empty((bound, k - 1), np.int64)
         _, n = mod.face_topology(np.ascontiguousarray(T),
                                  np.ascontiguousarray(face_vertices, np.int64), n_nodes,
-                                 tet_face, boundary, p_t1, p_i1, p_t2, p_i2, local2, tet_pair)
+                                 tet_face, boundary, p_t1, p_i1, p_t2, p_i2, local2, tet_pair,
+                                 neighbor)
         return (tet_face, boundary, p_t1[:n], p_i1[:n], p_t2[:n], p_i2[:n], local2[:n],
-                tet_pair)
+                tet_pair, neighbor)
     inv, counts, order = _face_ranks(_sorted_faces(T, face_vertices), n_nodes)
     # the two sides of each interior face, the lower local slot first
     pairs = order[np.repeat(counts == 2, counts)].reshape(-1, 2)
@@ -123,17 +125,11 @@ def face_structure(T: np.ndarray, face_vertices: np.ndarray, n_nodes: int,
     tet_pair = -np.ones((m, k), dtype=np.int64)     # interior face of (t, i), or -1
     tet_pair[pair_t1, pair_i1] = np.arange(len(pair_t1))
     tet_pair[pair_t2, pair_i2] = np.arange(len(pair_t2))
+    neighbor = -np.ones((m, k), dtype=np.int64)
+    neighbor[pair_t1, pair_i1] = pair_t2
+    neighbor[pair_t2, pair_i2] = pair_t1
     return (inv.reshape(m, k), (counts == 1)[inv].reshape(m, k), pair_t1, pair_i1, pair_t2,
-            pair_i2, local2, tet_pair)
-
-
-def _ckernel():
-    """The compiled extension module, or None where it is not built."""
-    try:
-        from .compiled import ckernel
-        return ckernel()
-    except ImportError:
-        return None
+            pair_i2, local2, tet_pair, neighbor)
 
 
 class SimplexTopology:
@@ -163,14 +159,11 @@ class SimplexTopology:
         self.mesh = mesh
         self.X = np.ascontiguousarray(mesh.p.T)
         self.T = np.ascontiguousarray(mesh.t.T)
-        m, k = self.T.shape
-        (tet_face, self.boundary_face, self.pair_t1, self.pair_i1, self.pair_t2, self.pair_i2,
-         self.local2, self.tet_pair) = face_structure(self.T, face_vertices, len(self.X))
-        self.tet_face = tet_face
+        k = self.T.shape[1]
+        (self.tet_face, self.boundary_face, self.pair_t1, self.pair_i1, self.pair_t2,
+         self.pair_i2, self.local2, self.tet_pair, self.neighbor) = face_structure(
+            self.T, face_vertices, len(self.X))
         self.local1 = face_vertices[self.pair_i1]
-        self.neighbor = -np.ones((m, k), dtype=np.int64)
-        self.neighbor[self.pair_t1, self.pair_i1] = self.pair_t2
-        self.neighbor[self.pair_t2, self.pair_i2] = self.pair_t1
         self.XT = self.X[self.T]
         # the corners one at a time: a reduction over a short middle axis is slow
         self.lo, self.hi = self.XT[:, 0].copy(), self.XT[:, 0].copy()

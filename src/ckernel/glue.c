@@ -503,19 +503,19 @@ static void sort_slots(slot_t *v, i64 n)
 PyObject *ck_py_face_topology(PyObject *self, PyObject *args)
 {
     (void)self;
-    PyObject *obj[10];
+    PyObject *obj[11];
     long long nn;
-    if (!PyArg_ParseTuple(args, "OOLOOOOOOOO", &obj[0], &obj[1], &nn, &obj[2], &obj[3],
-                          &obj[4], &obj[5], &obj[6], &obj[7], &obj[8], &obj[9]))
+    if (!PyArg_ParseTuple(args, "OOLOOOOOOOOO", &obj[0], &obj[1], &nn, &obj[2], &obj[3],
+                          &obj[4], &obj[5], &obj[6], &obj[7], &obj[8], &obj[9], &obj[10]))
         return NULL;
     /* T, face_vertices, then outputs: tet_face, boundary, p_t1, p_i1, p_t2, p_i2, local2,
-     * tet_pair (neighbor is made from the pairs in Python) */
-    Py_buffer B[10];
+     * tet_pair, neighbor */
+    Py_buffer B[11];
     int held = 0;
     PyObject *result = NULL;
     i64 *start = NULL, *pair_s = NULL, *tcount = NULL;
     slot_t *bucket = NULL;
-    for (; held < 10; held++)
+    for (; held < 11; held++)
         if (PyObject_GetBuffer(obj[held], &B[held],
                                held < 2 ? PyBUF_C_CONTIGUOUS | PyBUF_FORMAT
                                         : PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0)
@@ -533,10 +533,11 @@ PyObject *ck_py_face_topology(PyObject *self, PyObject *args)
     const i64 *t64 = tsize == 8 ? B[0].buf : NULL;
     const i64 *fv = B[1].buf;
     i64 *tet_face = B[2].buf, *p_t1 = B[4].buf, *p_i1 = B[5].buf, *p_t2 = B[6].buf;
-    i64 *p_i2 = B[7].buf, *local2 = B[8].buf, *tet_pair = B[9].buf;
+    i64 *p_i2 = B[7].buf, *local2 = B[8].buf, *tet_pair = B[9].buf, *neighbor = B[10].buf;
     uint8_t *boundary = B[3].buf;
     i64 np_max = ns / 2;
-    if (B[2].len != 8 * ns || B[3].len != ns || B[9].len != 8 * ns || B[4].len != 8 * np_max
+    if (B[2].len != 8 * ns || B[3].len != ns || B[9].len != 8 * ns || B[10].len != 8 * ns
+        || B[4].len != 8 * np_max
         || B[5].len != 8 * np_max || B[6].len != 8 * np_max || B[7].len != 8 * np_max
         || B[8].len != 8 * d * np_max) {
         PyErr_SetString(PyExc_ValueError, "face_topology: outputs of the wrong size");
@@ -597,6 +598,7 @@ PyObject *ck_py_face_topology(PyObject *self, PyObject *args)
                 tet_face[b[z].s] = rank;
                 boundary[b[z].s] = y - x == 1;
                 tet_pair[b[z].s] = -1;
+                neighbor[b[z].s] = -1;
             }
             if (y - x == 2) {
                 pair_s[2 * npairs] = b[x].s;       /* the lower slot first */
@@ -617,6 +619,7 @@ PyObject *ck_py_face_topology(PyObject *self, PyObject *args)
         i64 t1 = s1 / k, i1 = s1 % k, t2 = s2 / k, i2 = s2 % k;
         p_t1[q] = t1, p_i1[q] = i1, p_t2[q] = t2, p_i2[q] = i2;
         tet_pair[s1] = q, tet_pair[s2] = q;
+        neighbor[s1] = t2, neighbor[s2] = t1;
         for (i64 j = 0; j < d; j++) {
             i64 w = TV(k * t1 + fv[d * i1 + j]), pos = 0;
             for (i64 c = 1; c < k; c++)
@@ -632,6 +635,63 @@ out:
     free(bucket);
     free(pair_s);
     free(tcount);
+    for (int i = 0; i < held; i++)
+        PyBuffer_Release(&B[i]);
+    return result;
+}
+
+/* The elements around each node (see node_elements_doc in module.c): a stable counting sort
+ * of the element slots by node. */
+PyObject *ck_py_node_elements(PyObject *self, PyObject *args)
+{
+    (void)self;
+    PyObject *ot, *os, *oe;
+    long long nn;
+    if (!PyArg_ParseTuple(args, "OLOO", &ot, &nn, &os, &oe))
+        return NULL;
+    Py_buffer B[3];
+    PyObject *obj[3] = {ot, os, oe};
+    int held = 0;
+    PyObject *result = NULL;
+    for (; held < 3; held++)
+        if (PyObject_GetBuffer(obj[held], &B[held],
+                               held == 0 ? PyBUF_C_CONTIGUOUS | PyBUF_FORMAT
+                                         : PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0)
+            goto out;
+    Py_ssize_t tsize = B[0].itemsize;
+    if (B[0].ndim != 2 || (tsize != 4 && tsize != 8) || nn < 0) {
+        PyErr_SetString(PyExc_ValueError, "node_elements: elements (m, k) of int32/int64");
+        goto out;
+    }
+    i64 k = (i64)B[0].shape[1], ns = (i64)B[0].shape[0] * k;
+    if (B[1].len != 8 * (nn + 1) || B[2].len != 8 * ns) {
+        PyErr_SetString(PyExc_ValueError, "node_elements: outputs of the wrong size");
+        goto out;
+    }
+    const int32_t *t32 = tsize == 4 ? B[0].buf : NULL;
+    const i64 *t64 = tsize == 8 ? B[0].buf : NULL;
+    i64 *start = B[1].buf, *elems = B[2].buf;
+#define TV(s) (t32 != NULL ? (i64)t32[s] : t64[s])
+    memset(start, 0, sizeof(i64) * (size_t)(nn + 1));
+    for (i64 s = 0; s < ns; s++) {
+        if (TV(s) < 0 || TV(s) >= nn) {
+            PyErr_SetString(PyExc_ValueError, "node_elements: a node index out of range");
+            goto out;
+        }
+        start[TV(s) + 1]++;
+    }
+    for (i64 v = 0; v < nn; v++)
+        start[v + 1] += start[v];
+    /* start[v] runs ahead while filling, then is shifted back */
+    for (i64 s = 0; s < ns; s++)
+        elems[start[TV(s)]++] = s / k;
+#undef TV
+    for (i64 v = nn; v > 0; v--)
+        start[v] = start[v - 1];
+    start[0] = 0;
+    result = Py_None;
+    Py_INCREF(result);
+out:
     for (int i = 0; i < held; i++)
         PyBuffer_Release(&B[i]);
     return result;

@@ -437,6 +437,7 @@ static PyObject *py_sign(PyObject *self, PyObject *args)
 PyObject *ck_py_face_pairs(PyObject *self, PyObject *args);
 PyObject *ck_py_components(PyObject *self, PyObject *args);
 PyObject *ck_py_face_topology(PyObject *self, PyObject *args);
+PyObject *ck_py_node_elements(PyObject *self, PyObject *args);
 
 PyDoc_STRVAR(face_pairs_doc,
 "face_pairs(P, F, PS, BND, exact, states_a, states_b, faces, materials_a, materials_b, traces)\n"
@@ -461,7 +462,7 @@ PyDoc_STRVAR(components_doc,
 
 PyDoc_STRVAR(face_topology_doc,
 "face_topology(T, face_vertices, n_nodes, tet_face, boundary, pair_t1, pair_i1, pair_t2,\n"
-"              pair_i2, local2, tet_pair) -> (n_faces, n_pairs)\n"
+"              pair_i2, local2, tet_pair, neighbor) -> (n_faces, n_pairs)\n"
 "\n"
 "The faces of a simplex mesh T (m, k) (int32 or int64; k = 4 or 3, face i opposite vertex i,\n"
 "its local vertices face_vertices[i]), written into the outputs: tet_face (m k, int64) the\n"
@@ -469,14 +470,22 @@ PyDoc_STRVAR(face_topology_doc,
 "(m k, bool) whether it is met once, and the faces met twice as pairs (the first n_pairs of\n"
 "each pair output, sized m k // 2): the lower slot's element and face, then the other's,\n"
 "ordered by the first element and then by rank; local2 (m k // 2, k - 1) the position in the\n"
-"second element of each of face_vertices[pair_i1] of the first; tet_pair (m k) the pair of\n"
-"each slot or -1 (src/ckernel/glue.c).");
+"second element of each of face_vertices[pair_i1] of the first; tet_pair and neighbor (m k)\n"
+"the pair of each slot and the element across it, or -1 (src/ckernel/glue.c).");
+
+PyDoc_STRVAR(node_elements_doc,
+"node_elements(T, n_nodes, start, elements) -> None\n"
+"\n"
+"The elements around every node of T (m, k) (int32 or int64): writes start (int64, n_nodes +\n"
+"1) and elements (int64, m k), the elements at node v being elements[start[v]:start[v + 1]],\n"
+"in the order of their slots (a stable counting sort; src/ckernel/glue.c).");
 
 static PyMethodDef methods[] = {
     {"refine_batch", py_refine_batch, METH_VARARGS, refine_batch_doc},
     {"face_pairs", ck_py_face_pairs, METH_VARARGS, face_pairs_doc},
     {"components", ck_py_components, METH_VARARGS, components_doc},
     {"face_topology", ck_py_face_topology, METH_VARARGS, face_topology_doc},
+    {"node_elements", ck_py_node_elements, METH_VARARGS, node_elements_doc},
     {"sign", py_sign, METH_VARARGS, sign_doc},
     {NULL, NULL, 0, NULL},
 };
