@@ -470,16 +470,14 @@ out:
 /* Faces of a simplex mesh (see face_topology_doc in module.c). A face slot s = k t + i is
  * face i (opposite vertex i) of element t; its vertices sorted ascending are its key. */
 typedef struct {
-    i64 b, c, s;       /* second and third sorted vertex (c = -1 in 2D), the slot */
+    i64 key, s;        /* the second and third sorted vertex b n + c (b in 2D), the slot */
 } slot_t;
 
 static int slot_cmp(const void *x, const void *y)
 {
     const slot_t *p = x, *q = y;
-    if (p->b != q->b)
-        return p->b < q->b ? -1 : 1;
-    if (p->c != q->c)
-        return p->c < q->c ? -1 : 1;
+    if (p->key != q->key)
+        return p->key < q->key ? -1 : 1;
     return p->s < q->s ? -1 : p->s > q->s;
 }
 
@@ -529,6 +527,10 @@ PyObject *ck_py_face_topology(PyObject *self, PyObject *args)
         goto out;
     }
     i64 m = (i64)B[0].shape[0], k = (i64)B[0].shape[1], ns = m * k, d = k - 1;
+    if (nn > 3037000499LL) {       /* b n + c must fit in int64 */
+        PyErr_SetString(PyExc_ValueError, "face_topology: too many nodes");
+        goto out;
+    }
     const int32_t *t32 = tsize == 4 ? B[0].buf : NULL;
     const i64 *t64 = tsize == 8 ? B[0].buf : NULL;
     const i64 *fv = B[1].buf;
@@ -579,7 +581,7 @@ PyObject *ck_py_face_topology(PyObject *self, PyObject *args)
                 v[y] = v[y - 1];
                 v[y - 1] = w;
             }
-        bucket[start[v[0]]++] = (slot_t){v[1], d == 3 ? v[2] : -1, s};
+        bucket[start[v[0]]++] = (slot_t){d == 3 ? v[1] * nn + v[2] : v[1], s};
     }
     for (i64 v = nn; v > 0; v--)
         start[v] = start[v - 1];
@@ -592,7 +594,7 @@ PyObject *ck_py_face_topology(PyObject *self, PyObject *args)
         sort_slots(b, n);
         for (i64 x = 0; x < n;) {
             i64 y = x + 1;
-            while (y < n && b[y].b == b[x].b && b[y].c == b[x].c)
+            while (y < n && b[y].key == b[x].key)
                 y++;
             for (i64 z = x; z < y; z++) {
                 tet_face[b[z].s] = rank;
