@@ -298,3 +298,23 @@ def test_tet_volumes_equal_the_cross_product_formula():
         a, b, c, d = (xt[:, i] for i in range(4))
         want = np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a) / 6.0
         assert np.array_equal(tet_volumes(xt), want)
+
+
+def test_collector_paused_restores_the_collector():
+    """The garbage collector is off inside the block and as it was after it, also when the
+    block raises and when it was off before."""
+    import gc
+    assert gc.isenabled()
+    with glue.collector_paused():
+        assert not gc.isenabled()
+    assert gc.isenabled()
+    with pytest.raises(ValueError), glue.collector_paused():
+        raise ValueError
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        with glue.collector_paused():
+            pass
+        assert not gc.isenabled()
+    finally:
+        gc.enable()

@@ -10,6 +10,9 @@ certified signs); the others here, from exact vertices (:func:`face_pairs`). Wit
 
 from __future__ import annotations
 
+import gc
+from contextlib import contextmanager
+
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
@@ -92,11 +95,34 @@ def _side_kinds(top, states_a: list, states_b: list) -> tuple[np.ndarray, np.nda
             np.fromiter(map(kinds.__getitem__, map(id, states_b)), np.int8, len(states_b)))
 
 
+@contextmanager
+def collector_paused():
+    """Python's cyclic garbage collector held off for the block, then as it was.
+
+    For blocks that create very many small objects and no reference cycles (the glued pairs
+    of a cut are a set and tuples per face): every so many allocations the collector runs, and
+    a full collection walks the whole heap (0.1 s each at 1M elements); the objects are freed
+    by their reference counts all the same.
+    """
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
 def glued_pairs(top, faces: list[int], states_a: list, states_b: list) -> list[set]:
     """:func:`face_pairs` of many faces: where both sides are flat states (or uncut) of the
     mesh's plane table, decided by the compiled kernel in one call
     (:func:`cutfem.cutting.compiled.face_pairs`), and also from exact vertices, compared, with
     ``CUTFEM_KERNEL=check``; elsewhere from exact vertices."""
+    with collector_paused():
+        return _glued_pairs(top, faces, states_a, states_b)
+
+
+def _glued_pairs(top, faces: list[int], states_a: list, states_b: list) -> list[set]:
     out: list = [None] * len(faces)
     kind_a, kind_b = _side_kinds(top, states_a, states_b)
     carved = (kind_a == _CARVED) | (kind_b == _CARVED)

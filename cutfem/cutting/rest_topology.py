@@ -17,6 +17,7 @@ import skfem
 from ..geometry.exact import orient3d, plane_key, plane_through
 from ..geometry.plane_table import PlaneTable
 from ..geometry.polyhedron import evaluate, signed_tet_volume, tetrahedron
+from .glue import collector_paused
 from .simplex_topology import SimplexTopology
 
 #: Local vertices of face ``i`` of a tetrahedron (the face opposite vertex ``i``).
@@ -181,6 +182,11 @@ class RestTopology(SimplexTopology):
         """
         if len(faces) == 0:
             return
+        with collector_paused():        # many plane keys and dict entries, no cycles
+            self._make_face_planes_of(faces, nodes, opposite)
+
+    def _make_face_planes_of(self, faces: np.ndarray, nodes: np.ndarray,
+                             opposite: np.ndarray) -> None:
         gid = np.empty(len(faces), dtype=np.int64)
         key_sign = np.empty(len(faces), dtype=np.int64)
         axis = _shared_axis(self.X, nodes)
