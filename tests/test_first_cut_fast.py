@@ -318,3 +318,42 @@ def test_collector_paused_restores_the_collector():
         assert not gc.isenabled()
     finally:
         gc.enable()
+
+
+def _collapse_and_reference(T, n_nodes):
+    """The uncut slot grouping of NodeCollapse, and the same ranked from scratch: scipy's
+    components of the slots joined across every interior face, ranked within their node."""
+    T = np.asarray(T)
+    k = T.shape[1]
+    fv = FACE_VERTICES if k == 4 else EDGE_VERTICES
+    _, _, t1, i1, t2, _, local2, tet_pair, _ = simplex_topology.face_structure(
+        T, fv, n_nodes, compiled=False)
+    got = nodes.NodeCollapse(T, n_nodes, t1, t2, fv[i1], local2, tet_pair)
+    rows, cols = (k * t1[:, None] + fv[i1]).ravel(), (k * t2[:, None] + local2).ravel()
+    labels = glue.graph_components(k * len(T), rows, cols, compiled=False)[1]
+    rank, parents, counts = nodes._groups(labels, T.ravel(), np.arange(T.size))
+    count = np.zeros(n_nodes, dtype=np.int64)
+    count[parents] = counts
+    return got, rank.reshape(T.shape), count
+
+
+@pytest.mark.parametrize("case", ["6tet", "bcc", "2d", "bowtie", "edge", "bowtie+unused"])
+def test_uncut_groups_equal_the_ranked_components(case):
+    """One group per node where every node star is joined through faces (box meshes), taken
+    without ranking, against the ranked components; meshes whose stars are not joined (two
+    tetrahedra on one vertex, on one edge; one with an unused node and as many groups as
+    nodes) take the ranking, with the same result."""
+    T, n = {"bowtie": ([[0, 1, 2, 3], [0, 4, 5, 6]], 7),
+            "edge": ([[0, 1, 2, 3], [0, 1, 4, 5]], 6),
+            "bowtie+unused": ([[0, 1, 2, 3], [0, 4, 5, 6]], 8)}.get(case, (None, None))
+    if case in ("6tet", "bcc"):
+        mesh = cutfem.box_mesh((1, 1, 1), (3, 2, 2), case)
+        T, n = mesh.t.T, mesh.p.shape[1]
+    elif case == "2d":
+        mesh = cutfem.box_mesh((1, 1), (4, 3))
+        T, n = mesh.t.T, mesh.p.shape[1]
+    got, rank, count = _collapse_and_reference(T, n)
+    assert np.array_equal(got.base_rank, rank) and np.array_equal(got.base_count, count)
+    assert got.base_rank.dtype == rank.dtype and got.base_count.dtype == count.dtype
+    if case in ("bowtie", "edge", "bowtie+unused"):
+        assert count.max() == 2

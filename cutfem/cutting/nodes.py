@@ -95,19 +95,29 @@ class NodeCollapse:
     def __init__(self, T, n_nodes, pair_t1, pair_t2, local1, local2, tet_pair):
         self.T, self.n_nodes = T, n_nodes
         self.pair_t1, self.pair_t2, self.local1, self.local2 = pair_t1, pair_t2, local1, local2
-        m, k = T.shape
-        self.k = k
-        rows = (k * pair_t1[:, None] + local1).ravel()
-        cols = (k * pair_t2[:, None] + local2).ravel()
-        labels = graph_components(k * m, rows, cols)[1]
-        rank, parents, counts = _groups(labels, T.ravel(), np.arange(k * m))
-        self.base_rank = rank.reshape(m, k)
+        self.k = T.shape[1]
+        self._node_start, self._node_tets = node_elements(T, n_nodes)
+        self.base_rank, self.base_count = self._uncut_groups()
         self._TT = np.ascontiguousarray(T.T)
         self._rank_T = np.ascontiguousarray(self.base_rank.T)
-        self.base_count = np.zeros(n_nodes, dtype=np.int64)
-        self.base_count[parents] = counts
         self._tet_pairs = tet_pair
-        self._node_start, self._node_tets = node_elements(T, n_nodes)
+
+    def _uncut_groups(self) -> tuple[np.ndarray, np.ndarray]:
+        """Rank of every slot's group within its node, and the groups at each node, of the
+        uncut mesh (slots joined across every interior face). A slot is only ever joined to
+        slots at its own node, so there are at least as many groups as used nodes; when there
+        are exactly as many and every node is used (a mesh whose node stars are connected
+        through faces), each node has one group and every rank is 0, without ranking them."""
+        m, k = self.T.shape
+        rows = (k * self.pair_t1[:, None] + self.local1).ravel()
+        cols = (k * self.pair_t2[:, None] + self.local2).ravel()
+        n_groups, labels = graph_components(k * m, rows, cols)
+        if n_groups == self.n_nodes and np.all(np.diff(self._node_start) > 0):
+            return np.zeros((m, k), dtype=np.int64), np.ones(self.n_nodes, dtype=np.int64)
+        rank, parents, counts = _groups(labels, self.T.ravel(), np.arange(k * m))
+        base_count = np.zeros(self.n_nodes, dtype=np.int64)
+        base_count[parents] = counts
+        return rank.reshape(m, k), base_count
 
     def tets_around(self, nodes: np.ndarray) -> np.ndarray:
         """Tetrahedra that have a vertex among ``nodes`` (sorted, unique)."""
