@@ -212,13 +212,18 @@ def graph_components(n: int, a: np.ndarray, b: np.ndarray,
 
 
 def kernel_module():
-    """The compiled extension module, or None where it is not built (no warning here: the
-    first cut says so)."""
+    """The compiled extension module, or None where it is not built or was built from older
+    sources without the mesh-topology functions (no warning here: the first cut says so)."""
     try:
         from .compiled import ckernel
-        return ckernel()
+        mod = ckernel()
     except ImportError:
         return None
+    return mod if all(hasattr(mod, f) for f in _TOPOLOGY_FUNCTIONS) else None
+
+
+#: The functions of the compiled kernel the mesh topology uses (src/ckernel/glue.c).
+_TOPOLOGY_FUNCTIONS = ("components", "face_topology", "node_elements")
 
 
 def copy_pieces(n_copies: int, pair_a: np.ndarray, pair_b: np.ndarray) -> tuple[int, np.ndarray]:
