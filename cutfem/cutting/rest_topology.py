@@ -53,7 +53,13 @@ def _coplanar_groups(X: np.ndarray, nodes: np.ndarray) -> list[int]:
     big = np.argmax(np.abs(n), axis=1)
     n *= np.where(n[np.arange(len(n)), big] < 0, -1.0, 1.0)[:, None]
     rows = np.round(np.column_stack([n, np.einsum("ij,ij->i", n, a)]) * 2.0 ** 24)
-    return np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1).tolist()
+    # equal rows numbered alike (which number is immaterial): a lexicographic sort of the
+    # four columns, faster than np.unique(axis=0)
+    order = np.lexsort(rows.T[::-1])
+    srt = rows[order]
+    labels = np.empty(len(rows), dtype=np.int64)
+    labels[order] = np.cumsum(np.r_[True, np.any(srt[1:] != srt[:-1], axis=1)]) - 1
+    return labels.tolist()
 
 
 def tet_volumes(XT: np.ndarray) -> np.ndarray:
@@ -233,22 +239,22 @@ class RestTopology(SimplexTopology):
         look coplanar in floats, every other member checked on it exactly."""
         used, local = np.unique(np.column_stack([nodes, opposite]), return_inverse=True)
         hv = [self.hvert(v) for v in used.tolist()]
-        gid = np.empty(len(faces), dtype=np.int64)
-        key_sign = np.empty(len(faces), dtype=np.int64)
+        gid, key_sign = [], []
         made: dict[int, tuple] = {}
-        for k, g, f, (a, b, c, d) in zip(range(len(faces)), _coplanar_groups(self.X, nodes),
-                                         faces.tolist(), local.reshape(-1, 4).tolist(),
-                                         strict=True):
+        keys, ids = self._face_keys, self._face_ids
+        for g, f, (a, b, c, d) in zip(_coplanar_groups(self.X, nodes), faces.tolist(),
+                                      local.reshape(-1, 4).tolist(), strict=True):
             ha, hb, hc = hv[a], hv[b], hv[c]
             got = made.get(g)
             if got is None or not (_on(got[0], ha) and _on(got[0], hb) and _on(got[0], hc)):
-                key = self._face_keys.get(f) or plane_key(plane_through(ha, hb, hc))
+                key = keys.get(f) or plane_key(plane_through(ha, hb, hc))
                 got = (key, self.planes.id(key))
                 made.setdefault(g, got)
-            self._face_keys[f] = got[0]
-            self._face_ids[f] = gid[k] = got[1]
-            key_sign[k] = _value_sign(got[0], hv[d])
-        return gid, key_sign
+            keys[f] = got[0]
+            ids[f] = got[1]
+            gid.append(got[1])
+            key_sign.append(_value_sign(got[0], hv[d]))
+        return np.array(gid, dtype=np.int64), np.array(key_sign, dtype=np.int64)
 
     def _gids(self, t: np.ndarray, i: np.ndarray) -> np.ndarray:
         """Plane ids of faces ``i`` of tetrahedra ``t`` (made where new)."""

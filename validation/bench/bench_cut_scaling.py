@@ -71,7 +71,8 @@ def main(argv=None) -> list[dict]:
                         help="cubes per edge (6 tetrahedra per cube)")
     parser.add_argument("--first-cut", type=int, default=0,
                         help="cubes per edge of the first-cut case (55: 1M elements; 0: none)")
-    parser.add_argument("--runs", type=int, default=1, help="interleaved processes (best)")
+    parser.add_argument("--runs", type=int, default=1,
+                        help="interleaved processes per case, before and now (the best of each)")
     parser.add_argument("--no-before", action="store_true", help="skip the baseline column")
     args = parser.parse_args(argv)
     print(f"machine: {platform.machine()}, python {platform.python_version()}")
@@ -103,8 +104,8 @@ def main(argv=None) -> list[dict]:
                 "met": fit["exponent"] is not None and abs(fit["exponent"] - 1) < 0.2}]
     extra = {}
     if args.first_cut:
-        before, after = side_by_side(__file__, ["first", str(args.first_cut)], repeat=1,
-                                     before=not args.no_before)
+        before, after = side_by_side(__file__, ["first", str(args.first_cut)],
+                                     repeat=args.runs, before=not args.no_before)
         keys = ("wall_s", "box_mesh_s", "embed_s", "cut_s")
         first = merge(before, after, keys=keys + tuple(
             k for k in ("cpu_s", "box_mesh_cpu_s", "embed_cpu_s", "cut_cpu_s")
