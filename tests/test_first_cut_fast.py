@@ -357,3 +357,14 @@ def test_uncut_groups_equal_the_ranked_components(case):
     assert got.base_rank.dtype == rank.dtype and got.base_count.dtype == count.dtype
     if case in ("bowtie", "edge", "bowtie+unused"):
         assert count.max() == 2
+
+
+def test_a_cut_leaves_the_collector_as_it_was():
+    """A cut holds the collector off while it runs and restores it, also when it fails."""
+    import gc
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (2, 2, 2), "6tet"))
+    emb.cut(plane_square([0.5, 0.5, 0.5], [1.0, 0.2, 0.1], 2.0))
+    assert gc.isenabled()
+    with pytest.raises(cutfem.errors.CutfemError):
+        emb.cut((np.zeros((3, 3)), np.array([[0, 1, 5]])))
+    assert gc.isenabled()

@@ -44,7 +44,7 @@ from .copies import splice
 from .distribution import soup_insertions
 from .footprint import building_cut, building_embedded
 from .fragments import fragments
-from .glue import copy_pieces, glued_pairs
+from .glue import collector_paused, copy_pieces, glued_pairs
 from .locate import locate
 from .material_surface import MaterialSurface, extract_surface
 from .parallel import refine_many
@@ -356,7 +356,8 @@ class EmbeddedMesh:
             Current positions of the simulation nodes; the cut is placed against them and each
             touched copy receives the cut through its own affine map. Default: rest.
         """
-        return self._cut(*self._as_soup(surface), positions)
+        with collector_paused():        # very many small objects, no reference cycles
+            return self._cut(*self._as_soup(surface), positions)
 
     _as_soup = staticmethod(as_triangle_soup)       # the cut's (points, cells), checked
 
