@@ -22,6 +22,7 @@ are given.
 from __future__ import annotations
 
 import time
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -30,7 +31,7 @@ import numpy as np
 from ..errors import CutError
 from ..geometry.exact import homogeneous_from_floats, plane_through
 from .cells import holds_cut
-from .distribution import copies_meeting_box
+from .material_points import current_positions, material_points
 
 
 def _as_points(value, what: str) -> np.ndarray:
@@ -244,8 +245,9 @@ class BladeStep:
 
 def changed_tetrahedra(old, new) -> int:
     """Cut tetrahedra of ``new`` whose state differs from ``old`` (looked up in ``new.changed``)."""
+    before, after = old.states, new.states      # a changed tetrahedron always has a state
     return sum(1 for t in new.changed.tolist()
-               if new.state(t) is not old.state(t) and holds_cut(new.state(t)))
+               if after[t] is not before.get(t) and holds_cut(after[t]))
 
 
 def cut_sweep(emb, blade: Blade, t0: float, t1: float, positions: np.ndarray | None = None):
@@ -282,10 +284,28 @@ def cut_sweep(emb, blade: Blade, t0: float, t1: float, positions: np.ndarray | N
 
 def _may_meet(emb, pts: np.ndarray, positions) -> bool:
     """False when the sweep's bounding box is disjoint from the mesh's (comparisons of the
-    float coordinates themselves, so exact: a surface outside the box meets no element)."""
-    x = emb.mesh.p.T if positions is None else np.asarray(positions, float)
-    return bool(np.all(pts.max(axis=0) >= x.min(axis=0))
-                and np.all(pts.min(axis=0) <= x.max(axis=0)))
+    float coordinates themselves, so exact: a surface outside the box meets no element). At
+    rest, the box of the original nodes (those of the mesh, or more where some were carved
+    away), which needs no pass over the simulation nodes."""
+    if positions is None:
+        top = emb.topology
+        if top not in _REST_BOX:
+            _REST_BOX[top] = _box(top.X)
+        lo, hi = _REST_BOX[top]
+    else:
+        lo, hi = _box(np.asarray(positions, float))
+    return bool(np.all(pts.max(axis=0) >= lo) and np.all(pts.min(axis=0) <= hi))
+
+
+def _box(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest and highest coordinates of points ``x`` (n, 3), a column at a time (numpy's
+    reduction over axis 0 of a narrow array is some twenty times slower)."""
+    return (np.array([x[:, i].min() for i in range(x.shape[1])]),
+            np.array([x[:, i].max() for i in range(x.shape[1])]))
+
+
+#: The box of the original nodes of each rest topology (its nodes do not move).
+_REST_BOX: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 #: Default width of the stitch that joins the strips of two steps on a moving body, relative to
@@ -430,70 +450,12 @@ def _same_positions(front: dict, emb, x) -> bool:
     """Whether the nodes are where they were when the previous row was cut."""
     if front["mesh"] is not emb:
         return False
+    a, b = front["positions"], x
+    if a is None and b is None:
+        return True                                   # both at rest
     rest = emb.mesh.p.T
-    a = rest if front["positions"] is None else front["positions"]
-    b = rest if x is None else x
+    a, b = (rest if a is None else a), (rest if b is None else b)
     return a.shape == b.shape and bool(np.array_equal(a, b))
-
-
-def material_points(emb, points: np.ndarray, positions: np.ndarray | None) -> np.ndarray:
-    """Rest positions of the material points at world ``points`` (rows of NaN outside the
-    material), for node ``positions`` (None: at rest).
-
-    Float barycentric coordinates in the deformed tetrahedra of the copies; where copies
-    overlap (both sides of a cut), the copy whose material holds the rest point is taken
-    (decided exactly by :meth:`EmbeddedMesh.locate`).
-    """
-    pts = np.atleast_2d(np.asarray(points, dtype=float))
-    if positions is None:
-        return _in_material(emb, pts)
-    X = emb.mesh.p.T
-    near = copies_meeting_box(emb.copy_nodes, positions, pts.min(axis=0), pts.max(axis=0))
-    nodes = np.asarray(emb.copy_nodes)[near]
-    cur = positions[nodes]                                   # (n_near, 4, 3)
-    lo, hi = cur.min(axis=1), cur.max(axis=1)
-    out = np.full((len(pts), 3), np.nan)
-    for k, p in enumerate(pts):
-        cand = np.flatnonzero(np.all((lo <= p) & (hi >= p), axis=1))
-        for j in cand.tolist():
-            c = int(near[j])
-            lam = _barycentric(cur[j], p)
-            if lam is None or lam.min() < -1e-12:
-                continue
-            rest = lam @ X[nodes[j]]
-            try:
-                found, _ = emb.locate(rest)
-            except CutError:
-                continue
-            if int(found[0]) == c:
-                out[k] = rest
-                break
-    return out
-
-
-def _in_material(emb, pts: np.ndarray) -> np.ndarray:
-    out = np.full((len(pts), 3), np.nan)
-    for k, p in enumerate(pts):
-        try:
-            emb.locate(p)
-        except CutError:
-            continue
-        out[k] = p
-    return out
-
-
-def current_positions(emb, rest: np.ndarray, positions: np.ndarray) -> np.ndarray:
-    """World positions of material points given at rest (every row in the material)."""
-    elements, bary = emb.locate(rest)
-    return np.einsum("nk,nkd->nd", bary, positions[np.asarray(emb.copy_nodes)[elements]])
-
-
-def _barycentric(tet: np.ndarray, p: np.ndarray) -> np.ndarray | None:
-    A = np.vstack([tet.T, np.ones(4)])
-    try:
-        return np.linalg.solve(A, np.append(p, 1.0))
-    except np.linalg.LinAlgError:
-        return None
 
 
 __all__ = ["STITCH", "Blade", "BladeStep", "BladeTrack", "changed_tetrahedra", "current_positions",

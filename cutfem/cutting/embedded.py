@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import os
 from fractions import Fraction
+from functools import cached_property, partial
 from types import MappingProxyType
 
 import numpy as np
@@ -40,7 +41,7 @@ from ..io.vtk import write_embedded
 from ..mesh_input import as_tet_mesh, mesh_dimension
 from . import state_io
 from .cells import TetCells, holds_cut, initial_cells
-from .copies import splice
+from .copies import CopyLayout, copy_origins, node_origins
 from .distribution import soup_insertions
 from .footprint import building_cut, building_embedded
 from .fragments import fragments
@@ -122,76 +123,77 @@ class EmbeddedMesh:
     def _set_uncut(self, top: RestTopology) -> None:
         m = len(top.T)
         self._topology = top
-        self._states = {}
-        self._is_cut, self.changed = np.zeros(m, dtype=bool), np.zeros(0, dtype=np.int64)
-        self._counts = np.ones(m, dtype=np.int64)
-        self._offset = np.arange(m + 1, dtype=np.int64)
-        self._cell_local = {}
-        empty = np.zeros(0, dtype=np.int64)
+        self._states, self._cell_local = {}, {}
+        self.changed = empty = np.zeros(0, dtype=np.int64)
         self._glue = (empty, empty, empty)
         self.element_parent = np.arange(m, dtype=np.int64)
         self.copy_cell = np.zeros(m, dtype=np.int64)
         element_nodes, self._node_count = top.nodes.uncut()
-        self._set_nodes(element_nodes, np.repeat(np.arange(len(top.X)), self._node_count))
+        self._n_nodes = int(self._node_count.sum())
+        self.node_parent = np.repeat(np.arange(len(top.X)), self._node_count)
+        self.copy_nodes = element_nodes.T
         self.parent_volume = top.volume
         self.material_volume = top.volume.copy()
+        self._layout = CopyLayout.uncut(top.volume, top.nodes.uncut_ranks())
         self.copy_origin = np.arange(m, dtype=np.int64)
         self.node_origin = np.arange(self.n_nodes, dtype=np.int64)
-        self._pieces = None
-        self._surface = None
+        self._pieces = self._surface = None
 
-    def _set_nodes(self, element_nodes: np.ndarray, node_parent: np.ndarray) -> None:
-        self.node_parent = node_parent
-        self.copy_nodes = element_nodes.T
-        self.mesh = self._topology.simulation_mesh(node_parent, element_nodes)
+    # The per-copy and per-node arrays of a derived mesh are assembled on first use (a cut
+    # step works on the changed region only; see :mod:`cutfem.cutting.copies`).
+    _counts = cached_property(lambda self: self._layout.copies.counts())
+    _offset = cached_property(lambda self: self._layout.copies.offset())
+    _is_cut = cached_property(lambda self: self._layout.copies.is_cut())
+    element_parent = cached_property(lambda self: np.repeat(np.arange(len(self._counts)),
+                                                            self._counts))
+    copy_cell = cached_property(lambda self: self._layout.copy_cell())
+    material_volume = cached_property(lambda self: self._layout.volume())
+    node_parent = cached_property(lambda self: np.repeat(np.arange(len(self._node_count)),
+                                                         self._node_count))
+    copy_nodes = cached_property(lambda self: self._topology.nodes.numbered(
+        self._node_count, self.element_parent, self._layout.rank()).T)
+    mesh = cached_property(lambda self: self._topology.simulation_mesh(
+        self.node_parent, self.copy_nodes.T))
+    copy_origin = cached_property(lambda self: self._origins[0]())
+    node_origin = cached_property(lambda self: self._origins[1]())
 
     def _derived(self, changed: dict) -> EmbeddedMesh:
         """This mesh with the states of some tetrahedra replaced.
 
         Only the changed tetrahedra, the faces around them and the nodes at their corners are
-        worked on; every per-copy array is spliced from this mesh's (see
-        :mod:`cutfem.cutting.copies`), so the cost is the changed region plus a copy of the
-        arrays. ``copy_origin`` and ``node_origin`` of the result point into this mesh.
+        worked on: the per-copy arrays are those of this mesh's layout with the changed
+        tetrahedra's values over them (:class:`~cutfem.cutting.copies.CopyLayout`), assembled
+        when first asked for. ``copy_origin`` and ``node_origin`` of the result point into
+        this mesh.
         """
         changed = {t: st for t, st in changed.items() if self._states.get(t) is not st}
         out = type(self).__new__(type(self))
         top = out._topology = self._topology
         out._states = {**self._states, **changed}
-        tets = np.array(sorted(changed), dtype=np.int64)
-        out.changed = tets
-        out._is_cut = self._is_cut.copy()
-        out._is_cut[tets] = True                 # states are replaced or added, never removed
+        out.changed = tets = np.array(sorted(changed), dtype=np.int64)
         states = [changed[t] for t in tets.tolist()]
         mats = [st.material_cells() for st in states]
-        out._counts = self._counts.copy()
-        out._counts[tets] = [len(mc) for mc in mats]
-        out._offset = np.r_[0, np.cumsum(out._counts)]
         out._cell_local = {**self._cell_local, **{
             t: {c: k for k, c in enumerate(mc)} for t, mc in zip(tets.tolist(), mats,
                                                                  strict=True)}}
-        old, lengths = self._offset, out._counts[tets]
-        out.element_parent = splice(self.element_parent, old, tets, np.repeat(tets, lengths),
-                                    lengths)
-        out.copy_cell = splice(self.copy_cell, old, tets, [c for mc in mats for c in mc], lengths)
         # a positive exact volume never rounds to zero (it would vanish from the mass)
-        out.material_volume = splice(self.material_volume, old, tets, [
-            max(vf[c], _TINY) for vf, mc in zip([st.volume_floats for st in states], mats,
-                                                strict=True) for c in mc], lengths)
-        out.parent_volume = top.volume
-        was = zip(old[tets].tolist(), map(self._cell_local.get, tets.tolist()), strict=True)
-        out.copy_origin = splice(np.arange(self.n_elements), old, tets, [
-            b + (0 if w is None else w[st.cell_origin[c]])
-            for (b, w), st, mc in zip(was, states, mats, strict=True) for c in mc], lengths)
+        cells = {t: (np.array(mc, dtype=np.int64), np.array([max(st.volume_floats[c], _TINY)
+                                                             for c in mc], dtype=float))
+                 for t, st, mc in zip(tets.tolist(), states, mats, strict=True)}
+        origin = {t: np.array([0 if w is None else w[st.cell_origin[c]] for c in mc],
+                              dtype=np.int64)
+                  for t, st, mc, w in zip(tets.tolist(), states, mats,
+                                          map(self._cell_local.get, tets.tolist()), strict=True)}
+        old, out.parent_volume = self._layout, top.volume
+        out._layout = old.with_cells(cells)
         out._glue = self._glue_update(out, tets)
-        nodes, out._node_count, shift, region = top.nodes.update(
-            tets, out._is_cut, out._counts, out._offset, out._cut_pairs(),
-            (self.copy_nodes.T, self.node_parent, self._node_count, old))
-        out._set_nodes(nodes, np.repeat(np.arange(len(top.X)), out._node_count))
-        node_origin = np.arange(out.n_nodes) - shift[out.node_parent]
-        node_origin[nodes[:, region]] = self.copy_nodes[out.copy_origin[region]].T
-        out.node_origin = node_origin
-        out._pieces = None
-        out._surface = None
+        out._node_count, shift, ranks, region = top.nodes.regroup(
+            tets, out._layout, old, out._cut_pairs(), self._node_count, origin)
+        out._layout = out._layout.with_ranks(ranks)
+        out._n_nodes = int(out._node_count.sum())
+        out._origins = (partial(copy_origins, out._layout.copies, old.copies, tets, origin),
+                        partial(node_origins, out._node_count, shift, region))
+        out._pieces = out._surface = None
         return out
 
     def _glue_update(self, out: EmbeddedMesh, tets: np.ndarray) -> tuple:
@@ -242,7 +244,8 @@ class EmbeddedMesh:
         """The glued copy pairs across faces with a cut tetrahedron on either side."""
         top = self._topology
         face, ka, kb = self._glue
-        return (self._offset[top.pair_t1[face]] + ka, self._offset[top.pair_t2[face]] + kb,
+        off = self._layout.copies.offsets_of
+        return (off(top.pair_t1[face]) + ka, off(top.pair_t2[face]) + kb,
                 top.local1[face], top.local2[face])
 
     def face_pairs(self, f: int, a: int, b: int) -> set:
@@ -270,7 +273,7 @@ class EmbeddedMesh:
 
     def copy_of(self, t: int, cell: int) -> int:
         """The copy (element) that holds ``cell`` of tetrahedron ``t``."""
-        return int(self._offset[t]) + self.local_copy(t, cell)
+        return int(self._layout.copies.offsets_of(t)) + self.local_copy(t, cell)
 
     # ------------------------------------------------------------------ interface for cutting
     @property
@@ -316,11 +319,11 @@ class EmbeddedMesh:
 
     @property
     def n_elements(self) -> int:
-        return len(self.element_parent)
+        return self._layout.copies.n
 
     @property
     def n_nodes(self) -> int:
-        return len(self.node_parent)
+        return self._n_nodes
 
     @property
     def material_fraction(self) -> np.ndarray:

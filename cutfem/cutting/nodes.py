@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .copies import member, ranges, splice
+from .copies import member, ranges
 from .glue import graph_components
 
 
@@ -103,78 +103,107 @@ class NodeCollapse:
         start = np.r_[0, np.cumsum(self.base_count)[:-1]]
         return start[self._TT] + self._rank_T, self.base_count.copy()
 
-    def update(self, changed: np.ndarray, is_cut: np.ndarray, counts: np.ndarray,
-               offset: np.ndarray, cut_pairs: tuple, previous: tuple) -> tuple:
-        """Nodes of every copy slot after the copies of ``changed`` tetrahedra changed.
+    def uncut_ranks(self) -> np.ndarray:
+        """(k, m) rank of every corner among the nodes at its original node, uncut."""
+        return self._rank_T
+
+    def numbered(self, node_count: np.ndarray, element_parent: np.ndarray,
+                 rank: np.ndarray) -> np.ndarray:
+        """(k, n) node of every copy corner: the nodes are numbered by original node, then by
+        rank (``rank`` (k, n), as :meth:`regroup` keeps them)."""
+        start = np.r_[0, np.cumsum(node_count)[:-1]]
+        nodes = start[np.take(self._TT, element_parent, axis=1)]
+        nodes += rank
+        return nodes
+
+    def regroup(self, changed: np.ndarray, layout, old_layout, cut_pairs: tuple,
+                old_count: np.ndarray, origin: dict) -> tuple:
+        """The slot groups around the tetrahedra whose copies changed, and what moved.
+
+        Only the slots at the nodes of ``changed`` tetrahedra can group differently: they are
+        grouped anew over the copies of the tetrahedra around those nodes (the *region*); every
+        other slot keeps its rank among the nodes at its original node, so its node number
+        only moves by the nodes added before it.
 
         Parameters
         ----------
         changed : ndarray
             Tetrahedra whose copies changed (increasing).
-        is_cut : ndarray (m,) of bool
-            Tetrahedra that hold cuts in the new mesh.
-        counts, offset : ndarray
-            Copies per tetrahedron and the index of each tetrahedron's first copy (new mesh).
+        layout, old_layout : CopyLayout
+            The copies after and before (:class:`cutfem.cutting.copies.CopyLayout`; the new one
+            without its ranks yet).
         cut_pairs : (pa, pb, la, lb)
             Glued copy pairs across faces with a cut tetrahedron on either side (new copy
             numbers), with the local indices of the shared vertices.
-        previous : (nodes, node_parent, node_count, offset)
-            The old mesh: (k, n_old) nodes of its copies, the original node of each node, the
-            nodes at each original node, and the copy offsets.
+        old_count : ndarray (n_original_nodes,)
+            Nodes at each original node before.
+        origin : dict
+            Changed tetrahedron -> for each of its new copies, the old copy (local index) it
+            comes from.
 
         Returns
         -------
-        nodes : ndarray (k, n_copies)
-            Node of each corner of each copy (scikit-fem's layout; C-contiguous).
         node_count : ndarray (n_original_nodes,)
             Nodes at each original node.
         shift : ndarray (n_original_nodes,)
-            How far the numbers of the nodes at each original node moved.
-        region_copies : ndarray
-            Copies whose slots were regrouped (all slots at nodes of changed tetrahedra).
+            How far the numbers of the untouched nodes at each original node moved.
+        ranks : dict
+            Region tetrahedron -> its corner ranks, as ``(block, first, n)``: columns
+            ``first:first + n`` of a (k, r) block.
+        origins : (new, old)
+            (k, r) node of every corner of the region's copies, and the node of the same
+            corner of the copy it comes from in the old numbering.
         """
-        old_nodes, old_parent, old_count, old_offset = previous
         if len(changed) == 0:
-            return (old_nodes.copy(), old_count.copy(), np.zeros(self.n_nodes, dtype=np.int64),
-                    np.zeros(0, dtype=np.int64))
+            empty = np.zeros((self.k, 0), dtype=np.int64)
+            return old_count.copy(), np.zeros(self.n_nodes, dtype=np.int64), {}, (empty, empty)
+        c = layout.copies
         affected = np.unique(self.T[changed].ravel())
         region = self.tets_around(affected)
-        region_copies = ranges(offset[region], counts[region])
-        labels, slots = self._region_components(region, is_cut, offset, cut_pairs,
-                                                region_copies)
-        parent = self.T[np.repeat(region, counts[region])].ravel()
+        counts = c.counts_of(region)
+        region_copies = ranges(c.offsets_of(region), counts)
+        labels, slots = self._region_components(region, c, counts, cut_pairs, region_copies)
+        parent = self.T[np.repeat(region, counts)].ravel()
         hit = np.isin(parent, affected)
         rank, parents, counts_at = _groups(labels[hit], parent[hit], slots[hit])
         node_count = old_count.copy()
         node_count[affected] = 0
         node_count[parents] = counts_at
-        start = np.r_[0, np.cumsum(node_count)[:-1]]
-        shift = start - np.r_[0, np.cumsum(old_count)[:-1]]
-        moved = np.take(shift[old_parent], old_nodes)
-        moved += old_nodes
-        nodes = splice(moved, old_offset, changed, np.zeros((self.k, int(counts[changed].sum())),
-                                                             dtype=np.int64), counts[changed])
-        nodes[slots[hit] % self.k, slots[hit] // self.k] = start[parent[hit]] + rank
-        return nodes, node_count, shift, region_copies
+        start, old_start = np.r_[0, np.cumsum(node_count)[:-1]], np.r_[0, np.cumsum(old_count)[:-1]]
+        old_rank = [old_layout.ranks_of(t) for t in region.tolist()]
+        old_rank = np.concatenate([r if t not in origin else r[:, origin[t]]
+                                   for t, r in zip(region.tolist(), old_rank, strict=True)],
+                                  axis=1) if len(region) else np.zeros((self.k, 0), np.int64)
+        new_rank = old_rank.T.copy()             # (copies, k): the slot order
+        new_rank.ravel()[hit] = rank
+        new_rank = np.ascontiguousarray(new_rank.T)
+        corner_parent = parent.reshape(-1, self.k).T
+        # (block, first column, columns) per tetrahedron: views of one block, no split
+        ranks = {t: (new_rank, s, n) for t, s, n in zip(
+            region.tolist(), np.r_[0, np.cumsum(counts)[:-1]].tolist(), counts.tolist(),
+            strict=True)}
+        origins = (start[corner_parent] + new_rank, old_start[corner_parent] + old_rank)
+        return node_count, start - old_start, ranks, origins
 
-    def _region_components(self, region, is_cut, offset, cut_pairs, region_copies):
+    def _region_components(self, region, copies, counts, cut_pairs, region_copies):
         """Slot groups of the region's copies, over the faces glued inside the region."""
         t1, t2 = self.pair_t1, self.pair_t2
         faces = np.unique(self._tet_pairs[region].ravel())
         faces = faces[faces >= 0]
-        in_region = np.zeros(len(self.T), dtype=bool)
-        in_region[region] = True
-        keep = faces[in_region[t1[faces]] & in_region[t2[faces]]
-                     & ~is_cut[t1[faces]] & ~is_cut[t2[faces]]]
+        a, b = t1[faces], t2[faces]
+        pa, in_a = member(region, a)
+        pb, in_b = member(region, b)
+        keep = in_a & in_b & ~copies.is_cut_of(a) & ~copies.is_cut_of(b)
+        first = np.r_[0, np.cumsum(counts)[:-1]]       # first region copy of each region tet
         cpa, cpb, cla, clb = cut_pairs
         pos_a, in_a = member(region_copies, cpa)
         pos_b, in_b = member(region_copies, cpb)
         both = in_a & in_b
-        ra = np.concatenate([np.searchsorted(region_copies, offset[t1[keep]]), pos_a[both]])
-        rb = np.concatenate([np.searchsorted(region_copies, offset[t2[keep]]), pos_b[both]])
+        ra = np.concatenate([first[pa[keep]], pos_a[both]])
+        rb = np.concatenate([first[pb[keep]], pos_b[both]])
         k = self.k
-        la = np.concatenate([self.local1[keep], cla.reshape(-1, k - 1)[both]])
-        lb = np.concatenate([self.local2[keep], clb.reshape(-1, k - 1)[both]])
+        la = np.concatenate([self.local1[faces[keep]], cla.reshape(-1, k - 1)[both]])
+        lb = np.concatenate([self.local2[faces[keep]], clb.reshape(-1, k - 1)[both]])
         # the slots of the region, renumbered 0..n-1 in copy order
         slots = (k * region_copies[:, None] + np.arange(k)).ravel()
         labels = graph_components(len(slots), (k * ra[:, None] + la).ravel(),
