@@ -378,10 +378,10 @@ class BladeTrack:
 
     def _remember(self, new, old, x, rows) -> None:
         """Keep the last row, the one before it and the node positions it was cut against."""
-        if x is not None and new is not old:
-            x = x[new.node_origin]
+        if x is not None:                    # a copy the caller cannot change afterwards
+            x = x[new.node_origin] if new is not old else x.copy()
         self._front = {"world": rows[-1], "previous": rows[-2] if len(rows) > 1 else rows[-1],
-                       "mesh": new, "positions": None if x is None else x.copy()}
+                       "mesh": new, "positions": x}
 
     def _extent(self) -> list:
         """The edge at every keyframe (or its one shape, for a constant velocity)."""

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import CutError
 from ..geometry.exact import float_to_fraction, homogeneous_from_floats, homogeneous_from_fractions
+from .affine import integer_affine_map
 from .broadphase import candidates
 from .coplanar import merge_coplanar
 from .soup import edge_partners
@@ -129,6 +130,10 @@ def world_to_rest(emb, copy: int, current: np.ndarray, homogeneous: bool = False
     top = emb.topology
     d = top.dim
     el = top.T[emb.element_parent[copy]]
+    if d == 3 and not homogeneous:                   # the same map, in integers
+        fast = integer_affine_map(top.X[el].tolist(), np.asarray(current, float).tolist())
+        if fast is not None:
+            return fast
     rest = [[float_to_fraction(v) for v in top.X[i]] for i in el]
     cur = [[float_to_fraction(v) for v in p] for p in current]
     D = [[cur[j + 1][i] - cur[0][i] for j in range(d)] for i in range(d)]
