@@ -209,3 +209,21 @@ def test_integer_affine_map_equals_the_map_in_fractions():
     assert integer_affine_map(rest.tolist(), flat.tolist()) is None
     with pytest.raises(CutError, match="flat"):
         world_to_rest(emb, 0, flat)
+
+
+@pytest.mark.parametrize("rebase_min", [0, 10 ** 9])
+def test_updated_counts_equal_the_counts_replaced_in_a_full_array(rebase_min, monkeypatch):
+    monkeypatch.setattr(copies, "REBASE_MIN", rebase_min)
+    monkeypatch.setattr(copies, "REBASE_FRACTION", 0.0)
+    rng = np.random.default_rng(3)
+    m = 200
+    full = rng.integers(0, 4, m)
+    c = CopyCounts.of(full.copy())
+    for _ in range(6):
+        tets = np.sort(rng.choice(m, int(rng.integers(1, 30)), replace=False))
+        new = rng.integers(0, 5, len(tets))
+        c = c.updated(tets, new)
+        full[tets] = new
+        assert np.array_equal(c.counts(), full)
+        assert np.array_equal(c.offsets_of(np.arange(m + 1)), np.r_[0, np.cumsum(full)])
+        assert c.n == full.sum()

@@ -149,6 +149,25 @@ class CopyCounts:
         out[self.tets] = True
         return out
 
+    @classmethod
+    def of(cls, counts: np.ndarray, is_cut: np.ndarray | None = None) -> CopyCounts:
+        """A base with nothing changed over it (``is_cut`` None: none)."""
+        empty = np.zeros(0, dtype=np.int64)
+        return cls(counts, np.r_[0, np.cumsum(counts)], np.zeros(len(counts), dtype=bool)
+                   if is_cut is None else is_cut, empty, empty)
+
+    def updated(self, tets: np.ndarray, counts: np.ndarray) -> CopyCounts:
+        """These counts with those of ``tets`` (increasing) replaced; a new base once the
+        changes outgrow :data:`REBASE_FRACTION` (so a count stays a search among few)."""
+        merged = np.union1d(self.tets, tets)
+        out = np.empty(len(merged), dtype=np.int64)
+        out[np.searchsorted(merged, self.tets)] = self.tet_counts
+        out[np.searchsorted(merged, tets)] = counts
+        new = CopyCounts(self.base_counts, self.base_offset, self.base_cut, merged, out)
+        if len(merged) > max(REBASE_MIN, REBASE_FRACTION * len(self.base_counts)):
+            return CopyCounts.of(new.counts(), new.is_cut())
+        return new
+
 
 class CopyLayout:
     """The per-copy arrays of a cut mesh, held as a base (the arrays of an earlier version,
@@ -180,12 +199,13 @@ class CopyLayout:
 
     @classmethod
     def uncut(cls, volume: np.ndarray, rank: np.ndarray) -> CopyLayout:
-        """The layout of an uncut mesh: one copy per tetrahedron, cell 0, ``rank`` (k, m)."""
+        """The layout of an uncut mesh: one copy per tetrahedron, cell 0, ``volume`` (m,) and
+        ``rank`` (k, m) (held, not copied: a layout never modifies its arrays)."""
         m = len(volume)
         empty = np.zeros(0, dtype=np.int64)
         copies = CopyCounts(np.ones(m, dtype=np.int64), np.arange(m + 1, dtype=np.int64),
                             np.zeros(m, dtype=bool), empty, empty)
-        return cls(copies, (np.zeros(m, dtype=np.int64), volume.copy(), rank.copy()), {}, {})
+        return cls(copies, (np.zeros(m, dtype=np.int64), volume, rank), {}, {})
 
     def with_cells(self, cells: dict) -> CopyLayout:
         """This layout with the copies of the tetrahedra of ``cells`` replaced (their ranks
@@ -270,10 +290,14 @@ def copy_origins(new: CopyCounts, old: CopyCounts, tets: np.ndarray, origin: dic
     return out
 
 
-def node_origins(node_count: np.ndarray, shift: np.ndarray, region: tuple) -> np.ndarray:
-    """The old node of every new node: the untouched ones moved back by the ``shift`` of
-    their original node, then ``old`` for every node ``new`` of ``region = (new, old)`` (the
-    corners of the regrouped copies and of the copies they come from)."""
+def node_origins(nodes: CopyCounts, old_nodes: CopyCounts, region: tuple) -> np.ndarray:
+    """The old node of every new node, given the nodes at each original node now and before
+    (:class:`CopyCounts` over the original nodes): the untouched ones moved back by how far
+    the numbers at their original node moved, then ``old`` for every node ``new`` of
+    ``region = (new, old)`` (the corners of the regrouped copies and of the copies they come
+    from)."""
+    node_count = nodes.counts()
+    shift = nodes.offset()[:-1] - old_nodes.offset()[:-1]
     parent = np.repeat(np.arange(len(node_count)), node_count)
     out = np.arange(len(parent)) - shift[parent]
     new, old = region

@@ -41,7 +41,7 @@ from ..io.vtk import write_embedded
 from ..mesh_input import as_tet_mesh, mesh_dimension
 from . import state_io
 from .cells import TetCells, holds_cut, initial_cells
-from .copies import CopyLayout, copy_origins, node_origins
+from .copies import CopyCounts, CopyLayout, copy_origins, node_origins
 from .distribution import soup_insertions
 from .footprint import building_cut, building_embedded
 from .fragments import fragments
@@ -129,7 +129,7 @@ class EmbeddedMesh:
         self.element_parent = np.arange(m, dtype=np.int64)
         self.copy_cell = np.zeros(m, dtype=np.int64)
         element_nodes, self._node_count = top.nodes.uncut()
-        self._n_nodes = int(self._node_count.sum())
+        self._nodes_at = CopyCounts.of(self._node_count)
         self.node_parent = np.repeat(np.arange(len(top.X)), self._node_count)
         self.copy_nodes = element_nodes.T
         self.parent_volume = top.volume
@@ -148,6 +148,7 @@ class EmbeddedMesh:
                                                             self._counts))
     copy_cell = cached_property(lambda self: self._layout.copy_cell())
     material_volume = cached_property(lambda self: self._layout.volume())
+    _node_count = cached_property(lambda self: self._nodes_at.counts())
     node_parent = cached_property(lambda self: np.repeat(np.arange(len(self._node_count)),
                                                          self._node_count))
     copy_nodes = cached_property(lambda self: self._topology.nodes.numbered(
@@ -187,12 +188,11 @@ class EmbeddedMesh:
         old, out.parent_volume = self._layout, top.volume
         out._layout = old.with_cells(cells)
         out._glue = self._glue_update(out, tets)
-        out._node_count, shift, ranks, region = top.nodes.regroup(
-            tets, out._layout, old, out._cut_pairs(), self._node_count, origin)
+        out._nodes_at, ranks, region = top.nodes.regroup(
+            tets, out._layout, old, out._cut_pairs(), self._nodes_at, origin)
         out._layout = out._layout.with_ranks(ranks)
-        out._n_nodes = int(out._node_count.sum())
         out._origins = (partial(copy_origins, out._layout.copies, old.copies, tets, origin),
-                        partial(node_origins, out._node_count, shift, region))
+                        partial(node_origins, out._nodes_at, self._nodes_at, region))
         out._pieces = out._surface = None
         return out
 
@@ -323,7 +323,7 @@ class EmbeddedMesh:
 
     @property
     def n_nodes(self) -> int:
-        return self._n_nodes
+        return self._nodes_at.n
 
     @property
     def material_fraction(self) -> np.ndarray:

@@ -117,7 +117,7 @@ class NodeCollapse:
         return nodes
 
     def regroup(self, changed: np.ndarray, layout, old_layout, cut_pairs: tuple,
-                old_count: np.ndarray, origin: dict) -> tuple:
+                old_nodes, origin: dict) -> tuple:
         """The slot groups around the tetrahedra whose copies changed, and what moved.
 
         Only the slots at the nodes of ``changed`` tetrahedra can group differently: they are
@@ -135,18 +135,17 @@ class NodeCollapse:
         cut_pairs : (pa, pb, la, lb)
             Glued copy pairs across faces with a cut tetrahedron on either side (new copy
             numbers), with the local indices of the shared vertices.
-        old_count : ndarray (n_original_nodes,)
-            Nodes at each original node before.
+        old_nodes : CopyCounts
+            Nodes at each original node before (:class:`cutfem.cutting.copies.CopyCounts`
+            over the original nodes: their counts and first numbers).
         origin : dict
             Changed tetrahedron -> for each of its new copies, the old copy (local index) it
             comes from.
 
         Returns
         -------
-        node_count : ndarray (n_original_nodes,)
-            Nodes at each original node.
-        shift : ndarray (n_original_nodes,)
-            How far the numbers of the untouched nodes at each original node moved.
+        nodes : CopyCounts
+            Nodes at each original node now.
         ranks : dict
             Region tetrahedron -> its corner ranks, as ``(block, first, n)``: columns
             ``first:first + n`` of a (k, r) block.
@@ -156,7 +155,7 @@ class NodeCollapse:
         """
         if len(changed) == 0:
             empty = np.zeros((self.k, 0), dtype=np.int64)
-            return old_count.copy(), np.zeros(self.n_nodes, dtype=np.int64), {}, (empty, empty)
+            return old_nodes, {}, (empty, empty)
         c = layout.copies
         affected = np.unique(self.T[changed].ravel())
         region = self.tets_around(affected)
@@ -166,10 +165,9 @@ class NodeCollapse:
         parent = self.T[np.repeat(region, counts)].ravel()
         hit = np.isin(parent, affected)
         rank, parents, counts_at = _groups(labels[hit], parent[hit], slots[hit])
-        node_count = old_count.copy()
-        node_count[affected] = 0
-        node_count[parents] = counts_at
-        start, old_start = np.r_[0, np.cumsum(node_count)[:-1]], np.r_[0, np.cumsum(old_count)[:-1]]
+        at = np.zeros(len(affected), dtype=np.int64)
+        at[np.searchsorted(affected, parents)] = counts_at
+        nodes = old_nodes.updated(affected, at)
         old_rank = [old_layout.ranks_of(t) for t in region.tolist()]
         old_rank = np.concatenate([r if t not in origin else r[:, origin[t]]
                                    for t, r in zip(region.tolist(), old_rank, strict=True)],
@@ -182,8 +180,9 @@ class NodeCollapse:
         ranks = {t: (new_rank, s, n) for t, s, n in zip(
             region.tolist(), np.r_[0, np.cumsum(counts)[:-1]].tolist(), counts.tolist(),
             strict=True)}
-        origins = (start[corner_parent] + new_rank, old_start[corner_parent] + old_rank)
-        return node_count, start - old_start, ranks, origins
+        origins = (nodes.offsets_of(corner_parent) + new_rank,
+                   old_nodes.offsets_of(corner_parent) + old_rank)
+        return nodes, ranks, origins
 
     def _region_components(self, region, copies, counts, cut_pairs, region_copies):
         """Slot groups of the region's copies, over the faces glued inside the region."""

@@ -22,6 +22,12 @@ steps of growing depth (2 to 16 h) against the tetrahedra they touch. Exponents:
 against mesh size (0 means independent of it) and against tetrahedra touched (1 means
 proportional). Writes ``bench_blade_sweep.json``. Wall-clock
 figures on a shared machine are noisy; the exponents are what to compare.
+
+With ``--before-sizes`` the step of each mode on those meshes is also measured side by side in
+fresh processes against the baseline tree (``_sidebyside.py``; ``CUTFEM_BASELINE`` picks the
+tree): the ``before`` columns. A step leaves the new mesh's simulation mesh, node arrays and
+origins to be assembled when first asked for (an O(n) pass, not part of a cut); the ``assemble
+ms`` column times that first use (``mesh``, ``copy_nodes``, ``node_origin``) after the last step.
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ import time
 
 import numpy as np
 from _results import fit_exponent, scaling, write
+from _sidebyside import emit, merge, side_by_side, worker_argv
 
 import cutfem
 from cutfem.cutting.blade import Blade, BladeTrack
@@ -73,6 +80,41 @@ def run_steps(emb, blade: Blade, mode: str, steps: int, h: float):
             float(np.median(cpu[1:])))
 
 
+def first_use_ms(emb) -> float:
+    """Time of the first use of a stepped mesh's simulation mesh, nodes and node origins."""
+    t0 = time.perf_counter()
+    _ = emb.mesh, emb.copy_nodes, emb.node_origin
+    return 1e3 * (time.perf_counter() - t0)
+
+
+def worker(n: int, mode: str, steps: int) -> None:
+    """One mode's steps on an n^3-cube box, in this process."""
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (n, n, n), "6tet"))
+    med, changed, first, cut, cpu = run_steps(emb, make_blade(1.0 / n), mode, steps, 1.0 / n)
+    emit({"tets": 6 * n ** 3, "mode": mode, "median_step_ms": 1e3 * med,
+          "median_step_cpu_ms": 1e3 * cpu, "changed_per_step": changed,
+          "first_step_ms": 1e3 * first, "assemble_ms": first_use_ms(cut)})
+
+
+def side_by_side_rows(sizes, modes, steps: int, runs: int) -> list[dict]:
+    """Each mode on each mesh against the baseline tree and this one, in fresh processes."""
+    rows = []
+    print(f"{'tets':>8s} {'mode':>9s} {'before ms':>10s} {'median ms':>10s} {'speed-up':>8s} "
+          f"{'assemble ms':>12s} {'MB before':>9s} {'MB':>6s}")
+    for n in sizes:
+        for mode in modes:
+            before, after = side_by_side(__file__, [str(n), mode, str(steps)], repeat=runs,
+                                         key="median_step_ms")
+            row = merge(before, after, keys=("median_step_ms", "median_step_cpu_ms"))
+            rows.append(row)
+            print(f"{row['tets']:8d} {mode:>9s} {row.get('before_median_step_ms', np.nan):10.1f} "
+                  f"{row['median_step_ms']:10.1f} "
+                  f"{row.get('speedup_median_step_ms') or np.nan:8.2f} "
+                  f"{row['assemble_ms']:12.1f} {row.get('before_peak_mb', np.nan):9.0f} "
+                  f"{row['peak_mb']:6.0f}", flush=True)
+    return rows
+
+
 def solve_seconds(emb) -> float:
     """One linear elastic solve on the cut mesh: a block clamped at z = 0 under gravity."""
     t0 = time.perf_counter()
@@ -86,6 +128,9 @@ def solve_seconds(emb) -> float:
 
 
 def main(argv=None) -> list[dict]:
+    work = worker_argv(argv)
+    if work is not None:
+        return worker(int(work[0]), work[1], int(work[2]))
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[12, 26, 55],
                         help="cubes per edge (6 tetrahedra per cube): 10k, 105k, 1M")
@@ -94,8 +139,12 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("--depths", type=float, nargs="+", default=[2.0, 4.0, 8.0, 16.0])
     parser.add_argument("--solve-sizes", type=int, nargs="*", default=[12, 26],
                         help="meshes (cubes per edge) on which to time one FE solve")
+    parser.add_argument("--before-sizes", type=int, nargs="*", default=[],
+                        help="meshes on which to measure each mode against the baseline tree")
+    parser.add_argument("--runs", type=int, default=1, help="interleaved processes (best)")
     args = parser.parse_args(argv)
     print(f"machine: {platform.machine()}, python {platform.python_version()}")
+    before_rows = side_by_side_rows(args.before_sizes, args.modes, args.steps, args.runs)
     print(f"{'tets':>8s} {'mode':>9s} {'re-cut/step':>12s} {'median ms':>10s} "
           f"{'cpu ms':>8s} {'cpu/re-cut':>10s} {'first ms':>9s} {'solve s':>8s}")
     rows, meshes = [], {}
@@ -156,7 +205,7 @@ def main(argv=None) -> list[dict]:
                     else abs(f["exponent"] - 1) < 0.25)} for f in fits]
     write(__file__, title="Blade steps: cost against mesh size and tetrahedra touched",
           rows=rows, targets=targets, scalings=fits + ([solve_fit] if solve_fit else []),
-          extra={"depth_rows": depth_rows},
+          extra={"depth_rows": depth_rows, "side_by_side_rows": before_rows},
           columns=[("tets", "elements"), ("mode", "placement"),
                    ("changed_per_step", "tetrahedra re-cut / step"),
                    ("median_step_ms", "median step ms (wall)"),
