@@ -139,8 +139,7 @@ class EmbeddedMesh:
         self.node_origin = np.arange(self.n_nodes, dtype=np.int64)
         self._pieces = self._surface = None
 
-    # The per-copy and per-node arrays of a derived mesh are assembled on first use (a cut
-    # step works on the changed region only; see :mod:`cutfem.cutting.copies`).
+    # arrays of a derived mesh, assembled on first use (see :mod:`cutfem.cutting.copies`)
     _counts = cached_property(lambda self: self._layout.copies.counts())
     _offset = cached_property(lambda self: self._layout.copies.offset())
     _is_cut = cached_property(lambda self: self._layout.copies.is_cut())
@@ -181,10 +180,9 @@ class EmbeddedMesh:
         cells = {t: (np.array(mc, dtype=np.int64), np.array([max(st.volume_floats[c], _TINY)
                                                              for c in mc], dtype=float))
                  for t, st, mc in zip(tets.tolist(), states, mats, strict=True)}
-        origin = {t: np.array([0 if w is None else w[st.cell_origin[c]] for c in mc],
-                              dtype=np.int64)
-                  for t, st, mc, w in zip(tets.tolist(), states, mats,
-                                          map(self._cell_local.get, tets.tolist()), strict=True)}
+        was = map(self._cell_local.get, tets.tolist())          # old cell -> local copy
+        origin = {t: np.array([0 if w is None else w[st.cell_origin[c]] for c in mc], np.int64)
+                  for t, st, mc, w in zip(tets.tolist(), states, mats, was, strict=True)}
         old, out.parent_volume = self._layout, top.volume
         out._layout = old.with_cells(cells)
         out._glue = self._glue_update(out, tets)
