@@ -154,7 +154,15 @@ def _ptr(lists: list) -> np.ndarray:
     return ptr
 
 
-def refine_batch(top, states, tets: list[int], insertions: dict) -> dict[int, TetCells]:
+def initial_states(top, tets: list[int]) -> dict[int, TetCells]:
+    """The cells of the uncut tetrahedra ``tets`` as flat states made by the kernel (one
+    material cell each, its volume rounded to nearest): what
+    :func:`cutfem.cutting.cells.initial_cells` holds as pieces."""
+    return refine_batch(top, {}, tets, dict.fromkeys(tets, ()), initial=True)
+
+
+def refine_batch(top, states, tets: list[int], insertions: dict,
+                 initial: bool = False) -> dict[int, TetCells]:
     """New states of the tetrahedra whose subdivision the insertions change.
 
     Parameters
@@ -167,6 +175,9 @@ def refine_batch(top, states, tets: list[int], insertions: dict) -> dict[int, Te
         Tetrahedra to refine.
     insertions : dict
         Tetrahedron -> list of ``(CutTriangle, cell)``.
+    initial : bool
+        Give the state of an uncut tetrahedron with no insertions (see
+        :func:`initial_states`; otherwise it is untouched).
     """
     table = top.planes
     polys = _Polygons(table)
@@ -210,8 +221,8 @@ def refine_batch(top, states, tets: list[int], insertions: dict) -> dict[int, Te
     filters.add_by_construction(n_zero)
     out = {}
     for t, got, material in zip(tets, results, old, strict=True):
-        if got is None:
-            continue
+        if got is None or not (insertions[t] or initial):
+            continue                # untouched (or an uncut one's initial state, not asked)
         blob, origin, volumes = got
         origin = np.frombuffer(origin, np.int64).tolist()
         out[t] = TetCells.from_flat(FlatState(blob, table), [material[o] for o in origin],
@@ -248,4 +259,4 @@ def face_pairs(flats_a: list, flats_b: list, gids: np.ndarray, materials_a: list
     return out
 
 
-__all__ = ["available", "ckernel", "face_pairs", "refine_batch"]
+__all__ = ["available", "ckernel", "face_pairs", "initial_states", "refine_batch"]

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import CutError
 from ..geometry.exact import float_to_fraction, homogeneous_from_floats, homogeneous_from_fractions
-from .broadphase import candidates
+from .broadphase import candidates, candidates_many
 from .coplanar import merge_coplanar
 from .soup import edge_partners
 from .triangle import make_cut_polygon, make_cut_triangle
@@ -46,18 +46,24 @@ def soup_insertions(emb, pts: np.ndarray, tris: np.ndarray,
 
 
 def _rest_insertions(emb, pts, tris, hp, partners) -> dict[int, list]:
-    """Coplanar triangles merged into polygons, each given to every cell it may cross."""
+    """Coplanar triangles merged into polygons, each given to every cell it may cross (the
+    broad phase of all polygons in one batch)."""
     top = emb.topology
+    polys = merge_coplanar(hp, tris, partners)
+    which, near = candidates_many(top.lo, top.hi, top.XT, [pts[ring] for ring, _, _ in polys],
+                                  top.index)
+    bounds = np.searchsorted(which, np.arange(len(polys) + 1)).tolist()
+    near = near.tolist()
     insertions: dict[int, list] = {}
-    for ring, specs, s in merge_coplanar(hp, tris, partners):
+    for i, (ring, specs, s) in enumerate(polys):
+        if bounds[i] == bounds[i + 1]:
+            continue                                    # it meets no tetrahedron
         how = [w if w is None or isinstance(w, str) else hp[w] for w in specs]
         tri = make_cut_polygon([hp[v] for v in ring], s, how)
-        poly = pts[ring]
-        index = top.index_for(poly.min(axis=0), poly.max(axis=0))
-        for t in candidates(top.lo, top.hi, top.XT, poly, index, (top.X, top.T)):
-            st = emb.states.get(int(t))
+        for t in near[bounds[i]:bounds[i + 1]]:
+            st = emb.states.get(t)
             cells = st.material_cells() if st is not None else [0]
-            insertions.setdefault(int(t), []).extend((tri, c) for c in cells)
+            insertions.setdefault(t, []).extend((tri, c) for c in cells)
     return insertions
 
 

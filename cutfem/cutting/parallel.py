@@ -82,6 +82,25 @@ def refine_many(top, states, tets: list[int], insertions: dict,
     return ref
 
 
+def initial_many(top, tets: list[int]) -> dict[int, TetCells]:
+    """The cells of the uncut tetrahedra ``tets``: made by the compiled kernel as flat states
+    in one batch (compared with the reference's pieces with ``CUTFEM_KERNEL=check``), or
+    :func:`~cutfem.cutting.cells.initial_cells` of each one's exact piece on the reference
+    path."""
+    name = kernel_name()
+    if name != "reference":
+        from .compiled import initial_states
+
+        fast = initial_states(top, tets)
+        if name == "compiled":
+            return fast
+    ref = {t: initial_cells(top.tet_piece(t)[0]) for t in tets}
+    if name == "check":
+        check_states(fast, ref, tets)
+        return fast
+    return ref
+
+
 def _refine_reference(top, states, tets, insertions, workers) -> dict[int, TetCells]:
     """The reference path, over worker processes when the batch is large."""
     global _TASKS

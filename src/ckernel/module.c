@@ -168,6 +168,10 @@ static int refine_task(const Table *T, const Polys *Y, Task *t, int threaded)
             touched = 1;
         }
     }
+    /* an uncut tetrahedron with no insertions is asked for its initial state (its cells,
+     * origins and volumes, written like any other: compiled.initial_states) */
+    if (t->blob == NULL && t->nins == 0)
+        touched = 1;
     t->touched = touched;
     if (!touched) {
         rc = 0;
@@ -249,6 +253,8 @@ PyDoc_STRVAR(refine_batch_doc,
 "flag of its old cells, as CSR ranges. Optionally the incidences by construction: for global\n"
 "plane g < len(inc_ptr) - 1, inc_pts[inc_ptr[g]:inc_ptr[g + 1]] are the batch points (sorted)\n"
 "the plane was built through; a sign those decide is 0 with no arithmetic.\n"
+"\n"
+"An uncut task with no insertions gives its initial state.\n"
 "\n"
 "Returns (results, n_filtered, n_exact, n_zero): per task None (untouched) or (state, origin,\n"
 "volumes): the new flat state, the old cell of every new cell (int64) and every cell's\n"

@@ -1,0 +1,129 @@
+"""The batched stages of a carve give what the plain, one-at-a-time computations give.
+
+* The broad phase of all of a soup's polygons at once
+  (:func:`cutfem.cutting.broadphase.candidates_many`) keeps the same elements as
+  :func:`~cutfem.cutting.broadphase.candidates` polygon by polygon, and, like it, every element
+  a polygon's plane crosses or touches (exact sides), whatever the rounding; with no margin it
+  would lose some (the test has teeth).
+* The uncut tetrahedra a carve removes get their cells from the compiled kernel in one batch
+  (:func:`cutfem.cutting.parallel.initial_many`) instead of exact pieces one by one: the carved
+  mesh is the same in every answer (pieces, exact volumes, parents, glued nodes, surface), and
+  the kernel's states are the reference's, state for state.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import pyvista as pv
+from test_broadphase import _near_plane_elements
+from test_kernel import answers
+
+import cutfem
+import cutfem.cutting.broadphase as broadphase
+import cutfem.cutting.embedded as embedded
+from cutfem.cutting import compiled
+from cutfem.cutting.broadphase import ElementIndex, candidates, candidates_many
+from cutfem.cutting.checks import check_invariants
+from cutfem.cutting.kernels import KernelMismatch
+from cutfem.cutting.parallel import initial_many
+from cutfem.geometry.exact import orient3d
+
+
+def _sphere(res: int, centre=(0.5013, 0.4987, 0.5021), radius=0.37):
+    s = pv.Sphere(radius=radius, center=centre, theta_resolution=res,
+                  phi_resolution=res).triangulate().clean()
+    return np.asarray(s.points, float), s.faces.reshape(-1, 4)[:, 1:].astype(np.int64)
+
+
+def _per_polygon(top, polys):
+    # with the spatial index: a scan of every element's box keeps a few more elements whose
+    # box (not the element) meets the polygon's, which the later tests may not drop (a
+    # superset too; the exact insertion then leaves those elements as they are)
+    got = [candidates(top.lo, top.hi, top.XT, p, top.index, (top.X, top.T)) for p in polys]
+    which = np.concatenate([np.full(len(g), i) for i, g in enumerate(got)])
+    return which, np.concatenate(got)
+
+
+@pytest.mark.parametrize("chunk", [1 << 18, 7])
+def test_batched_broad_phase_equals_the_per_polygon_one(chunk, monkeypatch):
+    monkeypatch.setattr(broadphase, "PAIRS_PER_CHUNK", chunk)      # 7: many small chunks
+    top = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (5, 5, 5), "bcc")).topology
+    pts, tris = _sphere(14)
+    polys = [pts[t] for t in tris]
+    # quadrilaterals (as merged coplanar triangles) and triangles through nodes and along faces
+    polys += [np.array([[0.2, 0.2, 0.5], [0.8, 0.2, 0.5], [0.8, 0.8, 0.5], [0.2, 0.8, 0.5]]),
+              np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
+              np.array([[0.2, 0.4, 0.6], [0.4, 0.4, 0.6], [0.4, 0.6, 0.6]]),
+              np.array([[3.0, 3.0, 3.0], [4.0, 3.0, 3.0], [3.0, 4.0, 3.0]])]   # outside
+    which, near = candidates_many(top.lo, top.hi, top.XT, polys, top.index)
+    ref_which, ref_near = _per_polygon(top, polys)
+    assert len(near) > 5 * len(polys)
+    assert np.array_equal(which, ref_which) and np.array_equal(near, ref_near)
+
+
+def _batched_misses(seed: int) -> int:
+    """Elements that a generic triangle's plane crosses or touches (exact sides) and the
+    batched broad phase drops, among elements with one vertex within rounding of the plane."""
+    tri, verts, _, _ = _near_plane_elements(seed)
+    flat = verts.reshape(-1, 3)
+    sides = orient3d(*(np.broadcast_to(p, flat.shape) for p in tri), flat).reshape(-1, 4)
+    meets = set(np.flatnonzero(np.any(sides <= 0, axis=1) & np.any(sides >= 0, axis=1)).tolist())
+    lo, hi = verts.min(axis=1), verts.max(axis=1)
+    far = tri + 5.0                                 # a second triangle meeting none of them
+    which, near = candidates_many(lo, hi, verts, [far, tri, tri[::-1]], ElementIndex(verts))
+    assert not np.any(which == 0)
+    return sum(len(meets - set(near[which == k].tolist())) for k in (1, 2))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_batched_broad_phase_keeps_every_crossed_element(seed):
+    assert _batched_misses(seed) == 0
+
+
+def test_batched_broad_phase_without_its_margin_loses_elements(monkeypatch):
+    monkeypatch.setattr(broadphase, "MARGIN", 0.0)
+    assert sum(_batched_misses(seed) for seed in range(3)) > 0
+
+
+def _carve(res: int = 10):
+    mesh = cutfem.box_mesh((1, 1, 1), (4, 4, 4), "bcc")
+    return cutfem.EmbeddedMesh(mesh).carve(_sphere(res, radius=0.33))
+
+
+def test_batched_initial_states_carve_the_same_mesh(monkeypatch):
+    monkeypatch.setenv("CUTFEM_KERNEL", "compiled")
+    fast = _carve()
+    # the plain path: every removed uncut tetrahedron's exact piece made one by one
+    monkeypatch.setattr(embedded, "initial_many", lambda top, tets: {})
+    plain = _carve()
+    check_invariants(fast)
+    removed = [t for t, st in fast.states.items() if not any(st.cell_material)]
+    assert len(removed) > 50 and all(fast.states[t].flat is not None for t in removed)
+    assert answers(fast) == answers(plain)
+    assert list(fast.states) == list(plain.states)
+
+
+def test_kernel_initial_states_are_the_reference_cells(monkeypatch):
+    monkeypatch.setenv("CUTFEM_KERNEL", "check")
+    top = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (3, 3, 3), "bcc")).topology
+    tets = list(range(0, len(top.T), 3))
+    got = initial_many(top, tets)                 # check mode: compared with the reference
+    assert sorted(got) == tets
+    assert all(st.cell_material == (True,) and st.flat is not None for st in got.values())
+    assert sum(st.volume_floats[0] for st in got.values()) == pytest.approx(
+        float(top.volume[tets].sum()), rel=1e-12)
+
+
+def test_a_wrong_initial_state_is_caught(monkeypatch):
+    monkeypatch.setenv("CUTFEM_KERNEL", "check")
+    top = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (2, 2, 2), "bcc")).topology
+    made = compiled.initial_states
+
+    def shifted(top, tets):                        # each tetrahedron given its neighbour's cells
+        got = made(top, [t + 1 for t in tets])
+        return {t: got[t + 1] for t in tets}
+
+    monkeypatch.setattr(compiled, "initial_states", shifted)
+    with pytest.raises(KernelMismatch):
+        initial_many(top, [0, 1, 2])
