@@ -4,7 +4,7 @@ one tetrahedron (exact, rest space)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -53,18 +53,61 @@ class CutTriangle:
     verts: tuple
     plane: tuple
     key: tuple
-    tri2d: tuple
     edge_planes: tuple
     source: int
-    lo: np.ndarray
-    hi: np.ndarray
-    normal: np.ndarray
-    offset: float
     prism: tuple
-    fedges: tuple
-    fsplits: tuple
-    fverts: tuple
-    fbounds: tuple
+
+    # The float data serve the reference path's filters only (the compiled kernel reads the
+    # exact planes): made when first asked for.
+    @cached_property
+    def tri2d(self) -> tuple:
+        proj = projection(self.key)
+        poly = [to2d(v, proj) for v in self.verts]
+        n = len(poly)
+        k0 = next(k for k in range(1, n - 1)
+                  if plane_through(self.verts[0], self.verts[k], self.verts[k + 1]) is not None)
+        ccw = orient2d(poly[0], poly[k0], poly[k0 + 1]) > 0
+        return tuple(poly[i] for i in (range(n) if ccw else [0, *range(n - 1, 0, -1)]))
+
+    @cached_property
+    def _floats(self) -> np.ndarray:
+        return np.array([[v[0] / v[3], v[1] / v[3], v[2] / v[3]] for v in self.verts])
+
+    @cached_property
+    def lo(self) -> np.ndarray:
+        return np.nextafter(np.nextafter(self._floats.min(axis=0), -np.inf), -np.inf)
+
+    @cached_property
+    def hi(self) -> np.ndarray:
+        return np.nextafter(np.nextafter(self._floats.max(axis=0), np.inf), np.inf)
+
+    @cached_property
+    def _scaled(self) -> np.ndarray:
+        return _float_plane(self.plane)
+
+    @cached_property
+    def normal(self) -> np.ndarray:
+        return self._scaled[:3]
+
+    @cached_property
+    def offset(self) -> float:
+        return float(self._scaled[3])
+
+    @cached_property
+    def fedges(self) -> tuple:
+        return tuple(float_plane(e) for e in self.prism)
+
+    @cached_property
+    def fsplits(self) -> tuple:
+        return tuple(float_plane(e[0]) for e in self.edge_planes if e is not None)
+
+    @cached_property
+    def fverts(self) -> tuple:
+        return tuple(map(tuple, self._floats.tolist()))
+
+    @cached_property
+    def fbounds(self) -> tuple:
+        return tuple(dict.fromkeys(self.fedges + self.fsplits))
 
 
 def _edge_plane(p, q, inside, axis):
@@ -106,11 +149,7 @@ def make_cut_polygon(verts, source: int, edges) -> CutTriangle | None:
     if plane is None:
         return None
     key = plane_key(plane)
-    proj = projection(key)
-    poly = [to2d(v, proj) for v in verts]
-    ccw = orient2d(poly[0], poly[k0], poly[k0 + 1]) > 0
-    order = list(range(n)) if ccw else [0, *range(n - 1, 0, -1)]
-    axis = 3 - proj[0] - proj[1]
+    axis = 3 - sum(projection(key)[:2])
     centre = None if n == 3 else centroid(list(verts))
     edge_planes, prism = [], []
     for k in range(n):
@@ -127,16 +166,7 @@ def make_cut_polygon(verts, source: int, edges) -> CutTriangle | None:
         elif evaluate(e, inside) < 0:
             e = tuple(-v for v in e)
         edge_planes.append((e, plane_key(e)))
-    f = np.array([[v[0] / v[3], v[1] / v[3], v[2] / v[3]] for v in verts])
-    lo = np.nextafter(np.nextafter(f.min(axis=0), -np.inf), -np.inf)
-    hi = np.nextafter(np.nextafter(f.max(axis=0), np.inf), np.inf)
-    scaled = _float_plane(plane)
-    fedges = tuple(float_plane(e) for e in prism)
-    fsplits = tuple(float_plane(e[0]) for e in edge_planes if e is not None)
-    return CutTriangle(tuple(verts), plane, key, tuple(poly[i] for i in order),
-                       tuple(edge_planes), source, lo, hi, scaled[:3], float(scaled[3]),
-                       tuple(prism), fedges, fsplits, tuple(map(tuple, f.tolist())),
-                       tuple(dict.fromkeys(fedges + fsplits)))
+    return CutTriangle(tuple(verts), plane, key, tuple(edge_planes), source, tuple(prism))
 
 
 @lru_cache(maxsize=1 << 16)

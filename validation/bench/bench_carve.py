@@ -63,8 +63,11 @@ def run(n_tris: int, n_tets: int) -> None:
     c0, w0 = cpu_all(), time.perf_counter()
     out = emb.carve((pts, tris))
     wall, cpu = time.perf_counter() - w0, cpu_all() - c0
-    cut = [t for t, st in states(out).items() if len(st.pieces) > 1]
-    pieces = sum(len(states(out)[t].pieces) for t in cut)
+    # counted without making the pieces of flat states (which the carve never makes: their
+    # objects would be counted in the peak memory)
+    count = {t: getattr(st, "n_pieces", None) or len(st.pieces) for t, st in states(out).items()}
+    cut = [t for t, n in count.items() if n > 1]
+    pieces = sum(count[t] for t in cut)
     emit({"triangles": int(len(tris)), "tets": int(emb.n_elements), "cut_tets": len(cut),
           "pieces": int(pieces), "copies": int(out.n_elements), "wall_s": wall, "cpu_s": cpu,
           "ms_per_piece": 1e3 * wall / max(pieces, 1)})
