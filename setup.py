@@ -17,9 +17,12 @@ class BuildExt(build_ext):
 
     def build_extensions(self):
         msvc = self.compiler.compiler_type == "msvc"
-        flags = ["/fp:precise"] if msvc else ["-O2", "-ffp-contract=off", "-fno-fast-math"]
+        flags = ["/fp:precise"] if msvc else ["-O2", "-ffp-contract=off", "-fno-fast-math",
+                                              "-pthread"]
         for ext in self.extensions:
             ext.extra_compile_args = [*flags, *ext.extra_compile_args]
+            if not msvc:                          # the refinement's threads (module.c)
+                ext.extra_link_args = ["-pthread", *ext.extra_link_args]
         super().build_extensions()
 
 

@@ -127,3 +127,36 @@ def test_a_wrong_initial_state_is_caught(monkeypatch):
     monkeypatch.setattr(compiled, "initial_states", shifted)
     with pytest.raises(KernelMismatch):
         initial_many(top, [0, 1, 2])
+
+
+def test_threaded_refinement_gives_the_serial_and_reference_states(monkeypatch):
+    """The kernel's tasks over two threads (every batch, however small): the carve's states
+    are the reference path's (check mode compares every refined tetrahedron) and the mesh is
+    the one-thread mesh."""
+    monkeypatch.setattr(compiled, "THREADS_MIN_INSERTIONS", 0)
+    monkeypatch.setenv("CUTFEM_WORKERS", "1")
+    monkeypatch.setenv("CUTFEM_KERNEL", "compiled")
+    serial = answers(_carve(8))
+    monkeypatch.setenv("CUTFEM_WORKERS", "2")
+    assert compiled.threads(1) == 2
+    threaded = answers(_carve(8))
+    monkeypatch.setenv("CUTFEM_KERNEL", "check")
+    checked = answers(_carve(8))
+    assert threaded == serial == checked
+
+
+def test_an_exact_callback_failing_on_a_thread_raises_here(monkeypatch):
+    from cutfem.examples import plane_square
+    from cutfem.geometry.plane_table import PlaneTable
+
+    monkeypatch.setattr(compiled, "THREADS_MIN_INSERTIONS", 0)
+    monkeypatch.setenv("CUTFEM_WORKERS", "2")
+    monkeypatch.setenv("CUTFEM_KERNEL", "compiled")
+
+    def fails(self, kind, args, points):
+        raise ArithmeticError("exact sign refused")
+
+    monkeypatch.setattr(PlaneTable, "exact_sign", fails)
+    emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (4, 4, 4), "bcc"))
+    with pytest.raises(ArithmeticError, match="exact sign refused"):
+        emb.cut(plane_square([0.5, 0.5, 0.5], [1, 0, 0], 2.0))      # through nodes: exact signs

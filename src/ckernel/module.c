@@ -213,6 +213,56 @@ done:
     return rc;
 }
 
+/* ------------------------------------------------------------------------ threads */
+/* The tasks of a batch are independent (each its own Kern; the table and polygons are only
+ * read), so they may run on several threads, each taking the next task from a shared counter;
+ * a threaded task takes the GIL around its exact callbacks and keeps its exception. */
+#ifndef _WIN32
+#include <pthread.h>
+
+typedef struct {
+    const Table *T;
+    const Polys *Y;
+    Task *tasks;
+    Py_ssize_t n, next;
+    pthread_mutex_t lock;
+} Queue;
+
+static void *run_queue(void *arg)
+{
+    Queue *q = arg;
+    for (;;) {
+        pthread_mutex_lock(&q->lock);
+        Py_ssize_t i = q->next++;
+        pthread_mutex_unlock(&q->lock);
+        if (i >= q->n)
+            return NULL;
+        refine_task(q->T, q->Y, &q->tasks[i], 1);
+    }
+}
+
+#define MAX_THREADS 64
+
+/* Run every task over `threads` threads (this one included), without the GIL. */
+static void run_threaded(const Table *T, const Polys *Y, Task *tasks, Py_ssize_t n, int threads)
+{
+    Queue q = {T, Y, tasks, n, 0};
+    pthread_t th[MAX_THREADS];
+    int started = 0;
+    pthread_mutex_init(&q.lock, NULL);
+    Py_BEGIN_ALLOW_THREADS
+    for (int i = 1; i < threads && i < MAX_THREADS; i++)
+        if (pthread_create(&th[started], NULL, run_queue, &q) == 0)
+            started++;
+    run_queue(&q);
+    for (int i = 0; i < started; i++)
+        pthread_join(th[i], NULL);
+    Py_END_ALLOW_THREADS
+    pthread_mutex_destroy(&q.lock);
+}
+#define CK_THREADS 1
+#endif
+
 static void task_free(Task *t)
 {
     free(t->out), free(t->origin), free(t->vol);
@@ -237,7 +287,7 @@ static const Py_ssize_t B_ITEM[NB] = {
 PyDoc_STRVAR(refine_batch_doc,
 "refine_batch(P, F, PS, D, Q, G, BND, exact, poly_plane, poly_orient, poly_loose, e_ptr,\n"
 "             e_idx, e_ori, r_ptr, r_idx, r_ori, t_ptr, t_pts, states, faces, sides, sigma,\n"
-"             ins_ptr, ins_poly, ins_cell, mat_ptr, mat[, inc_ptr, inc_pts])\n"
+"             ins_ptr, ins_poly, ins_cell, mat_ptr, mat[, inc_ptr, inc_pts, threads])\n"
 "\n"
 "Refine the tetrahedra of a batch. The plane table: scaled float rows P (n, 4), whether the\n"
 "filter may use them F, the sign of the dropped normal component PS, double-double rows D\n"
@@ -254,7 +304,8 @@ PyDoc_STRVAR(refine_batch_doc,
 "plane g < len(inc_ptr) - 1, inc_pts[inc_ptr[g]:inc_ptr[g + 1]] are the batch points (sorted)\n"
 "the plane was built through; a sign those decide is 0 with no arithmetic.\n"
 "\n"
-"An uncut task with no insertions gives its initial state.\n"
+"An uncut task with no insertions gives its initial state. threads > 1: the tasks run on that\n"
+"many threads (this one included, without the GIL; one where threads are not built).\n"
 "\n"
 "Returns (results, n_filtered, n_exact, n_zero): per task None (untouched) or (state, origin,\n"
 "volumes): the new flat state, the old cell of every new cell (int64) and every cell's\n"
@@ -264,16 +315,17 @@ PyDoc_STRVAR(refine_batch_doc,
 static PyObject *py_refine_batch(PyObject *self, PyObject *args)
 {
     PyObject *obj[NB], *cb, *states, *inc[2] = {NULL, NULL};
+    int threads = 1;
     buf_t B[NB], BI[2];
     memset(B, 0, sizeof(B));
     memset(BI, 0, sizeof(BI));
-    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOOOOOOOOOOOOOOO|OO", &obj[B_P], &obj[B_F],
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOOOOOOOOOOOOOOO|OOi", &obj[B_P], &obj[B_F],
                           &obj[B_PS], &obj[B_D], &obj[B_Q], &obj[B_G], &obj[B_BND], &cb,
                           &obj[B_PPL], &obj[B_POR], &obj[B_PLO], &obj[B_EPT], &obj[B_EID],
                           &obj[B_EOR], &obj[B_RPT], &obj[B_RID], &obj[B_ROR], &obj[B_TPT],
                           &obj[B_TPS], &states, &obj[B_FACE], &obj[B_SIDE], &obj[B_SIG],
                           &obj[B_IPT], &obj[B_IPO], &obj[B_ICE], &obj[B_MPT], &obj[B_MAT],
-                          &inc[0], &inc[1]))
+                          &inc[0], &inc[1], &threads))
         return NULL;
     if (!PyCallable_Check(cb) || !PyList_Check(states)) {
         PyErr_SetString(PyExc_TypeError, "refine_batch: exact must be callable, states a list");
@@ -342,6 +394,24 @@ static PyObject *py_refine_batch(PyObject *self, PyObject *args)
         t->mat = mat + mpt[i], t->nmat = mpt[i + 1] - mpt[i];
     }
     i64 nfil = 0, nex = 0, nzero = 0;
+#ifdef CK_THREADS
+    if (threads > 1 && ntask > 1) {
+        run_threaded(&T, &Y, tasks, ntask, threads);
+        for (Py_ssize_t i = 0; i < ntask; i++) {
+            Task *t = &tasks[i];
+            nfil += t->n_filtered, nex += t->n_exact, nzero += t->n_zero;
+            if (t->err) {        /* the first failed task's exception, as run in order */
+                if (t->exc[0] != NULL) {
+                    PyErr_Restore(t->exc[0], t->exc[1], t->exc[2]);
+                    t->exc[0] = t->exc[1] = t->exc[2] = NULL;
+                } else {
+                    PyErr_SetString(PyExc_RuntimeError, "refine_batch failed");
+                }
+                goto fail;
+            }
+        }
+    } else
+#endif
     for (Py_ssize_t i = 0; i < ntask; i++) {
         int rc = refine_task(&T, &Y, &tasks[i], 0);
         nfil += tasks[i].n_filtered, nex += tasks[i].n_exact, nzero += tasks[i].n_zero;
