@@ -21,7 +21,7 @@ from test_kernel import answers
 
 import cutfem
 import cutfem.cutting.broadphase as broadphase
-import cutfem.cutting.embedded as embedded
+import cutfem.cutting.parallel as parallel
 from cutfem.cutting import compiled
 from cutfem.cutting.broadphase import ElementIndex, candidates, candidates_many
 from cutfem.cutting.checks import check_invariants
@@ -95,7 +95,7 @@ def test_batched_initial_states_carve_the_same_mesh(monkeypatch):
     monkeypatch.setenv("CUTFEM_KERNEL", "compiled")
     fast = _carve()
     # the plain path: every removed uncut tetrahedron's exact piece made one by one
-    monkeypatch.setattr(embedded, "initial_many", lambda top, tets: {})
+    monkeypatch.setattr(parallel, "initial_many", lambda top, tets, material: {})
     plain = _carve()
     check_invariants(fast)
     removed = [t for t, st in fast.states.items() if not any(st.cell_material)]
@@ -111,6 +111,8 @@ def test_kernel_initial_states_are_the_reference_cells(monkeypatch):
     got = initial_many(top, tets)                 # check mode: compared with the reference
     assert sorted(got) == tets
     assert all(st.cell_material == (True,) and st.flat is not None for st in got.values())
+    removed = initial_many(top, tets, material=False)
+    assert all(st.cell_material == (False,) for st in removed.values())
     assert sum(st.volume_floats[0] for st in got.values()) == pytest.approx(
         float(top.volume[tets].sum()), rel=1e-12)
 
@@ -120,8 +122,8 @@ def test_a_wrong_initial_state_is_caught(monkeypatch):
     top = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (2, 2, 2), "bcc")).topology
     made = compiled.initial_states
 
-    def shifted(top, tets):                        # each tetrahedron given its neighbour's cells
-        got = made(top, [t + 1 for t in tets])
+    def shifted(top, tets, material=True):        # each one given its neighbour's cells
+        got = made(top, [t + 1 for t in tets], material)
         return {t: got[t + 1] for t in tets}
 
     monkeypatch.setattr(compiled, "initial_states", shifted)

@@ -145,10 +145,13 @@ class _Polygons:
         built through (the kernel decides signs these make 0 without arithmetic)."""
         if not self.on:
             return np.zeros(1, np.int64), np.zeros(0, np.int64)
-        pairs = np.unique(np.array(self.on, dtype=np.int64), axis=0)
-        ptr = np.zeros(int(pairs[-1, 0]) + 2, dtype=np.int64)
-        np.add.at(ptr, pairs[:, 0] + 1, 1)
-        return np.cumsum(ptr), np.ascontiguousarray(pairs[:, 1])
+        on = np.array(self.on, dtype=np.int64)
+        width = int(on[:, 1].max()) + 1                 # (plane, point) as one sortable int
+        code = np.unique(on[:, 0] * width + on[:, 1])
+        plane, point = np.divmod(code, width)
+        ptr = np.zeros(int(plane[-1]) + 2, dtype=np.int64)
+        np.add.at(ptr, plane + 1, 1)
+        return np.cumsum(ptr), point
 
     def arrays(self) -> tuple:
         i64 = np.int64
@@ -167,11 +170,15 @@ def _ptr(lists: list) -> np.ndarray:
     return ptr
 
 
-def initial_states(top, tets: list[int]) -> dict[int, TetCells]:
-    """The cells of the uncut tetrahedra ``tets`` as flat states made by the kernel (one
-    material cell each, its volume rounded to nearest): what
-    :func:`cutfem.cutting.cells.initial_cells` holds as pieces."""
-    return refine_batch(top, {}, tets, dict.fromkeys(tets, ()), initial=True)
+def initial_states(top, tets: list[int], material: bool = True) -> dict[int, TetCells]:
+    """The cells of the uncut tetrahedra ``tets`` as flat states made by the kernel (one cell
+    each, its volume rounded to nearest): what :func:`cutfem.cutting.cells.initial_cells`
+    holds as pieces (with ``material=False``: re-flagged as carved away)."""
+    got = refine_batch(top, {}, tets, dict.fromkeys(tets, ()), initial=True)
+    if material:
+        return got
+    return {t: TetCells.from_flat(st.flat, (False,), (0,), st.volume_floats)
+            for t, st in got.items()}
 
 
 def refine_batch(top, states, tets: list[int], insertions: dict,

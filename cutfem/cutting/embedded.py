@@ -47,7 +47,7 @@ from .fragments import fragments
 from .glue import copy_pieces, glued_pairs
 from .locate import locate
 from .material_surface import MaterialSurface, extract_surface
-from .parallel import initial_many, refine_many
+from .parallel import refine_many, removed_states
 from .rest_topology import RestTopology
 from .soup import as_triangle_soup, check_closed
 
@@ -415,16 +415,7 @@ class EmbeddedMesh:
     def _keep_pieces(self, keep: np.ndarray) -> EmbeddedMesh:
         """This mesh with the material of every piece where ``keep`` is False removed (its
         cells re-flagged, exact volumes kept); origins point into this mesh's origins."""
-        dropped = np.flatnonzero(~keep[self.pieces])
-        tets = self.element_parent[dropped]
-        fresh = initial_many(self._topology, np.unique(tets[~self._is_cut[tets]]).tolist())
-        states = {}
-        for t, k in zip(tets.tolist(), dropped.tolist(), strict=True):
-            if t not in states:
-                st = fresh.get(t) or self.state(t)
-                states[t] = (st, list(st.cell_material))
-            states[t][1][int(self.copy_cell[k])] = False
-        states = {t: st.with_material(mat) for t, (st, mat) in states.items()}
+        states = removed_states(self, keep)
         out = self._derived(states)
         out.copy_origin = self.copy_origin[out.copy_origin]
         out.node_origin = self.node_origin[out.node_origin]

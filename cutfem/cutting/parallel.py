@@ -12,6 +12,8 @@ from __future__ import annotations
 import multiprocessing
 import os
 
+import numpy as np
+
 from ..errors import CutfemError
 from .cells import TetCells, initial_cells, refine_cells
 from .kernels import check_states, kernel_name
@@ -82,23 +84,46 @@ def refine_many(top, states, tets: list[int], insertions: dict,
     return ref
 
 
-def initial_many(top, tets: list[int]) -> dict[int, TetCells]:
-    """The cells of the uncut tetrahedra ``tets``: made by the compiled kernel as flat states
-    in one batch (compared with the reference's pieces with ``CUTFEM_KERNEL=check``), or
-    :func:`~cutfem.cutting.cells.initial_cells` of each one's exact piece on the reference
-    path."""
+def initial_many(top, tets: list[int], material: bool = True) -> dict[int, TetCells]:
+    """The cells of the uncut tetrahedra ``tets`` (carved away where ``material`` is False):
+    made by the compiled kernel as flat states in one batch (compared with the reference's
+    pieces with ``CUTFEM_KERNEL=check``), or :func:`~cutfem.cutting.cells.initial_cells` of
+    each one's exact piece on the reference path."""
     name = kernel_name()
     if name != "reference":
         from .compiled import initial_states
 
-        fast = initial_states(top, tets)
+        fast = initial_states(top, tets, material)
         if name == "compiled":
             return fast
     ref = {t: initial_cells(top.tet_piece(t)[0]) for t in tets}
+    if not material:
+        ref = {t: st.with_material((False,)) for t, st in ref.items()}
     if name == "check":
         check_states(fast, ref, tets)
         return fast
     return ref
+
+
+def removed_states(emb, keep) -> dict[int, TetCells]:
+    """The states of the tetrahedra of ``emb`` that hold a copy of a piece where ``keep``
+    (per piece) is False, with the material of those copies removed (exact volumes kept); in
+    order of first such copy. An uncut one gets its one cell carved away from
+    :func:`initial_many` in one batch, not from an exact piece of its own."""
+    dropped = np.flatnonzero(~keep[emb.pieces])
+    tets = emb.element_parent[dropped]
+    fresh = initial_many(emb.topology, np.unique(tets[~emb.cut_mask()[tets]]).tolist(), False)
+    states = {}
+    for t, k in zip(tets.tolist(), dropped.tolist(), strict=True):
+        if t in fresh:
+            states.setdefault(t, None)
+        else:
+            if t not in states:
+                st = emb.state(t)
+                states[t] = (st, list(st.cell_material))
+            states[t][1][int(emb.copy_cell[k])] = False
+    return {t: fresh[t] if got is None else got[0].with_material(got[1])
+            for t, got in states.items()}
 
 
 def _refine_reference(top, states, tets, insertions, workers) -> dict[int, TetCells]:

@@ -47,6 +47,7 @@ class PlaneTable:
         self._ps = np.zeros(64, dtype=np.int64)
         self._dd = np.zeros((64, 8))
         self._points: dict[tuple, tuple] = {}     # sorted triple of ids -> point, made once
+        self._pending: list[tuple] = []
 
     def __len__(self) -> int:
         return len(self.keys)
@@ -55,18 +56,28 @@ class PlaneTable:
         """The id of a plane key (an orientation-free canonical plane), added when new."""
         i = self.index.get(key)
         if i is None:
-            i = len(self.keys)
-            if i == len(self._ok):
-                self._grow()
-            vals, ok = filters.float_row(key)
-            hi, lo = dd_row(key)
-            self._rows[i] = vals
-            self._ok[i] = ok
-            self._ps[i] = projection(key)[2]
-            self._dd[i, :4], self._dd[i, 4:] = hi, lo
+            i = self.index[key] = len(self.keys)
             self.keys.append(key)
-            self.index[key] = i
+            # the rows are written into the arrays in one go when they are next asked for
+            self._pending.append(key)
         return i
+
+    def _flush(self) -> None:
+        """Write the rows of the planes added since the last call."""
+        keys, n0 = self._pending, len(self.keys) - len(self._pending)
+        if not keys:
+            return
+        while len(self.keys) > len(self._ok):
+            self._grow()
+        n = len(self.keys)
+        rows = [filters.float_row(k) for k in keys]
+        self._rows[n0:n] = [r[0] for r in rows]
+        self._ok[n0:n] = [r[1] for r in rows]
+        self._ps[n0:n] = [projection(k)[2] for k in keys]
+        dd = [dd_row(k) for k in keys]
+        self._dd[n0:n, :4] = [d[0] for d in dd]
+        self._dd[n0:n, 4:] = [d[1] for d in dd]
+        self._pending = []
 
     def _grow(self) -> None:
         n = 2 * len(self._ok)
@@ -78,6 +89,7 @@ class PlaneTable:
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(rows, filterable, dropped sign, double-double rows)`` of the planes so far."""
+        self._flush()
         n = len(self.keys)
         return self._rows[:n], self._ok[:n], self._ps[:n], self._dd[:n]
 
