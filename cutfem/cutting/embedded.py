@@ -47,7 +47,7 @@ from .fragments import fragments
 from .glue import copy_pieces, glued_pairs
 from .locate import locate
 from .material_surface import MaterialSurface, extract_surface
-from .parallel import refine_many, removed_states
+from .parallel import gc_paused, refine_many, removed_states
 from .rest_topology import RestTopology
 from .soup import as_triangle_soup, check_closed
 
@@ -393,17 +393,17 @@ class EmbeddedMesh:
         The surface cuts the mesh; every resulting piece is then kept or removed according to
         the exact winding number of the surface around a point inside it.
         """
-        pts, cells, winding, where = self._carve_input(closed_surface)
-        cut = self._cut(pts, cells, None)
-        pieces = cut.pieces
-        first = np.unique(pieces, return_index=True)[1]            # first copy of each piece
-        keep = np.array([winding(centroid(list(cut.state(int(cut.element_parent[k]))
-                                               .cell_pieces(int(cut.copy_cell[k]))[0]
-                                               .verts))) != 0
-                         for k in first], dtype=bool)
-        if not keep.any():
-            raise SurfaceError(f"{where}: no material of the mesh lies inside it")
-        return cut._keep_pieces(keep)
+        with gc_paused():
+            pts, cells, winding, where = self._carve_input(closed_surface)
+            cut = self._cut(pts, cells, None)
+            first = np.unique(cut.pieces, return_index=True)[1]    # first copy of each piece
+            keep = np.array([winding(centroid(list(cut.state(int(cut.element_parent[k]))
+                                                   .cell_pieces(int(cut.copy_cell[k]))[0]
+                                                   .verts))) != 0
+                             for k in first], dtype=bool)
+            if not keep.any():
+                raise SurfaceError(f"{where}: no material of the mesh lies inside it")
+            return cut._keep_pieces(keep)
 
     def _carve_input(self, closed_surface):
         """The validated closed surface ``(points, triangles)``, the exact winding number of it
