@@ -162,3 +162,26 @@ def test_an_exact_callback_failing_on_a_thread_raises_here(monkeypatch):
     emb = cutfem.EmbeddedMesh(cutfem.box_mesh((1, 1, 1), (4, 4, 4), "bcc"))
     with pytest.raises(ArithmeticError, match="exact sign refused"):
         emb.cut(plane_square([0.5, 0.5, 0.5], [1, 0, 0], 2.0))      # through nodes: exact signs
+
+
+def test_plane_rows_in_one_pass_equal_the_float_and_double_double_rows():
+    import random
+
+    from cutfem.geometry import filters
+    from cutfem.geometry.plane_table import PlaneTable, dd_row
+
+    rng = random.Random(1)
+    table, keys = PlaneTable(), []
+    for _ in range(3000):
+        key = tuple(rng.choice([0, 1, -1]) * rng.getrandbits(rng.choice([1, 5, 60, 200, 1100]))
+                    for _ in range(4))
+        if any(key[:3]):
+            keys.append(key)
+            table.id(key)
+    rows, ok, _, dd = table.arrays()
+    for i, key in enumerate(table.keys):
+        vals, fok = filters.float_row(key)
+        hi, lo = dd_row(key)
+        assert tuple(rows[i]) == vals and bool(ok[i]) == fok
+        assert list(dd[i, :4]) == hi and list(dd[i, 4:]) == lo
+    assert [table.id(k) for k in keys] == [table.index[k] for k in keys]

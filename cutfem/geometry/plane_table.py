@@ -36,6 +36,22 @@ def dd_row(row: tuple) -> tuple[list[float], list[float]]:
     return hi, lo
 
 
+def _rows_of(key: tuple) -> tuple[list[float], bool, list[float]]:
+    """``(float row, filterable, low parts)`` of an integer key in one pass: the values of
+    :func:`cutfem.geometry.filters.float_row` and :func:`dd_row` (whose high parts are the
+    float row: the same quotients by the same power of two)."""
+    m = max(abs(v).bit_length() for v in key)
+    den = 1 << m
+    hi = [v / den for v in key]
+    ok = m > 0 and all(v == 0 or abs(f) >= filters.TINY_ENTRY for v, f in zip(key, hi,
+                                                                           strict=True))
+    lo = []
+    for v, h in zip(key, hi, strict=True):
+        num, hden = h.as_integer_ratio()
+        lo.append((v * hden - num * den) / (den * hden))
+    return hi, ok, lo
+
+
 class PlaneTable:
     """Exact integer planes, each with one id (append only)."""
 
@@ -70,13 +86,12 @@ class PlaneTable:
         while len(self.keys) > len(self._ok):
             self._grow()
         n = len(self.keys)
-        rows = [filters.float_row(k) for k in keys]
+        rows = [_rows_of(k) for k in keys]
         self._rows[n0:n] = [r[0] for r in rows]
         self._ok[n0:n] = [r[1] for r in rows]
         self._ps[n0:n] = [projection(k)[2] for k in keys]
-        dd = [dd_row(k) for k in keys]
-        self._dd[n0:n, :4] = [d[0] for d in dd]
-        self._dd[n0:n, 4:] = [d[1] for d in dd]
+        self._dd[n0:n, :4] = [r[0] for r in rows]
+        self._dd[n0:n, 4:] = [r[2] for r in rows]
         self._pending = []
 
     def _grow(self) -> None:
