@@ -185,3 +185,39 @@ def test_plane_rows_in_one_pass_equal_the_float_and_double_double_rows():
         assert tuple(rows[i]) == vals and bool(ok[i]) == fok
         assert list(dd[i, :4]) == hi and list(dd[i, 4:]) == lo
     assert [table.id(k) for k in keys] == [table.index[k] for k in keys]
+
+
+def _soups():
+    from conftest import octahedron, square
+
+    yield _sphere(9)
+    yield octahedron((0.51, 0.49, 0.52), 0.37)
+    yield square(2, 0.5)                                   # coplanar triangles, free edges
+    cube = pv.Cube(center=(0.5, 0.5, 0.5), x_length=0.6, y_length=0.6, z_length=0.6)
+    cube = cube.triangulate().subdivide(1).clean()          # coplanar neighbours across faces
+    yield np.asarray(cube.points, float), cube.faces.reshape(-1, 4)[:, 1:].astype(np.int64)
+
+
+@pytest.mark.parametrize("k", range(4))
+def test_shared_soup_planes_make_the_plain_polygons(k):
+    """The polygons made with the soup's shared planes (:class:`SoupPlanes`: neighbours' own
+    planes and cached prism planes) equal those :func:`make_cut_polygon` makes alone."""
+    from cutfem.cutting.coplanar import merge_coplanar
+    from cutfem.cutting.soup import as_triangle_soup, edge_partners, triangle_keys
+    from cutfem.cutting.triangle import SoupPlanes, make_cut_polygon
+    from cutfem.geometry.exact import homogeneous_from_floats
+
+    pts, tris = as_triangle_soup(list(_soups())[k], where="test")
+    hp = [homogeneous_from_floats(p) for p in pts]
+    keys = triangle_keys(hp, tris)
+    partners = edge_partners(hp, tris, keys)
+    assert partners == edge_partners(hp, tris)
+    polys = merge_coplanar(hp, tris, partners, keys)
+    assert polys == merge_coplanar(hp, tris, partners)
+    planes = SoupPlanes(hp, {tuple(sorted(t)): key for t, key in zip(tris.tolist(), keys,
+                                                                      strict=True)})
+    for ring, specs, s in polys:
+        how = [w if w is None or isinstance(w, str) else hp[w] for w in specs]
+        assert planes.polygon(ring, specs, s) == make_cut_polygon([hp[v] for v in ring], s, how)
+    if k != 2:                               # closed surfaces: neighbours share prism planes
+        assert len(planes.prisms) < sum(len(r) for r, _, _ in polys)

@@ -242,7 +242,7 @@ def _l_shape():
     return pts, tris
 
 
-def _separately(hp, tris, partners):
+def _separately(hp, tris, partners, keys=None):
     """The plain path: every triangle inserted on its own (merge_coplanar's contract)."""
     from cutfem.cutting.coplanar import _oriented
 

@@ -14,7 +14,8 @@ from ..geometry.exact import plane_key, plane_through
 from ..geometry.planar import orient2d, projection, to2d
 
 
-def merge_coplanar(hp: list, tris, partners: list[tuple]) -> list[tuple[list, list, int]]:
+def merge_coplanar(hp: list, tris, partners: list[tuple],
+                   keys: list | None = None) -> list[tuple[list, list, int]]:
     """Convex polygons covering exactly the batch's triangles.
 
     Parameters
@@ -25,6 +26,8 @@ def merge_coplanar(hp: list, tris, partners: list[tuple]) -> list[tuple[list, li
         Triangles (point indices).
     partners : list of tuple
         Per triangle and edge, how the edge bounds coverage (:func:`soup.edge_partners`).
+    keys : list, optional
+        The triangles' plane keys, when already made (:func:`soup.triangle_keys`).
 
     Returns
     -------
@@ -33,7 +36,8 @@ def merge_coplanar(hp: list, tris, partners: list[tuple]) -> list[tuple[list, li
         specification of each edge ``ring[k] -> ring[k + 1]`` (as in ``partners``), and the
         index of its first triangle. Triangles with no coplanar neighbour come back as they are.
     """
-    polys = [_oriented(hp, tri, partners[s], s) for s, tri in enumerate(tris)]
+    keys = [None] * len(tris) if keys is None else keys
+    polys = [_oriented(hp, tri, partners[s], s, keys[s]) for s, tri in enumerate(tris)]
     where = {}                              # directed "skip" edge (exact points) -> polygon
     for i, poly in enumerate(polys):
         _register(where, poly, i, hp)
@@ -63,9 +67,11 @@ def merge_coplanar(hp: list, tris, partners: list[tuple]) -> list[tuple[list, li
     return [(p["ring"], p["specs"], p["source"]) for p in polys if p is not None]
 
 
-def _oriented(hp, tri, spec, source: int) -> dict:
-    """A triangle as a polygon record, counter-clockwise in its plane's projection."""
-    key = plane_key(plane_through(*(hp[v] for v in tri)))
+def _oriented(hp, tri, spec, source: int, key: tuple | None = None) -> dict:
+    """A triangle as a polygon record, counter-clockwise in its plane's projection (``key``
+    its plane key when already made)."""
+    if key is None:
+        key = plane_key(plane_through(*(hp[v] for v in tri)))
     ring, specs = [int(v) for v in tri], list(spec)
     if orient2d(*(to2d(hp[v], projection(key)) for v in ring)) < 0:
         ring, specs = [ring[0], ring[2], ring[1]], [specs[2], specs[1], specs[0]]

@@ -19,8 +19,8 @@ from ..errors import CutError
 from ..geometry.exact import float_to_fraction, homogeneous_from_floats, homogeneous_from_fractions
 from .broadphase import candidates, candidates_many
 from .coplanar import merge_coplanar
-from .soup import edge_partners
-from .triangle import make_cut_polygon, make_cut_triangle
+from .soup import edge_partners, triangle_keys
+from .triangle import SoupPlanes, make_cut_triangle
 
 Matrix3 = list[list[Fraction]]
 
@@ -39,17 +39,20 @@ def soup_insertions(emb, pts: np.ndarray, tris: np.ndarray,
         Checked current positions of the simulation nodes; at rest when omitted.
     """
     hp = [homogeneous_from_floats(p) for p in pts]
-    partners = edge_partners(hp, tris)
+    keys = triangle_keys(hp, tris)
+    partners = edge_partners(hp, tris, keys)
     if positions is None:
-        return _rest_insertions(emb, pts, tris, hp, partners)
+        return _rest_insertions(emb, pts, tris, hp, partners, keys)
     return _deformed_insertions(emb, pts, tris, partners, positions)
 
 
-def _rest_insertions(emb, pts, tris, hp, partners) -> dict[int, list]:
+def _rest_insertions(emb, pts, tris, hp, partners, keys) -> dict[int, list]:
     """Coplanar triangles merged into polygons, each given to every cell it may cross (the
-    broad phase of all polygons in one batch)."""
+    broad phase of all polygons in one batch; the planes polygons share made once)."""
     top = emb.topology
-    polys = merge_coplanar(hp, tris, partners)
+    polys = merge_coplanar(hp, tris, partners, keys)
+    planes = SoupPlanes(hp, {tuple(sorted(tri)): key
+                             for tri, key in zip(tris.tolist(), keys, strict=True)})
     which, near = candidates_many(top.lo, top.hi, top.XT, [pts[ring] for ring, _, _ in polys],
                                   top.index)
     bounds = np.searchsorted(which, np.arange(len(polys) + 1)).tolist()
@@ -58,8 +61,7 @@ def _rest_insertions(emb, pts, tris, hp, partners) -> dict[int, list]:
     for i, (ring, specs, s) in enumerate(polys):
         if bounds[i] == bounds[i + 1]:
             continue                                    # it meets no tetrahedron
-        how = [w if w is None or isinstance(w, str) else hp[w] for w in specs]
-        tri = make_cut_polygon([hp[v] for v in ring], s, how)
+        tri = planes.polygon(ring, specs, s)
         for t in near[bounds[i]:bounds[i + 1]]:
             st = emb.states.get(t)
             cells = st.material_cells() if st is not None else [0]

@@ -125,7 +125,7 @@ def check_closed(points: np.ndarray, tris: np.ndarray, where: str = "surface") -
                                f"direction and {directed.get((v, u), 0)} in the other)")
 
 
-def edge_partners(hp: list, tris: np.ndarray) -> list[tuple]:
+def edge_partners(hp: list, tris: np.ndarray, keys: list | None = None) -> list[tuple]:
     """For each triangle edge, how to bound the triangle's coverage across it.
 
     Returns per triangle a triple with, per edge ``k`` (from vertex ``k`` to ``k + 1``):
@@ -136,8 +136,10 @@ def edge_partners(hp: list, tris: np.ndarray) -> list[tuple]:
       the edge and ``w`` is the neighbour's own plane, which splits the material anyway, so
       bounding the coverage by it creates no extra pieces;
     * None for a free edge (a transversal plane through the edge is used).
+
+    ``keys``: the triangles' plane keys (:func:`triangle_keys`), when already made.
     """
-    keys = [plane_key(plane_through(hp[a], hp[b], hp[c])) for a, b, c in tris]
+    keys = triangle_keys(hp, tris) if keys is None else keys
     around = {}
     for i, (a, b, c) in enumerate(tris):
         for k, (u, v, w) in enumerate(((a, b, c), (b, c, a), (c, a, b))):
@@ -164,3 +166,8 @@ def edge_partners(hp: list, tris: np.ndarray) -> list[tuple]:
                     partner = int(w2)
             out[i][k] = partner
     return [tuple(x) for x in out]
+
+
+def triangle_keys(hp: list, tris) -> list[tuple]:
+    """The plane key of every triangle of a soup (its points ``hp`` exact)."""
+    return [plane_key(plane_through(hp[a], hp[b], hp[c])) for a, b, c in tris]

@@ -140,6 +140,64 @@ def make_cut_polygon(verts, source: int, edges) -> CutTriangle | None:
     edge ``k`` (vertex k to k + 1), as for :func:`make_cut_triangle`. None when the vertices are
     collinear.
     """
+    return _polygon(verts, source, edges, _prism_plane, _split_plane)
+
+
+def _prism_plane(k: int, a, b, inside, axis: int) -> tuple:
+    return _edge_plane(a, b, inside, axis)
+
+
+def _split_plane(k: int, a, b, how, inside) -> tuple | None:
+    """The plane through edge ``a b`` and the point ``how``, with ``inside`` on its positive
+    side; None where there is no point or it is on the edge's line."""
+    e = plane_through(a, b, how) if how is not None else None
+    if e is not None and evaluate(e, inside) < 0:
+        e = tuple(-v for v in e)
+    return e
+
+
+def _oriented_like(key: tuple, inside) -> tuple | None:
+    """``key`` or its negation, whichever has ``inside`` strictly on its positive side (None
+    when ``inside`` is on it: the caller then builds the plane as the plain path does)."""
+    s = evaluate(key, inside)
+    return key if s > 0 else tuple(-v for v in key) if s < 0 else None
+
+
+class SoupPlanes:
+    """The planes the polygons of one soup share, each made once: the plane through an edge
+    and a neighbour's vertex (the neighbour's own plane: ``through``, sorted point-index triple
+    to plane key, from the soup's triangles) and the prism plane through an edge along an axis
+    (cached per sorted point-index pair and axis). Orientated per polygon as
+    :func:`make_cut_polygon` orients them, which gives the same polygons."""
+
+    def __init__(self, hp: list, through: dict):
+        self.hp, self.through, self.prisms = hp, through, {}
+
+    def polygon(self, ring: list[int], specs: list, source: int) -> CutTriangle | None:
+        """:func:`make_cut_polygon` of the soup points ``ring`` with the edge specifications
+        ``specs`` (point indices, ``"skip"`` or None)."""
+        n = len(ring)
+
+        def prism(k, a, b, inside, axis):
+            key = (min(ring[k], ring[(k + 1) % n]), max(ring[k], ring[(k + 1) % n]), axis)
+            got = self.prisms.get(key)
+            plane = None if got is None else _oriented_like(got, inside)
+            if plane is None:
+                plane = self.prisms[key] = _edge_plane(a, b, inside, axis)
+            return plane
+
+        def split(k, a, b, how, inside):
+            w = specs[k]
+            key = None if w is None else self.through.get(
+                tuple(sorted((ring[k], ring[(k + 1) % n], w))))
+            plane = None if key is None else _oriented_like(key, inside)
+            return plane if plane is not None else _split_plane(k, a, b, how, inside)
+
+        how = [w if w is None or isinstance(w, str) else self.hp[w] for w in specs]
+        return _polygon([self.hp[v] for v in ring], source, how, prism, split)
+
+
+def _polygon(verts, source: int, edges, prism_plane, split_plane) -> CutTriangle | None:
     n = len(verts)
     plane, k0 = None, 1
     for k0 in range(1, n - 1):
@@ -155,16 +213,14 @@ def make_cut_polygon(verts, source: int, edges) -> CutTriangle | None:
     for k in range(n):
         a, b = verts[k], verts[(k + 1) % n]
         inside = verts[(k + 2) % 3] if n == 3 else centre
-        prism.append(_edge_plane(a, b, inside, axis))
+        prism.append(prism_plane(k, a, b, inside, axis))
         how = edges[k]
         if isinstance(how, str):
             edge_planes.append(None)
             continue
-        e = plane_through(a, b, how) if how is not None else None
+        e = split_plane(k, a, b, how, inside)
         if e is None:
             e = _edge_plane(a, b, inside, axis)
-        elif evaluate(e, inside) < 0:
-            e = tuple(-v for v in e)
         edge_planes.append((e, plane_key(e)))
     return CutTriangle(tuple(verts), plane, key, tuple(edge_planes), source, tuple(prism))
 
