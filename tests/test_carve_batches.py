@@ -221,3 +221,52 @@ def test_shared_soup_planes_make_the_plain_polygons(k):
         assert planes.polygon(ring, specs, s) == make_cut_polygon([hp[v] for v in ring], s, how)
     if k != 2:                               # closed surfaces: neighbours share prism planes
         assert len(planes.prisms) < sum(len(r) for r, _, _ in polys)
+
+
+def _partners_plainly(hp, tris):
+    """edge_partners as first written: edges keyed by their exact end points, both sides of
+    every edge worked out whether or not a coplanar neighbour needs them."""
+    from cutfem.cutting.soup import triangle_keys
+    from cutfem.geometry.planar import orient2d, projection, to2d
+
+    keys = triangle_keys(hp, tris)
+    around = {}
+    for i, (a, b, c) in enumerate(tris):
+        for k, (u, v, w) in enumerate(((a, b, c), (b, c, a), (c, a, b))):
+            around.setdefault((min(hp[u], hp[v]), max(hp[u], hp[v])), []).append((i, k, u, v, w))
+    out = [[None, None, None] for _ in range(len(tris))]
+    for entries in (e for e in around.values() if len(e) >= 2):
+        for i, k, u, v, w in entries:
+            proj = projection(keys[i])
+            lo, hi = (u, v) if hp[u] <= hp[v] else (v, u)
+            own = orient2d(to2d(hp[lo], proj), to2d(hp[hi], proj), to2d(hp[w], proj))
+            partner = None
+            for j, _, _, _, w2 in entries:
+                if j != i and keys[j] == keys[i]:
+                    s = orient2d(to2d(hp[lo], proj), to2d(hp[hi], proj), to2d(hp[w2], proj))
+                    if s == -own:
+                        partner = "skip"
+                        break
+                elif j != i and partner is None:
+                    partner = int(w2)
+            out[i][k] = partner
+    return [tuple(x) for x in out]
+
+
+def test_edge_partners_equal_the_plain_computation():
+    from cutfem.cutting.soup import as_triangle_soup, edge_partners
+    from cutfem.geometry.exact import homogeneous_from_floats
+
+    p, t = _sphere(7)
+    dup = np.vstack([p, p[:5]])                   # the same points again, at other indices
+    t2 = t.copy()
+    t2[t2 < 5] += len(p)
+    soups = [*_soups(), _sphere(30), (dup, np.vstack([t2[:len(t2) // 2], t[len(t) // 2:]]))]
+    skips = 0
+    for soup in soups:
+        pts, tris = as_triangle_soup(soup, where="test")
+        hp = [homogeneous_from_floats(q) for q in pts]
+        got = edge_partners(hp, tris)
+        assert got == _partners_plainly(hp, tris.tolist())
+        skips += sum(x.count("skip") for x in got)
+    assert skips > 50

@@ -140,26 +140,29 @@ def edge_partners(hp: list, tris: np.ndarray, keys: list | None = None) -> list[
     ``keys``: the triangles' plane keys (:func:`triangle_keys`), when already made.
     """
     keys = triangle_keys(hp, tris) if keys is None else keys
+    point = {}                           # an id per distinct exact point: edges as id pairs
+    vid = [point.setdefault(h, len(point)) for h in hp]
     around = {}
-    for i, (a, b, c) in enumerate(tris):
+    for i, (a, b, c) in enumerate(np.asarray(tris).tolist()):
         for k, (u, v, w) in enumerate(((a, b, c), (b, c, a), (c, a, b))):
-            e = (min(hp[u], hp[v]), max(hp[u], hp[v]))
+            e = (vid[u], vid[v]) if vid[u] < vid[v] else (vid[v], vid[u])
             around.setdefault(e, []).append((i, k, u, v, w))
     out = [[None, None, None] for _ in range(len(tris))]
     for entries in around.values():
         if len(entries) < 2:
             continue
         for i, k, u, v, w in entries:
-            proj = projection(keys[i])
-            lo, hi = (u, v) if hp[u] <= hp[v] else (v, u)
-            own = orient2d(to2d(hp[lo], proj), to2d(hp[hi], proj), to2d(hp[w], proj))
-            partner = None
+            partner, own = None, None
             for j, _, _, _, w2 in entries:
                 if j == i:
                     continue
                 if keys[j] == keys[i]:
-                    s = orient2d(to2d(hp[lo], proj), to2d(hp[hi], proj), to2d(hp[w2], proj))
-                    if s == -own:
+                    if own is None:          # only a coplanar neighbour needs the sides
+                        proj = projection(keys[i])
+                        lo, hi = (u, v) if hp[u] <= hp[v] else (v, u)
+                        lo2, hi2 = to2d(hp[lo], proj), to2d(hp[hi], proj)
+                        own = orient2d(lo2, hi2, to2d(hp[w], proj))
+                    if orient2d(lo2, hi2, to2d(hp[w2], proj)) == -own:
                         partner = "skip"
                         break
                 elif partner is None:
