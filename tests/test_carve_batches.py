@@ -135,12 +135,12 @@ def test_threaded_refinement_gives_the_serial_and_reference_states(monkeypatch):
     """The kernel's tasks over two threads (every batch, however small): the carve's states
     are the reference path's (check mode compares every refined tetrahedron) and the mesh is
     the one-thread mesh."""
-    monkeypatch.setattr(compiled, "THREADS_MIN_INSERTIONS", 0)
+    monkeypatch.setattr(parallel, "THREADS_MIN_INSERTIONS", 0)
     monkeypatch.setenv("CUTFEM_WORKERS", "1")
     monkeypatch.setenv("CUTFEM_KERNEL", "compiled")
     serial = answers(_carve(8))
     monkeypatch.setenv("CUTFEM_WORKERS", "2")
-    assert compiled.threads(1) == 2
+    assert parallel.kernel_threads(1) == 2
     threaded = answers(_carve(8))
     monkeypatch.setenv("CUTFEM_KERNEL", "check")
     checked = answers(_carve(8))
@@ -151,7 +151,7 @@ def test_an_exact_callback_failing_on_a_thread_raises_here(monkeypatch):
     from cutfem.examples import plane_square
     from cutfem.geometry.plane_table import PlaneTable
 
-    monkeypatch.setattr(compiled, "THREADS_MIN_INSERTIONS", 0)
+    monkeypatch.setattr(parallel, "THREADS_MIN_INSERTIONS", 0)
     monkeypatch.setenv("CUTFEM_WORKERS", "2")
     monkeypatch.setenv("CUTFEM_KERNEL", "compiled")
 

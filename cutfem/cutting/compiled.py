@@ -20,7 +20,6 @@ from ..geometry import filters
 from ..geometry.exact import plane_key
 from .cells import TetCells
 from .flat import FlatState
-from .parallel import default_workers
 
 _MODULE: dict = {}
 
@@ -72,18 +71,6 @@ _DD_BOUND = 1.0
 #: through one soup vertex, a plane at a vertex it was built through) without the exact
 #: callback. False: every such sign goes to the callback (tests compare the two).
 _BY_CONSTRUCTION = True
-
-
-#: Batches with fewer insertions than this are refined on one thread (starting threads
-#: costs more than it saves).
-THREADS_MIN_INSERTIONS = 2_000
-
-
-def threads(n_insertions: int) -> int:
-    """Threads for a batch of ``n_insertions``: :func:`~cutfem.cutting.parallel.default_workers`
-    for a large batch, else one. The tasks are independent, so the states are the same
-    whatever the number."""
-    return default_workers() if n_insertions >= THREADS_MIN_INSERTIONS else 1
 
 
 @lru_cache(maxsize=1 << 16)
@@ -182,7 +169,7 @@ def initial_states(top, tets: list[int], material: bool = True) -> dict[int, Tet
 
 
 def refine_batch(top, states, tets: list[int], insertions: dict,
-                 initial: bool = False) -> dict[int, TetCells]:
+                 initial: bool = False, threads: int = 1) -> dict[int, TetCells]:
     """New states of the tetrahedra whose subdivision the insertions change.
 
     Parameters
@@ -198,6 +185,9 @@ def refine_batch(top, states, tets: list[int], insertions: dict,
     initial : bool
         Give the state of an uncut tetrahedron with no insertions (see
         :func:`initial_states`; otherwise it is untouched).
+    threads : int
+        Threads to run the batch's tasks on (they are independent: the states are the same
+        whatever the number).
     """
     table = top.planes
     polys = _Polygons(table)
@@ -236,7 +226,7 @@ def refine_batch(top, states, tets: list[int], insertions: dict,
     results, n_filtered, _, n_zero = ckernel().refine_batch(
         P, F, PS, D, Q, G.view(np.uint8), bounds, exact, *polys.arrays(), blobs, faces,
         sides, sigma, ins_ptr, np.array(ins_poly, np.int64), np.array(ins_cell, np.int64),
-        mat_ptr, np.array(mat, np.uint8), inc_ptr, inc_pts, threads(len(ins_poly)))
+        mat_ptr, np.array(mat, np.uint8), inc_ptr, inc_pts, threads)
     filters.add_filtered(n_filtered)
     filters.add_by_construction(n_zero)
     out = {}

@@ -26,6 +26,10 @@ PARALLEL_MIN_INSERTIONS = 4_000
 #: too small to repay sending the result back (a plane through a large mesh, for example).
 PARALLEL_MIN_PER_TET = 4
 
+#: The compiled kernel refines batches with fewer insertions than this on one thread
+#: (starting threads costs more than it saves).
+THREADS_MIN_INSERTIONS = 2_000
+
 _TASKS: list = []
 
 
@@ -86,14 +90,16 @@ def refine_many(top, states, tets: list[int], insertions: dict,
     insertions : dict
         Tetrahedron -> list of ``(CutTriangle, cell)``.
     workers : int, optional
-        Processes to use for a large batch on the reference path (default
-        :func:`default_workers`).
+        Processes (the reference path) or threads (the compiled kernel) for a large batch
+        (default :func:`default_workers`).
     """
     name = kernel_name()
     if name != "reference":
         from .compiled import refine_batch
 
-        fast = refine_batch(top, states, tets, insertions)
+        fast = refine_batch(top, states, tets, insertions,
+                            threads=kernel_threads(sum(len(insertions[t]) for t in tets),
+                                                   workers))
         if name == "compiled":
             return fast
     ref = _refine_reference(top, states, tets, insertions, workers)
@@ -101,6 +107,14 @@ def refine_many(top, states, tets: list[int], insertions: dict,
         check_states(fast, ref, tets)
         return fast
     return ref
+
+
+def kernel_threads(n_insertions: int, workers: int | None = None) -> int:
+    """Threads for the compiled kernel's batch of ``n_insertions``: ``workers`` (default
+    :func:`default_workers`) for a large batch, else one."""
+    if n_insertions < THREADS_MIN_INSERTIONS:
+        return 1
+    return default_workers() if workers is None else workers
 
 
 def initial_many(top, tets: list[int], material: bool = True) -> dict[int, TetCells]:
