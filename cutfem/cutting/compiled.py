@@ -90,7 +90,7 @@ class _Polygons:
         self.point_index: dict = {}
         self.plane, self.orient, self.loose = [], [], []
         self.edges, self.prism, self.pts = [], [], []
-        self.on: list[tuple[int, int]] = []        # (plane id, point) built through it
+        self._arrays = None
 
     def __call__(self, tri) -> int:
         i = self.index.get(id(tri))
@@ -112,35 +112,39 @@ class _Polygons:
                 self.points.append(h)
             pts.append(k)
         self.pts.append(pts)
-        self._record_incidences(i)
         return i
-
-    def _record_incidences(self, i: int) -> None:
-        """The points polygon ``i``'s planes were built through: its plane through every
-        vertex, its edge and prism planes through their edge's two ends
-        (:func:`cutfem.cutting.triangle.make_cut_polygon`)."""
-        pts, n = self.pts[i], len(self.pts[i])
-        self.on.extend((self.plane[i], q) for q in pts)
-        for k in range(n):
-            ends = (pts[k], pts[(k + 1) % n])
-            for plane in (self.edges[i][k][0], self.prism[i][k][0]):
-                if plane >= 0:
-                    self.on.extend((plane, q) for q in ends)
 
     def incidences(self) -> tuple[np.ndarray, np.ndarray]:
         """``(inc_ptr, inc_pts)``: CSR over plane ids of the sorted points each plane was
-        built through (the kernel decides signs these make 0 without arithmetic)."""
-        if not self.on:
+        built through (the kernel decides signs these make 0 without arithmetic): a polygon's
+        plane through every vertex, its edge and prism planes through their edge's two ends
+        (:func:`cutfem.cutting.triangle.make_cut_polygon`)."""
+        plane, _, _, _, e_idx, _, _, r_idx, _, t_ptr, t_pts = self.arrays()
+        if len(t_pts) == 0:
             return np.zeros(1, np.int64), np.zeros(0, np.int64)
-        on = np.array(self.on, dtype=np.int64)
-        width = int(on[:, 1].max()) + 1                 # (plane, point) as one sortable int
-        code = np.unique(on[:, 0] * width + on[:, 1])
+        counts = np.diff(t_ptr)
+        start = np.repeat(t_ptr[:-1], counts)
+        ends = t_pts[start + (np.arange(len(t_pts)) - start + 1) % np.repeat(counts, counts)]
+        planes, points = [np.repeat(plane, counts)], [t_pts]
+        for ids in (e_idx, r_idx):               # one edge (and prism) plane per vertex
+            on = ids >= 0
+            planes += [ids[on], ids[on]]
+            points += [t_pts[on], ends[on]]
+        planes, points = np.concatenate(planes), np.concatenate(points)
+        width = int(points.max()) + 1               # (plane, point) as one sortable int
+        code = np.unique(planes * width + points)
         plane, point = np.divmod(code, width)
         ptr = np.zeros(int(plane[-1]) + 2, dtype=np.int64)
         np.add.at(ptr, plane + 1, 1)
         return np.cumsum(ptr), point
 
     def arrays(self) -> tuple:
+        """The CSR arrays the kernel reads (made once, after the last polygon)."""
+        if self._arrays is None:
+            self._arrays = self._make_arrays()
+        return self._arrays
+
+    def _make_arrays(self) -> tuple:
         i64 = np.int64
         out = [np.array(self.plane, i64), np.array(self.orient, i64),
                np.array(self.loose, np.uint8)]

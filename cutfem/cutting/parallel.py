@@ -122,6 +122,8 @@ def initial_many(top, tets: list[int], material: bool = True) -> dict[int, TetCe
     made by the compiled kernel as flat states in one batch (compared with the reference's
     pieces with ``CUTFEM_KERNEL=check``), or :func:`~cutfem.cutting.cells.initial_cells` of
     each one's exact piece on the reference path."""
+    if not tets:
+        return {}
     name = kernel_name()
     if name != "reference":
         from .compiled import initial_states
@@ -141,11 +143,13 @@ def initial_many(top, tets: list[int], material: bool = True) -> dict[int, TetCe
 def removed_states(emb, keep) -> dict[int, TetCells]:
     """The states of the tetrahedra of ``emb`` that hold a copy of a piece where ``keep``
     (per piece) is False, with the material of those copies removed (exact volumes kept); in
-    order of first such copy. An uncut one gets its one cell carved away from
+    order of first such copy. An uncut tetrahedron gets its one cell carved away from
     :func:`initial_many` in one batch, not from an exact piece of its own."""
     dropped = np.flatnonzero(~keep[emb.pieces])
     tets = emb.element_parent[dropped]
-    fresh = initial_many(emb.topology, np.unique(tets[~emb.cut_mask()[tets]]).tolist(), False)
+    # (a 2D mesh's triangles have no kernel states: each gets its exact cells below)
+    uncut = np.unique(tets[~emb.cut_mask()[tets]]).tolist() if emb.dim == 3 else []
+    fresh = initial_many(emb.topology, uncut, False)
     states = {}
     for t, k in zip(tets.tolist(), dropped.tolist(), strict=True):
         if t in fresh:
