@@ -114,14 +114,11 @@ class _Polygons:
         self.pts.append(pts)
         return i
 
-    def incidences(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(inc_ptr, inc_pts)``: CSR over plane ids of the sorted points each plane was
-        built through (the kernel decides signs these make 0 without arithmetic): a polygon's
-        plane through every vertex, its edge and prism planes through their edge's two ends
-        (:func:`cutfem.cutting.triangle.make_cut_polygon`)."""
+    def _pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(plane ids, points)``: every plane of the batch's polygons with each point it was
+        built through: a polygon's plane through every vertex, its edge and prism planes
+        through their edge's two ends (:func:`cutfem.cutting.triangle.make_cut_polygon`)."""
         plane, _, _, _, e_idx, _, _, r_idx, _, t_ptr, t_pts = self.arrays()
-        if len(t_pts) == 0:
-            return np.zeros(1, np.int64), np.zeros(0, np.int64)
         counts = np.diff(t_ptr)
         start = np.repeat(t_ptr[:-1], counts)
         ends = t_pts[start + (np.arange(len(t_pts)) - start + 1) % np.repeat(counts, counts)]
@@ -130,7 +127,20 @@ class _Polygons:
             on = ids >= 0
             planes += [ids[on], ids[on]]
             points += [t_pts[on], ends[on]]
-        planes, points = np.concatenate(planes), np.concatenate(points)
+        return np.concatenate(planes), np.concatenate(points)
+
+    @property
+    def on(self) -> list[tuple[int, int]]:
+        """The pairs of :meth:`_pairs`, as ``(plane id, point)`` tuples."""
+        planes, points = self._pairs()
+        return list(zip(planes.tolist(), points.tolist(), strict=True))
+
+    def incidences(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(inc_ptr, inc_pts)``: CSR over plane ids of the sorted points each plane was
+        built through (the kernel decides signs these make 0 without arithmetic)."""
+        planes, points = self._pairs()
+        if len(points) == 0:
+            return np.zeros(1, np.int64), np.zeros(0, np.int64)
         width = int(points.max()) + 1               # (plane, point) as one sortable int
         code = np.unique(planes * width + points)
         plane, point = np.divmod(code, width)
