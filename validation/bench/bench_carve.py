@@ -53,6 +53,15 @@ def cpu_all() -> float:
     return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
+def kernel_threads() -> int:
+    """Threads the compiled kernel refines a large batch on (1 in trees without them)."""
+    try:
+        from cutfem.cutting.parallel import kernel_threads as threads
+    except ImportError:
+        return 1
+    return threads(10**9)
+
+
 def run(n_tris: int, n_tets: int) -> None:
     """One carve in this process (a worker), after a small warm-up carve."""
     pts, tris = sphere(200)
@@ -68,9 +77,35 @@ def run(n_tris: int, n_tets: int) -> None:
     count = {t: getattr(st, "n_pieces", None) or len(st.pieces) for t, st in states(out).items()}
     cut = [t for t, n in count.items() if n > 1]
     pieces = sum(count[t] for t in cut)
-    emit({"triangles": int(len(tris)), "tets": int(emb.n_elements), "cut_tets": len(cut),
+    emit({"threads": kernel_threads(), "triangles": int(len(tris)), "tets": int(emb.n_elements),
+          "cut_tets": len(cut),
           "pieces": int(pieces), "copies": int(out.n_elements), "wall_s": wall, "cpu_s": cpu,
           "ms_per_piece": 1e3 * wall / max(pieces, 1)})
+
+
+def _judged(rows: list[dict], lo: int, hi: int, wall: float, mb: float) -> tuple[str, bool]:
+    """``(measured, met)`` of the row with ``lo`` to ``hi`` triangles (the largest such)."""
+    fit = [r for r in rows if lo <= r["triangles"] <= hi]
+    if not fit:
+        return "not run", False
+    r = max(fit, key=lambda r: r["triangles"])
+    threads = f", {r['threads']} kernel threads" if "threads" in r else ""
+    return (f"{r['triangles']} triangles into {r['tets']} elements: {r['wall_s']:.0f} s wall, "
+            f"{r['cpu_s']:.0f} s CPU{threads}, {r['peak_mb']:.0f} MB",
+            r["wall_s"] <= wall and r["peak_mb"] <= mb)
+
+
+def carve_targets(rows: list[dict]) -> list[dict]:
+    """The issue's two carve targets, each judged on its own row."""
+    out = []
+    for what, target, (lo, hi), wall, mb in (
+            ("carve 100k triangles into 200k+ BCC elements", "<= 60 s and <= 2 GiB",
+             (95_000, 105_000), 60, 2048),
+            ("carve at the Fig. 10 scale (250k triangles into 850k+ elements)",
+             "<= 5 min and <= 5 GiB", (240_000, 10**9), 300, 5120)):
+        measured, met = _judged(rows, lo, hi, wall, mb)
+        out.append({"what": what, "target": target, "measured": measured, "met": met})
+    return out
 
 
 def main(argv=None) -> list[dict]:
@@ -103,22 +138,12 @@ def main(argv=None) -> list[dict]:
     fit = scaling(rows, "triangles", "wall_s", "carve: wall s against triangles (2 per element)")
     if fit["exponent"] is not None:
         print(f"fitted exponent of time against triangles: {fit['exponent']:.2f}")
-    big = max(rows, key=lambda r: r["triangles"])
-    targets = [{"what": f"carve {big['triangles']} triangles into {big['tets']} BCC elements",
-                "target": "<= 60 s and <= 2 GiB for 100k triangles into 200k elements",
-                "measured": f"{big['wall_s']:.0f} s wall, {big['peak_mb']:.0f} MB",
-                "met": big["triangles"] >= 95_000 and big["wall_s"] <= 60
-                and big["peak_mb"] <= 2048},
-               {"what": "carve at the Fig. 10 scale (250k triangles into 850k+ elements)",
-                "target": "<= 5 min and <= 5 GiB",
-                "measured": next((f"{r['wall_s']:.0f} s wall, {r['peak_mb']:.0f} MB"
-                                  for r in rows if r["triangles"] >= 240_000), "not run"),
-                "met": any(r["triangles"] >= 240_000 and r["wall_s"] <= 300
-                           and r["peak_mb"] <= 5120 for r in rows)}]
+    targets = carve_targets(rows)
     write(__file__, title="Carving a fine closed surface into a BCC mesh", rows=rows,
           targets=targets, scalings=[fit],
           columns=[("triangles", "triangles"), ("tets", "elements"), ("cut_tets", "cut elements"),
                    ("pieces", "convex pieces"), ("copies", "copies"),
+                   ("threads", "kernel threads"),
                    ("before_wall_s", "before: wall s (9e05139)"), ("wall_s", "wall s"),
                    ("speedup_wall_s", "speed-up (wall)"),
                    ("cpu_s", "CPU s (all processes)"), ("ms_per_piece", "ms / piece"),
