@@ -90,7 +90,7 @@ class _Polygons:
         self.point_index: dict = {}
         self.plane, self.orient, self.loose = [], [], []
         self.edges, self.prism, self.pts = [], [], []
-        self.on: list[tuple[int, int]] = []        # (plane id, point) built through it
+        self._arrays = None
 
     def __call__(self, tri) -> int:
         i = self.index.get(id(tri))
@@ -112,32 +112,49 @@ class _Polygons:
                 self.points.append(h)
             pts.append(k)
         self.pts.append(pts)
-        self._record_incidences(i)
         return i
 
-    def _record_incidences(self, i: int) -> None:
-        """The points polygon ``i``'s planes were built through: its plane through every
-        vertex, its edge and prism planes through their edge's two ends
-        (:func:`cutfem.cutting.triangle.make_cut_polygon`)."""
-        pts, n = self.pts[i], len(self.pts[i])
-        self.on.extend((self.plane[i], q) for q in pts)
-        for k in range(n):
-            ends = (pts[k], pts[(k + 1) % n])
-            for plane in (self.edges[i][k][0], self.prism[i][k][0]):
-                if plane >= 0:
-                    self.on.extend((plane, q) for q in ends)
+    def _pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(plane ids, points)``: every plane of the batch's polygons with each point it was
+        built through: a polygon's plane through every vertex, its edge and prism planes
+        through their edge's two ends (:func:`cutfem.cutting.triangle.make_cut_polygon`)."""
+        plane, _, _, _, e_idx, _, _, r_idx, _, t_ptr, t_pts = self.arrays()
+        counts = np.diff(t_ptr)
+        start = np.repeat(t_ptr[:-1], counts)
+        ends = t_pts[start + (np.arange(len(t_pts)) - start + 1) % np.repeat(counts, counts)]
+        planes, points = [np.repeat(plane, counts)], [t_pts]
+        for ids in (e_idx, r_idx):               # one edge (and prism) plane per vertex
+            on = ids >= 0
+            planes += [ids[on], ids[on]]
+            points += [t_pts[on], ends[on]]
+        return np.concatenate(planes), np.concatenate(points)
+
+    @property
+    def on(self) -> list[tuple[int, int]]:
+        """The pairs of :meth:`_pairs`, as ``(plane id, point)`` tuples."""
+        planes, points = self._pairs()
+        return list(zip(planes.tolist(), points.tolist(), strict=True))
 
     def incidences(self) -> tuple[np.ndarray, np.ndarray]:
         """``(inc_ptr, inc_pts)``: CSR over plane ids of the sorted points each plane was
         built through (the kernel decides signs these make 0 without arithmetic)."""
-        if not self.on:
+        planes, points = self._pairs()
+        if len(points) == 0:
             return np.zeros(1, np.int64), np.zeros(0, np.int64)
-        pairs = np.unique(np.array(self.on, dtype=np.int64), axis=0)
-        ptr = np.zeros(int(pairs[-1, 0]) + 2, dtype=np.int64)
-        np.add.at(ptr, pairs[:, 0] + 1, 1)
-        return np.cumsum(ptr), np.ascontiguousarray(pairs[:, 1])
+        width = int(points.max()) + 1               # (plane, point) as one sortable int
+        code = np.unique(planes * width + points)
+        plane, point = np.divmod(code, width)
+        ptr = np.zeros(int(plane[-1]) + 2, dtype=np.int64)
+        np.add.at(ptr, plane + 1, 1)
+        return np.cumsum(ptr), point
 
     def arrays(self) -> tuple:
+        """The CSR arrays the kernel reads (made once, after the last polygon)."""
+        if self._arrays is None:
+            self._arrays = self._make_arrays()
+        return self._arrays
+
+    def _make_arrays(self) -> tuple:
         i64 = np.int64
         out = [np.array(self.plane, i64), np.array(self.orient, i64),
                np.array(self.loose, np.uint8)]
@@ -154,7 +171,19 @@ def _ptr(lists: list) -> np.ndarray:
     return ptr
 
 
-def refine_batch(top, states, tets: list[int], insertions: dict) -> dict[int, TetCells]:
+def initial_states(top, tets: list[int], material: bool = True) -> dict[int, TetCells]:
+    """The cells of the uncut tetrahedra ``tets`` as flat states made by the kernel (one cell
+    each, its volume rounded to nearest): what :func:`cutfem.cutting.cells.initial_cells`
+    holds as pieces (with ``material=False``: re-flagged as carved away)."""
+    got = refine_batch(top, {}, tets, dict.fromkeys(tets, ()), initial=True)
+    if material:
+        return got
+    return {t: TetCells.from_flat(st.flat, (False,), (0,), st.volume_floats)
+            for t, st in got.items()}
+
+
+def refine_batch(top, states, tets: list[int], insertions: dict,
+                 initial: bool = False, threads: int = 1) -> dict[int, TetCells]:
     """New states of the tetrahedra whose subdivision the insertions change.
 
     Parameters
@@ -167,6 +196,12 @@ def refine_batch(top, states, tets: list[int], insertions: dict) -> dict[int, Te
         Tetrahedra to refine.
     insertions : dict
         Tetrahedron -> list of ``(CutTriangle, cell)``.
+    initial : bool
+        Give the state of an uncut tetrahedron with no insertions (see
+        :func:`initial_states`; otherwise it is untouched).
+    threads : int
+        Threads to run the batch's tasks on (they are independent: the states are the same
+        whatever the number).
     """
     table = top.planes
     polys = _Polygons(table)
@@ -205,13 +240,13 @@ def refine_batch(top, states, tets: list[int], insertions: dict) -> dict[int, Te
     results, n_filtered, _, n_zero = ckernel().refine_batch(
         P, F, PS, D, Q, G.view(np.uint8), bounds, exact, *polys.arrays(), blobs, faces,
         sides, sigma, ins_ptr, np.array(ins_poly, np.int64), np.array(ins_cell, np.int64),
-        mat_ptr, np.array(mat, np.uint8), inc_ptr, inc_pts)
+        mat_ptr, np.array(mat, np.uint8), inc_ptr, inc_pts, threads)
     filters.add_filtered(n_filtered)
     filters.add_by_construction(n_zero)
     out = {}
     for t, got, material in zip(tets, results, old, strict=True):
-        if got is None:
-            continue
+        if got is None or not (insertions[t] or initial):
+            continue                # untouched (or an uncut one's initial state, not asked)
         blob, origin, volumes = got
         origin = np.frombuffer(origin, np.int64).tolist()
         out[t] = TetCells.from_flat(FlatState(blob, table), [material[o] for o in origin],
@@ -248,4 +283,4 @@ def face_pairs(flats_a: list, flats_b: list, gids: np.ndarray, materials_a: list
     return out
 
 
-__all__ = ["available", "ckernel", "face_pairs", "refine_batch"]
+__all__ = ["available", "ckernel", "face_pairs", "initial_states", "refine_batch"]

@@ -48,7 +48,7 @@ from .fragments import fragments
 from .glue import collector_paused, copy_pieces, glued_pairs
 from .locate import locate
 from .material_surface import MaterialSurface, extract_surface
-from .parallel import refine_many
+from .parallel import gc_paused, refine_many, removed_states
 from .rest_topology import RestTopology
 from .soup import as_triangle_soup, check_closed
 
@@ -395,17 +395,17 @@ class EmbeddedMesh:
         The surface cuts the mesh; every resulting piece is then kept or removed according to
         the exact winding number of the surface around a point inside it.
         """
-        pts, cells, winding, where = self._carve_input(closed_surface)
-        cut = self._cut(pts, cells, None)
-        pieces = cut.pieces
-        first = np.unique(pieces, return_index=True)[1]            # first copy of each piece
-        keep = np.array([winding(centroid(list(cut.state(int(cut.element_parent[k]))
-                                               .cell_pieces(int(cut.copy_cell[k]))[0]
-                                               .verts))) != 0
-                         for k in first], dtype=bool)
-        if not keep.any():
-            raise SurfaceError(f"{where}: no material of the mesh lies inside it")
-        return cut._keep_pieces(keep)
+        with gc_paused():
+            pts, cells, winding, where = self._carve_input(closed_surface)
+            cut = self._cut(pts, cells, None)
+            first = np.unique(cut.pieces, return_index=True)[1]    # first copy of each piece
+            keep = np.array([winding(centroid(list(cut.state(int(cut.element_parent[k]))
+                                                   .cell_pieces(int(cut.copy_cell[k]))[0]
+                                                   .verts))) != 0
+                             for k in first], dtype=bool)
+            if not keep.any():
+                raise SurfaceError(f"{where}: no material of the mesh lies inside it")
+            return cut._keep_pieces(keep)
 
     def _carve_input(self, closed_surface):
         """The validated closed surface ``(points, triangles)``, the exact winding number of it
@@ -417,14 +417,7 @@ class EmbeddedMesh:
     def _keep_pieces(self, keep: np.ndarray) -> EmbeddedMesh:
         """This mesh with the material of every piece where ``keep`` is False removed (its
         cells re-flagged, exact volumes kept); origins point into this mesh's origins."""
-        dropped = np.flatnonzero(~keep[self.pieces])
-        states = {}
-        for t, k in zip(self.element_parent[dropped].tolist(), dropped.tolist(), strict=True):
-            if t not in states:
-                st = self.state(t)
-                states[t] = (st, list(st.cell_material))
-            states[t][1][int(self.copy_cell[k])] = False
-        states = {t: st.with_material(mat) for t, (st, mat) in states.items()}
+        states = removed_states(self, keep)
         out = self._derived(states)
         out.copy_origin = self.copy_origin[out.copy_origin]
         out.node_origin = self.node_origin[out.node_origin]

@@ -9,8 +9,12 @@ workers (forking costs more than it saves).
 
 from __future__ import annotations
 
+import gc
 import multiprocessing
 import os
+from contextlib import contextmanager
+
+import numpy as np
 
 from ..errors import CutfemError
 from .cells import TetCells, initial_cells, refine_cells
@@ -22,7 +26,28 @@ PARALLEL_MIN_INSERTIONS = 4_000
 #: too small to repay sending the result back (a plane through a large mesh, for example).
 PARALLEL_MIN_PER_TET = 4
 
+#: The compiled kernel refines batches with fewer insertions than this on one thread
+#: (starting threads costs more than it saves).
+THREADS_MIN_INSERTIONS = 2_000
+
 _TASKS: list = []
+
+
+@contextmanager
+def gc_paused():
+    """Python's cyclic garbage collector off for the block (restored after).
+
+    A large cut makes millions of long-lived objects (exact integers, tuples, states) and
+    almost no reference cycles; the collector's full passes over them took about a tenth of a
+    carve and found nothing. Reference counting frees everything as usual; cycles made in the
+    block are collected after it."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 def default_workers() -> int:
@@ -65,14 +90,16 @@ def refine_many(top, states, tets: list[int], insertions: dict,
     insertions : dict
         Tetrahedron -> list of ``(CutTriangle, cell)``.
     workers : int, optional
-        Processes to use for a large batch on the reference path (default
-        :func:`default_workers`).
+        Processes (the reference path) or threads (the compiled kernel) for a large batch
+        (default :func:`default_workers`).
     """
     name = kernel_name()
     if name != "reference":
         from .compiled import refine_batch
 
-        fast = refine_batch(top, states, tets, insertions)
+        fast = refine_batch(top, states, tets, insertions,
+                            threads=kernel_threads(sum(len(insertions[t]) for t in tets),
+                                                   workers))
         if name == "compiled":
             return fast
     ref = _refine_reference(top, states, tets, insertions, workers)
@@ -80,6 +107,60 @@ def refine_many(top, states, tets: list[int], insertions: dict,
         check_states(fast, ref, tets)
         return fast
     return ref
+
+
+def kernel_threads(n_insertions: int, workers: int | None = None) -> int:
+    """Threads for the compiled kernel's batch of ``n_insertions``: ``workers`` (default
+    :func:`default_workers`) for a large batch, else one."""
+    if n_insertions < THREADS_MIN_INSERTIONS:
+        return 1
+    return default_workers() if workers is None else workers
+
+
+def initial_many(top, tets: list[int], material: bool = True) -> dict[int, TetCells]:
+    """The cells of the uncut tetrahedra ``tets`` (carved away where ``material`` is False):
+    made by the compiled kernel as flat states in one batch (compared with the reference's
+    pieces with ``CUTFEM_KERNEL=check``), or :func:`~cutfem.cutting.cells.initial_cells` of
+    each one's exact piece on the reference path."""
+    if not tets:
+        return {}
+    name = kernel_name()
+    if name != "reference":
+        from .compiled import initial_states
+
+        fast = initial_states(top, tets, material)
+        if name == "compiled":
+            return fast
+    ref = {t: initial_cells(top.tet_piece(t)[0]) for t in tets}
+    if not material:
+        ref = {t: st.with_material((False,)) for t, st in ref.items()}
+    if name == "check":
+        check_states(fast, ref, tets)
+        return fast
+    return ref
+
+
+def removed_states(emb, keep) -> dict[int, TetCells]:
+    """The states of the tetrahedra of ``emb`` that hold a copy of a piece where ``keep``
+    (per piece) is False, with the material of those copies removed (exact volumes kept); in
+    order of first such copy. An uncut tetrahedron gets its one cell carved away from
+    :func:`initial_many` in one batch, not from an exact piece of its own."""
+    dropped = np.flatnonzero(~keep[emb.pieces])
+    tets = emb.element_parent[dropped]
+    # (a 2D mesh's triangles have no kernel states: each gets its exact cells below)
+    uncut = np.unique(tets[~emb.cut_mask()[tets]]).tolist() if emb.dim == 3 else []
+    fresh = initial_many(emb.topology, uncut, False)
+    states = {}
+    for t, k in zip(tets.tolist(), dropped.tolist(), strict=True):
+        if t in fresh:
+            states.setdefault(t, None)
+        else:
+            if t not in states:
+                st = emb.state(t)
+                states[t] = (st, list(st.cell_material))
+            states[t][1][int(emb.copy_cell[k])] = False
+    return {t: fresh[t] if got is None else got[0].with_material(got[1])
+            for t, got in states.items()}
 
 
 def _refine_reference(top, states, tets, insertions, workers) -> dict[int, TetCells]:
