@@ -16,6 +16,7 @@ import pytest
 import skfem
 
 import cutfem
+import cutfem.cutting.gc_pause as gc_pause
 import cutfem.cutting.glue as glue
 import cutfem.cutting.nodes as nodes
 import cutfem.cutting.rest_topology as rest_topology
@@ -305,15 +306,15 @@ def test_collector_paused_restores_the_collector():
     block raises and when it was off before."""
     import gc
     assert gc.isenabled()
-    with glue.collector_paused():
+    with gc_pause.collector_paused():
         assert not gc.isenabled()
     assert gc.isenabled()
-    with pytest.raises(ValueError), glue.collector_paused():
+    with pytest.raises(ValueError), gc_pause.collector_paused():
         raise ValueError
     assert gc.isenabled()
     gc.disable()
     try:
-        with glue.collector_paused():
+        with gc_pause.collector_paused():
             pass
         assert not gc.isenabled()
     finally:

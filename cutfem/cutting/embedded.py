@@ -45,10 +45,11 @@ from .copies import CopyCounts, CopyLayout, copy_origins, node_origins
 from .distribution import soup_insertions
 from .footprint import building_cut, building_embedded
 from .fragments import fragments
-from .glue import collector_paused, copy_pieces, glued_pairs
+from .gc_pause import collector_paused
+from .glue import copy_pieces, glued_pairs
 from .locate import locate
 from .material_surface import MaterialSurface, extract_surface
-from .parallel import gc_paused, refine_many, removed_states
+from .parallel import refine_many, removed_states
 from .rest_topology import RestTopology
 from .soup import as_triangle_soup, check_closed
 
@@ -395,7 +396,7 @@ class EmbeddedMesh:
         The surface cuts the mesh; every resulting piece is then kept or removed according to
         the exact winding number of the surface around a point inside it.
         """
-        with gc_paused():
+        with collector_paused():
             pts, cells, winding, where = self._carve_input(closed_surface)
             cut = self._cut(pts, cells, None)
             first = np.unique(cut.pieces, return_index=True)[1]    # first copy of each piece

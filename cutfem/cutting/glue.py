@@ -10,14 +10,12 @@ certified signs); the others here, from exact vertices (:func:`face_pairs`). Wit
 
 from __future__ import annotations
 
-import gc
-from contextlib import contextmanager
-
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from ..geometry.planar import convex_overlap
+from .gc_pause import collector_paused
 from .kernels import KernelMismatch, kernel_name
 
 
@@ -93,24 +91,6 @@ def _side_kinds(top, states_a: list, states_b: list) -> tuple[np.ndarray, np.nda
     kinds = {id(st): kind(st) for st in {*states_a, *states_b}}
     return (np.fromiter(map(kinds.__getitem__, map(id, states_a)), np.int8, len(states_a)),
             np.fromiter(map(kinds.__getitem__, map(id, states_b)), np.int8, len(states_b)))
-
-
-@contextmanager
-def collector_paused():
-    """Python's cyclic garbage collector held off for the block, then as it was.
-
-    For blocks that create very many small objects and no reference cycles (the glued pairs
-    of a cut are a set and tuples per face): every so many allocations the collector runs, and
-    a full collection walks the whole heap (0.1 s each at 1M elements); the objects are freed
-    by their reference counts all the same.
-    """
-    was = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was:
-            gc.enable()
 
 
 def glued_pairs(top, faces: list[int], states_a: list, states_b: list) -> list[set]:

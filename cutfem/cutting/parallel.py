@@ -9,10 +9,8 @@ workers (forking costs more than it saves).
 
 from __future__ import annotations
 
-import gc
 import multiprocessing
 import os
-from contextlib import contextmanager
 
 import numpy as np
 
@@ -31,23 +29,6 @@ PARALLEL_MIN_PER_TET = 4
 THREADS_MIN_INSERTIONS = 2_000
 
 _TASKS: list = []
-
-
-@contextmanager
-def gc_paused():
-    """Python's cyclic garbage collector off for the block (restored after).
-
-    A large cut makes millions of long-lived objects (exact integers, tuples, states) and
-    almost no reference cycles; the collector's full passes over them took about a tenth of a
-    carve and found nothing. Reference counting frees everything as usual; cycles made in the
-    block are collected after it."""
-    was = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was:
-            gc.enable()
 
 
 def default_workers() -> int:

@@ -17,7 +17,7 @@ import skfem
 from ..geometry.exact import orient3d, plane_key, plane_through
 from ..geometry.plane_table import PlaneTable
 from ..geometry.polyhedron import evaluate, signed_tet_volume, tetrahedron
-from .glue import collector_paused
+from .gc_pause import collector_paused
 from .simplex_topology import SimplexTopology
 
 #: Local vertices of face ``i`` of a tetrahedron (the face opposite vertex ``i``).
