@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 
 from cutfem import merge_surfaces as merge  # noqa: F401  (re-exported for the tests)
 from cutfem.examples import plane_square
@@ -64,3 +66,47 @@ def dcb_energy_error(pb, u, energy_norm: float) -> float:
     from cutfem.validation.cases import dcb
 
     return float(np.sqrt(dcb.WORK_REFERENCE - 2 * pb.load_vector() @ u + energy_norm**2))
+
+
+def nodes_from_scratch(emb):
+    """Node of every copy slot and parent of every node, by union-find over all glued faces
+    (the plain computation the incremental node numbering is compared with)."""
+    top = emb.topology
+    plain, (cpa, cpb, cla, clb) = emb.glue_pairs()
+    off = emb.copy_offset
+    pa = np.concatenate([off[top.pair_t1[plain]], cpa])
+    pb = np.concatenate([off[top.pair_t2[plain]], cpb])
+    la = np.concatenate([top.local1[plain], cla])
+    lb = np.concatenate([top.local2[plain], clb])
+    n = 4 * emb.n_elements
+    rows, cols = (4 * pa[:, None] + la).ravel(), (4 * pb[:, None] + lb).ravel()
+    _, labels = connected_components(sp.coo_matrix((np.ones(len(rows)), (rows, cols)),
+                                                   shape=(n, n)), directed=False)
+    _, first = np.unique(labels, return_index=True)
+    parent = top.T[emb.element_parent].ravel()[first]
+    order = np.lexsort((first, parent))
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return rank[labels.reshape(-1, 4)], parent[order]
+
+
+def check_face_planes_one_per_face(mesh, seed: int):
+    """A mesh's face planes (however they were made) against ``plane_through`` of each face's
+    ascending nodes: the same keys, the same orientation of each key, and the per-tetrahedron
+    ids and sides of the one-face-at-a-time ``face_ids``. Returns the topology checked."""
+    from cutfem.cutting.rest_topology import FACE_VERTICES, RestTopology
+    from cutfem.geometry.exact import plane_key, plane_through
+    fast, plain = RestTopology(mesh), RestTopology(mesh)
+    tets = np.random.default_rng(seed).permutation(fast.n_tets)
+    ids, sides, sigma = fast.face_ids_many(tets)
+    for k, tet in enumerate(tets.tolist()):
+        ids2, sides2, sigma2 = plain.face_ids(tet)
+        assert [fast.planes.keys[i] for i in ids[k]] == [plain.planes.keys[i] for i in ids2]
+        assert sides[k].tolist() == sides2 and sigma[k] == sigma2
+    nodes = np.sort(fast.T[:, FACE_VERTICES], axis=2).reshape(-1, 3)
+    for f, (a, b, c) in zip(fast.tet_face.ravel().tolist(), nodes.tolist(), strict=True):
+        p = plane_through(fast.hvert(a), fast.hvert(b), fast.hvert(c))
+        key = fast.planes.keys[fast._face_gid[f]]
+        assert key == plane_key(p) and fast._face_orient[f] == (1 if key == p else -1)
+        assert fast._face_keys[f] == key and fast.planes.keys[fast._face_ids[f]] == key
+    return fast

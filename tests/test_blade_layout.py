@@ -13,9 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import scipy.sparse as sp
-from conftest import octahedron, square
-from scipy.sparse.csgraph import connected_components
+from conftest import nodes_from_scratch, octahedron, square
 
 import cutfem
 import cutfem.cutting.copies as copies
@@ -48,27 +46,6 @@ def _plain_copies(emb):
             np.r_[0, np.cumsum(counts)])
 
 
-def _plain_nodes(emb):
-    """Node of every copy slot and parent of every node, by union-find over all glued faces."""
-    top = emb.topology
-    plain, (cpa, cpb, cla, clb) = emb.glue_pairs()
-    off = emb.copy_offset
-    pa = np.concatenate([off[top.pair_t1[plain]], cpa])
-    pb = np.concatenate([off[top.pair_t2[plain]], cpb])
-    la = np.concatenate([top.local1[plain], cla])
-    lb = np.concatenate([top.local2[plain], clb])
-    n = 4 * emb.n_elements
-    rows, cols = (4 * pa[:, None] + la).ravel(), (4 * pb[:, None] + lb).ravel()
-    _, labels = connected_components(sp.coo_matrix((np.ones(len(rows)), (rows, cols)),
-                                                   shape=(n, n)), directed=False)
-    _, first = np.unique(labels, return_index=True)
-    parent = top.T[emb.element_parent].ravel()[first]
-    order = np.lexsort((first, parent))
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    return rank[labels.reshape(-1, 4)], parent[order]
-
-
 def _plain_origins(old, new):
     """Copy and node of ``old`` that every copy and node of ``new`` comes from."""
     origin = old.copy_offset[new.element_parent].astype(np.int64)
@@ -93,7 +70,7 @@ def _check(emb, where):
     assert emb.n_elements == len(parent), where
     assert np.array_equal(emb.cut_mask(), np.isin(np.arange(len(offset) - 1),
                                                   list(emb.states))), where
-    nodes, node_parent = _plain_nodes(emb)
+    nodes, node_parent = nodes_from_scratch(emb)
     assert np.array_equal(emb.copy_nodes, nodes), where
     assert np.array_equal(emb.node_parent, node_parent), where
     assert emb.n_nodes == len(node_parent), where

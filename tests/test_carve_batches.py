@@ -27,6 +27,7 @@ from cutfem.cutting.broadphase import ElementIndex, candidates, candidates_many
 from cutfem.cutting.checks import check_invariants
 from cutfem.cutting.kernels import KernelMismatch
 from cutfem.cutting.parallel import initial_many
+from cutfem.geometry import filters
 from cutfem.geometry.exact import orient3d
 
 
@@ -138,10 +139,15 @@ def test_threaded_refinement_gives_the_serial_and_reference_states(monkeypatch):
     monkeypatch.setattr(parallel, "THREADS_MIN_INSERTIONS", 0)
     monkeypatch.setenv("CUTFEM_WORKERS", "1")
     monkeypatch.setenv("CUTFEM_KERNEL", "compiled")
+    filters.reset_stats()
     serial = answers(_carve(8))
+    serial_counts = filters.stats()
     monkeypatch.setenv("CUTFEM_WORKERS", "2")
     assert parallel.kernel_threads(1) == 2
+    filters.reset_stats()
     threaded = answers(_carve(8))
+    # the threads' exact callbacks count concurrently; no count may be lost
+    assert filters.stats() == serial_counts and serial_counts["exact"] > 0
     monkeypatch.setenv("CUTFEM_KERNEL", "check")
     checked = answers(_carve(8))
     assert threaded == serial == checked
@@ -167,7 +173,6 @@ def test_an_exact_callback_failing_on_a_thread_raises_here(monkeypatch):
 def test_plane_rows_in_one_pass_equal_the_float_and_double_double_rows():
     import random
 
-    from cutfem.geometry import filters
     from cutfem.geometry.plane_table import PlaneTable, dd_row
 
     rng = random.Random(1)

@@ -10,9 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import scipy.sparse as sp
-from conftest import octahedron, square
-from scipy.sparse.csgraph import connected_components
+from conftest import nodes_from_scratch, octahedron, square
 
 import cutfem
 import cutfem.cutting.parallel as parallel
@@ -26,27 +24,6 @@ def _reference_path(monkeypatch):
     """These tests check the shortcuts of the pure-Python path (its filters, carried rings and
     volumes); the compiled kernel is compared with it in tests/test_kernel.py."""
     monkeypatch.setenv("CUTFEM_KERNEL", "reference")
-
-
-def _nodes_from_scratch(emb):
-    """Node of every copy slot and parent of every node, by union-find over all glued faces."""
-    base = emb.topology
-    plain, (cpa, cpb, cla, clb) = emb.glue_pairs()
-    off = emb.copy_offset
-    pa = np.concatenate([off[base.pair_t1[plain]], cpa])
-    pb = np.concatenate([off[base.pair_t2[plain]], cpb])
-    la = np.concatenate([base.local1[plain], cla])
-    lb = np.concatenate([base.local2[plain], clb])
-    n = 4 * emb.n_elements
-    rows, cols = (4 * pa[:, None] + la).ravel(), (4 * pb[:, None] + lb).ravel()
-    _, labels = connected_components(sp.coo_matrix((np.ones(len(rows)), (rows, cols)),
-                                                   shape=(n, n)), directed=False)
-    _, first = np.unique(labels, return_index=True)
-    parent = base.T[emb.element_parent].ravel()[first]
-    order = np.lexsort((first, parent))
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    return rank[labels.reshape(-1, 4)], parent[order]
 
 
 def _blade(k: int):
@@ -81,7 +58,7 @@ def _meshes():
 @pytest.mark.parametrize("name, emb", list(_meshes()), ids=lambda v: v if isinstance(v, str)
                          else "")
 def test_incremental_node_collapse_equals_union_find_over_all_faces(name, emb):
-    copy_nodes, node_parent = _nodes_from_scratch(emb)
+    copy_nodes, node_parent = nodes_from_scratch(emb)
     assert np.array_equal(emb.copy_nodes, copy_nodes), name
     assert np.array_equal(emb.node_parent, node_parent), name
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import skfem
+from conftest import check_face_planes_one_per_face
 
 import cutfem
 import cutfem.cutting.gc_pause as gc_pause
@@ -24,7 +25,7 @@ import cutfem.cutting.simplex_topology as simplex_topology
 import cutfem.mesh_input as mesh_input
 from cutfem.cutting.checks import check_invariants
 from cutfem.cutting.compiled import available
-from cutfem.cutting.rest_topology import FACE_VERTICES, RestTopology
+from cutfem.cutting.rest_topology import FACE_VERTICES
 from cutfem.cutting.topology2d import EDGE_VERTICES
 from cutfem.errors import MeshError
 from cutfem.examples import plane_square
@@ -190,23 +191,11 @@ def test_axis_aligned_face_planes_equal_one_plane_per_face(origin):
     """Face planes of faces whose nodes share one coordinate, made once per value, against
     plane_through of every face's nodes: the same key and the same orientation for every face
     (the 6tet grid has many such faces, in every axis), and the ids and sides of face_ids."""
-    from cutfem.geometry.exact import plane_key, plane_through
     mesh = cutfem.box_mesh((1.0, 0.7, 1.3), (4, 3, 3), "6tet", origin=origin)
-    fast, plain = RestTopology(mesh), RestTopology(mesh)
-    tets = np.random.default_rng(5).permutation(fast.n_tets)
-    ids, sides, sigma = fast.face_ids_many(tets)
-    for k, tet in enumerate(tets.tolist()):
-        ids2, sides2, sigma2 = plain.face_ids(tet)
-        assert [fast.planes.keys[i] for i in ids[k]] == [plain.planes.keys[i] for i in ids2]
-        assert sides[k].tolist() == sides2 and sigma[k] == sigma2
+    fast = check_face_planes_one_per_face(mesh, seed=5)
     nodes = np.sort(fast.T[:, FACE_VERTICES], axis=2).reshape(-1, 3)
     axis = rest_topology._shared_axis(fast.X, nodes)
     assert all((axis == a).sum() > 10 for a in range(3)) and (axis < 0).sum() > 10
-    for f, (a, b, c) in zip(fast.tet_face.ravel().tolist(), nodes.tolist(), strict=True):
-        p = plane_through(fast.hvert(a), fast.hvert(b), fast.hvert(c))
-        key = fast.planes.keys[fast._face_gid[f]]
-        assert key == plane_key(p) and fast._face_orient[f] == (1 if key == p else -1)
-        assert fast._face_keys[f] == key and fast.planes.keys[fast._face_ids[f]] == key
 
 
 def test_side_kinds_equal_the_per_face_classification():

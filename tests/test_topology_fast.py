@@ -4,6 +4,7 @@ worked out face by face in Python."""
 
 import numpy as np
 import pytest
+from conftest import check_face_planes_one_per_face
 
 import cutfem
 from cutfem.cutting.rest_topology import FACE_VERTICES, RestTopology
@@ -157,20 +158,8 @@ def test_face_planes_by_coplanar_groups_equal_one_plane_per_face(pattern, origin
     share a plane, many only look as if they did) against plane_through of each face's
     ascending nodes: the same plane keys, the same orientation of each key, and the
     per-tetrahedron ids and sides of face_ids."""
-    from cutfem.geometry.exact import plane_key, plane_through
-    mesh = cutfem.box_mesh((1.0, 0.7, 1.3), (5, 4, 3), pattern, origin=origin)
-    fast, plain = RestTopology(mesh), RestTopology(mesh)
-    tets = np.random.default_rng(2).permutation(fast.n_tets)
-    ids, sides, sigma = fast.face_ids_many(tets)
-    for k, tet in enumerate(tets.tolist()):
-        ids2, sides2, sigma2 = plain.face_ids(tet)
-        assert [fast.planes.keys[i] for i in ids[k]] == [plain.planes.keys[i] for i in ids2]
-        assert sides[k].tolist() == sides2 and sigma[k] == sigma2
-    nodes = np.sort(fast.T[:, FACE_VERTICES], axis=2).reshape(-1, 3)
-    for f, (a, b, c) in zip(fast.tet_face.ravel().tolist(), nodes.tolist(), strict=True):
-        p = plane_through(fast.hvert(a), fast.hvert(b), fast.hvert(c))
-        key = fast.planes.keys[fast._face_gid[f]]
-        assert key == plane_key(p) and fast._face_orient[f] == (1 if key == p else -1)
+    check_face_planes_one_per_face(cutfem.box_mesh((1.0, 0.7, 1.3), (5, 4, 3), pattern,
+                                                   origin=origin), seed=2)
 
 
 @pytest.mark.parametrize("seed", range(4))

@@ -29,6 +29,7 @@ Counters (:func:`stats`, :func:`reset_stats`) record how many signs each way was
 
 from __future__ import annotations
 
+import threading
 from functools import lru_cache
 
 import numpy as np
@@ -43,6 +44,8 @@ ABS_BOUND = 2.0 ** -1000
 TINY_ENTRY = 2.0 ** -900
 
 _STATS = np.zeros(3, dtype=np.int64)   # [in float, exactly, 0 by construction (no arithmetic)]
+# the kernel's threads call back for exact signs concurrently: each count a locked update
+_STATS_LOCK = threading.Lock()
 
 
 @lru_cache(maxsize=1 << 18)
@@ -111,18 +114,21 @@ def exact_sign(kind: int, args, planes: list, points: list) -> int:
 
 def count_exact(n: int = 1) -> None:
     """Count ``n`` signs decided exactly."""
-    _STATS[1] += n
+    with _STATS_LOCK:
+        _STATS[1] += n
 
 
 def add_filtered(n: int) -> None:
     """Count ``n`` signs decided in float."""
-    _STATS[0] += n
+    with _STATS_LOCK:
+        _STATS[0] += n
 
 
 def add_by_construction(n: int) -> None:
     """Count ``n`` signs known to be 0 from how their planes were built (a determinant of
     planes built through one point; a plane at a point it was built through)."""
-    _STATS[2] += n
+    with _STATS_LOCK:
+        _STATS[2] += n
 
 
 def stats() -> dict:
