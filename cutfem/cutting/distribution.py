@@ -54,8 +54,7 @@ def _rest_insertions(emb, pts, tris, hp, partners, keys) -> dict[int, list]:
     polys = merge_coplanar(hp, tris, partners, keys)
     planes = SoupPlanes(hp, {tuple(sorted(tri)): key
                              for tri, key in zip(tris.tolist(), keys, strict=True)})
-    which, near = candidates_many(top.lo, top.hi, top.XT, [pts[ring] for ring, _, _ in polys],
-                                  top.index)
+    which, near = _polygon_candidates(top, pts, [ring for ring, _, _ in polys])
     bounds = np.searchsorted(which, np.arange(len(polys) + 1)).tolist()
     near = near.tolist()
     insertions: dict[int, list] = {}
@@ -68,6 +67,37 @@ def _rest_insertions(emb, pts, tris, hp, partners, keys) -> dict[int, list]:
             cells = st.material_cells() if st is not None else [0]
             insertions.setdefault(t, []).extend((tri, c) for c in cells)
     return insertions
+
+
+def _polygon_candidates(top, pts: np.ndarray, rings: list) -> tuple[np.ndarray, np.ndarray]:
+    """``(polygon, element)`` pairs of the broad phase, sorted by polygon, then element.
+
+    A polygon whose box may hold a good share of the mesh (a plane through it) scans the
+    element boxes, with its plane's side worked out per node, so that no spatial index is
+    built for it; the others are filtered in one batch over the spatial index. Either way the
+    same certified superset (:mod:`cutfem.cutting.broadphase`).
+    """
+    if not rings:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    lengths = np.fromiter(map(len, rings), np.int64, len(rings))
+    corners = pts[np.concatenate(rings)]
+    starts = np.r_[0, np.cumsum(lengths)[:-1]]
+    scan = top.scans(np.minimum.reduceat(corners, starts, axis=0),
+                     np.maximum.reduceat(corners, starts, axis=0))
+    parts_p, parts_e = [], []
+    batched = np.flatnonzero(~scan)
+    if len(batched):
+        which, near = candidates_many(top.lo, top.hi, top.XT,
+                                      [pts[rings[i]] for i in batched.tolist()], top.index)
+        parts_p.append(batched[which])
+        parts_e.append(near)
+    for i in np.flatnonzero(scan).tolist():
+        near = candidates(top.lo, top.hi, top.XT, pts[rings[i]], None, (top.X, top.T))
+        parts_p.append(np.full(len(near), i, np.int64))
+        parts_e.append(near)
+    p, e = np.concatenate(parts_p), np.concatenate(parts_e)
+    order = np.lexsort((e, p))
+    return p[order], e[order]
 
 
 def copies_meeting_box(copy_nodes: np.ndarray, x: np.ndarray, lo: np.ndarray,

@@ -203,16 +203,21 @@ class SimplexTopology:
 
     def index_for(self, qlo: np.ndarray, qhi: np.ndarray) -> ElementIndex | None:
         """The spatial index for a query of the box ``[qlo, qhi]``, or None where scanning
-        every element's box costs about as much (the box may meet a good share of them):
-        an over-estimate of that share, from the extent of the box widened by the largest
-        element box against the extent of the mesh."""
+        every element's box costs about as much (see :meth:`scans`)."""
+        return None if self.scans(qlo[None, :], qhi[None, :])[0] else self.index
+
+    def scans(self, qlo: np.ndarray, qhi: np.ndarray) -> np.ndarray:
+        """Per box (rows of ``qlo``, ``qhi``), whether its query should scan every element's
+        box rather than ask the spatial index, because the box may meet a good share of the
+        elements: an over-estimate of that share, from the extent of the box widened by the
+        largest element box against the extent of the mesh."""
         if self._extent is None:
             lo, hi = self.X.min(axis=0), self.X.max(axis=0)
             self._extent = lo, hi, (self.hi - self.lo).max(axis=0)
         lo, hi, cell = self._extent
         span = np.minimum(qhi + cell, hi) - np.maximum(qlo - cell, lo)
-        share = float(np.prod(np.clip(span / np.maximum(hi - lo, 1e-300), 0.0, 1.0)))
-        return None if share > self.SCAN_FRACTION else self.index
+        share = np.prod(np.clip(span / np.maximum(hi - lo, 1e-300), 0.0, 1.0), axis=1)
+        return share > self.SCAN_FRACTION
 
     def hvert(self, v: int) -> tuple:
         """Exact homogeneous coordinates of original node ``v`` (cached)."""
