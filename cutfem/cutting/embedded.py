@@ -54,6 +54,10 @@ from .rest_topology import RestTopology
 from .soup import as_triangle_soup, check_closed
 
 _TINY = float(np.nextafter(0.0, 1.0))
+# what a tetrahedron without material has, shared (a carve removes most tetrahedra; nothing
+# modifies these): no cells, no volumes, no origins, an empty cell -> copy map
+_NO_CELLS = (np.zeros(0, dtype=np.int64), np.zeros(0))
+_NO_LOCAL = MappingProxyType({})
 
 
 class EmbeddedMesh:
@@ -175,14 +179,16 @@ class EmbeddedMesh:
         states = [changed[t] for t in tets.tolist()]
         mats = [st.material_cells() for st in states]
         out._cell_local = {**self._cell_local, **{
-            t: {c: k for k, c in enumerate(mc)} for t, mc in zip(tets.tolist(), mats,
-                                                                 strict=True)}}
+            t: {c: k for k, c in enumerate(mc)} if mc else _NO_LOCAL
+            for t, mc in zip(tets.tolist(), mats, strict=True)}}
         # a positive exact volume never rounds to zero (it would vanish from the mass)
         cells = {t: (np.array(mc, dtype=np.int64), np.array([max(st.volume_floats[c], _TINY)
                                                              for c in mc], dtype=float))
+                 if mc else _NO_CELLS
                  for t, st, mc in zip(tets.tolist(), states, mats, strict=True)}
         was = map(self._cell_local.get, tets.tolist())          # old cell -> local copy
         origin = {t: np.array([0 if w is None else w[st.cell_origin[c]] for c in mc], np.int64)
+                  if mc else _NO_CELLS[0]
                   for t, st, mc, w in zip(tets.tolist(), states, mats, was, strict=True)}
         old, out.parent_volume = self._layout, top.volume
         out._layout = old.with_cells(cells)
