@@ -26,6 +26,7 @@ import contextlib
 import math
 import os
 import re
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -183,6 +184,23 @@ def cgroup_room(cgroup_file: str | os.PathLike = "/proc/self/cgroup",
     return min(rooms) if rooms else None
 
 
+#: Seconds for which the machine's figures (``MemAvailable``, the cgroup room) are reused: reading
+#: the cgroup files costs about 0.4 ms, more than a small cut step's own work (a blade cuts every
+#: few milliseconds), and a pre-flight estimate does not need fresher figures.
+MACHINE_FIGURES_SECONDS = 1.0
+_machine_figures: list = [-math.inf, None]          # [time read, figures]
+
+
+def _machine_memory() -> list[tuple[int | None, str]]:
+    """``[(MemAvailable, "available"), (cgroup room, "cgroup limit")]``, read at most once
+    every :data:`MACHINE_FIGURES_SECONDS`."""
+    now = time.monotonic()
+    if now - _machine_figures[0] >= MACHINE_FIGURES_SECONDS:
+        _machine_figures[:] = now, [(meminfo_available(), "available"),
+                                    (cgroup_room(), "cgroup limit")]
+    return list(_machine_figures[1])
+
+
 def memory_limit() -> tuple[int | None, str]:
     """The memory a step may use, in bytes, and where the figure comes from.
 
@@ -190,14 +208,16 @@ def memory_limit() -> tuple[int | None, str]:
     -------
     (bytes or None, source)
         ``source`` is ``"available"`` (the machine's ``MemAvailable``), ``"cgroup limit"`` or
-        ``CUTFEM_MEMORY_LIMIT``; None bytes when nothing is known (no check is made).
+        ``CUTFEM_MEMORY_LIMIT``; None bytes when nothing is known (no check is made). The
+        machine's figures are those of the last :data:`MACHINE_FIGURES_SECONDS`; the variable
+        is read at every call.
 
     Raises
     ------
     InputError
         If ``CUTFEM_MEMORY_LIMIT`` is set but is not a size.
     """
-    candidates = [(meminfo_available(), "available"), (cgroup_room(), "cgroup limit")]
+    candidates = _machine_memory()
     env = os.environ.get(LIMIT_VARIABLE, "").strip()
     if env:
         candidates.append((parse_size(env), LIMIT_VARIABLE))

@@ -412,3 +412,25 @@ def test_estimates_within_a_factor_2_of_measured_peaks(case):
     for r in rows:
         assert r["measured_mb"] > 0.5, r
         assert 0.5 <= r["ratio"] <= 2.0, r
+
+
+def test_machine_figures_are_read_once_a_window(monkeypatch):
+    """The cgroup files and MemAvailable are read at most once per
+    MACHINE_FIGURES_SECONDS (a blade step checks its estimate every few milliseconds); with a
+    window of 0 every call reads them, and the variable is read at every call either way."""
+    import cutfem.resources as resources
+
+    reads = []
+    monkeypatch.setattr(resources, "cgroup_room", lambda: reads.append(1) or 3 * 2**30)
+    monkeypatch.setattr(resources, "meminfo_available", lambda: 5 * 2**30)
+    monkeypatch.setattr(resources, "_machine_figures", [-float("inf"), None])
+    monkeypatch.delenv(LIMIT_VARIABLE, raising=False)
+    monkeypatch.setattr(resources, "MACHINE_FIGURES_SECONDS", 3600.0)
+    assert [memory_limit() for _ in range(5)] == [(3 * 2**30, "cgroup limit")] * 5
+    assert len(reads) == 1
+    monkeypatch.setenv(LIMIT_VARIABLE, "1M")
+    assert memory_limit() == (2**20, LIMIT_VARIABLE) and len(reads) == 1
+    monkeypatch.setattr(resources, "MACHINE_FIGURES_SECONDS", 0.0)
+    for _ in range(3):
+        memory_limit()
+    assert len(reads) == 4
