@@ -110,3 +110,20 @@ def check_face_planes_one_per_face(mesh, seed: int):
         assert key == plane_key(p) and fast._face_orient[f] == (1 if key == p else -1)
         assert fast._face_keys[f] == key and fast.planes.keys[fast._face_ids[f]] == key
     return fast
+
+
+def origins_from_scratch(old, new):
+    """Copy and node of ``old`` that every copy and node of ``new`` comes from, by the cell
+    origins of every cut tetrahedron and a scatter over every slot (the plain computation the
+    derived mesh's origins are compared with)."""
+    origin = old.copy_offset[new.element_parent].astype(np.int64)
+    for k in range(new.n_elements):
+        t, c = int(new.element_parent[k]), int(new.copy_cell[k])
+        st = new.states.get(t)
+        if st is not None and old.states.get(t) is not st:
+            c = st.cell_origin[c]
+        if t in old.states:
+            origin[k] = old.copy_of(t, c)
+    nodes = np.empty(new.n_nodes, dtype=np.int64)
+    nodes[new.copy_nodes.ravel()] = old.copy_nodes[origin].ravel()
+    return origin, nodes

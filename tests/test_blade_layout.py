@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import nodes_from_scratch, octahedron, square
+from conftest import nodes_from_scratch, octahedron, origins_from_scratch, square
 
 import cutfem
 import cutfem.cutting.copies as copies
@@ -44,21 +44,6 @@ def _plain_copies(emb):
                    else [max(st.volume_floats[c], 5e-324) for c in mc])
     return (np.array(parent), np.array(cell), np.array(volume),
             np.r_[0, np.cumsum(counts)])
-
-
-def _plain_origins(old, new):
-    """Copy and node of ``old`` that every copy and node of ``new`` comes from."""
-    origin = old.copy_offset[new.element_parent].astype(np.int64)
-    for k in range(new.n_elements):
-        t, c = int(new.element_parent[k]), int(new.copy_cell[k])
-        st = new.states.get(t)
-        if st is not None and old.states.get(t) is not st:
-            c = st.cell_origin[c]
-        if t in old.states:
-            origin[k] = old.copy_of(t, c)
-    nodes = np.empty(new.n_nodes, dtype=np.int64)
-    nodes[new.copy_nodes.ravel()] = old.copy_nodes[origin].ravel()
-    return origin, nodes
 
 
 def _check(emb, where):
@@ -106,7 +91,7 @@ def test_derived_meshes_equal_the_plain_computation(rebase, monkeypatch):
     seq = _sequence()
     for name, new, old in reversed(seq):            # the latest first: nothing assembled yet
         _check(new, name)
-        origin, nodes = _plain_origins(old, new)
+        origin, nodes = origins_from_scratch(old, new)
         assert np.array_equal(new.copy_origin, origin), name
         assert np.array_equal(new.node_origin, nodes), name
 
@@ -138,7 +123,7 @@ def test_an_older_mesh_answers_the_same_after_later_cuts():
         assert np.array_equal(getattr(emb1, a), v), a
     for name, emb in (("second", emb2), ("branch", branch), ("first", emb1), ("uncut", emb0)):
         _check(emb, name)
-    origin, nodes = _plain_origins(emb1, branch)
+    origin, nodes = origins_from_scratch(emb1, branch)
     assert np.array_equal(branch.copy_origin, origin)
     assert np.array_equal(branch.node_origin, nodes)
 

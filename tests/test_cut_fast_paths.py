@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import nodes_from_scratch, octahedron, square
+from conftest import nodes_from_scratch, octahedron, origins_from_scratch, square
 
 import cutfem
 import cutfem.cutting.parallel as parallel
@@ -63,22 +63,6 @@ def test_incremental_node_collapse_equals_union_find_over_all_faces(name, emb):
     assert np.array_equal(emb.node_parent, node_parent), name
 
 
-def _origins_from_scratch(old, new):
-    """Copy and node of ``old`` that every copy and node of ``new`` comes from, by the cell
-    origins of every cut tetrahedron and a scatter over every slot."""
-    origin = old.copy_offset[new.element_parent].astype(np.int64)
-    for k in range(new.n_elements):
-        t, c = int(new.element_parent[k]), int(new.copy_cell[k])
-        st = new.states.get(t)
-        if st is not None and old.states.get(t) is not st:
-            c = st.cell_origin[c]
-        if t in old.states:
-            origin[k] = old.copy_of(t, c)
-    nodes = np.empty(new.n_nodes, dtype=np.int64)
-    nodes[new.copy_nodes.ravel()] = old.copy_nodes[origin].ravel()
-    return origin, nodes
-
-
 def _cut_sequence():
     """Pairs (mesh, the mesh cut from it): blade steps, a cut at deformed positions, a cut
     touching nothing new, and a cut of a carved mesh."""
@@ -109,7 +93,7 @@ def test_mesh_derived_from_the_previous_equals_the_mesh_built_from_its_states(na
     got = sorted(zip(*(a.tolist() for a in new.glue_pairs()[1][:2]), strict=True))
     want = sorted(zip(*(a.tolist() for a in scratch.glue_pairs()[1][:2]), strict=True))
     assert got == want, name
-    origin, nodes = _origins_from_scratch(old, new)
+    origin, nodes = origins_from_scratch(old, new)
     assert np.array_equal(new.copy_origin, origin), name
     assert np.array_equal(new.node_origin, nodes), name
 
