@@ -38,11 +38,8 @@ class ElementIndex:
         """``(point, element)`` pairs of elements that may contain each point (a superset),
         sorted by point, then element; one vectorised query for all points."""
         # an element holding a point has its centroid within ``reach`` of it
-        found = self.tree.query_ball_point(points, self.reach * (1 + 1e-9) + 1e-300)
-        counts = np.fromiter(map(len, found), dtype=np.int64, count=len(found))
-        element = np.fromiter(itertools.chain.from_iterable(found), dtype=np.int64,
-                              count=int(counts.sum()))
-        point = np.repeat(np.arange(len(found), dtype=np.int64), counts)
+        point, element = _pairs(self.tree.query_ball_point(points,
+                                                           self.reach * (1 + 1e-9) + 1e-300))
         order = np.lexsort((element, point))
         return point[order], element[order]
 
@@ -50,11 +47,15 @@ class ElementIndex:
         """``(box, element)`` pairs of elements that may meet each box ``[lo[i], hi[i]]`` (a
         superset of those :meth:`near` gives per box), in one vectorised query."""
         c, r = 0.5 * (lo + hi), 0.5 * np.linalg.norm(hi - lo, axis=1)
-        found = self.tree.query_ball_point(c, (r + self.reach) * (1 + 1e-9) + 1e-300)
-        counts = np.fromiter(map(len, found), dtype=np.int64, count=len(found))
-        element = np.fromiter(itertools.chain.from_iterable(found), dtype=np.int64,
-                              count=int(counts.sum()))
-        return np.repeat(np.arange(len(found), dtype=np.int64), counts), element
+        return _pairs(self.tree.query_ball_point(c, (r + self.reach) * (1 + 1e-9) + 1e-300))
+
+
+def _pairs(found) -> tuple[np.ndarray, np.ndarray]:
+    """``(query, element)`` arrays of the per-query element lists of a k-d tree query."""
+    counts = np.fromiter(map(len, found), dtype=np.int64, count=len(found))
+    element = np.fromiter(itertools.chain.from_iterable(found), dtype=np.int64,
+                          count=int(counts.sum()))
+    return np.repeat(np.arange(len(found), dtype=np.int64), counts), element
 
 
 def boxes_meeting(lo: np.ndarray, hi: np.ndarray, qlo: np.ndarray, qhi: np.ndarray,
@@ -109,9 +110,10 @@ def candidates(lo: np.ndarray, hi: np.ndarray, verts: np.ndarray, tri: np.ndarra
 
 
 def _side(rel: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """``rel @ n`` over the last axis, summed in one fixed order whatever the shape (so per
-    node and per element vertex give the same floats)."""
-    return (rel[..., 0] * n[0] + rel[..., 1] * n[1]) + rel[..., 2] * n[2]
+    """``rel @ n`` over the last axis (``n`` one normal, or one per row, broadcast), summed in
+    one fixed order whatever the shape (so per node, per element vertex and per pair give the
+    same floats)."""
+    return (rel[..., 0] * n[..., 0] + rel[..., 1] * n[..., 1]) + rel[..., 2] * n[..., 2]
 
 
 def _outside_prism(rel: np.ndarray, poly: np.ndarray, n: np.ndarray) -> np.ndarray:
@@ -201,8 +203,7 @@ def _triangle_filter(verts: np.ndarray, V: np.ndarray, q: np.ndarray,
     norms = np.linalg.norm(rel_tri[:, 1:], axis=2)
     fan = norms[:, 0] * norms[:, 1]
     rel = verts[e] - a[q][:, None, :]                                 # (k, 4, 3)
-    nq = n[q][:, None, :]
-    s = (rel[..., 0] * nq[..., 0] + rel[..., 1] * nq[..., 1]) + rel[..., 2] * nq[..., 2]
+    s = _side(rel, n[q][:, None, :])
     margin = MARGIN * fan[q][:, None] * np.abs(rel).sum(axis=2)
     keep = np.any(s <= margin, axis=1) & np.any(s >= -margin, axis=1)
     centre = rel_tri.mean(axis=1)
@@ -212,8 +213,7 @@ def _triangle_filter(verts: np.ndarray, V: np.ndarray, q: np.ndarray,
         flip = np.einsum("ij,ij->i", m, centre - p) > 0
         m[flip] = -m[flip]                                             # away from the triangle
         d = rel - p[q][:, None, :]
-        mq = m[q][:, None, :]
-        s = (d[..., 0] * mq[..., 0] + d[..., 1] * mq[..., 1]) + d[..., 2] * mq[..., 2]
+        s = _side(d, m[q][:, None, :])
         margin = MARGIN * np.linalg.norm(m, axis=1)[q][:, None] * (np.abs(d).sum(axis=2)
                                                                  + 1e-300)
         keep &= ~np.all(s > margin, axis=1)
